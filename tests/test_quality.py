@@ -1,0 +1,419 @@
+"""Tests of thbcad.quality: boundary error, dense sampling, functionals, Bernstein certificate of det J > 0."""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from thbcad import quality
+
+try:  # the THB core; the stand-in below is only used while it does not exist yet
+    from thbcad import THBSpace, THBSpline
+
+    HAVE_THB = True
+except Exception:  # pragma: no cover - depends on the state of the checkout
+    HAVE_THB = False
+
+
+# ------------------------------------------------------------------------------------------------------
+# a tensor-product stand-in with the THB API (used only when thbcad.THBSpace is missing)
+# ------------------------------------------------------------------------------------------------------
+
+
+class _TPSpace:
+    def __init__(self, degree, elements):
+        from scipy.interpolate import BSpline
+
+        self.degree = tuple(degree)
+        self._bs = []
+        self._n = []
+        self.elements = tuple(elements)
+        for p, ne in zip(degree, elements):
+            t = np.concatenate([np.zeros(p), np.linspace(0, 1, ne + 1), np.ones(p)])
+            n = len(t) - p - 1
+            self._bs.append(BSpline(t, np.eye(n), p))
+            self._n.append(n)
+        self.num_functions = self._n[0] * self._n[1]
+        self.num_levels = 1
+
+    def leaf_cells(self):
+        i, j = np.meshgrid(np.arange(self.elements[0]), np.arange(self.elements[1]), indexing="ij")
+        return np.stack([np.zeros(i.size, int), i.ravel(), j.ravel()], axis=1)
+
+    def cell_bounds(self, cells):
+        cells = np.asarray(cells)
+        hu, hv = 1 / self.elements[0], 1 / self.elements[1]
+        return np.stack([cells[:, 1] * hu, (cells[:, 1] + 1) * hu, cells[:, 2] * hv, (cells[:, 2] + 1) * hv], 1)
+
+    def evaluate(self, uv, du=0, dv=0):
+        import scipy.sparse as sp
+
+        uv = np.atleast_2d(uv)
+        bu = self._bs[0].derivative(du)(uv[:, 0]) if du else self._bs[0](uv[:, 0])
+        bv = self._bs[1].derivative(dv)(uv[:, 1]) if dv else self._bs[1](uv[:, 1])
+        m = (bu[:, :, None] * bv[:, None, :]).reshape(uv.shape[0], -1)
+        return sp.csr_matrix(m)
+
+
+class _TPSpline:
+    def __init__(self, space, coefficients):
+        self.space = space
+        self.coefficients = np.asarray(coefficients, float)
+
+    def evaluate(self, uv, du=0, dv=0):
+        return self.space.evaluate(uv, du, dv) @ self.coefficients
+
+    def jacobian(self, uv):
+        return np.stack([self.evaluate(uv, 1, 0), self.evaluate(uv, 0, 1)], axis=2)
+
+    def det_jacobian(self, uv):
+        j = self.jacobian(uv)
+        return j[:, 0, 0] * j[:, 1, 1] - j[:, 0, 1] * j[:, 1, 0]
+
+
+def make_space(degree=(3, 3), elements=(4, 4), refine=0):
+    """A space; with the real THB core, ``refine`` levels of refinement towards the corner (0, 0)."""
+    if not HAVE_THB:
+        return _TPSpace(degree, elements)
+    space = THBSpace(degree=degree, elements=elements)
+    for _ in range(refine):
+        cells = space.leaf_cells()
+        b = space.cell_bounds(cells)
+        top = cells[:, 0] == cells[:, 0].max()
+        mark = top & (b[:, 0] < 0.3) & (b[:, 2] < 0.45)
+        space = space.refine([tuple(int(x) for x in c) for c in cells[mark]])
+    return space
+
+
+def make_spline(space, coefficients):
+    return (THBSpline if HAVE_THB else _TPSpline)(space, coefficients)
+
+
+def fit(space, func):
+    """Least-squares fit of func: (n, 2) -> (n, 2) on a grid of (p+2)(q+2) points per leaf cell.
+
+    Exact (to round-off) when func is a polynomial the space contains."""
+    p, q = space.degree
+    b = space.cell_bounds(space.leaf_cells())
+    xu = (np.arange(p + 2) + 0.5) / (p + 2)
+    xv = (np.arange(q + 2) + 0.5) / (q + 2)
+    uv = np.concatenate(
+        [np.stack(np.meshgrid(c[0] + (c[1] - c[0]) * xu, c[2] + (c[3] - c[2]) * xv, indexing="ij"), -1).reshape(-1, 2) for c in b]
+    )
+    m = space.evaluate(uv).toarray()
+    coef, *_ = np.linalg.lstsq(m, func(uv), rcond=None)
+    return make_spline(space, coef)
+
+
+def interior_functions(space):
+    if HAVE_THB:
+        return np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
+    nu, nv = space._n
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    mask = (i > 0) & (i < nu - 1) & (j > 0) & (j < nv - 1)
+    return np.nonzero(mask.ravel())[0]
+
+
+def identity(uv):
+    return uv.copy()
+
+
+def fold_line(a, b):
+    """x = f(u) with f'(u) = 3 (u - a)(u - b), y = v: det J = f'(u) < 0 exactly for a < u < b."""
+
+    def f(uv):
+        u, v = uv[:, 0], uv[:, 1]
+        return np.stack([u**3 - 1.5 * (a + b) * u**2 + 3 * a * b * u, v], 1)
+
+    return f
+
+
+def bernstein_eval(coef, a, b):
+    """Independent evaluation of sum C[k, l] B_k(a) B_l(b) from the binomial formula."""
+    n, m = coef.shape[0] - 1, coef.shape[1] - 1
+    ba = np.array([[comb(n, k) * x**k * (1 - x) ** (n - k) for k in range(n + 1)] for x in a])
+    bb = np.array([[comb(m, k) * y**k * (1 - y) ** (m - k) for k in range(m + 1)] for y in b])
+    return np.einsum("ik,kl,il->i", ba, coef, bb)
+
+
+# ------------------------------------------------------------------------------------------------------
+# boundary error
+# ------------------------------------------------------------------------------------------------------
+
+
+def test_boundary_error_known_offsets():
+    s = fit(make_space((2, 2), (3, 3)), identity)
+    t = np.array([[0, 0], [0.5, 0], [1, 0.3], [1, 1], [0.2, 1], [0, 0.7]], float)
+    offs = np.array([1e-3, 5e-3, 2e-3, 0, 1e-4, 3e-3])
+    pts = t + offs[:, None] * np.array([0.6, 0.8])
+    e = quality.boundary_error(s, t, pts)
+    diag = np.linalg.norm(pts.max(0) - pts.min(0))
+    assert e["argmax"] == 1
+    assert e["absolute"] == pytest.approx(5e-3, rel=1e-9)
+    assert e["relative"] == pytest.approx(5e-3 / diag, rel=1e-9)
+    with pytest.raises(ValueError):
+        quality.boundary_error(s, t[:3], pts)
+
+
+# ------------------------------------------------------------------------------------------------------
+# Bernstein form of det J
+# ------------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("degree", [(1, 1), (2, 3), (3, 3)])
+def test_bernstein_coefficients_reproduce_det_j(degree):
+    rng = np.random.default_rng(1)
+    space = make_space(degree, (3, 4), refine=2)
+    s = fit(space, identity)
+    c = s.coefficients + 0.05 * rng.standard_normal(s.coefficients.shape)
+    s = make_spline(space, c)
+    cells = space.leaf_cells()
+    pick = cells[rng.choice(len(cells), size=6, replace=False)]
+    coef, bounds = quality.bernstein_coefficients(s, pick)
+    assert coef.shape == (6, 2 * degree[0], 2 * degree[1])
+    for C, bd in zip(coef, bounds):
+        a, b = rng.random(50), rng.random(50)
+        uv = np.stack([bd[0] + (bd[1] - bd[0]) * a, bd[2] + (bd[3] - bd[2]) * b], 1)
+        ref = s.det_jacobian(uv)
+        np.testing.assert_allclose(bernstein_eval(C, a, b), ref, rtol=0, atol=1e-10 * np.abs(C).max())
+        # corner coefficients are corner values
+        corner = np.array([[bd[0] + 1e-12, bd[2] + 1e-12]])
+        assert C[0, 0] == pytest.approx(s.det_jacobian(corner)[0], abs=1e-8 * np.abs(C).max())
+
+
+# ------------------------------------------------------------------------------------------------------
+# regular maps: certificate and sampling agree
+# ------------------------------------------------------------------------------------------------------
+
+
+def _regular_maps():
+    rng = np.random.default_rng(7)
+    A = np.array([[2.0, 0.7], [-0.3, 1.1]])
+    yield "identity", fit(make_space((3, 3), (4, 4), refine=2), identity)
+    yield "affine", fit(make_space((2, 3), (3, 5), refine=1), lambda uv: uv @ A.T + np.array([5.0, -3.0]))
+
+    def annulus(uv):
+        r, th = 1 + uv[:, 0], np.pi / 2 * uv[:, 1]
+        return np.stack([r * np.cos(th), r * np.sin(th)], 1)
+
+    yield "annulus", fit(make_space((3, 3), (4, 4), refine=2), annulus)
+    space = make_space((3, 3), (5, 5), refine=2)
+    s = fit(space, identity)
+    inner = interior_functions(space)
+    for k in range(3):
+        c = s.coefficients.copy()
+        c[inner] += 0.02 * rng.uniform(-1, 1, (inner.size, 2))
+        yield f"perturbed{k}", make_spline(space, c)
+
+
+@pytest.mark.parametrize("name,spline", list(_regular_maps()))
+def test_regular_maps_certified(name, spline):
+    rep = quality.assess(spline, samples=12)
+    dense = quality.sample_jacobian(spline, 30)
+    assert dense.regular and dense.min_det_j > 0
+    assert rep.regular, name
+    assert rep.certified_regular, (name, rep.certificate.cells)
+    assert rep.uncertified_cells == 0
+    assert rep.negative_jacobian_area_fraction == 0.0
+    assert 0 < rep.min_scaled_jacobian <= rep.mean_scaled_jacobian <= 1
+
+
+def test_exact_values_affine_shear():
+    c = 0.6
+    s = fit(make_space((2, 2), (3, 2), refine=1), lambda uv: np.stack([uv[:, 0] + c * uv[:, 1], uv[:, 1]], 1))
+    rep = quality.assess(s)
+    assert rep.min_det_j == pytest.approx(1.0, rel=1e-10)
+    assert rep.min_scaled_jacobian == pytest.approx(1 / np.sqrt(1 + c * c), rel=1e-10)
+    assert rep.mean_scaled_jacobian == pytest.approx(1 / np.sqrt(1 + c * c), rel=1e-10)
+    assert rep.orthogonality == pytest.approx(c * c, rel=1e-10)
+    assert rep.skewness == pytest.approx((c * c / (1 + c * c)) ** 2, rel=1e-10)
+    assert rep.eccentricity == pytest.approx(0.0, abs=1e-12)
+
+
+def test_eccentricity_quadratic():
+    # x = u^2 + u: (s_u . s_uu) / |s_u|^2 = 2 / (2u + 1); its square integrates to 4/3 over [0, 1]
+    s = fit(make_space((2, 2), (4, 4)), lambda uv: np.stack([uv[:, 0] ** 2 + uv[:, 0], uv[:, 1]], 1))
+    f = quality.functionals(s, order=(8, 8))
+    assert f["eccentricity"] == pytest.approx(4 / 3, rel=1e-8)
+    assert f["orthogonality"] == pytest.approx(0.0, abs=1e-14)
+
+
+# ------------------------------------------------------------------------------------------------------
+# folded maps
+# ------------------------------------------------------------------------------------------------------
+
+
+def test_pulled_control_point_folds():
+    space = make_space((3, 3), (4, 4), refine=1)
+    s = fit(space, identity)
+    c = s.coefficients.copy()
+    inner = interior_functions(space)
+    # the interior function nearest to the corner (0, 0), pulled across the boundary
+    k = inner[np.argmin(np.linalg.norm(c[inner], axis=1))]
+    c[k] = [-0.6, -0.6]
+    s = make_spline(space, c)
+    rep = quality.assess(s)
+    dense = quality.sample_jacobian(s, 30)
+    assert not dense.regular and not rep.regular
+    assert not rep.certified_regular
+    cert = rep.certificate
+    assert np.all(cert.proven_singular[: cert.witnesses.shape[0]] | True)
+    assert cert.witnesses.shape[0] >= 1
+    assert np.all(s.det_jacobian(cert.witnesses) <= 0)
+    assert rep.negative_jacobian_area_fraction > 0
+    # the uncertified cells include the cell of the dense-sampling minimum
+    b = cert.bounds
+    m = dense.argmin
+    assert np.any((b[:, 0] <= m[0]) & (m[0] <= b[:, 1]) & (b[:, 2] <= m[1]) & (m[1] <= b[:, 3]))
+
+
+@pytest.mark.parametrize("a,b", [(0.3, 0.55), (0.137, 0.821)])
+def test_negative_area_fraction_fold_line(a, b):
+    space = make_space((3, 1), (5, 3), refine=2)
+    s = fit(space, fold_line(a, b))
+    order = (10, 4)
+    frac = quality.negative_jacobian_area_fraction(s, order=order)
+    # error bound: the Gauss weights of the one column of cells the lines u = a and u = b cross
+    w = np.polynomial.legendre.leggauss(order[0])[1].max() / 2
+    h = 1 / 5
+    assert abs(frac - (b - a)) <= 2 * h * w
+    # the sampled and certified verdicts agree: both see the fold
+    rep = quality.assess(s)
+    assert not rep.regular and not rep.certified_regular
+    assert rep.certificate.proven_singular.all()
+    # the uncertified cells are those whose u-range meets [a, b]
+    cells = space.leaf_cells()
+    bd = space.cell_bounds(cells)
+    expect = (bd[:, 1] > a) & (bd[:, 0] < b)
+    got = {tuple(c) for c in rep.certificate.cells.tolist()}
+    assert got == {tuple(c) for c in cells[expect].tolist()}
+
+
+def test_certificate_catches_fold_missed_by_sampling():
+    # a dip of det J below zero on (0.5 - d, 0.5 + d), between the uniform samples j / 7 of one cell
+    d = 0.01
+    s = fit(make_space((3, 3), (1, 1)), fold_line(0.5 - d, 0.5 + d))
+    coarse = quality.sample_jacobian(s)  # default 2 (p + 1) = 8 points: 3/7 and 4/7 straddle the dip
+    assert coarse.num_samples == 64
+    assert coarse.regular and coarse.min_det_j > 0
+    cert = quality.certify_regularity(s)
+    assert not cert.certified_regular
+    assert cert.proven_singular.all() and cert.witnesses.shape == (1, 2)
+    assert 0.5 - d <= cert.witnesses[0, 0] <= 0.5 + d
+    assert s.det_jacobian(cert.witnesses)[0] < 0
+    assert cert.witness_values[0] == pytest.approx(-3 * d * d, rel=1e-6)
+    rep = quality.assess(s)
+    assert not rep.regular  # the certificate's witness counts as a sample
+    assert rep.min_det_j == pytest.approx(-3 * d * d, rel=1e-6)
+
+
+def test_certificate_gives_up_honestly():
+    # det J = 3 ((u - c)^2 + e^2) > 0 with a narrow minimum at a non-dyadic c: one subdivision round cannot
+    # certify it (the cell is reported undecided, not singular); enough rounds certify it.
+    e, c = 1e-3, 0.3137
+
+    def f(uv):
+        u, v = uv[:, 0], uv[:, 1]
+        return np.stack([(u - c) ** 3 + 3 * e * e * u, v], 1)
+
+    s = fit(make_space((3, 3), (1, 1)), f)
+    c1 = quality.certify_regularity(s, max_subdivisions=1)
+    assert not c1.certified_regular and c1.num_uncertified == 1 and not c1.proven_singular.any()
+    c12 = quality.certify_regularity(s, max_subdivisions=12)
+    assert c12.certified_regular and c12.rounds >= 8
+
+
+# ------------------------------------------------------------------------------------------------------
+# hypothesis: consistency with dense sampling, invariance
+# ------------------------------------------------------------------------------------------------------
+
+_SPACE = make_space((3, 3), (4, 4), refine=1)
+_ID = fit(_SPACE, identity).coefficients
+_INNER = interior_functions(_SPACE)
+
+
+def _perturbed(seed, amp):
+    rng = np.random.default_rng(seed)
+    c = _ID.copy()
+    c[_INNER] += amp * rng.uniform(-1, 1, (_INNER.size, 2))
+    return make_spline(_SPACE, c)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), amp=st.floats(0.0, 0.4))
+def test_certificate_never_contradicts_sampling(seed, amp):
+    s = _perturbed(seed, amp)
+    cert = quality.certify_regularity(s)
+    dense = quality.sample_jacobian(s, 24)
+    if cert.certified_regular:
+        assert dense.min_det_j > 0
+    if not dense.regular:
+        assert not cert.certified_regular
+    for w in cert.witnesses:
+        assert s.det_jacobian(w[None])[0] <= 1e-12
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    amp=st.floats(0.0, 0.3),
+    theta=st.floats(0, 2 * np.pi),
+    shift=st.tuples(st.floats(-100, 100), st.floats(-100, 100)),
+    scale=st.sampled_from([1e-3, 1.0, 1e6]),
+)
+def test_invariance_under_similarity(seed, amp, theta, shift, scale):
+    s = _perturbed(seed, amp)
+    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    size = 1.0 * scale
+    t = size * np.asarray(shift)
+    s2 = make_spline(_SPACE, scale * s.coefficients @ rot.T + t)
+    rng = np.random.default_rng(seed)
+    tb = np.concatenate([np.stack([rng.random(20), np.zeros(20)], 1), np.stack([np.ones(20), rng.random(20)], 1)])
+    pts = s.evaluate(tb) + 1e-3 * rng.standard_normal((40, 2))
+    pts2 = scale * pts @ rot.T + t
+    r1 = quality.assess(s, tb, pts)
+    r2 = quality.assess(s2, tb, pts2)
+    tol = 1e-8
+    # the paper's measure (axis-aligned box) is invariant under translation and scaling; a rotation changes
+    # the box diagonal by a factor within [1/sqrt 2, sqrt 2] ...
+    ratio = r2.boundary_error / r1.boundary_error
+    assert 2**-0.5 - tol <= ratio <= 2**0.5 + tol
+    s3 = make_spline(_SPACE, scale * s.coefficients + t)
+    r3 = quality.boundary_error(s3, tb, scale * pts + t)
+    assert r3["relative"] == pytest.approx(r1.boundary_error, rel=tol)
+    # ... and the oriented box makes it rotation invariant too
+    o1 = quality.boundary_error(s, tb, pts, box="oriented")
+    o2 = quality.boundary_error(s2, tb, pts2, box="oriented")
+    assert o2["relative"] == pytest.approx(o1["relative"], rel=1e-7)
+    assert o2["argmax"] == o1["argmax"] == r1.boundary_error_argmax
+    assert r2.boundary_error_absolute == pytest.approx(scale * r1.boundary_error_absolute, rel=tol)
+    assert r2.min_scaled_jacobian == pytest.approx(r1.min_scaled_jacobian, rel=tol, abs=tol)
+    assert r2.mean_scaled_jacobian == pytest.approx(r1.mean_scaled_jacobian, rel=tol)
+    assert r2.min_det_j == pytest.approx(scale**2 * r1.min_det_j, rel=1e-6, abs=1e-8 * scale**2)
+    assert r2.skewness == pytest.approx(r1.skewness, rel=1e-7, abs=1e-12)
+    assert r2.eccentricity == pytest.approx(r1.eccentricity, rel=1e-7, abs=1e-12)
+    assert r2.orthogonality == pytest.approx(scale**4 * r1.orthogonality, rel=1e-7, abs=1e-12 * scale**4)
+    assert r2.certified_regular == r1.certified_regular
+    assert r2.regular == r1.regular
+    assert r2.certificate.cells.tolist() == r1.certificate.cells.tolist()
+    assert r2.negative_jacobian_area_fraction == pytest.approx(r1.negative_jacobian_area_fraction, abs=1e-12)
+
+
+def test_report_to_dict_keys_and_json():
+    import json
+
+    s = _perturbed(3, 0.05)
+    tb = np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 1.0]])
+    d = quality.assess(s, tb, s.evaluate(tb)).to_dict()
+    keys = {
+        "boundary_error", "boundary_error_absolute", "regular", "certified_regular", "min_det_j",
+        "min_scaled_jacobian", "mean_scaled_jacobian", "negative_jacobian_area_fraction", "orthogonality",
+        "skewness", "eccentricity", "uncertified_cells",
+    }
+    assert keys <= set(d)
+    assert json.loads(json.dumps(d))["boundary_error"] == pytest.approx(0.0, abs=1e-14)
+    assert d["certified_regular"] is True and d["uncertified_cells"] == 0

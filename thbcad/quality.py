@@ -1,0 +1,634 @@
+"""Quality measures of a planar THB-spline map s: [0,1]^2 -> R^2.
+
+What a user needs to know before using a parameterization for analysis (Falini, Speh, Juttler 2015, the
+paper in ``shared/seed``):
+
+* the boundary error, max_i |s(t_i) - b_i| over the input samples, absolute and relative to the diagonal of
+  the bounding box of the input points (the paper's measure, section 3.3);
+* det J and the scaled Jacobian det J / (|s_u| |s_v|) on a dense sample of every leaf cell, and the fraction
+  of the parameter area where det J <= 0;
+* the values of the paper's functionals of section 4.1: orthogonality Q_o, skewness Q_s, eccentricity Q_e;
+* a certificate of regularity.  On a leaf cell the map is one tensor polynomial of bidegree (p, q) (THB
+  functions are polynomials on every leaf cell), so det J = x_u y_v - x_v y_u is a polynomial of bidegree
+  (2p-1, 2q-1).  Its Bernstein coefficients on the cell bound it from below (convex hull property): all of
+  them positive proves det J > 0 on the closed cell.  Cells whose minimum coefficient is not positive are
+  split by de Casteljau subdivision of the coefficients a few times; a corner coefficient of a (sub)cell is
+  the value of det J at that corner, so a non-positive one proves that the map is not regular.
+
+Everything is vectorised over cells and points; the only Python loop is over subdivision rounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import comb
+from typing import Any
+
+import numpy as np
+
+from .errors import SpaceError, ThbcadError
+
+__all__ = [
+    "QualityReport",
+    "SampleStatistics",
+    "Certificate",
+    "boundary_error",
+    "bernstein_nodes",
+    "bernstein_coefficients",
+    "bernstein_collocation",
+    "certify_regularity",
+    "sample_jacobian",
+    "functionals",
+    "negative_jacobian_area_fraction",
+    "assess",
+]
+
+#: Default relative round-off threshold of the certificate (see :func:`certify_regularity`).
+CERTIFICATE_RTOL = 1e-9
+
+
+# --------------------------------------------------------------------------------------------------------
+# helpers: points on leaf cells, derivatives
+# --------------------------------------------------------------------------------------------------------
+
+
+def _leaf_cells(space: Any) -> tuple[np.ndarray, np.ndarray]:
+    cells = np.asarray(space.leaf_cells(), dtype=np.int64).reshape(-1, 3)
+    bounds = np.asarray(space.cell_bounds(cells), dtype=float).reshape(-1, 4)
+    return cells, bounds
+
+
+def _cell_points(bounds: np.ndarray, xu: np.ndarray, xv: np.ndarray) -> np.ndarray:
+    """Tensor points of reference nodes xu x xv (in [0,1]) mapped to every cell.
+
+    Returns (n_cells * len(xu) * len(xv), 2), ordered cell-major, then u-node, then v-node.
+    """
+    u0, u1, v0, v1 = bounds.T
+    uu = u0[:, None] + (u1 - u0)[:, None] * xu[None, :]
+    vv = v0[:, None] + (v1 - v0)[:, None] * xv[None, :]
+    uv = np.empty((bounds.shape[0], xu.size, xv.size, 2))
+    uv[..., 0] = uu[:, :, None]
+    uv[..., 1] = vv[:, None, :]
+    return np.clip(uv.reshape(-1, 2), 0.0, 1.0)
+
+
+def _first_derivatives(spline: Any, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(s_u, s_v), each (n, 2), from ``spline.jacobian``; raises SpaceError for a non-planar map."""
+    jac = np.asarray(spline.jacobian(uv), dtype=float)
+    if jac.ndim != 3 or jac.shape[1] != 2 or jac.shape[2] != 2:
+        raise SpaceError(
+            f"quality measures need a planar map with 2 coordinates; the spline's Jacobian has shape "
+            f"{jac.shape[1:]} per point. Project the geometry to its plane first."
+        )
+    return jac[:, :, 0], jac[:, :, 1]
+
+
+def _det(su: np.ndarray, sv: np.ndarray) -> np.ndarray:
+    return su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
+
+
+def _scaled_jacobian(det: np.ndarray, su: np.ndarray, sv: np.ndarray) -> np.ndarray:
+    """det J / (|s_u| |s_v|), defined as 0 where |s_u| |s_v| = 0 (a degenerate point is not regular)."""
+    norm = np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)
+    out = np.zeros_like(det)
+    np.divide(det, norm, out=out, where=norm > 0)
+    return out
+
+
+def _gauss_rule(bounds: np.ndarray, order: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Tensor Gauss-Legendre rule with order[0] x order[1] nodes on every cell: (uv (m, 2), weights (m,))."""
+    xu, wu = np.polynomial.legendre.leggauss(int(order[0]))
+    xv, wv = np.polynomial.legendre.leggauss(int(order[1]))
+    xu, wu, xv, wv = (xu + 1) / 2, wu / 2, (xv + 1) / 2, wv / 2
+    uv = _cell_points(bounds, xu, xv)
+    area = (bounds[:, 1] - bounds[:, 0]) * (bounds[:, 3] - bounds[:, 2])
+    w = (area[:, None, None] * wu[None, :, None] * wv[None, None, :]).reshape(-1)
+    return uv, w
+
+
+def _default_order(degree: tuple[int, int]) -> tuple[int, int]:
+    # 2p+2 nodes integrate (s_u . s_v)^2 (degree 4p-2 in u) exactly and resolve the rational integrands.
+    return (2 * degree[0] + 2, 2 * degree[1] + 2)
+
+
+# --------------------------------------------------------------------------------------------------------
+# boundary error
+# --------------------------------------------------------------------------------------------------------
+
+
+def _box_diagonal(points: np.ndarray, box: str) -> float:
+    if box == "axis":
+        return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    if box == "oriented":
+        import shapely
+
+        rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(points))
+        xy = np.asarray(rect.exterior.coords) if rect.geom_type == "Polygon" else np.asarray(rect.coords)
+        if xy.shape[0] < 2:
+            return 0.0
+        return float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
+    raise SpaceError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
+
+
+def boundary_error(
+    spline: Any, parameters: np.ndarray, points: np.ndarray, box: str = "axis"
+) -> dict[str, Any]:
+    """Boundary error max_i |s(t_i) - b_i| over the input samples (paper, section 3.3).
+
+    Args:
+        spline: the map (``evaluate(uv) -> (n, 2)``).
+        parameters: (n, 2) parameter points t_i on the boundary of [0,1]^2.
+        points: (n, 2) input boundary points b_i.
+        box: ``"axis"`` (default, the paper's measure): divide by the diagonal of the axis-aligned bounding
+            box of the points.  That diagonal changes (by up to a factor sqrt 2) when the input is rotated;
+            ``"oriented"`` divides by the diagonal of the minimum-area rotated rectangle instead, which is
+            invariant under rotation (planar inputs only).
+
+    Returns:
+        ``dict(relative=..., absolute=..., argmax=...)``: the absolute maximum, the same divided by the
+        box diagonal, and the index of the worst sample.
+
+    Raises:
+        ThbcadError (a ValueError subclass): shapes do not match, or the points have a zero bounding box.
+    """
+    t = np.asarray(parameters, dtype=float)
+    b = np.asarray(points, dtype=float)
+    if t.ndim != 2 or t.shape[1] != 2 or b.ndim != 2 or t.shape[0] != b.shape[0] or t.shape[0] == 0:
+        raise SpaceError(
+            f"boundary_error needs parameters (n, 2) and points (n, d) with the same n >= 1; got "
+            f"{t.shape} and {b.shape}."
+        )
+    diag = _box_diagonal(b, box)
+    if not np.isfinite(diag) or diag == 0.0:
+        raise SpaceError("boundary_error: the input points have a zero (or non-finite) bounding box.")
+    s = np.asarray(spline.evaluate(t), dtype=float)
+    err = np.linalg.norm(s - b, axis=1)
+    k = int(np.argmax(err))
+    return {"relative": float(err[k] / diag), "absolute": float(err[k]), "argmax": k}
+
+
+# --------------------------------------------------------------------------------------------------------
+# Bernstein form of det J and the certificate
+# --------------------------------------------------------------------------------------------------------
+
+
+def bernstein_nodes(n: int) -> np.ndarray:
+    """n+1 Chebyshev nodes of the first kind on (0, 1), strictly inside the cell.
+
+    Interior nodes keep every sample on the cell's own polynomial piece even where the derivatives of the map
+    jump across cell edges (degree 1, repeated knots).
+    """
+    k = np.arange(n + 1)
+    return (1.0 - np.cos((2 * k + 1) * np.pi / (2 * n + 2))) / 2.0
+
+
+def bernstein_collocation(x: np.ndarray, n: int) -> np.ndarray:
+    """Matrix A[k, m] = binom(n, m) x_k^m (1 - x_k)^(n - m) of the degree-n Bernstein basis at x."""
+    x = np.asarray(x, dtype=float)[:, None]
+    m = np.arange(n + 1)[None, :]
+    binom = np.array([comb(n, j) for j in range(n + 1)], dtype=float)[None, :]
+    return binom * x**m * (1.0 - x) ** (n - m)
+
+
+def _subdivision_matrices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """de Casteljau at t = 1/2: coefficients on [0, 1/2] = L @ c, on [1/2, 1] = R @ c."""
+    L = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        for j in range(i + 1):
+            L[i, j] = comb(i, j) / 2.0**i
+    R = L[::-1, ::-1].copy()
+    return L, R
+
+
+def _det_degree(space: Any) -> tuple[int, int]:
+    p, q = (int(d) for d in space.degree)
+    if p < 1 or q < 1:
+        raise SpaceError(f"det J needs degree >= 1 in both directions; the space has degree {(p, q)}.")
+    return 2 * p - 1, 2 * q - 1
+
+
+def _bernstein_samples(spline: Any, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """det J and |s_u||s_v| at the (2p) x (2q) Bernstein nodes of every cell, shaped (cells, 2p, 2q)."""
+    nu, nv = _det_degree(spline.space)
+    xu, xv = bernstein_nodes(nu), bernstein_nodes(nv)
+    uv = _cell_points(bounds, xu, xv)
+    su, sv = _first_derivatives(spline, uv)
+    shape = (bounds.shape[0], nu + 1, nv + 1)
+    det = _det(su, sv).reshape(shape)
+    scale = (np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)).reshape(shape)
+    return det, scale, uv.reshape(shape + (2,))
+
+
+def _to_bernstein(values: np.ndarray, nu: int, nv: int) -> np.ndarray:
+    """Tensor interpolation: C = Ainv_u @ V @ Ainv_v^T for every cell (values (cells, nu+1, nv+1))."""
+    ainv_u = np.linalg.inv(bernstein_collocation(bernstein_nodes(nu), nu))
+    ainv_v = np.linalg.inv(bernstein_collocation(bernstein_nodes(nv), nv))
+    return np.einsum("ki,cij,lj->ckl", ainv_u, values, ainv_v, optimize=True)
+
+
+def bernstein_coefficients(spline: Any, cells: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Bernstein coefficients of det J on leaf cells.
+
+    On a leaf cell [u0,u1] x [v0,v1], det J(u0 + a (u1-u0), v0 + b (v1-v0)) =
+    sum_{k<=2p-1, l<=2q-1} C[k, l] B_k^{2p-1}(a) B_l^{2q-1}(b).  The coefficients come from samples at
+    (2p) x (2q) Chebyshev nodes and the inverse of the Bernstein collocation matrices in each direction
+    (exact up to round-off, since det J is a polynomial of that bidegree on the cell).
+
+    Args:
+        spline: the map.
+        cells: (n, 3) leaf cells (level, i, j); all leaf cells when None.
+
+    Returns:
+        (coefficients (n, 2p, 2q), bounds (n, 4)).
+    """
+    space = spline.space
+    if cells is None:
+        _, bounds = _leaf_cells(space)
+    else:
+        bounds = np.asarray(space.cell_bounds(np.asarray(cells, dtype=np.int64).reshape(-1, 3)), dtype=float)
+    nu, nv = _det_degree(space)
+    det, _, _ = _bernstein_samples(spline, bounds)
+    return _to_bernstein(det, nu, nv), bounds
+
+
+@dataclass
+class Certificate:
+    """Outcome of :func:`certify_regularity`.
+
+    Attributes:
+        certified_regular: every leaf cell was proved to have det J > 0 (all Bernstein coefficients of some
+            subdivision above the round-off threshold).
+        cells: (m, 3) leaf cells (level, i, j) that were not certified.
+        bounds: (m, 4) their parameter boxes [u0, u1, v0, v1].
+        proven_singular: (m,) bool, True where a value det J <= 0 was found in the cell (the map is then
+            provably not regular there); False where subdivision gave up (undecided).
+        witnesses: (k, 2) parameter points where det J <= 0 was found (one per such cell).
+        witness_values: (k,) det J there.
+        min_sample: the smallest det J value seen (node samples and subcell corners).
+        rounds: subdivision rounds used.
+        threshold: (n_leaf,) per-cell absolute thresholds a coefficient had to exceed.
+    """
+
+    certified_regular: bool
+    cells: np.ndarray
+    bounds: np.ndarray
+    proven_singular: np.ndarray
+    witnesses: np.ndarray
+    witness_values: np.ndarray
+    min_sample: float
+    rounds: int
+    threshold: np.ndarray = field(repr=False)
+
+    @property
+    def num_uncertified(self) -> int:
+        return int(self.cells.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "certified_regular": bool(self.certified_regular),
+            "uncertified_cells": self.num_uncertified,
+            "proven_singular_cells": int(np.count_nonzero(self.proven_singular)),
+            "undecided_cells": int(np.count_nonzero(~self.proven_singular)),
+            "uncertified_cell_list": self.cells.tolist(),
+            "uncertified_cell_bounds": self.bounds.tolist(),
+            "witnesses": self.witnesses.tolist(),
+            "subdivision_rounds": int(self.rounds),
+        }
+
+
+def certify_regularity(
+    spline: Any,
+    max_subdivisions: int = 4,
+    rtol: float = CERTIFICATE_RTOL,
+    max_subcells: int = 2_000_000,
+) -> Certificate:
+    """Certify det J > 0 on [0,1]^2 through the Bernstein form of det J on every leaf cell.
+
+    det J of a bidegree-(p, q) polynomial map is a polynomial of bidegree (2p-1, 2q-1) on each leaf cell;
+    its Bernstein coefficients C bound it: min C <= det J <= max C on the cell, and the corner coefficients
+    equal the corner values.  A cell is certified when min C > tau; a cell with a node sample or a (sub)cell
+    corner value <= 0 is proved singular; the others are split in four by de Casteljau subdivision at the
+    midpoints (up to ``max_subdivisions`` rounds) and tested again.
+
+    Round-off threshold: tau = rtol * max over the cell's nodes of |s_u| |s_v|.  |s_u| |s_v| bounds |det J|
+    and scales like det J, so the test is invariant under rotation, translation and scaling of the
+    geometry.  The default rtol = 1e-9 covers the round-off of evaluating derivatives of a spline whose
+    coefficients are up to ~1e4 times larger than the cell's extent (a translated geometry) and of the
+    conversion; a cell where det J is positive but below 1e-9 |s_u| |s_v| (angles below ~1e-9 rad) is
+    reported undecided rather than certified.
+
+    Args:
+        spline: a planar THB map (``space.degree``, ``space.leaf_cells()``, ``space.cell_bounds()``,
+            ``jacobian(uv)``).
+        max_subdivisions: subdivision rounds before a cell is given up as undecided.
+        rtol: relative round-off threshold (see above).
+        max_subcells: stop subdividing early when more than this many subcells would be active.
+
+    Returns:
+        A :class:`Certificate`.
+    """
+    space = spline.space
+    cells, bounds = _leaf_cells(space)
+    nu, nv = _det_degree(space)
+    det, scale, uv_nodes = _bernstein_samples(spline, bounds)
+    coef = _to_bernstein(det, nu, nv)
+    n_cells = cells.shape[0]
+    tau = rtol * scale.reshape(n_cells, -1).max(axis=1)
+
+    status = np.zeros(n_cells, dtype=np.int8)  # 0 undecided, 1 certified, -1 proven singular
+    witness = np.full((n_cells, 2), np.nan)
+    witness_val = np.full(n_cells, np.nan)
+    min_sample = float(det.min()) if det.size else np.inf
+
+    # node samples <= 0 prove singularity
+    flat = det.reshape(n_cells, -1)
+    neg = flat.min(axis=1) <= 0
+    if np.any(neg):
+        idx = np.nonzero(neg)[0]
+        arg = flat[idx].argmin(axis=1)
+        status[idx] = -1
+        witness[idx] = uv_nodes.reshape(n_cells, -1, 2)[idx, arg]
+        witness_val[idx] = flat[idx, arg]
+
+    ok = (status == 0) & (coef.reshape(n_cells, -1).min(axis=1) > tau)
+    status[ok] = 1
+
+    # subdivision of the remaining cells
+    active = np.nonzero(status == 0)[0]
+    c = coef[active]
+    box = np.tile(np.array([0.0, 1.0, 0.0, 1.0]), (active.size, 1))  # reference sub-box in the cell
+    owner = active.copy()
+    Lu, Ru = _subdivision_matrices(nu)
+    Lv, Rv = _subdivision_matrices(nv)
+    rounds = 0
+    while owner.size and rounds < max_subdivisions and 4 * owner.size <= max_subcells:
+        rounds += 1
+        parts = []
+        boxes = []
+        a0, a1, b0, b1 = box.T
+        am, bm = (a0 + a1) / 2, (b0 + b1) / 2
+        for Su, (x0, x1) in ((Lu, (a0, am)), (Ru, (am, a1))):
+            for Sv, (y0, y1) in ((Lv, (b0, bm)), (Rv, (bm, b1))):
+                parts.append(np.einsum("ki,cij,lj->ckl", Su, c, Sv, optimize=True))
+                boxes.append(np.stack([x0, x1, y0, y1], axis=1))
+        c = np.concatenate(parts)
+        box = np.concatenate(boxes)
+        owner = np.tile(owner, 4)
+
+        # corner coefficients are corner values of det J
+        corners = np.stack([c[:, 0, 0], c[:, -1, 0], c[:, 0, -1], c[:, -1, -1]], axis=1)
+        cmin = corners.min(axis=1)
+        if corners.size:
+            min_sample = min(min_sample, float(cmin.min()))
+        bad = cmin <= 0
+        if np.any(bad):
+            # one witness per owner cell
+            bi = np.nonzero(bad)[0]
+            own, first = np.unique(owner[bi], return_index=True)
+            sel = bi[first]
+            fresh = status[own] == 0
+            own, sel = own[fresh], sel[fresh]
+            k = corners[sel].argmin(axis=1)
+            ca = np.where((k == 1) | (k == 3), box[sel, 1], box[sel, 0])
+            cb = np.where(k >= 2, box[sel, 3], box[sel, 2])
+            cb_ = bounds[own]
+            witness[own, 0] = cb_[:, 0] + (cb_[:, 1] - cb_[:, 0]) * ca
+            witness[own, 1] = cb_[:, 2] + (cb_[:, 3] - cb_[:, 2]) * cb
+            witness_val[own] = corners[sel, k]
+            status[own] = -1
+        sub_ok = c.reshape(c.shape[0], -1).min(axis=1) > tau[owner]
+        keep = (~sub_ok) & (status[owner] == 0)
+        # a cell is certified when none of its subcells is still open
+        still_open = np.zeros(n_cells, dtype=bool)
+        still_open[owner[keep]] = True
+        done = np.unique(owner)
+        done = done[(status[done] == 0) & ~still_open[done]]
+        status[done] = 1
+        c, box, owner = c[keep], box[keep], owner[keep]
+
+    unc = np.nonzero(status != 1)[0]
+    proven = status[unc] == -1
+    return Certificate(
+        certified_regular=bool(unc.size == 0),
+        cells=cells[unc],
+        bounds=bounds[unc],
+        proven_singular=proven,
+        witnesses=witness[unc[proven]],
+        witness_values=witness_val[unc[proven]],
+        min_sample=min_sample,
+        rounds=rounds,
+        threshold=tau,
+    )
+
+
+# --------------------------------------------------------------------------------------------------------
+# dense sampling and quadrature
+# --------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SampleStatistics:
+    """det J and scaled Jacobian on a dense uniform k x k sample (cell corners included) of every leaf cell."""
+
+    min_det_j: float
+    max_det_j: float
+    min_scaled_jacobian: float
+    argmin: np.ndarray  # parameter point of the smallest det J
+    num_samples: int
+    num_nonpositive: int
+
+    @property
+    def regular(self) -> bool:
+        return self.num_nonpositive == 0
+
+
+def sample_jacobian(spline: Any, samples: int | None = None) -> SampleStatistics:
+    """det J and scaled Jacobian det J / (|s_u| |s_v|) on a uniform samples x samples grid per leaf cell.
+
+    The grid includes the cell corners; the default is 2 (p + 1) points per direction (p the larger degree).
+    The scaled Jacobian is defined as 0 where |s_u| |s_v| = 0.
+    """
+    space = spline.space
+    _, bounds = _leaf_cells(space)
+    k = int(samples) if samples is not None else 2 * (max(int(d) for d in space.degree) + 1)
+    if k < 2:
+        raise SpaceError(f"sample_jacobian needs at least 2 samples per direction; got {k}.")
+    x = np.linspace(0.0, 1.0, k)
+    uv = _cell_points(bounds, x, x)
+    su, sv = _first_derivatives(spline, uv)
+    det = _det(su, sv)
+    sj = _scaled_jacobian(det, su, sv)
+    i = int(np.argmin(det))
+    return SampleStatistics(
+        min_det_j=float(det[i]),
+        max_det_j=float(det.max()),
+        min_scaled_jacobian=float(sj.min()),
+        argmin=uv[i].copy(),
+        num_samples=int(det.size),
+        num_nonpositive=int(np.count_nonzero(det <= 0)),
+    )
+
+
+def _quadrature_values(spline: Any, order: tuple[int, int] | None, second: bool) -> dict[str, np.ndarray]:
+    space = spline.space
+    _, bounds = _leaf_cells(space)
+    order = _default_order(tuple(int(d) for d in space.degree)) if order is None else order
+    uv, w = _gauss_rule(bounds, order)
+    su, sv = _first_derivatives(spline, uv)
+    det = _det(su, sv)
+    out = {"uv": uv, "w": w, "su": su, "sv": sv, "det": det}
+    if second:
+        # a second derivative beyond the degree is zero (not asked of the space, which may refuse it)
+        p, q = (int(d) for d in space.degree)
+        zero = np.zeros_like(su)
+        out["suu"] = np.asarray(spline.evaluate(uv, 2, 0), dtype=float) if p >= 2 else zero
+        out["svv"] = np.asarray(spline.evaluate(uv, 0, 2), dtype=float) if q >= 2 else zero
+    return out
+
+
+def _functionals_from(v: dict[str, np.ndarray]) -> dict[str, float]:
+    su, sv, w = v["su"], v["sv"], v["w"]
+    uv_dot = np.einsum("ij,ij->i", su, sv)
+    uu = np.einsum("ij,ij->i", su, su)
+    vv = np.einsum("ij,ij->i", sv, sv)
+    den = uu * vv
+    cos2 = np.zeros_like(den)
+    np.divide(uv_dot**2, den, out=cos2, where=den > 0)
+    eu = np.zeros_like(uu)
+    ev = np.zeros_like(vv)
+    np.divide(np.einsum("ij,ij->i", su, v["suu"]), uu, out=eu, where=uu > 0)
+    np.divide(np.einsum("ij,ij->i", sv, v["svv"]), vv, out=ev, where=vv > 0)
+    return {
+        "orthogonality": float(w @ uv_dot**2),
+        "skewness": float(w @ cos2**2),
+        "eccentricity": float(w @ (eu**2 + ev**2)),
+    }
+
+
+def functionals(spline: Any, order: tuple[int, int] | None = None) -> dict[str, float]:
+    """The paper's functionals (section 4.1) by tensor Gauss quadrature on the leaf cells.
+
+    Q_o = int (s_u . s_v)^2, Q_s = int ((s_u . s_v)^2 / (|s_u|^2 |s_v|^2))^2,
+    Q_e = int ((s_u . s_uu) / (s_u . s_u))^2 + ((s_v . s_vv) / (s_v . s_v))^2 over [0,1]^2; a quotient
+    whose denominator vanishes counts as 0.  ``order`` is the number of Gauss nodes per direction per cell
+    (default 2p+2, 2q+2, exact for Q_o).  Returns dict(orthogonality, skewness, eccentricity).
+    """
+    return _functionals_from(_quadrature_values(spline, order, second=True))
+
+
+def negative_jacobian_area_fraction(spline: Any, order: tuple[int, int] | None = None) -> float:
+    """Fraction of the parameter area where det J <= 0: sum of Gauss weights at nodes with det J <= 0.
+
+    The indicator is discontinuous, so the error is of the size of the Gauss weights of the cells the zero
+    line of det J crosses (decreasing with ``order``, default 2p+2 nodes per direction per cell).
+    """
+    v = _quadrature_values(spline, order, second=False)
+    return float(v["w"][v["det"] <= 0].sum() / v["w"].sum())
+
+
+# --------------------------------------------------------------------------------------------------------
+# the report
+# --------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class QualityReport:
+    """All quality figures of a map; :meth:`to_dict` gives the JSON-ready form.
+
+    ``regular`` is True when no sample of det J seen anywhere (dense grid, Gauss nodes, certificate nodes and
+    subcell corners) is <= 0; ``certified_regular`` is True when det J > 0 is proved on every leaf cell.
+    (regular, not certified) therefore means: no fold found, none excluded either.
+    """
+
+    boundary_error: float | None
+    boundary_error_absolute: float | None
+    boundary_error_argmax: int | None
+    regular: bool
+    certified_regular: bool
+    min_det_j: float
+    min_scaled_jacobian: float
+    mean_scaled_jacobian: float
+    negative_jacobian_area_fraction: float
+    orthogonality: float
+    skewness: float
+    eccentricity: float
+    uncertified_cells: int
+    certificate: Certificate = field(repr=False)
+    samples: SampleStatistics = field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "boundary_error": self.boundary_error,
+            "boundary_error_absolute": self.boundary_error_absolute,
+            "regular": bool(self.regular),
+            "certified_regular": bool(self.certified_regular),
+            "min_det_j": float(self.min_det_j),
+            "min_scaled_jacobian": float(self.min_scaled_jacobian),
+            "mean_scaled_jacobian": float(self.mean_scaled_jacobian),
+            "negative_jacobian_area_fraction": float(self.negative_jacobian_area_fraction),
+            "orthogonality": float(self.orthogonality),
+            "skewness": float(self.skewness),
+            "eccentricity": float(self.eccentricity),
+            "uncertified_cells": int(self.uncertified_cells),
+        }
+        cert = self.certificate.to_dict()
+        d["proven_singular_cells"] = cert["proven_singular_cells"]
+        d["undecided_cells"] = cert["undecided_cells"]
+        d["uncertified_cell_list"] = cert["uncertified_cell_list"]
+        return d
+
+
+def assess(
+    spline: Any,
+    parameters: np.ndarray | None = None,
+    points: np.ndarray | None = None,
+    samples: int | None = None,
+    *,
+    order: tuple[int, int] | None = None,
+    max_subdivisions: int = 4,
+    rtol: float = CERTIFICATE_RTOL,
+    box: str = "axis",
+) -> QualityReport:
+    """Every quality measure of a planar map in one report.
+
+    Args:
+        spline: the map.
+        parameters, points: boundary samples (t_i, b_i) for the boundary error; both or neither.
+        samples: dense sample points per direction per leaf cell (default 2 (p + 1)).
+        order: Gauss nodes per direction per leaf cell for the area fraction and the functionals
+            (default 2p + 2, 2q + 2).
+        max_subdivisions, rtol: certificate settings, see :func:`certify_regularity`.
+        box: the box whose diagonal the boundary error is relative to, see :func:`boundary_error`.
+
+    Returns:
+        A :class:`QualityReport` (``to_dict()`` for JSON).
+    """
+    if (parameters is None) != (points is None):
+        raise ThbcadError("assess: give both parameters and points for the boundary error, or neither.")
+    be = boundary_error(spline, parameters, points, box) if parameters is not None else None
+    dense = sample_jacobian(spline, samples)
+    quad = _quadrature_values(spline, order, second=True)
+    f = _functionals_from(quad)
+    cert = certify_regularity(spline, max_subdivisions=max_subdivisions, rtol=rtol)
+
+    det, w = quad["det"], quad["w"]
+    sj = _scaled_jacobian(det, quad["su"], quad["sv"])
+    min_det = min(dense.min_det_j, float(det.min()), cert.min_sample)
+    regular = dense.regular and bool(np.all(det > 0)) and cert.min_sample > 0
+    return QualityReport(
+        boundary_error=None if be is None else be["relative"],
+        boundary_error_absolute=None if be is None else be["absolute"],
+        boundary_error_argmax=None if be is None else be["argmax"],
+        regular=bool(regular),
+        certified_regular=cert.certified_regular,
+        min_det_j=min_det,
+        min_scaled_jacobian=min(dense.min_scaled_jacobian, float(sj.min())),
+        mean_scaled_jacobian=float(w @ sj / w.sum()),
+        negative_jacobian_area_fraction=float(w[det <= 0].sum() / w.sum()),
+        orthogonality=f["orthogonality"],
+        skewness=f["skewness"],
+        eccentricity=f["eccentricity"],
+        uncertified_cells=cert.num_uncertified,
+        certificate=cert,
+        samples=dense,
+    )

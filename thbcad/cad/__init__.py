@@ -1,0 +1,54 @@
+"""CAD faces in: build123d / CadQuery / OCP faces and STEP or BREP files -> planar boundary polygons.
+
+This package is the only part of thbcad that imports OCP (and, only when handed one of their objects, it relies
+on build123d or CadQuery objects through duck typing: it never imports ``cadquery`` or ``build123d`` itself).
+All OCP imports happen inside the functions, so ``import thbcad.cad`` is cheap.
+
+Main entry points (see :mod:`thbcad.cad.faces` and :mod:`thbcad.cad.step_io`):
+
+- :func:`face_boundary` -- one planar, simply connected face -> :class:`FaceBoundary` (2-D samples of the outer
+  wire in the face's plane frame, four parameter corners, corner candidates, per-point edge index);
+- :func:`read_faces` -- faces of a STEP/BREP file (or of any shape) with a selection ("all", "planar",
+  "largest", indices) as :class:`FaceRef` objects;
+- :func:`face_boundaries` -- many faces at once, each giving a :class:`FaceBoundary` or a :class:`FaceFailure`;
+- :func:`describe_faces` -- the table behind ``thbcad info``.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_LAZY = {
+    "PlaneFrame": "thbcad.cad.faces",
+    "FaceBoundary": "thbcad.cad.faces",
+    "CornerCandidate": "thbcad.cad.faces",
+    "EdgeInfo": "thbcad.cad.faces",
+    "FaceFailure": "thbcad.cad.faces",
+    "as_face": "thbcad.cad.faces",
+    "faces_of": "thbcad.cad.faces",
+    "is_planar": "thbcad.cad.faces",
+    "plane_frame": "thbcad.cad.faces",
+    "face_boundary": "thbcad.cad.faces",
+    "count_holes": "thbcad.cad.faces",
+    "face_area": "thbcad.cad.faces",
+    "FaceRef": "thbcad.cad.step_io",
+    "read_shape": "thbcad.cad.step_io",
+    "read_faces": "thbcad.cad.step_io",
+    "face_boundaries": "thbcad.cad.step_io",
+    "describe_faces": "thbcad.cad.step_io",
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str):
+    module_name = _LAZY.get(name)
+    if module_name is None:
+        raise AttributeError(f"module 'thbcad.cad' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module_name), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,1 @@
+"""Parameterization methods (linear, nonlinear, indirect/BEM)."""

@@ -122,11 +122,16 @@ def _box_diagonal(points: np.ndarray, box: str) -> float:
     if box == "oriented":
         import shapely
 
-        rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(points))
+        # centre and normalise first: GEOS loses digits on far-off or huge coordinates
+        size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+        if not np.isfinite(size) or size == 0.0:
+            return size
+        local = (points - points.mean(axis=0)) / size
+        rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(local))
         xy = np.asarray(rect.exterior.coords) if rect.geom_type == "Polygon" else np.asarray(rect.coords)
         if xy.shape[0] < 2:
             return 0.0
-        return float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
+        return size * float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
     raise SpaceError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
 
 
@@ -474,15 +479,24 @@ def _quadrature_values(spline: Any, order: tuple[int, int] | None, second: bool)
     _, bounds = _leaf_cells(space)
     order = _default_order(tuple(int(d) for d in space.degree)) if order is None else order
     uv, w = _gauss_rule(bounds, order)
-    su, sv = _first_derivatives(spline, uv)
+    p, q = (int(d) for d in space.degree)
+    orders = [(1, 0), (0, 1)]
+    if second:
+        # a second derivative beyond the degree is zero (not asked of the space, which may refuse it)
+        orders += [o for o, ok in (((2, 0), p >= 2), ((0, 2), q >= 2)) if ok]
+    if hasattr(spline, "derivatives"):  # THBSpline: one basis evaluation for all orders
+        vals = dict(zip(orders, (np.asarray(a, dtype=float) for a in spline.derivatives(uv, orders))))
+    else:
+        vals = {o: np.asarray(spline.evaluate(uv, *o), dtype=float) for o in orders}
+    su, sv = vals[(1, 0)], vals[(0, 1)]
+    if su.ndim != 2 or su.shape[1] != 2:
+        raise SpaceError(f"quality measures need a planar map with 2 coordinates; got {su.shape[1:]} per point.")
     det = _det(su, sv)
     out = {"uv": uv, "w": w, "su": su, "sv": sv, "det": det}
     if second:
-        # a second derivative beyond the degree is zero (not asked of the space, which may refuse it)
-        p, q = (int(d) for d in space.degree)
         zero = np.zeros_like(su)
-        out["suu"] = np.asarray(spline.evaluate(uv, 2, 0), dtype=float) if p >= 2 else zero
-        out["svv"] = np.asarray(spline.evaluate(uv, 0, 2), dtype=float) if q >= 2 else zero
+        out["suu"] = vals.get((2, 0), zero)
+        out["svv"] = vals.get((0, 2), zero)
     return out
 
 

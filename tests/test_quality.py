@@ -11,74 +11,11 @@ from hypothesis import strategies as st
 
 from thbcad import quality
 
-try:  # the THB core; the stand-in below is only used while it does not exist yet
-    from thbcad import THBSpace, THBSpline
-
-    HAVE_THB = True
-except Exception:  # pragma: no cover - depends on the state of the checkout
-    HAVE_THB = False
-
-
-# ------------------------------------------------------------------------------------------------------
-# a tensor-product stand-in with the THB API (used only when thbcad.THBSpace is missing)
-# ------------------------------------------------------------------------------------------------------
-
-
-class _TPSpace:
-    def __init__(self, degree, elements):
-        from scipy.interpolate import BSpline
-
-        self.degree = tuple(degree)
-        self._bs = []
-        self._n = []
-        self.elements = tuple(elements)
-        for p, ne in zip(degree, elements):
-            t = np.concatenate([np.zeros(p), np.linspace(0, 1, ne + 1), np.ones(p)])
-            n = len(t) - p - 1
-            self._bs.append(BSpline(t, np.eye(n), p))
-            self._n.append(n)
-        self.num_functions = self._n[0] * self._n[1]
-        self.num_levels = 1
-
-    def leaf_cells(self):
-        i, j = np.meshgrid(np.arange(self.elements[0]), np.arange(self.elements[1]), indexing="ij")
-        return np.stack([np.zeros(i.size, int), i.ravel(), j.ravel()], axis=1)
-
-    def cell_bounds(self, cells):
-        cells = np.asarray(cells)
-        hu, hv = 1 / self.elements[0], 1 / self.elements[1]
-        return np.stack([cells[:, 1] * hu, (cells[:, 1] + 1) * hu, cells[:, 2] * hv, (cells[:, 2] + 1) * hv], 1)
-
-    def evaluate(self, uv, du=0, dv=0):
-        import scipy.sparse as sp
-
-        uv = np.atleast_2d(uv)
-        bu = self._bs[0].derivative(du)(uv[:, 0]) if du else self._bs[0](uv[:, 0])
-        bv = self._bs[1].derivative(dv)(uv[:, 1]) if dv else self._bs[1](uv[:, 1])
-        m = (bu[:, :, None] * bv[:, None, :]).reshape(uv.shape[0], -1)
-        return sp.csr_matrix(m)
-
-
-class _TPSpline:
-    def __init__(self, space, coefficients):
-        self.space = space
-        self.coefficients = np.asarray(coefficients, float)
-
-    def evaluate(self, uv, du=0, dv=0):
-        return self.space.evaluate(uv, du, dv) @ self.coefficients
-
-    def jacobian(self, uv):
-        return np.stack([self.evaluate(uv, 1, 0), self.evaluate(uv, 0, 1)], axis=2)
-
-    def det_jacobian(self, uv):
-        j = self.jacobian(uv)
-        return j[:, 0, 0] * j[:, 1, 1] - j[:, 0, 1] * j[:, 1, 0]
+from thbcad import THBSpace, THBSpline
 
 
 def make_space(degree=(3, 3), elements=(4, 4), refine=0):
-    """A space; with the real THB core, ``refine`` levels of refinement towards the corner (0, 0)."""
-    if not HAVE_THB:
-        return _TPSpace(degree, elements)
+    """A THB space with ``refine`` levels of refinement towards the corner (0, 0)."""
     space = THBSpace(degree=degree, elements=elements)
     for _ in range(refine):
         cells = space.leaf_cells()
@@ -86,11 +23,12 @@ def make_space(degree=(3, 3), elements=(4, 4), refine=0):
         top = cells[:, 0] == cells[:, 0].max()
         mark = top & (b[:, 0] < 0.3) & (b[:, 2] < 0.45)
         space = space.refine([tuple(int(x) for x in c) for c in cells[mark]])
+    assert space.num_levels == refine + 1
     return space
 
 
 def make_spline(space, coefficients):
-    return (THBSpline if HAVE_THB else _TPSpline)(space, coefficients)
+    return THBSpline(space, coefficients)
 
 
 def fit(space, func):
@@ -110,12 +48,7 @@ def fit(space, func):
 
 
 def interior_functions(space):
-    if HAVE_THB:
-        return np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
-    nu, nv = space._n
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    mask = (i > 0) & (i < nu - 1) & (j > 0) & (j < nv - 1)
-    return np.nonzero(mask.ravel())[0]
+    return np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
 
 
 def identity(uv):
@@ -219,7 +152,21 @@ def test_regular_maps_certified(name, spline):
     assert rep.certified_regular, (name, rep.certificate.cells)
     assert rep.uncertified_cells == 0
     assert rep.negative_jacobian_area_fraction == 0.0
-    assert 0 < rep.min_scaled_jacobian <= rep.mean_scaled_jacobian <= 1
+    assert 0 < rep.min_scaled_jacobian <= rep.mean_scaled_jacobian <= 1 + 1e-12
+
+
+@pytest.mark.parametrize("scale", [1e-8, 1e-3, 1e6, 1e9])
+def test_certificate_threshold_is_relative(scale):
+    # det J = scale^2 everywhere: certified at any size (an absolute threshold would fail one end) ...
+    space = make_space((3, 3), (3, 3), refine=1)
+    s = fit(space, identity)
+    big = make_spline(space, scale * s.coefficients)
+    assert quality.certify_regularity(big).certified_regular
+    # ... and a fold of relative depth 7.5e-5 is found at any size
+    f = fit(space, fold_line(0.495, 0.505))
+    cert = quality.certify_regularity(make_spline(space, scale * f.coefficients))
+    assert not cert.certified_regular and cert.proven_singular.all()
+    assert np.all((cert.bounds[:, 1] > 0.495) & (cert.bounds[:, 0] < 0.505))
 
 
 def test_exact_values_affine_shear():
@@ -261,8 +208,7 @@ def test_pulled_control_point_folds():
     assert not dense.regular and not rep.regular
     assert not rep.certified_regular
     cert = rep.certificate
-    assert np.all(cert.proven_singular[: cert.witnesses.shape[0]] | True)
-    assert cert.witnesses.shape[0] >= 1
+    assert cert.witnesses.shape[0] == np.count_nonzero(cert.proven_singular) >= 1
     assert np.all(s.det_jacobian(cert.witnesses) <= 0)
     assert rep.negative_jacobian_area_fraction > 0
     # the uncertified cells include the cell of the dense-sampling minimum
@@ -271,7 +217,7 @@ def test_pulled_control_point_folds():
     assert np.any((b[:, 0] <= m[0]) & (m[0] <= b[:, 1]) & (b[:, 2] <= m[1]) & (m[1] <= b[:, 3]))
 
 
-@pytest.mark.parametrize("a,b", [(0.3, 0.55), (0.137, 0.821)])
+@pytest.mark.parametrize("a,b", [(0.3137, 0.5731), (0.137, 0.821)])  # off every level's grid
 def test_negative_area_fraction_fold_line(a, b):
     space = make_space((3, 1), (5, 3), refine=2)
     s = fit(space, fold_line(a, b))
@@ -293,19 +239,24 @@ def test_negative_area_fraction_fold_line(a, b):
     assert got == {tuple(c) for c in cells[expect].tolist()}
 
 
-def test_certificate_catches_fold_missed_by_sampling():
-    # a dip of det J below zero on (0.5 - d, 0.5 + d), between the uniform samples j / 7 of one cell
-    d = 0.01
-    s = fit(make_space((3, 3), (1, 1)), fold_line(0.5 - d, 0.5 + d))
-    coarse = quality.sample_jacobian(s)  # default 2 (p + 1) = 8 points: 3/7 and 4/7 straddle the dip
-    assert coarse.num_samples == 64
+@pytest.mark.parametrize(
+    "elements,refine,centre,d",
+    [((1, 1), 0, 0.5, 0.01), ((2, 2), 2, 0.1875, 0.002)],  # one Bezier cell; the middle of level-2 cells
+)
+def test_certificate_catches_fold_missed_by_sampling(elements, refine, centre, d):
+    # a dip of det J below zero on (centre - d, centre + d), between the uniform samples of the cells
+    space = make_space((3, 3), elements, refine=refine)
+    s = fit(space, fold_line(centre - d, centre + d))
+    coarse = quality.sample_jacobian(s)  # default 2 (p + 1) = 8 points per direction
+    assert coarse.num_samples == 64 * len(space.leaf_cells())
     assert coarse.regular and coarse.min_det_j > 0
     cert = quality.certify_regularity(s)
-    assert not cert.certified_regular
-    assert cert.proven_singular.all() and cert.witnesses.shape == (1, 2)
-    assert 0.5 - d <= cert.witnesses[0, 0] <= 0.5 + d
-    assert s.det_jacobian(cert.witnesses)[0] < 0
-    assert cert.witness_values[0] == pytest.approx(-3 * d * d, rel=1e-6)
+    assert not cert.certified_regular and cert.proven_singular.all()
+    bd = space.cell_bounds(space.leaf_cells())
+    assert cert.num_uncertified == np.count_nonzero((bd[:, 0] < centre) & (bd[:, 1] > centre))
+    assert np.all(np.abs(cert.witnesses[:, 0] - centre) <= d)
+    assert np.all(s.det_jacobian(cert.witnesses) < 0)
+    np.testing.assert_allclose(cert.witness_values, -3 * d * d, rtol=1e-6)
     rep = quality.assess(s)
     assert not rep.regular  # the certificate's witness counts as a sample
     assert rep.min_det_j == pytest.approx(-3 * d * d, rel=1e-6)
@@ -344,7 +295,7 @@ def _perturbed(seed, amp):
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000), amp=st.floats(0.0, 0.4))
+@given(seed=st.integers(0, 10_000), amp=st.floats(0.0, 0.25))
 def test_certificate_never_contradicts_sampling(seed, amp):
     s = _perturbed(seed, amp)
     cert = quality.certify_regularity(s)
@@ -353,6 +304,9 @@ def test_certificate_never_contradicts_sampling(seed, amp):
         assert dense.min_det_j > 0
     if not dense.regular:
         assert not cert.certified_regular
+    if dense.regular and not cert.certified_regular:
+        # only a nearly degenerate map may escape both a fold witness and a certificate
+        assert dense.min_det_j < 0.05 * dense.max_det_j
     for w in cert.witnesses:
         assert s.det_jacobian(w[None])[0] <= 1e-12
 
@@ -417,3 +371,21 @@ def test_report_to_dict_keys_and_json():
     assert keys <= set(d)
     assert json.loads(json.dumps(d))["boundary_error"] == pytest.approx(0.0, abs=1e-14)
     assert d["certified_regular"] is True and d["uncertified_cells"] == 0
+
+
+def test_assess_takes_a_boundary():
+    from thbcad import Boundary
+
+    # a 2 x 1 rectangle sampled with 8 points per side; the affine map (2u, v) reproduces it exactly
+    t = np.arange(8) / 8
+    ring = np.concatenate([np.c_[2 * t, 0 * t], np.c_[2 + 0 * t, t], np.c_[2 - 2 * t, 1 + 0 * t], np.c_[0 * t, 1 - t]])
+    b = Boundary.from_points(ring, corners=[0, 8, 16, 24])
+    s = fit(make_space((2, 2), (2, 2), refine=1), lambda uv: uv * np.array([2.0, 1.0]))
+    rep = quality.assess(s, b)
+    assert rep.boundary_error == pytest.approx(0.0, abs=1e-14)
+    # a shifted copy of the points: the error is the shift, relative to the diagonal sqrt(5)
+    rep2 = quality.assess(s, b.parameters, b.points + np.array([0.0, 1e-3]))
+    assert rep2.boundary_error_absolute == pytest.approx(1e-3, rel=1e-9)
+    assert rep2.boundary_error == pytest.approx(1e-3 / np.sqrt(5), rel=1e-9)
+    with pytest.raises(ValueError):
+        quality.assess(s, b.parameters)

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SpaceError, ThbcadError
+from .errors import BoundaryError, SpaceError
 
 __all__ = [
     "QualityReport",
@@ -132,7 +132,7 @@ def _box_diagonal(points: np.ndarray, box: str) -> float:
         if xy.shape[0] < 2:
             return 0.0
         return size * float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
-    raise SpaceError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
+    raise BoundaryError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
 
 
 def boundary_error(
@@ -154,18 +154,18 @@ def boundary_error(
         box diagonal, and the index of the worst sample.
 
     Raises:
-        ThbcadError (a ValueError subclass): shapes do not match, or the points have a zero bounding box.
+        BoundaryError: shapes do not match, or the points have a zero bounding box.
     """
     t = np.asarray(parameters, dtype=float)
     b = np.asarray(points, dtype=float)
     if t.ndim != 2 or t.shape[1] != 2 or b.ndim != 2 or t.shape[0] != b.shape[0] or t.shape[0] == 0:
-        raise SpaceError(
+        raise BoundaryError(
             f"boundary_error needs parameters (n, 2) and points (n, d) with the same n >= 1; got "
             f"{t.shape} and {b.shape}."
         )
     diag = _box_diagonal(b, box)
     if not np.isfinite(diag) or diag == 0.0:
-        raise SpaceError("boundary_error: the input points have a zero (or non-finite) bounding box.")
+        raise BoundaryError("boundary_error: the input points have a zero (or non-finite) bounding box.")
     s = np.asarray(spline.evaluate(t), dtype=float)
     err = np.linalg.norm(s - b, axis=1)
     k = int(np.argmax(err))
@@ -607,7 +607,8 @@ def assess(
 
     Args:
         spline: the map.
-        parameters, points: boundary samples (t_i, b_i) for the boundary error; both or neither.
+        parameters, points: boundary samples (t_i, b_i) for the boundary error; both or neither.  A
+            :class:`thbcad.Boundary` may be passed as ``parameters`` alone (its ``parameters`` and ``points``).
         samples: dense sample points per direction per leaf cell (default 2 (p + 1)).
         order: Gauss nodes per direction per leaf cell for the area fraction and the functionals
             (default 2p + 2, 2q + 2).
@@ -617,8 +618,10 @@ def assess(
     Returns:
         A :class:`QualityReport` (``to_dict()`` for JSON).
     """
+    if points is None and hasattr(parameters, "parameters") and hasattr(parameters, "points"):
+        parameters, points = parameters.parameters, parameters.points  # a thbcad.Boundary
     if (parameters is None) != (points is None):
-        raise ThbcadError("assess: give both parameters and points for the boundary error, or neither.")
+        raise BoundaryError("assess: give both parameters and points for the boundary error, or neither.")
     be = boundary_error(spline, parameters, points, box) if parameters is not None else None
     dense = sample_jacobian(spline, samples)
     quad = _quadrature_values(spline, order, second=True)

@@ -116,7 +116,7 @@ class LaplaceBEM:
     dirichlet : :class:`PeriodicSpline` f(u) (any number of components) over the same space as ``boundary``.
     flux_space : "discontinuous" (default: g may jump at corners) or "C0" (g continuous, corners collocated
         with alpha = interior angle / (2 pi)).
-    quad_order : Gauss points per panel (default max(8, p + 4)).
+    quad_order : Gauss points per panel (default max(6, p + 4)).
     near_factor : a point closer than ``near_factor`` panel lengths to a panel gets the graded quadrature.
 
     After construction ``solve()`` has been run: ``flux(u)`` gives g = dh/dn at boundary parameters and
@@ -140,7 +140,7 @@ class LaplaceBEM:
         self.degree = p
         self.flux_space_kind = flux_space
         self.near_factor = float(near_factor)
-        self.quad_order = int(quad_order or max(8, p + 4))
+        self.quad_order = int(quad_order or max(6, p + 4))
         self.corners = _space_corners(space)
         # ---- internal scaling (bounding-box diagonal 1)
         uu = space.a[:, None] + np.linspace(0, 1, 9)[None, :] * space.h[:, None]
@@ -423,6 +423,7 @@ class LaplaceBEM:
         self.A, self.B = A, B
         self.flux_coefficients = c  # flux of the scaled problem
         self._g = PeriodicSpline(self.space_g, c)
+        self._tree = None
         self._gq = np.einsum("eqa,ead->eqd", self._Bg, c[self.space_g.idx]) * self._jw[..., None]
         self._fq = np.einsum("eqa,ead->eqd", self._Bf, self.dirichlet.coefficients[self.space_f.idx]) \
             * self._jw[..., None]
@@ -437,14 +438,27 @@ class LaplaceBEM:
         return self._g(u) * self._scale
 
     # ------------------------------------------------------------------ representation formula
-    def evaluate(self, points: np.ndarray) -> np.ndarray:
+    def evaluate(self, points: np.ndarray, method: str = "auto") -> np.ndarray:
         """h at interior points by the representation formula (7) with alpha = 1: (m, components).
 
-        Far panels use the panel Gauss rule; panels within ``near_factor`` panel lengths of a point use the
-        graded (nearly singular) rule.  Work is chunked over points (bounded memory).  Points outside the
-        domain give meaningless values; points on the boundary are not supported.
+        Panels within ``near_factor`` panel lengths of a point use the graded (nearly singular) rule, all
+        others the panel Gauss rule.  ``method="direct"`` sums over all quadrature points (chunked over
+        points, O(m n)); ``method="tree"`` groups far panels in a binary tree of contiguous panel ranges with
+        Laurent expansions of the complex kernels (``log(y - z)`` and ``1 / (z - y)``), O(m log n);
+        ``"auto"`` takes the tree when m n is large.  Points outside the domain give meaningless values;
+        points exactly on the boundary are not supported.
         """
         Y = (np.asarray(points, float).reshape(-1, 2) - self._x0) * self._scale
+        E, Q = self._jw.shape
+        if method == "auto":
+            method = "tree" if Y.shape[0] * E * Q > 4 * _CHUNK_ENTRIES and E >= 16 else "direct"
+        if method == "direct":
+            return self._evaluate_direct(Y)
+        if method == "tree":
+            return self._evaluate_tree(Y)
+        raise ParameterizationError(f"method must be 'auto', 'direct' or 'tree', got {method!r}")
+
+    def _evaluate_direct(self, Y: np.ndarray) -> np.ndarray:
         m = Y.shape[0]
         E, Q = self._jw.shape
         ncomp = self._gq.shape[-1]
@@ -458,10 +472,108 @@ class LaplaceBEM:
             out[r0:r1] = G.reshape(r1 - r0, -1) @ gq - Dn.reshape(r1 - r0, -1) @ fq
             kk, ee = np.nonzero(near)
             if kk.size:
-                SG, SD = self._near_integrals(Y[r0:r1][kk], ee)
-                cg = self.flux_coefficients[self.space_g.idx[ee]]
-                cf = self.dirichlet.coefficients[self.space_f.idx[ee]]
-                np.add.at(out, r0 + kk, np.einsum("ka,kad->kd", SG, cg) - np.einsum("ka,kad->kd", SD, cf))
+                out += self._near_contrib(Y[r0:r1][kk], ee, r0 + kk, m)
+        return out
+
+    def _near_contrib(self, y: np.ndarray, e: np.ndarray, target: np.ndarray, m: int) -> np.ndarray:
+        """Graded-quadrature contributions of panels e to h at points y, summed per target index."""
+        SG, SD = self._near_integrals(y, e)
+        cg = self.flux_coefficients[self.space_g.idx[e]]
+        cf = self.dirichlet.coefficients[self.space_f.idx[e]]
+        val = np.einsum("ka,kad->kd", SG, cg) - np.einsum("ka,kad->kd", SD, cf)
+        return np.stack([np.bincount(target, weights=val[:, d], minlength=m) for d in range(val.shape[1])], axis=1)
+
+    # ---- tree code
+    _TREE_TERMS = 24
+    _TREE_THETA = 0.45
+    _TREE_LEAF = 4
+
+    def _build_tree(self) -> None:
+        E, Q = self._jw.shape
+        P = self._TREE_TERMS
+        z = self._xq[..., 0] + 1j * self._xq[..., 1]  # (E, Q)
+        tau = (-self._nq[..., 1] + 1j * self._nq[..., 0])  # unit tangent (n = -i tau)
+        q = self._gq  # (E, Q, d) real charges g ds
+        mu = self._fq * tau[..., None]  # f ds tau
+        depth = max(0, int(np.floor(np.log2(E / self._TREE_LEAF))))
+        levels = []
+        for lev in range(depth + 1):
+            b = np.round(np.linspace(0, E, 2 ** lev + 1)).astype(int)
+            lo, hi = b[:-1], b[1:]
+            # per-node sums via cumulative sums over panels
+            zc = np.add.reduceat(z.sum(axis=1), lo) / ((hi - lo) * Q)
+            owner = np.repeat(np.arange(lo.size), hi - lo)  # node of each panel
+            dz = z - zc[owner][:, None]  # (E, Q)
+            R = np.zeros(lo.size)
+            np.maximum.at(R, owner, np.abs(dz).max(axis=1))
+            C = np.zeros((lo.size, P + 1, q.shape[-1]), complex)
+            pw = np.ones_like(dz)
+            for k in range(1, P + 1):
+                # b_k uses (z - c)^(k-1), a_k uses (z - c)^k / k
+                bk = np.einsum("eq,eqd->ed", pw, mu)
+                pw = pw * dz
+                ak = np.einsum("eq,eqd->ed", pw, q) / k
+                C[:, k] = np.add.reduceat(ak + 1j * bk, lo, axis=0)
+            C[:, 0] = np.add.reduceat(q.sum(axis=1), lo, axis=0)
+            levels.append((lo, hi, zc, R, np.ascontiguousarray(C.transpose(1, 0, 2))))
+        self._tree = levels
+
+    def _evaluate_tree(self, Y: np.ndarray) -> np.ndarray:
+        if getattr(self, "_tree", None) is None:
+            self._build_tree()
+        m = Y.shape[0]
+        ncomp = self._gq.shape[-1]
+        out = np.zeros((m, ncomp))
+        y = Y[:, 0] + 1j * Y[:, 1]
+        pi = np.arange(m)
+        node = np.zeros(m, int)
+        P = self._TREE_TERMS
+        for lev, (lo, hi, zc, R, C) in enumerate(self._tree):
+            if pi.size == 0:
+                break
+            diff = y[pi] - zc[node]
+            ok = np.abs(diff) * self._TREE_THETA > R[node]
+            if np.any(ok):
+                pa, na = pi[ok], node[ok]
+                w = 1.0 / diff[ok]
+                S = np.zeros((pa.size, ncomp), complex)
+                for k in range(P, 0, -1):
+                    S = (S + C[k][na]) * w[:, None]
+                val = (-np.log(np.abs(diff[ok]))[:, None] * C[0][na].real + S.real) / _TWO_PI
+                for d in range(ncomp):
+                    out[:, d] += np.bincount(pa, weights=val[:, d], minlength=m)
+            pi, node = pi[~ok], node[~ok]
+            if lev + 1 < len(self._tree):
+                pi = np.repeat(pi, 2)
+                node = 2 * np.repeat(node, 2) + np.tile([0, 1], node.size)
+        if pi.size:
+            lo, hi = self._tree[-1][0], self._tree[-1][1]
+            cnt = hi[node] - lo[node]
+            pp = np.repeat(pi, cnt)
+            ee = np.repeat(lo[node] - np.cumsum(cnt) + cnt, cnt) + np.arange(cnt.sum())
+            out += self._direct_pairs(Y, pp, ee, m)
+        return out
+
+    def _direct_pairs(self, Y: np.ndarray, pp: np.ndarray, ee: np.ndarray, m: int) -> np.ndarray:
+        """Contributions of single panels ee to points pp (Gauss rule, or graded rule when near)."""
+        ncomp = self._gq.shape[-1]
+        out = np.zeros((m, ncomp))
+        step = max(1, _CHUNK_ENTRIES // self._jw.shape[1])
+        for s0 in range(0, pp.size, step):
+            p_, e_ = pp[s0:s0 + step], ee[s0:s0 + step]
+            dx = self._xq[e_, :, 0] - Y[p_, 0][:, None]
+            dy = self._xq[e_, :, 1] - Y[p_, 1][:, None]
+            r2 = dx * dx + dy * dy
+            near = r2.min(axis=1) < (self.near_factor * self._panel_len[e_]) ** 2
+            r2[near] = 1.0
+            G = -np.log(r2) / (2 * _TWO_PI)
+            Dn = -(dx * self._nq[e_, :, 0] + dy * self._nq[e_, :, 1]) / r2 / _TWO_PI
+            val = np.einsum("kq,kqd->kd", G, self._gq[e_]) - np.einsum("kq,kqd->kd", Dn, self._fq[e_])
+            val[near] = 0.0
+            for d in range(ncomp):
+                out[:, d] += np.bincount(p_, weights=val[:, d], minlength=m)
+            if np.any(near):
+                out += self._near_contrib(Y[p_[near]], e_[near], p_[near], m)
         return out
 
 

@@ -9,10 +9,12 @@ the restriction of its ``degree + 1`` non-vanishing B-splines as polynomials in 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.interpolate import BSpline
 
 from ..errors import SpaceError
@@ -192,15 +194,22 @@ def fit_periodic(space: PeriodicSplineSpace, u: np.ndarray, values: np.ndarray,
             free[j] = False
         Y = Y - M[:, ~free] @ c[~free]
     Mf = M[:, free]
-    N = (Mf.T @ Mf).toarray()
+    N = (Mf.T @ Mf).tocsc()
     rhs = Mf.T @ Y
+    diag = N.diagonal()
+    if diag.size and np.min(diag) <= 1e-12 * np.max(diag):
+        raise SpaceError("boundary spline fit is singular: some B-spline has no samples in its support; "
+                         "use fewer elements or more boundary points")
     try:
-        L = np.linalg.cholesky(N)
-    except np.linalg.LinAlgError as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", spla.MatrixRankWarning)
+            sol = spla.spsolve(N, rhs)
+    except spla.MatrixRankWarning as exc:
         raise SpaceError("boundary spline fit is singular: too few samples for the number of elements; "
                          "use fewer elements or more boundary points") from exc
-    if np.min(np.abs(np.diag(L))) ** 2 < 1e-13 * np.max(np.abs(np.diag(N))):
-        raise SpaceError("boundary spline fit is ill-conditioned: some elements hold no samples; "
+    sol = np.asarray(sol).reshape(-1, Y.shape[1])
+    if not np.all(np.isfinite(sol)) or np.linalg.norm(N @ sol - rhs) > 1e-8 * (np.linalg.norm(rhs) + 1e-300):
+        raise SpaceError("boundary spline fit is ill-conditioned: too few samples for the number of elements; "
                          "use fewer elements or more boundary points")
-    c[free] = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
+    c[free] = sol
     return PeriodicSpline(space, c)

@@ -53,7 +53,7 @@ __all__ = [
     "choose_corners",
 ]
 
-#: Default relative tolerances (fractions of the face's bounding-box diagonal).
+#: Default relative tolerances (fractions of the face size, :func:`face_size`: outer wire length / pi).
 DEFAULT_TOLERANCE = 1e-3  # chord deviation of the boundary samples
 DEFAULT_MAX_SPACING = 0.02  # longest sampled segment
 DEFAULT_PLANAR_TOLERANCE = 1e-6  # GeomLib_IsPlanarSurface tolerance
@@ -181,13 +181,17 @@ def face_area(face: Any) -> float:
 
 
 def face_size(face: Any) -> float:
-    """Diagonal of the face's bounding box (``BRepBndLib``, no triangulation); the unit of relative tolerances."""
-    from OCP.Bnd import Bnd_Box
-    from OCP.BRepBndLib import BRepBndLib
+    """Length scale of a face, the unit of all relative tolerances: the length of its outer wire over pi (the
+    diameter of a circle of the same perimeter).  Unlike a bounding box it does not change when the face moves,
+    so a face and a rotated copy are sampled alike."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.BRepTools import BRepTools
+    from OCP.GProp import GProp_GProps
 
-    box = Bnd_Box()
-    BRepBndLib.Add_s(face, box, False)
-    return float(box.CornerMin().Distance(box.CornerMax()))
+    wire = BRepTools.OuterWire_s(face)
+    props = GProp_GProps()
+    BRepGProp.LinearProperties_s(face if wire.IsNull() else wire, props)
+    return float(props.Mass()) / math.pi
 
 
 def _planarity(face: Any, rel_tol: float) -> Any:
@@ -623,12 +627,14 @@ class FaceBoundary:
 
     @property
     def corner_angles(self) -> np.ndarray:
-        """Interior angle (radians) at each chosen corner, from the candidate there (pi for a flat corner)."""
+        """Interior angle in degrees at each chosen corner (like ``Boundary.corner_angles``), from the strongest
+        candidate there: the tangent angle at a joint or kink, 180 minus the fillet share at a fillet point,
+        180 at a flat corner."""
         best = {}
         for c in self.candidates:
             if c.index not in best or abs(c.turning) > abs(best[c.index].turning):
                 best[c.index] = c
-        return np.array([best[i].interior if i in best else math.pi for i in self.corners])
+        return np.array([best[i].interior_deg if i in best else 180.0 for i in self.corners])
 
     def to_boundary(self, **kwargs: Any) -> Any:
         """``thbcad.boundary.Boundary.from_points(points, corners=corners, **kwargs)``."""
@@ -691,7 +697,7 @@ def face_boundary(face: Any, corners: Sequence[Any] | None = None, tolerance: fl
     face: anything :func:`as_face` accepts.  corners: None (automatic, :func:`choose_corners`) or four entries,
     each an int k (the vertex where outer-wire edge k starts, walk order), a 3-D point, or a 2-D point in the
     frame; points snap to the nearest sample (refused if farther than 1% of the face size).  tolerance: chord
-    deviation relative to the face size (bounding-box diagonal); max_spacing: longest segment relative to the
+    deviation relative to the face size (:func:`face_size`); max_spacing: longest segment relative to the
     size; max_turn_deg: largest tangent turn per segment; min_corner_deg: the least turning (180 minus the
     interior angle) that makes a corner candidate eligible.
 

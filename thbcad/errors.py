@@ -1,0 +1,31 @@
+"""Typed errors of thbcad: every error a user can cause derives from :class:`ThbcadError`.
+
+Each message says what was wrong with the input and what to do about it; the command line prints the message
+(no traceback) and exits with status 2.
+"""
+
+from __future__ import annotations
+
+
+class ThbcadError(Exception):
+    """Base class of every error thbcad raises on purpose."""
+
+
+class SpaceError(ThbcadError, ValueError):
+    """A spline space was asked for with invalid data (degree, knots, cells, evaluation points)."""
+
+
+class FormatError(ThbcadError, ValueError):
+    """A file could not be read: unknown type, malformed XML/JSON, missing fields."""
+
+
+class BoundaryError(ThbcadError, ValueError):
+    """A boundary cannot be parameterized as given (too few points, self-intersection, bad corners...)."""
+
+
+class UnsupportedFaceError(ThbcadError, ValueError):
+    """A CAD face cannot be turned into one patch (holes, not planar)."""
+
+
+class ParameterizationError(ThbcadError, RuntimeError):
+    """A parameterization method could not produce a result."""

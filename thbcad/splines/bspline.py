@@ -1,0 +1,219 @@
+"""One-dimensional B-splines on an open knot vector and its dyadic refinements.
+
+Level 0 is the knot vector the user gives; level l splits every non-empty knot span of level 0 into 2**l equal
+spans (new knots simple, the original interior knots keep their multiplicity). ``KnotLevels`` computes, for any
+level, the knots, the span of a parameter, the non-zero basis functions and their derivatives
+(de Boor-Cox recurrence, Piegl & Tiller, *The NURBS Book*, algorithm A2.3) and the two-scale relation between
+consecutive levels (the Oslo algorithm: Lyche & Morken, *Spline Methods*, section 4.2).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import SpaceError
+
+MAX_DEGREE = 5
+
+
+def validate_open_knots(knots: np.ndarray, degree: int) -> np.ndarray:
+    """Check an open (clamped) knot vector on [0, 1] and return it as a float array.
+
+    Raises :class:`SpaceError` when the degree is outside 1..5, the knots are not finite and non-decreasing,
+    the end knots are not repeated ``degree + 1`` times, an interior knot is repeated more than ``degree``
+    times, or the knots do not span [0, 1].
+    """
+    if not isinstance(degree, (int, np.integer)) or not 1 <= degree <= MAX_DEGREE:
+        raise SpaceError(f"degree {degree!r} is out of range: use an integer from 1 to {MAX_DEGREE}")
+    t = np.asarray(knots, dtype=float).ravel()
+    if t.size < 2 * (degree + 1) or not np.all(np.isfinite(t)):
+        raise SpaceError(f"knot vector needs at least {2 * (degree + 1)} finite knots for degree {degree}")
+    if np.any(np.diff(t) < 0):
+        raise SpaceError("knot vector is not non-decreasing; sort the knots")
+    p = degree
+    if not (np.all(t[: p + 1] == t[0]) and np.all(t[-(p + 1):] == t[-1])):
+        raise SpaceError(f"knot vector is not open: repeat the first and last knot {p + 1} times (degree {p})")
+    if t[0] != 0.0 or t[-1] != 1.0:
+        raise SpaceError(f"knot vector spans [{t[0]}, {t[-1]}]; THB spaces live on [0, 1]: rescale the knots")
+    interior = t[p + 1 : -(p + 1)]
+    if interior.size:
+        _, counts = np.unique(interior, return_counts=True)
+        if counts.max() > p:
+            raise SpaceError(f"an interior knot is repeated {counts.max()} times; at most {p} keeps the basis continuous")
+    return t
+
+
+def basis_derivatives(knots: np.ndarray, degree: int, span_knot: np.ndarray, u: np.ndarray, nder: int) -> np.ndarray:
+    """Values and derivatives of the ``degree + 1`` B-splines that do not vanish on a knot span.
+
+    ``span_knot[n]`` is the knot index k with t_k <= u[n] < t_{k+1} (a non-empty span); the result ``D`` has
+    shape (nder + 1, len(u), degree + 1) and ``D[d, n, r]`` is the d-th derivative of B_{k-p+r} at u[n]
+    (The NURBS Book, algorithm A2.3, vectorised over points).
+    """
+    p = degree
+    n = u.shape[0]
+    ndu = np.empty((p + 1, p + 1, n))
+    ndu[0, 0] = 1.0
+    left = np.empty((p + 1, n))
+    right = np.empty((p + 1, n))
+    for j in range(1, p + 1):
+        left[j] = u - knots[span_knot + 1 - j]
+        right[j] = knots[span_knot + j] - u
+        saved = np.zeros(n)
+        for r in range(j):
+            ndu[j, r] = right[r + 1] + left[j - r]
+            temp = ndu[r, j - 1] / ndu[j, r]
+            ndu[r, j] = saved + right[r + 1] * temp
+            saved = left[j - r] * temp
+        ndu[j, j] = saved
+    ders = np.zeros((nder + 1, n, p + 1))
+    ders[0] = ndu[:, p].T
+    if nder == 0:
+        return ders
+    a = np.empty((2, p + 1, n))
+    for r in range(p + 1):
+        s1, s2 = 0, 1
+        a[0, 0] = 1.0
+        for k in range(1, nder + 1):
+            d = np.zeros(n)
+            rk, pk = r - k, p - k
+            if r >= k:
+                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
+                d += a[s2, 0] * ndu[rk, pk]
+            j1 = 1 if rk >= -1 else -rk
+            j2 = k - 1 if r - 1 <= pk else p - r
+            for j in range(j1, j2 + 1):
+                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
+                d += a[s2, j] * ndu[rk + j, pk]
+            if r <= pk:
+                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
+                d += a[s2, k] * ndu[r, pk]
+            ders[k, :, r] = d
+            s1, s2 = s2, s1
+    factor = p
+    for k in range(1, nder + 1):
+        ders[k] *= factor
+        factor *= p - k
+    return ders
+
+
+def knot_insertion_matrix(coarse: np.ndarray, fine: np.ndarray, degree: int) -> sp.csc_matrix:
+    """Matrix A with B_j[coarse] = sum_i A[i, j] B_i[fine] for knot vectors ``coarse`` contained in ``fine``.
+
+    Row i holds the discrete B-splines alpha_j(i) = R_1(tau_{i+1}) ... R_p(tau_{i+p}) (the Oslo algorithm,
+    Lyche & Morken, *Spline Methods*, Theorem 4.6), vectorised over all fine indices i.
+    """
+    p = degree
+    t, tau = coarse, fine
+    n_fine = tau.size - p - 1
+    i = np.arange(n_fine)
+    mu = np.searchsorted(t, tau[i], side="right") - 1
+    vec = np.ones((n_fine, 1))
+    for k in range(1, p + 1):
+        x = tau[i + k]
+        new = np.zeros((n_fine, k + 1))
+        for r in range(k):
+            j = mu - k + 1 + r
+            w = (x - t[j]) / (t[j + k] - t[j])
+            new[:, r] += vec[:, r] * (1.0 - w)
+            new[:, r + 1] += vec[:, r] * w
+        vec = new
+    cols = mu[:, None] - p + np.arange(p + 1)[None, :]
+    keep = vec != 0.0
+    rows = np.broadcast_to(i[:, None], cols.shape)
+    n_coarse = t.size - p - 1
+    return sp.csc_matrix((vec[keep], (rows[keep], cols[keep])), shape=(n_fine, n_coarse))
+
+
+class KnotLevels:
+    """The dyadic hierarchy of knot vectors of one parameter direction (see the module docstring)."""
+
+    def __init__(self, knots: np.ndarray, degree: int):
+        self.degree = int(degree)
+        self.base_knots = validate_open_knots(knots, degree)
+        breaks, mult = np.unique(self.base_knots, return_counts=True)
+        self._base_breaks = breaks
+        self._base_mult = mult
+        self.base_spans = breaks.size - 1
+        # lru_cache on bound methods: one cache per instance
+        self.breaks = lru_cache(maxsize=None)(self._breaks)
+        self.knots = lru_cache(maxsize=None)(self._knots)
+        self.span_knot_index = lru_cache(maxsize=None)(self._span_knot_index)
+        self.function_cells = lru_cache(maxsize=None)(self._function_cells)
+        self.subdivision = lru_cache(maxsize=None)(self._subdivision)
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, KnotLevels)
+            and self.degree == other.degree
+            and np.array_equal(self.base_knots, other.base_knots)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.degree, self.base_knots.tobytes()))
+
+    def num_spans(self, level: int) -> int:
+        """Number of non-empty knot spans (cells) at ``level``."""
+        return self.base_spans << level
+
+    def num_functions(self, level: int) -> int:
+        return self.knots(level).size - self.degree - 1
+
+    def _breaks(self, level: int) -> np.ndarray:
+        """Distinct knots of ``level``: a + (b - a) * k / 2**l on every level-0 span [a, b] (exact dyadics)."""
+        a = self._base_breaks[:-1, None]
+        b = self._base_breaks[1:, None]
+        frac = np.arange(1 << level, dtype=float)[None, :] / float(1 << level)
+        inner = (a + (b - a) * frac).ravel()
+        return np.append(inner, self._base_breaks[-1])
+
+    def _multiplicities(self, level: int) -> np.ndarray:
+        mult = np.ones(self.num_spans(level) + 1, dtype=np.int64)
+        mult[:: 1 << level] = self._base_mult
+        return mult
+
+    def _knots(self, level: int) -> np.ndarray:
+        return np.repeat(self.breaks(level), self._multiplicities(level))
+
+    def _span_knot_index(self, level: int) -> np.ndarray:
+        """For every cell i of ``level``, the knot index k with t_k = breaks[i] < t_{k+1}."""
+        return np.cumsum(self._multiplicities(level))[:-1] - 1
+
+    def _function_cells(self, level: int) -> tuple[np.ndarray, np.ndarray]:
+        """First and last cell (inclusive) of the support of every B-spline of ``level``."""
+        t = self.knots(level)
+        br = self.breaks(level)
+        p = self.degree
+        a = np.arange(self.num_functions(level))
+        first = np.searchsorted(br, t[a], side="left")
+        last = np.searchsorted(br, t[a + p + 1], side="left") - 1
+        return first, last
+
+    def locate(self, level: int, u: np.ndarray) -> np.ndarray:
+        """Cell index of every parameter (half-open spans [a, b), the last span closed at 1)."""
+        cells = np.searchsorted(self.breaks(level), u, side="right") - 1
+        return np.minimum(cells, self.num_spans(level) - 1)
+
+    def basis(self, level: int, u: np.ndarray, cells: np.ndarray, nder: int) -> tuple[np.ndarray, np.ndarray]:
+        """(first function index per point, derivatives array (nder+1, n, p+1)) on the given cells."""
+        k = self.span_knot_index(level)[cells]
+        return k - self.degree, basis_derivatives(self.knots(level), self.degree, k, u, nder)
+
+    def _subdivision(self, level: int) -> sp.csc_matrix:
+        """Two-scale matrix from ``level`` to ``level + 1`` (columns: coarse functions)."""
+        return knot_insertion_matrix(self.knots(level), self.knots(level + 1), self.degree)
+
+    def cells_of_functions(self, level: int, functions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        first, last = self.function_cells(level)
+        return first[functions], last[functions]
+
+
+def uniform_open_knots(elements: int, degree: int) -> np.ndarray:
+    """Open knot vector on [0, 1] with ``elements`` equal spans."""
+    if not isinstance(elements, (int, np.integer)) or elements < 1:
+        raise SpaceError(f"number of elements {elements!r} must be a positive integer")
+    inner = np.linspace(0.0, 1.0, int(elements) + 1)
+    return np.concatenate([np.zeros(degree), inner, np.ones(degree)])

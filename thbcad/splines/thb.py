@@ -1,0 +1,610 @@
+"""Truncated hierarchical B-splines (THB-splines) on [0, 1]^2.
+
+The space follows Giannelli, Juttler & Speleers (CAGD 29, 2012) and section 2 of Falini, Speh & Juttler
+(CAGD 2015): a tensor-product B-spline of level l is *active* when its support lies in Omega^l but not in
+Omega^{l+1} (Kraft's selection), and each active function is *truncated*: written in the level-(l+1) basis,
+the terms of level-(l+1) B-splines whose support lies in Omega^{l+1} are dropped, then again at level l + 2,
+and so on.
+
+Evaluation uses a per-level extraction: on every leaf cell whose representation level is m, each THB function
+equals sum_k c^m_k B^m_k, the coefficients c^m of its level-m representation (truncation never touches the
+leaves below level m+1). The matrix C_m of these coefficients (level-m tensor B-splines x THB functions) is
+stored sparsely, only for the B-splines that reach such leaves; evaluating is then the sparse product of the
+level-m tensor collocation matrix (p+1)(q+1) entries per point) with C_m, with no loop over points or functions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Iterable, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import SpaceError
+from .bspline import KnotLevels, uniform_open_knots
+from .hierarchy import Hierarchy, member
+
+
+@dataclass(frozen=True)
+class _LevelData:
+    """Extraction of one level."""
+
+    rows: np.ndarray  # sorted function keys of the level-l B-splines in the extraction
+    extraction: sp.csr_matrix  # rows x num_functions: coefficients c^l
+
+
+class THBSpace:
+    """A THB-spline space of bidegree (p, q) on [0, 1]^2 (immutable: refining returns a new space).
+
+    Args:
+        degree: (p, q), each from 1 to 5.
+        elements: number of level-0 cells per direction (uniform open knot vectors); ignored with ``knots``.
+        knots: (ku, kv) open knot vectors on [0, 1].
+
+    Example:
+        >>> space = THBSpace(degree=(3, 3), elements=(4, 4))
+        >>> space.refine([(0, 0, 0)]).num_functions
+        56
+    """
+
+    def __init__(
+        self,
+        degree: Sequence[int] = (3, 3),
+        elements: Sequence[int] = (4, 4),
+        knots: Sequence[np.ndarray] | None = None,
+        *,
+        _hierarchy: Hierarchy | None = None,
+    ):
+        if _hierarchy is None:
+            degree = tuple(int(d) if float(d) == int(d) else d for d in np.atleast_1d(degree))
+            if len(degree) != 2:
+                raise SpaceError("degree must be a pair (p, q)")
+            if knots is None:
+                elements = tuple(np.atleast_1d(elements))
+                if len(elements) != 2:
+                    raise SpaceError("elements must be a pair (nu, nv)")
+                for d in degree:
+                    if not isinstance(d, int) or not 1 <= d <= 5:
+                        raise SpaceError(f"degree {d!r} is out of range: use an integer from 1 to 5")
+                knots = [uniform_open_knots(e, d) for e, d in zip(elements, degree)]
+            elif len(knots) != 2:
+                raise SpaceError("knots must be a pair (ku, kv) of open knot vectors")
+            _hierarchy = Hierarchy.full(KnotLevels(knots[0], degree[0]), KnotLevels(knots[1], degree[1]))
+        self.hierarchy = _hierarchy
+
+    # ---- basic properties ---------------------------------------------------------------------------
+    @property
+    def degree(self) -> tuple[int, int]:
+        return self.hierarchy.u.degree, self.hierarchy.v.degree
+
+    @property
+    def knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """The level-0 knot vectors (ku, kv)."""
+        return self.hierarchy.u.base_knots, self.hierarchy.v.base_knots
+
+    @property
+    def num_levels(self) -> int:
+        return self.hierarchy.num_levels
+
+    def level_knots(self, level: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.hierarchy.u.knots(level), self.hierarchy.v.knots(level)
+
+    def level_shape(self, level: int) -> tuple[int, int]:
+        """Number of cells (nu_l, nv_l) of the level-l grid."""
+        return self.hierarchy.shape(level)
+
+    def tensor_shape(self, level: int) -> tuple[int, int]:
+        """Number of level-l tensor-product B-splines per direction."""
+        return self.hierarchy.u.num_functions(level), self.hierarchy.v.num_functions(level)
+
+    def __repr__(self) -> str:
+        return (
+            f"THBSpace(degree={self.degree}, levels={self.num_levels}, functions={self.num_functions}, "
+            f"leaf_cells={len(self.hierarchy.leaves[0])})"
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, THBSpace):
+            return NotImplemented
+        a, b = self.hierarchy, other.hierarchy
+        return (
+            a.u == b.u
+            and a.v == b.v
+            and a.num_levels == b.num_levels
+            and all(np.array_equal(x, y) for x, y in zip(a.domains, b.domains))
+        )
+
+    __hash__ = None  # mutable-free but compared by value; not meant as dict keys
+
+    # ---- functions on cells -----------------------------------------------------------------------------
+    def _functions_on_cells(self, level: int, cell_keys: np.ndarray) -> np.ndarray:
+        """Keys of level-l B-splines that do not vanish on the given cells (with repetitions, (n, (p+1)(q+1)))."""
+        h = self.hierarchy
+        p, q = self.degree
+        i, j = h.unkey(level, cell_keys)
+        a0 = h.u.span_knot_index(level)[i] - p
+        b0 = h.v.span_knot_index(level)[j] - q
+        a = a0[:, None, None] + np.arange(p + 1)[None, :, None]
+        b = b0[:, None, None] + np.arange(q + 1)[None, None, :]
+        nfu = h.u.num_functions(level)
+        return (b * nfu + a).reshape(len(cell_keys), -1)
+
+    def _support_size(self, level: int, fkeys: np.ndarray) -> np.ndarray:
+        h = self.hierarchy
+        nfu = h.u.num_functions(level)
+        fu, lu = h.u.function_cells(level)
+        fv, lv = h.v.function_cells(level)
+        a, b = fkeys % nfu, fkeys // nfu
+        return (lu[a] - fu[a] + 1) * (lv[b] - fv[b] + 1)
+
+    def _functions_inside(self, level: int, cell_keys: np.ndarray) -> np.ndarray:
+        """Sorted keys of level-l B-splines whose support lies in the union of the given cells."""
+        if cell_keys.size == 0:
+            return np.empty(0, dtype=np.int64)
+        fk, counts = np.unique(self._functions_on_cells(level, cell_keys), return_counts=True)
+        return fk[counts == self._support_size(level, fk)]
+
+    def _functions_touching(self, level: int, cell_keys: np.ndarray) -> np.ndarray:
+        if cell_keys.size == 0:
+            return np.empty(0, dtype=np.int64)
+        return np.unique(self._functions_on_cells(level, cell_keys))
+
+    # ---- active functions and extraction ----------------------------------------------------------------
+    @cached_property
+    def _active(self) -> tuple[np.ndarray, ...]:
+        """Kraft's selection per level: sorted keys of B-splines with support in Omega^l, not in Omega^{l+1}."""
+        h = self.hierarchy
+        out = []
+        for level in range(h.num_levels):
+            inside = self._functions_inside(level, h.domains[level])
+            deeper = self._functions_inside(level, h.refined(level))
+            out.append(np.setdiff1d(inside, deeper, assume_unique=True))
+        return tuple(out)
+
+    @cached_property
+    def _levels(self) -> tuple[_LevelData, ...]:
+        """The per-level extraction (see the module docstring), built on first evaluation."""
+        h = self.hierarchy
+        active = self._active
+        offsets = np.cumsum([0] + [a.size for a in active])
+        n_total = int(offsets[-1])
+        out = []
+        fid = np.empty(0, dtype=np.int64)
+        fkey = np.empty(0, dtype=np.int64)
+        coef = np.empty(0)
+        for level in range(h.num_levels):
+            if level > 0:
+                fid, fkey, coef = self._subdivide(level - 1, fid, fkey, coef)
+                # truncation: drop level-l B-splines whose support lies in Omega^l
+                keep = ~member(self._functions_inside(level, h.domains[level]), fkey)
+                fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
+            new = active[level]
+            fid = np.concatenate([fid, offsets[level] + np.arange(new.size)])
+            fkey = np.concatenate([fkey, new])
+            coef = np.concatenate([coef, np.ones(new.size)])
+            # only B-splines reaching cells of level >= l matter from here on
+            keep = member(self._functions_touching(level, h.touched[level]), fkey)
+            fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
+            rows, row_of = np.unique(fkey, return_inverse=True)
+            extraction = sp.csr_matrix((coef, (row_of, fid)), shape=(rows.size, n_total))
+            out.append(_LevelData(rows, extraction))
+            if level + 1 < h.num_levels:
+                # only entries reaching cells with children in the finer levels are carried further
+                parents = np.unique(h.parent_keys(level + 1, h.touched[level + 1]))
+                keep = member(self._functions_touching(level, parents), fkey)
+                fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
+        return tuple(out)
+
+    @property
+    def extraction_nnz(self) -> int:
+        """Number of stored extraction coefficients (memory is about 12 bytes each)."""
+        return int(sum(d.extraction.nnz for d in self._levels))
+
+    def _subdivide(self, level: int, fid: np.ndarray, fkey: np.ndarray, coef: np.ndarray):
+        """Write level-l representation entries in the level-(l+1) basis.
+
+        The two-scale relation is applied one direction at a time (u, then v), summing the coefficients that
+        land on the same (function, B-spline) pair after each step; this keeps the work proportional to the
+        number of entries times p + 2 rather than (p + 2)(q + 2).
+        """
+        h = self.hierarchy
+        nfu0 = h.u.num_functions(level)
+        nfu1, nfv1 = h.u.num_functions(level + 1), h.v.num_functions(level + 1)
+        a, b = fkey % nfu0, fkey // nfu0
+        # step u: (fid, b, a) -> (fid, b, a')
+        owner, a1, w = _expand(h.u.subdivision(level), a)
+        fid, b, coef = fid[owner], b[owner], coef[owner] * w
+        fid, b, a1, coef = _sum_duplicates(fid, b, a1, coef, h.v.num_functions(level), nfu1)
+        # step v: (fid, a', b) -> (fid, a', b')
+        owner, b1, w = _expand(h.v.subdivision(level), b)
+        fid, a1, coef = fid[owner], a1[owner], coef[owner] * w
+        fid, a1, b1, coef = _sum_duplicates(fid, a1, b1, coef, nfu1, nfv1)
+        return fid, b1 * nfu1 + a1, coef
+
+    @property
+    def functions_per_level(self) -> list[int]:
+        return [int(a.size) for a in self._active]
+
+    @property
+    def num_functions(self) -> int:
+        return int(sum(self.functions_per_level))
+
+    def active_functions(self, level: int) -> np.ndarray:
+        """(k, 2) tensor indices (a, b) of the active level-l B-splines, in the order of the THB functions."""
+        key = self._active[level]
+        nfu = self.hierarchy.u.num_functions(level)
+        return np.column_stack([key % nfu, key // nfu])
+
+    def function_levels(self) -> np.ndarray:
+        """Level of every THB function."""
+        return np.repeat(np.arange(self.num_levels), self.functions_per_level)
+
+    # ---- cells --------------------------------------------------------------------------------------------
+    def leaf_cells(self) -> np.ndarray:
+        """(n, 3) int array (level, i, j) of the leaf cells, a partition of [0, 1]^2."""
+        g, i, j, _ = self.hierarchy.leaves
+        return np.column_stack([g, i, j])
+
+    @property
+    def num_leaf_cells(self) -> int:
+        return int(self.hierarchy.leaves[0].size)
+
+    def cell_bounds(self, cells: np.ndarray) -> np.ndarray:
+        """(n, 4) array [u0, u1, v0, v1] of cells given as (level, i, j) rows."""
+        cells = np.atleast_2d(np.asarray(cells, dtype=np.int64))
+        level, i, j = cells[:, 0], cells[:, 1], cells[:, 2]
+        self.hierarchy.check_cells(level, i, j)
+        out = np.empty((cells.shape[0], 4))
+        for lev in np.unique(level):
+            sel = level == lev
+            bu = self.hierarchy.u.breaks(int(lev))
+            bv = self.hierarchy.v.breaks(int(lev))
+            out[sel] = np.column_stack([bu[i[sel]], bu[i[sel] + 1], bv[j[sel]], bv[j[sel] + 1]])
+        return out
+
+    @cached_property
+    def _leaf_lookup(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        g, i, j, _ = self.hierarchy.leaves
+        out = []
+        for level in range(int(g.max()) + 1):
+            sel = np.flatnonzero(g == level)
+            keys = self.hierarchy.key(level, i[sel], j[sel])
+            order = np.argsort(keys)
+            out.append((keys[order], sel[order]))
+        return out
+
+    def locate(self, uv: np.ndarray) -> np.ndarray:
+        """Index into :meth:`leaf_cells` of the leaf holding each point (cells half-open, closed at 1)."""
+        uv = self._check_points(uv)
+        h = self.hierarchy
+        out = np.full(uv.shape[0], -1, dtype=np.int64)
+        for level, (keys, index) in enumerate(self._leaf_lookup):
+            if keys.size == 0:
+                continue
+            k = h.key(level, h.u.locate(level, uv[:, 0]), h.v.locate(level, uv[:, 1]))
+            pos = np.minimum(np.searchsorted(keys, k), keys.size - 1)
+            hit = keys[pos] == k
+            out[hit] = index[pos[hit]]
+        return out
+
+    # ---- refinement -----------------------------------------------------------------------------------------
+    def refine(self, cells: Iterable[Sequence[int]]) -> "THBSpace":
+        """A new space in which the given leaf cells (level, i, j) are split into their four children."""
+        cells = np.asarray(list(cells) if not isinstance(cells, np.ndarray) else cells, dtype=np.int64)
+        if cells.size == 0:
+            return self
+        cells = np.atleast_2d(cells)
+        if cells.shape[1] != 3:
+            raise SpaceError("cells must be rows (level, i, j)")
+        h = self.hierarchy
+        level, i, j = cells[:, 0], cells[:, 1], cells[:, 2]
+        h.check_cells(level, i, j)
+        g, li, lj, rep = h.leaves
+        leaf_keys = {}
+        idx = np.full(cells.shape[0], -1, dtype=np.int64)
+        for lev in np.unique(level):
+            lev = int(lev)
+            if lev not in leaf_keys:
+                sel_leaf = np.flatnonzero(g == lev)
+                keys = h.key(lev, li[sel_leaf], lj[sel_leaf])
+                order = np.argsort(keys)
+                leaf_keys[lev] = (keys[order], sel_leaf[order])
+            keys, index = leaf_keys[lev]
+            sel = np.flatnonzero(level == lev)
+            k = h.key(lev, i[sel], j[sel])
+            if keys.size:
+                pos = np.minimum(np.searchsorted(keys, k), keys.size - 1)
+                hit = keys[pos] == k
+                idx[sel[hit]] = index[pos[hit]]
+        if np.any(idx < 0):
+            bad = cells[np.argmax(idx < 0)]
+            raise SpaceError(f"cell ({bad[0]}, {bad[1]}, {bad[2]}) is not a leaf cell of this space; "
+                             "refine only cells listed by leaf_cells()")
+        additions: dict[int, list[np.ndarray]] = {}
+        r = rep[idx]
+        whole = r == level  # ordinary leaves: the four children join Omega^{l+1}
+        for lev in np.unique(level[whole]):
+            sel = whole & (level == lev)
+            kids = h.children_keys(int(lev), h.key(int(lev), i[sel], j[sel])).ravel()
+            additions.setdefault(int(lev) + 1, []).append(kids)
+        part = ~whole  # pieces of partially refined cells: their level-(rep+1) ancestor joins Omega^{rep+1}
+        for lev, rr in set(zip(level[part].tolist(), r[part].tolist())):
+            sel = part & (level == lev) & (r == rr)
+            shift = lev - (rr + 1)
+            anc = h.key(rr + 1, i[sel] >> shift, j[sel] >> shift)
+            additions.setdefault(rr + 1, []).append(anc)
+        merged = {lev: np.concatenate(v) for lev, v in additions.items()}
+        return THBSpace(_hierarchy=h.with_cells(merged))
+
+    def refine_boxes(self, boxes: Iterable[Sequence[int]]) -> "THBSpace":
+        """Insert G+Smo boxes (level, i0, j0, i1, j1): level-l cells i0 <= i < i1, j0 <= j < j1 join Omega^l."""
+        h = self.hierarchy
+        additions: dict[int, list[np.ndarray]] = {}
+        for box in boxes:
+            level, i0, j0, i1, j1 = (int(x) for x in box)
+            nu, nv = h.shape(level) if level >= 0 else (0, 0)
+            if level < 0 or not (0 <= i0 < i1 <= nu and 0 <= j0 < j1 <= nv):
+                raise SpaceError(
+                    f"box {tuple(box)} is outside level {level}, whose cells are 0..{nu} x 0..{nv} (upper bounds "
+                    "exclusive); give (level, i0, j0, i1, j1) with i0 < i1 and j0 < j1"
+                )
+            ii, jj = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1), indexing="ij")
+            additions.setdefault(level, []).append(h.key(level, ii.ravel(), jj.ravel()))
+        merged = {lev: np.concatenate(v) for lev, v in additions.items()}
+        return THBSpace(_hierarchy=h.with_cells(merged)) if merged else self
+
+    def refine_admissible(self, cells: Iterable[Sequence[int]], m: int = 2) -> "THBSpace":
+        """Refine cells and whatever admissibility of class m requires (Buffa & Giannelli, M3AS 2016).
+
+        The neighbourhood of a level-l cell Q is the set of leaf cells of level l - m + 1 that meet the
+        support extension of Q with respect to level l - m + 2 (the union of the supports of the level-(l-m+2)
+        B-splines that do not vanish on Q). Refining those first (recursively, coarser levels last) keeps at
+        most m levels of THB functions acting on any cell.
+        """
+        if m < 2:
+            raise SpaceError("admissibility class m must be at least 2")
+        cells = np.atleast_2d(np.asarray(list(cells), dtype=np.int64)).reshape(-1, 3)
+        h = self.hierarchy
+        leaves = self.leaf_cells()
+        leaf_set = {tuple(c) for c in leaves.tolist()}
+        marked = {tuple(c) for c in cells.tolist()}
+        frontier = sorted(marked, reverse=True)
+        while frontier:
+            level, i, j = frontier.pop(0)
+            target = level - m + 1
+            if target < 0:
+                continue
+            ext = level - m + 2
+            shift = level - ext
+            ci, cj = i >> shift, j >> shift
+            fu = h.u.span_knot_index(ext)[ci] - self.degree[0]
+            fv = h.v.span_knot_index(ext)[cj] - self.degree[1]
+            first_u, last_u = h.u.function_cells(ext)
+            first_v, last_v = h.v.function_cells(ext)
+            u0, u1 = first_u[fu], last_u[fu + self.degree[0]]
+            v0, v1 = first_v[fv], last_v[fv + self.degree[1]]
+            for ti in range(u0 >> 1, (u1 >> 1) + 1):
+                for tj in range(v0 >> 1, (v1 >> 1) + 1):
+                    cell = (target, ti, tj)
+                    if cell in leaf_set and cell not in marked:
+                        marked.add(cell)
+                        frontier.append(cell)
+            frontier.sort(reverse=True)
+        return self.refine(sorted(marked))
+
+    # ---- evaluation ---------------------------------------------------------------------------------------
+    @staticmethod
+    def _check_points(uv: np.ndarray) -> np.ndarray:
+        uv = np.asarray(uv, dtype=float)
+        if uv.ndim != 2 or uv.shape[1] != 2:
+            raise SpaceError(f"points must be an (n, 2) array of (u, v); got shape {uv.shape}")
+        if not np.all(np.isfinite(uv)):
+            raise SpaceError("points contain NaN or infinite values")
+        if uv.size and (uv.min() < 0.0 or uv.max() > 1.0):
+            bad = uv[np.argmax(((uv < 0) | (uv > 1)).any(axis=1))]
+            raise SpaceError(f"point ({bad[0]}, {bad[1]}) is outside the parameter domain [0, 1]^2")
+        return uv
+
+    def basis(self, uv: np.ndarray, orders: Sequence[tuple[int, int]] = ((0, 0),)) -> list[sp.csr_matrix]:
+        """Values or partial derivatives d^(du+dv)/du^du dv^dv of all functions, one CSR matrix per order.
+
+        Points and the locating of their cells are shared between the orders; this is the fast path.
+        """
+        uv = self._check_points(uv)
+        h = self.hierarchy
+        p, q = self.degree
+        nder_u = max(o[0] for o in orders)
+        nder_v = max(o[1] for o in orders)
+        if nder_u > p or nder_v > q or min(min(o) for o in orders) < 0:
+            raise SpaceError(f"derivative orders {list(orders)} must be between 0 and the degree {self.degree}")
+        n = uv.shape[0]
+        levels = h.point_levels(uv) if h.num_levels > 1 else np.zeros(n, dtype=np.int64)
+        blocks: list[list[sp.csr_matrix]] = [[] for _ in orders]
+        order_of_points = []
+        for level in np.unique(levels):
+            level = int(level)
+            sel = np.flatnonzero(levels == level) if h.num_levels > 1 else np.arange(n)
+            order_of_points.append(sel)
+            u, v = uv[sel, 0], uv[sel, 1]
+            a0, du_vals = h.u.basis(level, u, h.u.locate(level, u), nder_u)
+            b0, dv_vals = h.v.basis(level, v, h.v.locate(level, v), nder_v)
+            nfu = h.u.num_functions(level)
+            keys = (b0[:, None, None] + np.arange(q + 1)[None, None, :]) * nfu + (
+                a0[:, None, None] + np.arange(p + 1)[None, :, None]
+            )
+            data = self._levels[level]
+            rows = np.searchsorted(data.rows, keys.reshape(sel.size, -1))
+            indptr = np.arange(0, rows.size + 1, (p + 1) * (q + 1))
+            for k, (du, dv) in enumerate(orders):
+                vals = du_vals[du][:, :, None] * dv_vals[dv][:, None, :]
+                local = sp.csr_matrix((vals.ravel(), rows.ravel(), indptr), shape=(sel.size, data.rows.size))
+                blocks[k].append(local @ data.extraction)
+        if len(order_of_points) == 1:
+            perm = None
+        else:
+            perm = np.empty(n, dtype=np.int64)
+            perm[np.concatenate(order_of_points)] = np.arange(n)
+        out = []
+        for blk in blocks:
+            mat = blk[0] if len(blk) == 1 else sp.vstack(blk, format="csr")
+            out.append((mat if perm is None else mat[perm]).tocsr())
+        return out
+
+    def evaluate(self, uv: np.ndarray, du: int = 0, dv: int = 0) -> sp.csr_matrix:
+        """Values (du = dv = 0) or partial derivatives of all THB functions: CSR, points x functions."""
+        return self.basis(uv, ((du, dv),))[0]
+
+    def boundary_functions(self) -> np.ndarray:
+        """Sorted indices of the functions that do not vanish on the boundary of [0, 1]^2.
+
+        Each function is a polynomial of degree p (q) on every boundary edge of a leaf cell, so testing it at
+        p + 1 (q + 1) distinct interior points of every such edge decides exactly.
+        """
+        return np.unique(np.concatenate([self.edge_functions(side) for side in range(4)]))
+
+    def edge_points(self, side: int, per_cell: int | None = None) -> np.ndarray:
+        """Points on one side of [0, 1]^2 (0: v=0, 1: u=1, 2: v=1, 3: u=0), ``per_cell`` inside every leaf edge."""
+        cells = self.leaf_cells()
+        b = self.cell_bounds(cells)
+        p, q = self.degree
+        k = per_cell or (max(p, q) + 1)
+        t = (np.arange(k) + 0.5) / k
+        if side in (0, 2):
+            on = np.isclose(b[:, 2 if side == 0 else 3], 0.0 if side == 0 else 1.0, atol=0.0)
+            lo, hi = b[on, 0], b[on, 1]
+            s = (lo[:, None] + (hi - lo)[:, None] * t[None, :]).ravel()
+            return np.column_stack([s, np.full(s.size, 0.0 if side == 0 else 1.0)])
+        on = np.isclose(b[:, 1 if side == 1 else 0], 1.0 if side == 1 else 0.0, atol=0.0)
+        lo, hi = b[on, 2], b[on, 3]
+        s = (lo[:, None] + (hi - lo)[:, None] * t[None, :]).ravel()
+        return np.column_stack([np.full(s.size, 1.0 if side == 1 else 0.0), s])
+
+    def edge_functions(self, side: int) -> np.ndarray:
+        """Sorted indices of functions that do not vanish on one side of [0, 1]^2 (see :meth:`edge_points`)."""
+        values = self.evaluate(self.edge_points(side)).tocsc()
+        values.eliminate_zeros()
+        return np.flatnonzero(np.abs(values).max(axis=0).toarray().ravel() > 1e-13)
+
+
+class THBSpline:
+    """A THB-spline map s(u, v) = sum_j c_j tau_j(u, v) with coefficients in R^d (equation (1) of the paper).
+
+    Example:
+        >>> space = THBSpace(degree=(2, 2), elements=(2, 2))
+        >>> identity = THBSpline.fit_identity(space)
+        >>> bool(np.allclose(identity.evaluate(np.array([[0.3, 0.7]])), [[0.3, 0.7]]))
+        True
+    """
+
+    def __init__(self, space: THBSpace, coefficients: np.ndarray):
+        c = np.asarray(coefficients, dtype=float)
+        if c.ndim == 1:
+            c = c[:, None]
+        if c.ndim != 2 or c.shape[0] != space.num_functions:
+            raise SpaceError(
+                f"coefficients must have one row per function: expected ({space.num_functions}, d), got {c.shape}"
+            )
+        if not np.all(np.isfinite(c)):
+            raise SpaceError("coefficients contain NaN or infinite values")
+        c = c.copy()
+        c.setflags(write=False)
+        self.space = space
+        self.coefficients = c
+
+    @property
+    def dim(self) -> int:
+        return self.coefficients.shape[1]
+
+    def __repr__(self) -> str:
+        return f"THBSpline(dim={self.dim}, {self.space!r})"
+
+    def evaluate(self, uv: np.ndarray, du: int = 0, dv: int = 0) -> np.ndarray:
+        """(n, d) values or partial derivatives at the points."""
+        return self.space.evaluate(uv, du, dv) @ self.coefficients
+
+    def derivatives(self, uv: np.ndarray, orders: Sequence[tuple[int, int]]) -> list[np.ndarray]:
+        """Several derivative orders at once, sharing the evaluation work."""
+        return [m @ self.coefficients for m in self.space.basis(uv, orders)]
+
+    def jacobian(self, uv: np.ndarray) -> np.ndarray:
+        """(n, d, 2) Jacobian matrices [ds/du, ds/dv]."""
+        su, sv = self.derivatives(uv, ((1, 0), (0, 1)))
+        return np.stack([su, sv], axis=2)
+
+    def det_jacobian(self, uv: np.ndarray) -> np.ndarray:
+        """det [s_u, s_v] of a planar map (d = 2)."""
+        if self.dim != 2:
+            raise SpaceError("det_jacobian needs a planar map (d = 2)")
+        su, sv = self.derivatives(uv, ((1, 0), (0, 1)))
+        return su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
+
+    def refined_into(self, space: THBSpace) -> "THBSpline":
+        """The same map written exactly in a finer ``space`` (nestedness: the spaces must be nested).
+
+        The coefficients are found by collocation at enough points per leaf cell of the finer space and checked
+        afterwards; a space that does not contain this map raises :class:`SpaceError`.
+        """
+        from .quadrature import gauss_rule
+
+        p, q = space.degree
+        uv, _ = gauss_rule(space, (p + 1, q + 1))
+        A = space.evaluate(uv).tocsc()
+        rhs = self.evaluate(uv)
+        import scipy.sparse.linalg as spla
+
+        solve = spla.factorized((A.T @ A).tocsc())
+        coef = np.column_stack([solve(A.T @ rhs[:, k]) for k in range(self.dim)])
+        err = np.abs(A @ coef - rhs).max() if rhs.size else 0.0
+        scale = max(1.0, float(np.abs(self.coefficients).max()))
+        if err > 1e-9 * scale:
+            raise SpaceError("the target space does not contain this spline: refine the space, do not coarsen it")
+        return THBSpline(space, coef)
+
+    def refined(self, cells: Iterable[Sequence[int]]) -> "THBSpline":
+        """The same map in the space refined at the given leaf cells."""
+        return self.refined_into(self.space.refine(cells))
+
+    @classmethod
+    def fit_identity(cls, space: THBSpace) -> "THBSpline":
+        """The identity map (u, v) -> (u, v), exact in any space of degree >= 1 (Greville-like interpolation)."""
+        from .quadrature import gauss_rule
+
+        uv, _ = gauss_rule(space, tuple(d + 1 for d in space.degree))
+        A = space.evaluate(uv).tocsc()
+        import scipy.sparse.linalg as spla
+
+        solve = spla.factorized((A.T @ A).tocsc())
+        coef = np.column_stack([solve(A.T @ uv[:, k]) for k in range(2)])
+        return cls(space, coef)
+
+    def save(self, path) -> None:
+        """Write the lossless JSON format (see :mod:`thbcad.io.json_format`)."""
+        from ..io.json_format import save
+
+        save(self, path)
+
+
+def _expand(s: sp.csc_matrix, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every coarse index, its children under the two-scale matrix ``s``: (owner, child, weight)."""
+    start, stop = s.indptr[idx], s.indptr[idx + 1]
+    counts = stop - start
+    owner = np.repeat(np.arange(idx.size), counts)
+    pos = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts) + start[owner]
+    return owner, s.indices[pos], s.data[pos]
+
+
+def _sum_duplicates(fid, outer, inner, coef, n_outer: int, n_inner: int):
+    """Sum ``coef`` over equal (fid, outer, inner) triples; drop exact zeros. Returns the sorted triples."""
+    key = (fid * n_outer + outer) * n_inner + inner
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    first = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]])) if key.size else np.empty(0, np.int64)
+    summed = np.add.reduceat(coef[order], first) if key.size else np.empty(0)
+    key = key[first]
+    nz = summed != 0.0
+    key, summed = key[nz], summed[nz]
+    inner = key % n_inner
+    rest = key // n_inner
+    return rest // n_outer, rest % n_outer, inner, summed

@@ -111,6 +111,12 @@ def test_import_is_cheap():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_build123d_face_does_not_import_cadquery():
+    code = ("import sys, build123d as bd, thbcad.cad as c; c.face_boundary(bd.Rectangle(2, 1).faces()[0]); "
+            "c.describe_faces(bd.Box(1, 1, 1)); assert 'cadquery' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 def test_plate_with_spline_side():
     face = plate_with_spline_side()
     fb = face_boundary(face)

@@ -583,12 +583,13 @@ def choose_corners(
     p = np.asarray(points, dtype=float)
     n = p.shape[0]
     k = _scale(n)
-    turn = turning_angles(p, k)
+    # Every comparison uses values rounded to 1e-9 (radians, fractions of the perimeter), so that ties (regular
+    # polygons) are broken by index and round-off of a rotated or scaled copy cannot change the choice.
+    turn = np.round(turning_angles(p, k), 9)
     exact = turning_angles(p, 1) if exact is None else np.asarray(exact, dtype=float)
     seg = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    perim = s[-1]
-    s = s[:-1]
+    s = s[:-1] / s[-1]  # arc-length position as a fraction of the perimeter
     required = np.array([], dtype=int) if required is None else np.unique(np.asarray(required, dtype=int))
     if required.size > 4:
         raise BoundaryError(f"{required.size} required corners; at most four")
@@ -607,10 +608,9 @@ def choose_corners(
         peaks = peaks[np.argsort(-turn[peaks], kind="stable")[:max_candidates]]
         # balance candidates: the most convex allowed point near each sixteenth of the perimeter
         anchor = s[peaks[0]] if peaks.size else 0.0
-        targets = (anchor + perim * np.arange(16) / 16) % perim
-        half = perim / 32
-        dist = np.abs(((s[None, :] - targets[:, None]) + perim / 2) % perim - perim / 2)
-        score = np.where((dist <= half) & allowed[None, :], turn[None, :], -np.inf)
+        targets = (anchor + np.arange(16) / 16) % 1.0
+        dist = np.round(np.abs(((s[None, :] - targets[:, None]) + 0.5) % 1.0 - 0.5), 9)
+        score = np.where((dist <= 1 / 32 - 1e-9) & allowed[None, :], turn[None, :], -np.inf)
         best = np.argmax(score, axis=1)
         has = np.isfinite(score[np.arange(16), best])
         near = np.argmin(np.where(allowed[None, :], dist, np.inf), axis=1)
@@ -619,19 +619,18 @@ def choose_corners(
     pool = np.unique(np.concatenate([pool, required]))
     if pool.size < 4:
         extra = np.setdiff1d(np.arange(n), pool)
-        pool = np.unique(np.concatenate([pool, extra[np.argsort(-turn[extra])][: 4 - pool.size]]))
+        pool = np.unique(np.concatenate([pool, extra[np.argsort(-turn[extra], kind="stable")][: 4 - pool.size]]))
     combos = np.array(list(itertools.combinations(pool.tolist(), 4)), dtype=int)
     if required.size:
         combos = combos[np.all(np.any(combos[:, :, None] == required[None, None, :], axis=1), axis=1)]
     # combos are sorted increasingly (pool sorted) -> cyclic CCW order
-    arc = np.diff(np.concatenate([s[combos], s[combos[:, :1]] + perim], axis=1), axis=1)
-    frac = arc / perim
+    frac = np.diff(np.concatenate([s[combos], s[combos[:, :1]] + 1.0], axis=1), axis=1)
     imbalance = np.sum((frac - 0.25) ** 2, axis=1)
-    total = turn[combos].sum(axis=1) - BALANCE_WEIGHT * imbalance
+    total = np.round(turn[combos].sum(axis=1) - BALANCE_WEIGHT * imbalance, 9)
     best = combos[int(np.argmax(total))]
-    # start at the corner that starts the longest side (ties: relative 1e-9 -> lowest index)
-    lengths = np.diff(np.concatenate([s[best], [s[best[0]] + perim]]))
-    first = int(np.flatnonzero(lengths >= lengths.max() * (1 - 1e-9))[0])
+    # start at the corner that starts the longest side (ties -> lowest index)
+    lengths = np.round(np.diff(np.concatenate([s[best], [s[best[0]] + 1.0]])), 9)
+    first = int(np.argmax(lengths))
     return np.roll(best, -first)
 
 

@@ -190,7 +190,7 @@ class BSplineCurve:
             x = 0.5 * (knots[:-1] + knots[1:])
         else:
             idx = np.arange(n)[:, None] + np.arange(1, degree + 1)[None, :]
-            x = knots[idx].mean(axis=1)
+            x = np.clip(knots[idx].mean(axis=1), knots[degree], knots[n])
         a0, b0 = src.domain
         spline = BSpline(src.knots, src.homogeneous(), src.degree, extrapolate=True)
         y = spline(np.clip(x, a0, b0))

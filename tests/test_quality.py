@@ -118,6 +118,51 @@ def test_bernstein_coefficients_reproduce_det_j(degree):
         assert C[0, 0] == pytest.approx(s.det_jacobian(corner)[0], abs=1e-8 * np.abs(C).max())
 
 
+def _wavy(space, amp=0.03, seed=5):
+    rng = np.random.default_rng(seed)
+    s = fit(space, identity)
+    inner = interior_functions(space)
+    c = s.coefficients.copy()
+    c[inner] += amp * rng.uniform(-1, 1, (inner.size, 2))
+    return make_spline(space, c)
+
+
+def test_cell_polynomials_match_direct_evaluation():
+    # the per-cell polynomial pipeline against the spline's own evaluation, on a 3-level hierarchy
+    space = make_space((3, 2), (3, 4), refine=2)
+    s = _wavy(space)
+    k = 7
+    dense = quality.sample_jacobian(s, k)
+    x = np.linspace(0, 1, k)
+    b = space.cell_bounds(space.leaf_cells())
+    uv = np.concatenate(
+        [np.stack(np.meshgrid(c[0] + (c[1] - c[0]) * x, c[2] + (c[3] - c[2]) * x, indexing="ij"), -1).reshape(-1, 2) for c in b]
+    )
+    det = s.det_jacobian(uv)
+    assert dense.num_samples == det.size
+    assert dense.min_det_j == pytest.approx(det.min(), rel=1e-12)
+    assert dense.num_nonpositive == np.count_nonzero(det <= 0)
+    jac = s.jacobian(uv)
+    sj = det / (np.linalg.norm(jac[:, :, 0], axis=1) * np.linalg.norm(jac[:, :, 1], axis=1))
+    assert dense.min_scaled_jacobian == pytest.approx(sj.min(), rel=1e-12)
+    # functionals against the core's Gauss rule and derivatives
+    from thbcad.splines.quadrature import gauss_rule
+
+    order = (8, 6)
+    g, w = gauss_rule(space, order=order)
+    su, sv, suu, svv = s.derivatives(g, ((1, 0), (0, 1), (2, 0), (0, 2)))
+    dot = np.sum(su * sv, 1)
+    uu, vv = np.sum(su * su, 1), np.sum(sv * sv, 1)
+    ref = {
+        "orthogonality": w @ dot**2,
+        "skewness": w @ (dot**2 / (uu * vv)) ** 2,
+        "eccentricity": w @ ((np.sum(su * suu, 1) / uu) ** 2 + (np.sum(sv * svv, 1) / vv) ** 2),
+    }
+    got = quality.functionals(s, order=order)
+    for key, val in ref.items():
+        assert got[key] == pytest.approx(val, rel=1e-10), key
+
+
 # ------------------------------------------------------------------------------------------------------
 # regular maps: certificate and sampling agree
 # ------------------------------------------------------------------------------------------------------

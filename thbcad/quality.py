@@ -31,6 +31,7 @@ from .errors import BoundaryError, SpaceError
 __all__ = [
     "QualityReport",
     "SampleStatistics",
+    "CellPolynomials",
     "Certificate",
     "boundary_error",
     "bernstein_nodes",
@@ -95,19 +96,8 @@ def _scaled_jacobian(det: np.ndarray, su: np.ndarray, sv: np.ndarray) -> np.ndar
     return out
 
 
-def _gauss_rule(bounds: np.ndarray, order: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Tensor Gauss-Legendre rule with order[0] x order[1] nodes on every cell: (uv (m, 2), weights (m,))."""
-    xu, wu = np.polynomial.legendre.leggauss(int(order[0]))
-    xv, wv = np.polynomial.legendre.leggauss(int(order[1]))
-    xu, wu, xv, wv = (xu + 1) / 2, wu / 2, (xv + 1) / 2, wv / 2
-    uv = _cell_points(bounds, xu, xv)
-    area = (bounds[:, 1] - bounds[:, 0]) * (bounds[:, 3] - bounds[:, 2])
-    w = (area[:, None, None] * wu[None, :, None] * wv[None, None, :]).reshape(-1)
-    return uv, w
-
-
 def _default_order(degree: tuple[int, int]) -> tuple[int, int]:
-    # 2p+2 nodes integrate (s_u . s_v)^2 (degree 4p-2 in u) exactly and resolve the rational integrands.
+    # 2p nodes integrate (s_u . s_v)^2 (degree 4p-2 in u) exactly; 2 more for the rational integrands.
     return (2 * degree[0] + 2, 2 * degree[1] + 2)
 
 
@@ -212,16 +202,81 @@ def _det_degree(space: Any) -> tuple[int, int]:
     return 2 * p - 1, 2 * q - 1
 
 
-def _bernstein_samples(spline: Any, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """det J and |s_u||s_v| at the (2p) x (2q) Bernstein nodes of every cell, shaped (cells, 2p, 2q)."""
-    nu, nv = _det_degree(spline.space)
-    xu, xv = bernstein_nodes(nu), bernstein_nodes(nv)
-    uv = _cell_points(bounds, xu, xv)
-    su, sv = _first_derivatives(spline, uv)
-    shape = (bounds.shape[0], nu + 1, nv + 1)
-    det = _det(su, sv).reshape(shape)
-    scale = (np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)).reshape(shape)
-    return det, scale, uv.reshape(shape + (2,))
+def _bernstein_derivative(x: np.ndarray, n: int) -> np.ndarray:
+    """d/dx of the degree-n Bernstein basis at x: n (B_{m-1}^{n-1} - B_m^{n-1})."""
+    x = np.asarray(x, dtype=float)
+    out = np.zeros((x.size, n + 1))
+    if n > 0:
+        low = bernstein_collocation(x, n - 1)
+        out[:, 1:] += n * low
+        out[:, :-1] -= n * low
+    return out
+
+
+def _tensor_apply(eu: np.ndarray, values: np.ndarray, ev: np.ndarray) -> np.ndarray:
+    """out[c, a, b, :] = sum_ij eu[a, i] values[c, i, j, :] ev[b, j]  (two batched matrix products)."""
+    c, i, j, d = values.shape
+    x = np.matmul(eu, values.reshape(c, i, j * d)).reshape(c, eu.shape[0], j, d)
+    return np.matmul(ev, x)
+
+
+class CellPolynomials:
+    """s_u and s_v of the map on every leaf cell, each as one tensor polynomial of bidegree (p, q).
+
+    On a leaf cell the map is one polynomial of bidegree (p, q), so s_u (bidegree (p-1, q)) and s_v
+    (bidegree (p, q-1)) are determined by their values at (p+1) x (q+1) Chebyshev nodes inside the cell.
+    Those values come from one call of ``spline.jacobian`` for all cells; every later sample (dense grid,
+    Gauss nodes, Bernstein nodes of det J) and the second derivatives s_uu = d s_u / du, s_vv = d s_v / dv are
+    then dense tensor products with small matrices, vectorised over all cells.  Working with derivatives only
+    keeps a translation of the geometry out of the arithmetic.
+    """
+
+    def __init__(self, spline: Any, cells: np.ndarray | None = None):
+        space = spline.space
+        if cells is None:
+            cells, bounds = _leaf_cells(space)
+        else:
+            cells = np.asarray(cells, dtype=np.int64).reshape(-1, 3)
+            bounds = np.asarray(space.cell_bounds(cells), dtype=float).reshape(-1, 4)
+        self.degree = tuple(int(d) for d in space.degree)
+        _det_degree(space)
+        self.cells, self.bounds = cells, bounds
+        p, q = self.degree
+        self._nodes = (bernstein_nodes(p), bernstein_nodes(q))
+        self._ainv = tuple(np.linalg.inv(bernstein_collocation(x, n)) for x, n in zip(self._nodes, (p, q)))
+        su, sv = _first_derivatives(spline, _cell_points(bounds, *self._nodes))
+        shape = (bounds.shape[0], p + 1, q + 1, 2)
+        self._su, self._sv = su.reshape(shape), sv.reshape(shape)
+        self._h = (bounds[:, 1] - bounds[:, 0], bounds[:, 3] - bounds[:, 2])
+
+    @property
+    def num_cells(self) -> int:
+        return int(self.bounds.shape[0])
+
+    def points(self, au: np.ndarray, av: np.ndarray) -> np.ndarray:
+        """Parameter points (cells, len(au), len(av), 2) of the reference nodes au x av in every cell."""
+        return _cell_points(self.bounds, au, av).reshape(self.num_cells, au.size, av.size, 2)
+
+    def derivatives(self, au: np.ndarray, av: np.ndarray, second: bool = False) -> dict[str, np.ndarray]:
+        """s_u, s_v (and s_uu, s_vv) at reference nodes au x av of every cell: arrays (cells, a, b, 2)."""
+        (p, q), (iu, iv) = self.degree, self._ainv
+        eu, ev = bernstein_collocation(au, p) @ iu, bernstein_collocation(av, q) @ iv
+        out = {"su": _tensor_apply(eu, self._su, ev), "sv": _tensor_apply(eu, self._sv, ev)}
+        if second:
+            du, dv = _bernstein_derivative(au, p) @ iu, _bernstein_derivative(av, q) @ iv
+            out["suu"] = _tensor_apply(du, self._su, ev) / self._h[0][:, None, None, None]
+            out["svv"] = _tensor_apply(eu, self._sv, dv) / self._h[1][:, None, None, None]
+        return out
+
+    def det_samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """det J and |s_u||s_v| at the (2p) x (2q) Bernstein nodes of every cell, and the nodes' points."""
+        nu, nv = 2 * self.degree[0] - 1, 2 * self.degree[1] - 1
+        xu, xv = bernstein_nodes(nu), bernstein_nodes(nv)
+        d = self.derivatives(xu, xv)
+        su, sv = d["su"], d["sv"]
+        det = su[..., 0] * sv[..., 1] - su[..., 1] * sv[..., 0]
+        scale = np.linalg.norm(su, axis=-1) * np.linalg.norm(sv, axis=-1)
+        return det, scale, self.points(xu, xv)
 
 
 def _to_bernstein(values: np.ndarray, nu: int, nv: int) -> np.ndarray:
@@ -237,7 +292,8 @@ def bernstein_coefficients(spline: Any, cells: np.ndarray | None = None) -> tupl
     On a leaf cell [u0,u1] x [v0,v1], det J(u0 + a (u1-u0), v0 + b (v1-v0)) =
     sum_{k<=2p-1, l<=2q-1} C[k, l] B_k^{2p-1}(a) B_l^{2q-1}(b).  The coefficients come from samples at
     (2p) x (2q) Chebyshev nodes and the inverse of the Bernstein collocation matrices in each direction
-    (exact up to round-off, since det J is a polynomial of that bidegree on the cell).
+    (exact up to round-off, since det J is a polynomial of that bidegree on the cell); the samples come from
+    :class:`CellPolynomials`.
 
     Args:
         spline: the map.
@@ -246,14 +302,10 @@ def bernstein_coefficients(spline: Any, cells: np.ndarray | None = None) -> tupl
     Returns:
         (coefficients (n, 2p, 2q), bounds (n, 4)).
     """
-    space = spline.space
-    if cells is None:
-        _, bounds = _leaf_cells(space)
-    else:
-        bounds = np.asarray(space.cell_bounds(np.asarray(cells, dtype=np.int64).reshape(-1, 3)), dtype=float)
-    nu, nv = _det_degree(space)
-    det, _, _ = _bernstein_samples(spline, bounds)
-    return _to_bernstein(det, nu, nv), bounds
+    poly = CellPolynomials(spline, cells)
+    nu, nv = _det_degree(spline.space)
+    det, _, _ = poly.det_samples()
+    return _to_bernstein(det, nu, nv), poly.bounds
 
 
 @dataclass
@@ -306,6 +358,7 @@ def certify_regularity(
     max_subdivisions: int = 4,
     rtol: float = CERTIFICATE_RTOL,
     max_subcells: int = 2_000_000,
+    poly: CellPolynomials | None = None,
 ) -> Certificate:
     """Certify det J > 0 on [0,1]^2 through the Bernstein form of det J on every leaf cell.
 
@@ -328,14 +381,15 @@ def certify_regularity(
         max_subdivisions: subdivision rounds before a cell is given up as undecided.
         rtol: relative round-off threshold (see above).
         max_subcells: stop subdividing early when more than this many subcells would be active.
+        poly: the map's :class:`CellPolynomials` on all leaf cells, when already computed.
 
     Returns:
         A :class:`Certificate`.
     """
-    space = spline.space
-    cells, bounds = _leaf_cells(space)
-    nu, nv = _det_degree(space)
-    det, scale, uv_nodes = _bernstein_samples(spline, bounds)
+    poly = CellPolynomials(spline) if poly is None else poly
+    cells, bounds = poly.cells, poly.bounds
+    nu, nv = _det_degree(spline.space)
+    det, scale, uv_nodes = poly.det_samples()
     coef = _to_bernstein(det, nu, nv)
     n_cells = cells.shape[0]
     tau = rtol * scale.reshape(n_cells, -1).max(axis=1)
@@ -447,20 +501,22 @@ class SampleStatistics:
         return self.num_nonpositive == 0
 
 
-def sample_jacobian(spline: Any, samples: int | None = None) -> SampleStatistics:
+def sample_jacobian(
+    spline: Any, samples: int | None = None, poly: CellPolynomials | None = None
+) -> SampleStatistics:
     """det J and scaled Jacobian det J / (|s_u| |s_v|) on a uniform samples x samples grid per leaf cell.
 
     The grid includes the cell corners; the default is 2 (p + 1) points per direction (p the larger degree).
-    The scaled Jacobian is defined as 0 where |s_u| |s_v| = 0.
+    The scaled Jacobian is defined as 0 where |s_u| |s_v| = 0.  ``poly``: the map's
+    :class:`CellPolynomials`, when already computed.
     """
-    space = spline.space
-    _, bounds = _leaf_cells(space)
-    k = int(samples) if samples is not None else 2 * (max(int(d) for d in space.degree) + 1)
+    poly = CellPolynomials(spline) if poly is None else poly
+    k = int(samples) if samples is not None else 2 * (max(poly.degree) + 1)
     if k < 2:
         raise SpaceError(f"sample_jacobian needs at least 2 samples per direction; got {k}.")
     x = np.linspace(0.0, 1.0, k)
-    uv = _cell_points(bounds, x, x)
-    su, sv = _first_derivatives(spline, uv)
+    d = poly.derivatives(x, x)
+    su, sv = d["su"].reshape(-1, 2), d["sv"].reshape(-1, 2)
     det = _det(su, sv)
     sj = _scaled_jacobian(det, su, sv)
     i = int(np.argmin(det))
@@ -468,35 +524,27 @@ def sample_jacobian(spline: Any, samples: int | None = None) -> SampleStatistics
         min_det_j=float(det[i]),
         max_det_j=float(det.max()),
         min_scaled_jacobian=float(sj.min()),
-        argmin=uv[i].copy(),
+        argmin=poly.points(x, x).reshape(-1, 2)[i].copy(),
         num_samples=int(det.size),
         num_nonpositive=int(np.count_nonzero(det <= 0)),
     )
 
 
-def _quadrature_values(spline: Any, order: tuple[int, int] | None, second: bool) -> dict[str, np.ndarray]:
-    space = spline.space
-    _, bounds = _leaf_cells(space)
-    order = _default_order(tuple(int(d) for d in space.degree)) if order is None else order
-    uv, w = _gauss_rule(bounds, order)
-    p, q = (int(d) for d in space.degree)
-    orders = [(1, 0), (0, 1)]
-    if second:
-        # a second derivative beyond the degree is zero (not asked of the space, which may refuse it)
-        orders += [o for o, ok in (((2, 0), p >= 2), ((0, 2), q >= 2)) if ok]
-    if hasattr(spline, "derivatives"):  # THBSpline: one basis evaluation for all orders
-        vals = dict(zip(orders, (np.asarray(a, dtype=float) for a in spline.derivatives(uv, orders))))
-    else:
-        vals = {o: np.asarray(spline.evaluate(uv, *o), dtype=float) for o in orders}
-    su, sv = vals[(1, 0)], vals[(0, 1)]
-    if su.ndim != 2 or su.shape[1] != 2:
-        raise SpaceError(f"quality measures need a planar map with 2 coordinates; got {su.shape[1:]} per point.")
-    det = _det(su, sv)
-    out = {"uv": uv, "w": w, "su": su, "sv": sv, "det": det}
-    if second:
-        zero = np.zeros_like(su)
-        out["suu"] = vals.get((2, 0), zero)
-        out["svv"] = vals.get((0, 2), zero)
+def _quadrature_values(
+    spline: Any, order: tuple[int, int] | None, second: bool, poly: CellPolynomials | None = None
+) -> dict[str, np.ndarray]:
+    poly = CellPolynomials(spline) if poly is None else poly
+    order = _default_order(poly.degree) if order is None else order
+    xu, wu = np.polynomial.legendre.leggauss(int(order[0]))
+    xv, wv = np.polynomial.legendre.leggauss(int(order[1]))
+    xu, wu, xv, wv = (xu + 1) / 2, wu / 2, (xv + 1) / 2, wv / 2
+    b = poly.bounds
+    area = (b[:, 1] - b[:, 0]) * (b[:, 3] - b[:, 2])
+    w = (area[:, None, None] * wu[None, :, None] * wv[None, None, :]).reshape(-1)
+    d = poly.derivatives(xu, xv, second=second)
+    out = {k: a.reshape(-1, 2) for k, a in d.items()}
+    out["w"] = w
+    out["det"] = _det(out["su"], out["sv"])
     return out
 
 
@@ -623,10 +671,11 @@ def assess(
     if (parameters is None) != (points is None):
         raise BoundaryError("assess: give both parameters and points for the boundary error, or neither.")
     be = boundary_error(spline, parameters, points, box) if parameters is not None else None
-    dense = sample_jacobian(spline, samples)
-    quad = _quadrature_values(spline, order, second=True)
+    poly = CellPolynomials(spline)
+    dense = sample_jacobian(spline, samples, poly=poly)
+    quad = _quadrature_values(spline, order, second=True, poly=poly)
     f = _functionals_from(quad)
-    cert = certify_regularity(spline, max_subdivisions=max_subdivisions, rtol=rtol)
+    cert = certify_regularity(spline, max_subdivisions=max_subdivisions, rtol=rtol, poly=poly)
 
     det, w = quad["det"], quad["w"]
     sj = _scaled_jacobian(det, quad["su"], quad["sv"])

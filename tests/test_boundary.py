@@ -49,7 +49,7 @@ def check_invariants(b: Boundary) -> None:
     u, v = b.parameters.T
     on_edge = (u == 0) | (u == 1) | (v == 0) | (v == 1)
     assert on_edge.all() and (b.parameters >= 0).all() and (b.parameters <= 1).all()
-    assert np.allclose(b.points[b.source_indices.argsort()].shape, b.points.shape)
+    assert np.unique(b.source_indices).size == n
 
 
 # ------------------------------------------------------------------------------------------ exact values
@@ -123,6 +123,29 @@ def test_automatic_corners_avoid_reflex_points():
     assert 3 not in b.source_indices[b.corners]
 
 
+def test_automatic_corners_do_not_depend_on_the_sampling_density():
+    def flower(n):
+        t = 2 * np.pi * np.arange(n) / n
+        r = 1 + 0.2 * np.sin(7 * t) + 0.05 * np.cos(31 * t)
+        return np.c_[r * np.cos(t), r * np.sin(t)]
+
+    found = []
+    for n in (2000, 8000, 40000):
+        b = Boundary.from_points(flower(n))
+        found.append(np.sort(b.source_indices[b.corners]) / n)
+    assert np.abs(np.array(found) - found[-1]).max() < 2e-3
+
+
+def test_two_curves_keep_their_joints_as_corners():
+    w = [1, np.sqrt(0.5), 1, np.sqrt(0.5), 1]
+    upper = BSplineCurve(2, [0, 0, 0, 0.5, 0.5, 1, 1, 1], [[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0]], w)
+    lower = BSplineCurve(2, [0, 0, 0, 0.5, 0.5, 1, 1, 1], [[-1, 0], [-1, -1], [0, -1], [1, -1], [1, 0]], w)
+    b = Boundary.from_curves([lower, upper])
+    cp = b.corner_points
+    assert np.any(np.all(np.abs(cp - [1, 0]) < 1e-15, axis=1)) and np.any(np.all(np.abs(cp - [-1, 0]) < 1e-15, axis=1))
+    assert b.corners_automatic
+
+
 def test_from_callable_scalar_function():
     b = Boundary.from_callable(lambda t: (np.cos(2 * np.pi * t), 0.5 * np.sin(2 * np.pi * t)), n=64)
     assert len(b) == 64
@@ -153,7 +176,7 @@ SQ = [[0, 0], [1, 0], [1, 1], [0, 1]]
 )
 def test_bad_input_raises_boundary_error(points, corners, word):
     with pytest.raises(BoundaryError, match=word):
-        Boundary.from_points(np.array(points, dtype=object).tolist() if corners == "x" else points, corners=corners)
+        Boundary.from_points(points, corners=corners)
 
 
 def test_reflex_corner_with_force_warns():

@@ -184,16 +184,21 @@ def tensor_eval(ku, kv, pu, pv, ctrl, w, uv):
     return (N * ww) @ ctrl / (N @ ww)[:, None]
 
 
+def assert_sides_match_patch(curves, ku, kv, ctrl, w):
+    """The four curves are the patch's sides v=0, u=1, v=1 reversed, u=0 reversed (biquadratic patch)."""
+    t = np.linspace(0, 1, 33)
+    edges = [np.c_[t, 0 * t], np.c_[1 + 0 * t, t], np.c_[1 - t, 1 + 0 * t], np.c_[0 * t, 1 - t]]
+    for curve, uv in zip(curves, edges):
+        assert np.abs(curve.evaluate(t) - tensor_eval(ku, kv, 2, 2, ctrl, w, uv)).max() < 1e-14
+
+
 def test_deformed_square_sides_match_the_patch():
     cs = read_curves(fixture("paper-era/deformedSquare.xml"))
     k = np.array([0, 0, 0, 0.5, 1, 1, 1.0])
     from thbcad.io.gismo_xml import parse_coefs, parse_file
 
     ctrl = parse_coefs(parse_file(fixture("paper-era/deformedSquare.xml")).find("Geometry/coefs"), "t")
-    t = np.linspace(0, 1, 33)
-    edges = [np.c_[t, 0 * t], np.c_[1 + 0 * t, t], np.c_[1 - t, 1 + 0 * t], np.c_[0 * t, 1 - t]]
-    for curve, uv in zip(cs.curves, edges):
-        assert np.abs(curve.evaluate(t) - tensor_eval(k, k, 2, 2, ctrl, None, uv)).max() < 1e-14
+    assert_sides_match_patch(cs.curves, k, k, ctrl, None)
     corners = np.array([c.start for c in cs.curves])
     assert np.abs(corners - [[0, 0], [1, 0], [1, 1], [0, 1]]).max() < 1e-9
 
@@ -209,10 +214,8 @@ def test_curved_l_nurbs_sides_match_the_patch_and_the_arc_is_circular():
     w = parse_numbers(g.find(".//weights"), "t")
     ku = np.array([0, 0, 0, 1, 1, 1.0])
     kv = np.array([0, 0, 0, 0.5, 0.5, 1, 1, 1.0])
+    assert_sides_match_patch(cs.curves, ku, kv, ctrl, w)
     t = np.linspace(0, 1, 33)
-    edges = [np.c_[t, 0 * t], np.c_[1 + 0 * t, t], np.c_[1 - t, 1 + 0 * t], np.c_[0 * t, 1 - t]]
-    for curve, uv in zip(cs.curves, edges):
-        assert np.abs(curve.evaluate(t) - tensor_eval(ku, kv, 2, 2, ctrl, w, uv)).max() < 1e-14
     # side v=0 is an arc of the unit circle (the file's weights cos(pi/16) etc.)
     assert np.abs(np.linalg.norm(cs.curves[0].evaluate(t), axis=1) - 1.0).max() < 1e-13
 

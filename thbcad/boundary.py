@@ -558,7 +558,9 @@ def _order_corners(stored: np.ndarray, n: int, reversed_: bool) -> np.ndarray:
 
 
 def _scale(n: int) -> int:
-    return int(max(1, min(3, n // 40)))
+    """Points per turning-angle chord: about 1/256 of the ring (so that the turning of a smooth curve does
+    not depend on how densely it is sampled), one for small polygons."""
+    return int(max(1, min(n // 40, round(n / 256))))
 
 
 def choose_corners(
@@ -602,8 +604,9 @@ def choose_corners(
     else:
         allowed = convex if np.count_nonzero(convex) >= 4 else np.ones(n, dtype=bool)
         # local maxima of the turning on the scale's window
-        window = np.stack([np.roll(turn, j) for j in range(-k, k + 1) if j != 0])
-        peak = allowed & np.all(turn[None, :] >= window, axis=0) & (turn > 0)
+        from scipy.ndimage import maximum_filter1d
+
+        peak = allowed & (turn >= maximum_filter1d(turn, 2 * k + 1, mode="wrap")) & (turn > 0)
         peaks = np.flatnonzero(peak)
         peaks = peaks[np.argsort(-turn[peaks], kind="stable")[:max_candidates]]
         # balance candidates: the most convex allowed point near each sixteenth of the perimeter

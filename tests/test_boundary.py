@@ -296,8 +296,10 @@ def test_point_files(tmp_path):
     csv.write_text("# x,y\n0,0\n2,0  # corner\n2,1\n\n0,1\n")
     txt = tmp_path / "ring.txt"
     txt.write_text("0 0\n2 0\n2 1\n0 1\n0 0\n")
-    a, b = Boundary.from_file(csv), Boundary.from_file(txt)
+    a, b = Boundary.from_file(csv), Boundary.from_file(txt, corners="auto")
     assert np.array_equal(a.points, b.points) and len(a) == 4
+    c = Boundary.from_file(csv, corners=[1, 2, 3, 0])
+    assert np.array_equal(c.points[0], [2, 0]) and not c.corners_automatic
     bad = tmp_path / "bad.csv"
     bad.write_text("0,0\n1,x\n")
     with pytest.raises(FormatError, match="line 2"):

@@ -185,7 +185,7 @@ class Boundary:
         Args:
             points: (n, 2) points along the boundary, either orientation (clockwise input is reversed).
             corners: four indices into ``points`` of the points going to (0,0), (1,0), (1,1), (0,1), in the
-                cyclic order of ``points``; ``None`` chooses them automatically (:meth:`choose_corners`).
+                cyclic order of ``points``; ``None`` or "auto" chooses them automatically (:func:`choose_corners`).
                 For clockwise input the first corner keeps (0,0) and the order of the others is reversed, so
                 that the map keeps a positive Jacobian.
             parameterization: "chord" (chord length, the paper's section 3.2) or "centripetal" (square roots
@@ -205,6 +205,8 @@ class Boundary:
             raise BoundaryError(
                 f"unknown parameterization {parameterization!r}; use 'chord' or 'centripetal'"
             )
+        if isinstance(corners, str) and corners == "auto":
+            corners = None
         pts, src, reversed_, notes, to_stored = _prepare(points)
         n_raw = to_stored.size
         if corners is not None:

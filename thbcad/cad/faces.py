@@ -682,8 +682,19 @@ def _fillet_candidates(samples: list[_EdgeSamples], starts: list[int], frame: Pl
             if theta < min_turn:
                 continue
             k = max(1, int(round(theta / (math.pi / 2))))
-            for q in range(k):
-                j = 1 + int(np.argmin(np.abs(cum[1:-1] - (q + 0.5) * theta / k)))
+            shifts = [0.5]
+            if len(samples) == 1 and len(cuts) == 2 and k == 4:
+                # a closed smooth loop (disc, ellipse...) has no natural start: shift the turning quantiles to
+                # the offset whose four points span the largest quadrilateral
+                shifts = list(np.linspace(0.0, 1.0, 24, endpoint=False))
+            xy = frame.to_2d(es.points[a:b + 1])
+            best = None
+            for sh in shifts:
+                js = [1 + int(np.argmin(np.abs(cum[1:-1] - (q + sh) * theta / k))) for q in range(k)]
+                area = _polygon_area(xy[js]) if k >= 3 else 0.0
+                if best is None or area > best[0] + 1e-12 * abs(area):
+                    best = (area, js)
+            for j in best[1]:
                 out.append(CornerCandidate((s0 + a + j) % n, "fillet", float(theta / k), e, e))
     return out
 
@@ -760,17 +771,14 @@ def face_boundary(face: Any, corners: Sequence[Any] | None = None, tolerance: fl
     cands.extend(fillets)
 
     if corners is None:
-        if len(sharp) >= 4:
-            chosen = choose_corners(xy, sharp, min_turn=min_turn)
-            source = "sharp"
-        else:
-            chosen = choose_corners(xy, sharp + fillets, min_turn=min_turn)
-            source = "fillet" if not sharp else "sharp+fillet"
-        flat = [i for i in chosen if not any(c.index == i and c.turning >= min_turn for c in cands)]
-        for i in flat:
-            cands.append(CornerCandidate(i, "flat", 0.0, int(edge_index[i]), int(edge_index[i])))
-        if flat:
-            source += "+flat"
+        chosen = choose_corners(xy, sharp if len(sharp) >= 4 else sharp + fillets, min_turn=min_turn)
+        kinds = set()
+        for i in chosen:
+            here = [c for c in sharp + fillets if c.index == i]
+            if not here:
+                cands.append(CornerCandidate(i, "flat", 0.0, int(edge_index[i]), int(edge_index[i])))
+            kinds.add("fillet" if here and all(c.kind == "fillet" for c in here) else "sharp" if here else "flat")
+        source = "+".join(k for k in ("sharp", "fillet", "flat") if k in kinds)
     else:
         chosen = _user_corners(corners, xy, pts3, frame, starts, size)
         source = "user"

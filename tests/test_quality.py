@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from math import comb
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -434,3 +435,38 @@ def test_assess_takes_a_boundary():
     assert rep2.boundary_error == pytest.approx(1e-3 / np.sqrt(5), rel=1e-9)
     with pytest.raises(ValueError):
         quality.assess(s, b.parameters)
+
+
+FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo" / "paper-era"
+
+
+@pytest.mark.parametrize(
+    "name,expect_regular", [("thbPuzzlePieceSingular.xml", False), ("thbPuzzlePiece.xml", True), ("indiana_thb.xml", True)]
+)
+def test_gismo_thb_maps(name, expect_regular):
+    # G+Smo's own results: a singular puzzle-piece map, its Gauss-Newton repair, and Indiana
+    path = FIXTURES / name
+    if not path.exists():
+        pytest.skip(f"fixture {path} is absent (the shared G+Smo fixtures are not mounted)")
+    from thbcad.io.gismo import read_thb
+
+    s = read_thb(path)
+    assert s.space.num_levels > 1
+    rep = quality.assess(s)
+    dense = quality.sample_jacobian(s, 16)
+    assert rep.regular == dense.regular == rep.certified_regular == expect_regular
+    if expect_regular:
+        assert rep.uncertified_cells == 0 and rep.negative_jacobian_area_fraction == 0.0
+    else:
+        cert = rep.certificate
+        assert cert.proven_singular.all() and cert.num_uncertified > 0
+        assert np.all(s.det_jacobian(cert.witnesses) <= 0)
+        assert 0 < rep.negative_jacobian_area_fraction < 0.2
+        # every cell holding a negative dense sample is among the uncertified ones
+        x = np.linspace(0, 1, 16)
+        b = s.space.cell_bounds(s.space.leaf_cells())
+        det = quality.CellPolynomials(s).derivatives(x, x)
+        d = det["su"][..., 0] * det["sv"][..., 1] - det["su"][..., 1] * det["sv"][..., 0]
+        bad = {tuple(c) for c in s.space.leaf_cells()[(d <= 0).any(axis=(1, 2))].tolist()}
+        assert bad <= {tuple(c) for c in cert.cells.tolist()}
+        assert len(bad) > 0 and b.shape[0] == d.shape[0]

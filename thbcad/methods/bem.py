@@ -235,6 +235,12 @@ class LaplaceBEM:
                 h_left = sg.h[(e_c[0] - 1) % sg.num_panels]
                 v = np.where(at & ends_here, c - h_left / (2 * p), np.where(at, c + h_right / (2 * p), v))
         v = sg.wrap(v)
+        # snap points that are breakpoints up to round-off onto them (so the self panels are found exactly)
+        brk = np.append(sg.breaks, sg.breaks[0] + 1.0)
+        j = np.clip(np.searchsorted(brk, v), 1, brk.size - 1)
+        near_lo = np.abs(v - brk[j - 1]) < 1e-11
+        near_hi = np.abs(v - brk[j]) < 1e-11
+        v = sg.wrap(np.where(near_lo, brk[j - 1], np.where(near_hi, brk[j], v)))
         self.collocation = v
         # alpha = interior angle / (2 pi) from the one-sided tangents of rho (1/2 where rho is C1)
         left, right = self._rho.one_sided(v, 1)

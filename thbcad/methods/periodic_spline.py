@@ -200,16 +200,17 @@ def fit_periodic(space: PeriodicSplineSpace, u: np.ndarray, values: np.ndarray,
     if diag.size and np.min(diag) <= 1e-12 * np.max(diag):
         raise SpaceError("boundary spline fit is singular: some B-spline has no samples in its support; "
                          "use fewer elements or more boundary points")
+    msg = ("boundary spline fit is singular: too few samples for the number of elements (each B-spline needs "
+           "enough samples in its support); use fewer elements or more boundary points")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", spla.MatrixRankWarning)
-            sol = spla.spsolve(N, rhs)
-    except spla.MatrixRankWarning as exc:
-        raise SpaceError("boundary spline fit is singular: too few samples for the number of elements; "
-                         "use fewer elements or more boundary points") from exc
-    sol = np.asarray(sol).reshape(-1, Y.shape[1])
-    if not np.all(np.isfinite(sol)) or np.linalg.norm(N @ sol - rhs) > 1e-8 * (np.linalg.norm(rhs) + 1e-300):
-        raise SpaceError("boundary spline fit is ill-conditioned: too few samples for the number of elements; "
-                         "use fewer elements or more boundary points")
+            lu = spla.splu(N, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+    except (RuntimeError, spla.MatrixRankWarning) as exc:
+        raise SpaceError(msg) from exc
+    piv = np.abs(lu.U.diagonal())
+    if piv.min() <= 1e-11 * piv.max():
+        raise SpaceError(msg)
+    sol = np.asarray(lu.solve(np.asarray(rhs))).reshape(-1, Y.shape[1])
     c[free] = sol
     return PeriodicSpline(space, c)

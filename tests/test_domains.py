@@ -165,6 +165,22 @@ def test_jigsaw_knob_area_is_linear_in_depth():
     assert smp.points[:, 1].min() == 0.0 and smp.points[:, 0].max() == pytest.approx(1.25, abs=1e-3)
 
 
+def test_symmetric_domains_are_mirror_symmetric():
+    """Shapes that should be symmetric about a vertical line are (shapely symmetric difference of the mirror)."""
+    for name, sizes, axis in [
+        ("jigsaw_piece", {"sides": ("flat", "tab", "flat", "tab"), "n": 8000}, 0.5),
+        ("jigsaw_piece", {"sides": ("blank", "flat", "tab", "flat"), "n": 8000}, 0.5),
+        ("gear_tooth_space", {"n": 8000}, 0.0),
+        ("hexagon", {}, 0.0),
+    ]:
+        p = domains.sample(name, **sizes).points
+        poly, mirror = shapely.Polygon(p), shapely.Polygon(np.column_stack([2 * axis - p[:, 0], p[:, 1]]))
+        assert poly.symmetric_difference(mirror).area < 1e-6 * poly.area, name
+    p = domains.sample("jigsaw_piece", sides=("tab", "flat", "flat", "flat")).points
+    poly = shapely.Polygon(p)
+    assert poly.symmetric_difference(shapely.Polygon(np.column_stack([p[:, 1], p[:, 0]]))).area > 0.01
+
+
 def test_naca_0012_thickness():
     """NACA 0012: half thickness 0.0600 c at 30 % chord, leading edge at the origin, symmetric about y = 0."""
     smp = domains.sample("airfoil_box", naca="0012", chord=2.0, n=4000)

@@ -779,25 +779,31 @@ class DomainSpec:
         return self.outline(**sizes).face(plane)
 
 
-def _spec(function: Callable, builder: Callable, difficulty: str, method: str, smooth: bool = False) -> DomainSpec:
-    summary = " ".join((function.__doc__ or "").split(":")[0].split())
-    return DomainSpec(function.__name__, function, builder, difficulty, method, summary, smooth)
+def _spec(function: Callable, builder: Callable, difficulty: str, method: str, description: str,
+          smooth: bool = False) -> DomainSpec:
+    return DomainSpec(function.__name__, function, builder, difficulty, method, description, smooth)
 
 
 CATALOG: dict[str, DomainSpec] = {
     s.name: s
     for s in (
-        _spec(unit_square, _unit_square, "easy", "linear"),
-        _spec(wiggly_rectangle, _wiggly_rectangle, "easy", "linear"),
-        _spec(quarter_annulus, _quarter_annulus, "easy", "linear"),
-        _spec(hexagon, _hexagon, "easy", "linear"),
-        _spec(rounded_rectangle, _rounded_rectangle, "medium", "linear", smooth=True),
-        _spec(c_channel, _c_channel, "medium", "linear"),
-        _spec(gear_tooth_space, _gear_tooth_space, "medium", "linear"),
-        _spec(airfoil_box, _airfoil_box, "medium", "nonlinear"),
-        _spec(jigsaw_piece, _jigsaw_piece, "medium", "nonlinear"),
-        _spec(distorted_puzzle_piece, _distorted_puzzle_piece, "hard", "indirect"),
-        _spec(coastline, _coastline, "hard", "indirect"),
+        _spec(unit_square, _unit_square, "easy", "linear", "unit square (identity map)"),
+        _spec(wiggly_rectangle, _wiggly_rectangle, "easy", "linear", "rectangle with one wiggly side (paper Fig. 6)"),
+        _spec(quarter_annulus, _quarter_annulus, "easy", "linear", "quarter annulus (two arcs, two radial lines)"),
+        _spec(hexagon, _hexagon, "easy", "linear", "regular hexagon, four of its six vertices as corners"),
+        _spec(rounded_rectangle, _rounded_rectangle, "medium", "linear",
+              "rectangle with filleted corners; corners on the smooth fillet midpoints (180 deg)", smooth=True),
+        _spec(c_channel, _c_channel, "medium", "linear", "C-shaped channel: 300-degree annular sector"),
+        _spec(gear_tooth_space, _gear_tooth_space, "medium", "linear",
+              "spur-gear tooth space: involute flanks, root and tip circle arcs"),
+        _spec(airfoil_box, _airfoil_box, "medium", "nonlinear",
+              "box above a NACA 4-digit airfoil's upper surface (leading to trailing edge at the bottom)"),
+        _spec(jigsaw_piece, _jigsaw_piece, "medium", "nonlinear",
+              "jigsaw puzzle boundary piece with tabs and blanks of adjustable depth (paper Fig. 2)"),
+        _spec(distorted_puzzle_piece, _distorted_puzzle_piece, "hard", "indirect",
+              "strongly distorted puzzle piece (paper Figs. 7, 10)"),
+        _spec(coastline, _coastline, "hard", "indirect",
+              "seeded fractal coastline (midpoint displacement of a square), a stand-in for map outlines"),
     )
 }
 """All built-in domains by name, easiest first."""

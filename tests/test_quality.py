@@ -32,17 +32,21 @@ def make_spline(space, coefficients):
     return THBSpline(space, coefficients)
 
 
+def cell_grid(space, xu, xv):
+    """Points xu x xv (reference coordinates) of every leaf cell, cell after cell (a plain loop on purpose)."""
+    out = []
+    for u0, u1, v0, v1 in space.cell_bounds(space.leaf_cells()):
+        uu, vv = np.meshgrid(u0 + (u1 - u0) * xu, v0 + (v1 - v0) * xv, indexing="ij")
+        out.append(np.stack([uu.ravel(), vv.ravel()], 1))
+    return np.concatenate(out)
+
+
 def fit(space, func):
     """Least-squares fit of func: (n, 2) -> (n, 2) on a grid of (p+2)(q+2) points per leaf cell.
 
     Exact (to round-off) when func is a polynomial the space contains."""
     p, q = space.degree
-    b = space.cell_bounds(space.leaf_cells())
-    xu = (np.arange(p + 2) + 0.5) / (p + 2)
-    xv = (np.arange(q + 2) + 0.5) / (q + 2)
-    uv = np.concatenate(
-        [np.stack(np.meshgrid(c[0] + (c[1] - c[0]) * xu, c[2] + (c[3] - c[2]) * xv, indexing="ij"), -1).reshape(-1, 2) for c in b]
-    )
+    uv = cell_grid(space, (np.arange(p + 2) + 0.5) / (p + 2), (np.arange(q + 2) + 0.5) / (q + 2))
     m = space.evaluate(uv).toarray()
     coef, *_ = np.linalg.lstsq(m, func(uv), rcond=None)
     return make_spline(space, coef)
@@ -135,10 +139,7 @@ def test_cell_polynomials_match_direct_evaluation():
     k = 7
     dense = quality.sample_jacobian(s, k)
     x = np.linspace(0, 1, k)
-    b = space.cell_bounds(space.leaf_cells())
-    uv = np.concatenate(
-        [np.stack(np.meshgrid(c[0] + (c[1] - c[0]) * x, c[2] + (c[3] - c[2]) * x, indexing="ij"), -1).reshape(-1, 2) for c in b]
-    )
+    uv = cell_grid(space, x, x)
     det = s.det_jacobian(uv)
     assert dense.num_samples == det.size
     assert dense.min_det_j == pytest.approx(det.min(), rel=1e-12)
@@ -424,7 +425,8 @@ def test_assess_takes_a_boundary():
 
     # a 2 x 1 rectangle sampled with 8 points per side; the affine map (2u, v) reproduces it exactly
     t = np.arange(8) / 8
-    ring = np.concatenate([np.c_[2 * t, 0 * t], np.c_[2 + 0 * t, t], np.c_[2 - 2 * t, 1 + 0 * t], np.c_[0 * t, 1 - t]])
+    zero, one = 0 * t, 1 + 0 * t
+    ring = np.concatenate([np.c_[2 * t, zero], np.c_[2 * one, t], np.c_[2 - 2 * t, one], np.c_[zero, 1 - t]])
     b = Boundary.from_points(ring, corners=[0, 8, 16, 24])
     s = fit(make_space((2, 2), (2, 2), refine=1), lambda uv: uv * np.array([2.0, 1.0]))
     rep = quality.assess(s, b)
@@ -441,7 +443,8 @@ FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo"
 
 
 @pytest.mark.parametrize(
-    "name,expect_regular", [("thbPuzzlePieceSingular.xml", False), ("thbPuzzlePiece.xml", True), ("indiana_thb.xml", True)]
+    "name,expect_regular",
+    [("thbPuzzlePieceSingular.xml", False), ("thbPuzzlePiece.xml", True), ("indiana_thb.xml", True)],
 )
 def test_gismo_thb_maps(name, expect_regular):
     # G+Smo's own results: a singular puzzle-piece map, its Gauss-Newton repair, and Indiana
@@ -463,10 +466,9 @@ def test_gismo_thb_maps(name, expect_regular):
         assert np.all(s.det_jacobian(cert.witnesses) <= 0)
         assert 0 < rep.negative_jacobian_area_fraction < 0.2
         # every cell holding a negative dense sample is among the uncertified ones
-        x = np.linspace(0, 1, 16)
-        b = s.space.cell_bounds(s.space.leaf_cells())
-        det = quality.CellPolynomials(s).derivatives(x, x)
-        d = det["su"][..., 0] * det["sv"][..., 1] - det["su"][..., 1] * det["sv"][..., 0]
-        bad = {tuple(c) for c in s.space.leaf_cells()[(d <= 0).any(axis=(1, 2))].tolist()}
+        x = (np.arange(12) + 0.5) / 12
+        leaves = s.space.leaf_cells()
+        d = s.det_jacobian(cell_grid(s.space, x, x)).reshape(len(leaves), -1)
+        bad = {tuple(c) for c in leaves[(d <= 0).any(axis=1)].tolist()}
+        assert 0 < len(bad) <= cert.num_uncertified
         assert bad <= {tuple(c) for c in cert.cells.tolist()}
-        assert len(bad) > 0 and b.shape[0] == d.shape[0]

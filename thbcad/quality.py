@@ -15,7 +15,15 @@ paper in ``shared/seed``):
   split by de Casteljau subdivision of the coefficients a few times; a corner coefficient of a (sub)cell is
   the value of det J at that corner, so a non-positive one proves that the map is not regular.
 
-Everything is vectorised over cells and points; the only Python loop is over subdivision rounds.
+How it is computed: :class:`CellPolynomials` evaluates s_u and s_v once, at (p+1) x (q+1) Chebyshev nodes
+inside every leaf cell (one ``spline.jacobian`` call), and writes them as tensor polynomials per cell; every
+later sample (the dense grid, Gauss nodes, the Bernstein nodes of det J) and s_uu, s_vv are small dense
+tensor products from there.  Everything is vectorised over cells and points; the only Python loop is over
+subdivision rounds.
+
+``regular`` in the report means that no sample of det J seen anywhere (dense grid, Gauss nodes,
+certificate nodes and subcell corners) is <= 0; ``certified_regular`` that det J > 0 is proved on every
+leaf cell.  A fold the certificate finds therefore also makes ``regular`` False.
 """
 
 from __future__ import annotations
@@ -397,16 +405,20 @@ def certify_regularity(
     status = np.zeros(n_cells, dtype=np.int8)  # 0 undecided, 1 certified, -1 proven singular
     witness = np.full((n_cells, 2), np.nan)
     witness_val = np.full(n_cells, np.nan)
-    min_sample = float(det.min()) if det.size else np.inf
-
-    # node samples <= 0 prove singularity
-    flat = det.reshape(n_cells, -1)
+    # node samples and corner values (the corner coefficients) <= 0 prove singularity
+    corner_vals = np.stack([coef[:, 0, 0], coef[:, -1, 0], coef[:, 0, -1], coef[:, -1, -1]], axis=1)
+    u0, u1, v0, v1 = bounds.T
+    corner_uv = np.stack([np.stack([u0, v0], 1), np.stack([u1, v0], 1), np.stack([u0, v1], 1),
+                          np.stack([u1, v1], 1)], axis=1)
+    flat = np.concatenate([det.reshape(n_cells, -1), corner_vals], axis=1)
+    flat_uv = np.concatenate([uv_nodes.reshape(n_cells, -1, 2), corner_uv], axis=1)
+    min_sample = float(flat.min()) if flat.size else np.inf
     neg = flat.min(axis=1) <= 0
     if np.any(neg):
         idx = np.nonzero(neg)[0]
         arg = flat[idx].argmin(axis=1)
         status[idx] = -1
-        witness[idx] = uv_nodes.reshape(n_cells, -1, 2)[idx, arg]
+        witness[idx] = flat_uv[idx, arg]
         witness_val[idx] = flat[idx, arg]
 
     ok = (status == 0) & (coef.reshape(n_cells, -1).min(axis=1) > tau)

@@ -211,6 +211,10 @@ class LaplaceBEM:
         self._nq = np.stack([d[..., 1], -d[..., 0]], axis=-1) / speed[..., None]
         self._jw = speed * sf.h[:, None] * wq[None, :]  # arc-length weights
         self._panel_len = self._jw.sum(axis=1)
+        ends = np.stack([eval_poly(P, np.zeros(E)), eval_poly(P, np.ones(E))], axis=1)  # (E, 2, 2)
+        self._pc = 0.5 * (ends[:, 0] + ends[:, 1])
+        self._pr = np.max(np.hypot(*(np.concatenate([self._xq, ends], axis=1) - self._pc[:, None]).transpose(2, 0, 1)),
+                          axis=1)
         self._Bg = sg.local_basis(e, t)  # (E, Q, p+1)
         self._Bf = sf.local_basis(e, t)
         rows = np.repeat(np.arange(E * Q), sf.degree + 1)
@@ -397,7 +401,10 @@ class LaplaceBEM:
         dx = self._xq[None, :, :, 0] - Y[:, None, None, 0]
         dy = self._xq[None, :, :, 1] - Y[:, None, None, 1]
         r2 = dx * dx + dy * dy
-        near = r2.min(axis=2) < (self.near_factor * self._panel_len[None, :]) ** 2
+        # near: within near_factor panel lengths of the panel, tested conservatively with the panel's
+        # enclosing disk (cheaper than a minimum over the quadrature points)
+        cd = np.hypot(self._pc[None, :, 0] - Y[:, None, 0], self._pc[None, :, 1] - Y[:, None, 1])
+        near = cd < self._pr[None, :] + self.near_factor * self._panel_len[None, :]
         if skip is not None:
             near &= ~skip
             drop = near | skip

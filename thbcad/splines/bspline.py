@@ -3,7 +3,7 @@
 Level 0 is the knot vector the user gives; level l splits every non-empty knot span of level 0 into 2**l equal
 spans (new knots simple, the original interior knots keep their multiplicity). ``KnotLevels`` computes, for any
 level, the knots, the span of a parameter, the non-zero basis functions and their derivatives
-(de Boor-Cox recurrence, Piegl & Tiller, *The NURBS Book*, algorithm A2.3) and the two-scale relation between
+(the de Boor-Cox recurrence and the derivative formula) and the two-scale relation between
 consecutive levels (the Oslo algorithm: Lyche & Morken, *Spline Methods*, section 4.2).
 """
 
@@ -50,54 +50,43 @@ def basis_derivatives(knots: np.ndarray, degree: int, span_knot: np.ndarray, u: 
     """Values and derivatives of the ``degree + 1`` B-splines that do not vanish on a knot span.
 
     ``span_knot[n]`` is the knot index k with t_k <= u[n] < t_{k+1} (a non-empty span); the result ``D`` has
-    shape (nder + 1, len(u), degree + 1) and ``D[d, n, r]`` is the d-th derivative of B_{k-p+r} at u[n]
-    (The NURBS Book, algorithm A2.3, vectorised over points).
+    shape (nder + 1, len(u), degree + 1) and ``D[d, n, r]`` is the d-th derivative of B_{k-p+r} at u[n].
+    Values by the de Boor-Cox recurrence B_{i,d} = w_{i,d} B_{i,d-1} + (1 - w_{i+1,d}) B_{i+1,d-1} with
+    w_{i,d} = (u - t_i) / (t_{i+d} - t_i); derivatives by B'_{i,d} = d (B_{i,d-1} / (t_{i+d} - t_i) -
+    B_{i+1,d-1} / (t_{i+d+1} - t_{i+1})) applied repeatedly to lower-degree values (de Boor, *A Practical
+    Guide to Splines*, chapter X). Vectorised over points; 0/0 terms (repeated knots) are 0.
     """
     p = degree
     n = u.shape[0]
-    ndu = np.empty((p + 1, p + 1, n))
-    ndu[0, 0] = 1.0
-    left = np.empty((p + 1, n))
-    right = np.empty((p + 1, n))
-    for j in range(1, p + 1):
-        left[j] = u - knots[span_knot + 1 - j]
-        right[j] = knots[span_knot + j] - u
-        saved = np.zeros(n)
-        for r in range(j):
-            ndu[j, r] = right[r + 1] + left[j - r]
-            temp = ndu[r, j - 1] / ndu[j, r]
-            ndu[r, j] = saved + right[r + 1] * temp
-            saved = left[j - r] * temp
-        ndu[j, j] = saved
-    ders = np.zeros((nder + 1, n, p + 1))
-    ders[0] = ndu[:, p].T
-    if nder == 0:
-        return ders
-    a = np.empty((2, p + 1, n))
-    for r in range(p + 1):
-        s1, s2 = 0, 1
-        a[0, 0] = 1.0
-        for k in range(1, nder + 1):
-            d = np.zeros(n)
-            rk, pk = r - k, p - k
-            if r >= k:
-                a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
-                d += a[s2, 0] * ndu[rk, pk]
-            j1 = 1 if rk >= -1 else -rk
-            j2 = k - 1 if r - 1 <= pk else p - r
-            for j in range(j1, j2 + 1):
-                a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
-                d += a[s2, j] * ndu[rk + j, pk]
-            if r <= pk:
-                a[s2, k] = -a[s1, k - 1] / ndu[pk + 1, r]
-                d += a[s2, k] * ndu[r, pk]
-            ders[k, :, r] = d
-            s1, s2 = s2, s1
-    factor = p
-    for k in range(1, nder + 1):
-        ders[k] *= factor
-        factor *= p - k
-    return ders
+    k = span_knot[:, None]
+    values = [np.ones((n, 1))]
+    for d in range(1, p + 1):
+        i = k - d + np.arange(d + 1)[None, :]  # the functions B_{i,d} on the span
+        prev = np.zeros((n, d + 2))
+        prev[:, 1:-1] = values[-1]
+        t_i, t_id = knots[i], knots[i + d]
+        t_i1, t_id1 = knots[i + 1], knots[i + d + 1]
+        left = _safe_ratio(u[:, None] - t_i, t_id - t_i)
+        right = _safe_ratio(t_id1 - u[:, None], t_id1 - t_i1)
+        values.append(left * prev[:, :-1] + right * prev[:, 1:])
+    out = np.zeros((nder + 1, n, p + 1))
+    out[0] = values[p]
+    for order in range(1, min(nder, p) + 1):
+        cur = values[p - order]
+        for d in range(p - order + 1, p + 1):
+            i = k - d + np.arange(d + 1)[None, :]
+            prev = np.zeros((n, d + 2))
+            prev[:, 1:-1] = cur
+            a = _safe_ratio(np.ones_like(prev[:, :-1]), knots[i + d] - knots[i])
+            b = _safe_ratio(np.ones_like(prev[:, 1:]), knots[i + d + 1] - knots[i + 1])
+            cur = d * (a * prev[:, :-1] - b * prev[:, 1:])
+        out[order] = cur
+    return out
+
+
+def _safe_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """num / den with 0 where den == 0 (the B-spline convention for repeated knots)."""
+    return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)), where=den != 0)
 
 
 def knot_insertion_matrix(coarse: np.ndarray, fine: np.ndarray, degree: int) -> sp.csc_matrix:

@@ -33,6 +33,7 @@ class _LevelData:
 
     rows: np.ndarray  # sorted function keys of the level-l B-splines in the extraction
     extraction: sp.csr_matrix  # rows x num_functions: coefficients c^l
+    identity: bool  # the extraction is the identity (a single-level space): skip the product
 
 
 class THBSpace:
@@ -46,7 +47,7 @@ class THBSpace:
     Example:
         >>> space = THBSpace(degree=(3, 3), elements=(4, 4))
         >>> space.refine([(0, 0, 0)]).num_functions
-        56
+        52
     """
 
     def __init__(
@@ -189,7 +190,9 @@ class THBSpace:
             fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
             rows, row_of = np.unique(fkey, return_inverse=True)
             extraction = sp.csr_matrix((coef, (row_of, fid)), shape=(rows.size, n_total))
-            out.append(_LevelData(rows, extraction))
+            identity = rows.size == n_total and extraction.nnz == n_total and np.array_equal(
+                extraction.indices, np.arange(n_total)) and np.all(extraction.data == 1.0)
+            out.append(_LevelData(rows, extraction, bool(identity)))
             if level + 1 < h.num_levels:
                 # only entries reaching cells with children in the finer levels are carried further
                 parents = np.unique(h.parent_keys(level + 1, h.touched[level + 1]))
@@ -421,12 +424,10 @@ class THBSpace:
             raise SpaceError(f"derivative orders {list(orders)} must be between 0 and the degree {self.degree}")
         n = uv.shape[0]
         levels = h.point_levels(uv) if h.num_levels > 1 else np.zeros(n, dtype=np.int64)
-        blocks: list[list[sp.csr_matrix]] = [[] for _ in orders]
-        order_of_points = []
+        pieces: list[list[tuple[np.ndarray, sp.csr_matrix]]] = [[] for _ in orders]
         for level in np.unique(levels):
             level = int(level)
             sel = np.flatnonzero(levels == level) if h.num_levels > 1 else np.arange(n)
-            order_of_points.append(sel)
             u, v = uv[sel, 0], uv[sel, 1]
             a0, du_vals = h.u.basis(level, u, h.u.locate(level, u), nder_u)
             b0, dv_vals = h.v.basis(level, v, h.v.locate(level, v), nder_v)
@@ -435,22 +436,16 @@ class THBSpace:
                 a0[:, None, None] + np.arange(p + 1)[None, :, None]
             )
             data = self._levels[level]
-            rows = np.searchsorted(data.rows, keys.reshape(sel.size, -1))
+            rows = np.searchsorted(data.rows, keys.reshape(sel.size, -1)).ravel()
             indptr = np.arange(0, rows.size + 1, (p + 1) * (q + 1))
             for k, (du, dv) in enumerate(orders):
-                vals = du_vals[du][:, :, None] * dv_vals[dv][:, None, :]
-                local = sp.csr_matrix((vals.ravel(), rows.ravel(), indptr), shape=(sel.size, data.rows.size))
-                blocks[k].append(local @ data.extraction)
-        if len(order_of_points) == 1:
-            perm = None
-        else:
-            perm = np.empty(n, dtype=np.int64)
-            perm[np.concatenate(order_of_points)] = np.arange(n)
-        out = []
-        for blk in blocks:
-            mat = blk[0] if len(blk) == 1 else sp.vstack(blk, format="csr")
-            out.append((mat if perm is None else mat[perm]).tocsr())
-        return out
+                vals = (du_vals[du][:, :, None] * dv_vals[dv][:, None, :]).ravel()
+                local = sp.csr_matrix((vals, rows, indptr), shape=(sel.size, data.rows.size))
+                if data.identity:
+                    pieces[k].append((sel, local))
+                else:
+                    pieces[k].append((sel, local @ data.extraction))
+        return [_stack_rows(piece, n, self.num_functions) for piece in pieces]
 
     def evaluate(self, uv: np.ndarray, du: int = 0, dv: int = 0) -> sp.csr_matrix:
         """Values (du = dv = 0) or partial derivatives of all THB functions: CSR, points x functions."""
@@ -608,3 +603,22 @@ def _sum_duplicates(fid, outer, inner, coef, n_outer: int, n_inner: int):
     inner = key % n_inner
     rest = key // n_inner
     return rest // n_outer, rest % n_outer, inner, summed
+
+
+def _stack_rows(pieces: list[tuple[np.ndarray, sp.csr_matrix]], n_rows: int, n_cols: int) -> sp.csr_matrix:
+    """Assemble CSR blocks whose rows belong to the given row indices into one CSR matrix (no row sort)."""
+    if len(pieces) == 1 and pieces[0][0].size == n_rows:
+        return pieces[0][1]
+    counts = np.zeros(n_rows, dtype=np.int64)
+    for rows, block in pieces:
+        counts[rows] = np.diff(block.indptr)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    indices = np.empty(indptr[-1], dtype=np.int32 if n_cols < 2**31 else np.int64)
+    data = np.empty(indptr[-1])
+    for rows, block in pieces:
+        nnz_row = np.diff(block.indptr)
+        start = np.repeat(indptr[rows] - block.indptr[:-1], nnz_row)
+        dest = start + np.arange(block.indptr[-1])
+        indices[dest] = block.indices
+        data[dest] = block.data
+    return sp.csr_matrix((data, indices, indptr), shape=(n_rows, n_cols))

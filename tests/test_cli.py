@@ -1,0 +1,34 @@
+"""The command line: exit codes, messages, the built-in sample."""
+
+import subprocess
+import sys
+
+from thbcad.cli import main
+
+from fixtures_path import gismo_file
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "thbcad", *args], capture_output=True, text=True)
+
+
+def test_info_builtin_sample(capsys):
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "functions       385  per level [25, 32, 64, 264]" in out
+    assert "1225 functions at the finest level" in out
+
+
+def test_info_gismo_file(capsys):
+    assert main(["info", str(gismo_file("thbbasis/simple.xml"))]) == 0
+    assert "per level [36, 3, 16]" in capsys.readouterr().out
+
+
+def test_bad_input_exits_2_with_one_line(tmp_path):
+    missing = run("info", str(tmp_path / "nope.xml"))
+    assert missing.returncode == 2
+    assert missing.stderr.strip().count("\n") == 0 and "no such file" in missing.stderr
+    unknown = run("info", str(tmp_path / "a.dat"))
+    assert unknown.returncode == 2 and "unknown input type" in unknown.stderr
+    usage = run("frobnicate")
+    assert usage.returncode == 2 and "Traceback" not in usage.stderr

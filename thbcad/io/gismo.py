@@ -1,0 +1,144 @@
+"""G+Smo XML: THB bases and splines (``THBSplineBasis2``, ``THBSpline2``) and a reader for every file type.
+
+A ``<box level="l">i0 j0 i1 j1</box>`` puts the level-l cells i0 <= i < i1, j0 <= j < j1 into Omega^l
+(level-l knot-span indices). G+Smo numbers the functions of a THB basis level by level and, inside a level, by
+the flat tensor index with u running fastest; thbcad uses the same order, so coefficient lists carry over.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from ..errors import FormatError, SpaceError
+from ..splines.thb import THBSpace, THBSpline
+from .atomic import write_text
+from .gismo_xml import parse_coefs, parse_file, parse_knot_vector, parse_numbers
+
+
+def _parse_thb_basis(basis: ET.Element, what: str) -> THBSpace:
+    tensor = basis.find("Basis[@type='TensorBSplineBasis2']")
+    if tensor is None:
+        raise FormatError(f"{what}: THBSplineBasis2 without a TensorBSplineBasis2 inside")
+    comps = sorted(tensor.findall("Basis"), key=lambda b: int(b.get("index", "0")))
+    if len(comps) != 2:
+        raise FormatError(f"{what}: TensorBSplineBasis2 needs two BSplineBasis components, found {len(comps)}")
+    (p, ku), (q, kv) = (parse_knot_vector(c.find("KnotVector"), what) for c in comps)
+    boxes = []
+    for box in basis.findall("box"):
+        numbers = parse_numbers(box, what)
+        if numbers.size != 4 or "level" not in box.attrib:
+            raise FormatError(f"{what}: a <box> needs a level attribute and four indices i0 j0 i1 j1")
+        boxes.append((int(box.get("level")), *(int(x) for x in numbers)))
+    try:
+        probe = THBSpace(degree=(p, q), knots=(ku, kv))
+        boxes = [_clip_box(probe, box, what) for box in boxes]
+        space = THBSpace(degree=(p, q), knots=(ku, kv))
+        return space.refine_boxes(boxes) if boxes else space
+    except SpaceError as exc:
+        raise FormatError(f"{what}: {exc}") from None
+
+
+def _clip_box(space: THBSpace, box: tuple[int, ...], what: str) -> tuple[int, ...]:
+    """Clip a box to its level's grid (G+Smo files contain boxes reaching past the domain), with a warning."""
+    level, i0, j0, i1, j1 = box
+    if level < 0:
+        raise SpaceError(f"box {box} has a negative level")
+    nu, nv = space.level_shape(level)
+    clipped = (level, max(i0, 0), max(j0, 0), min(i1, nu), min(j1, nv))
+    if clipped != box:
+        warnings.warn(f"{what}: box {box[1:]} of level {level} reaches past the {nu} x {nv} cells of its level; "
+                      f"clipped to {clipped[1:]}", stacklevel=3)
+    return clipped
+
+
+def read_thb(path: str | os.PathLike) -> THBSpace | THBSpline:
+    """Read the first ``THBSpline2`` geometry (a spline) or ``THBSplineBasis2`` (a space) of a G+Smo file."""
+    root = parse_file(path)
+    what = os.fspath(path)
+    geom = root.find(".//Geometry[@type='THBSpline2']")
+    if geom is not None:
+        basis = geom.find("Basis[@type='THBSplineBasis2']")
+        if basis is None:
+            raise FormatError(f"{what}: THBSpline2 without a THBSplineBasis2")
+        space = _parse_thb_basis(basis, what)
+        coefs = parse_coefs(geom.find("coefs"), what)
+        if coefs.shape[0] != space.num_functions:
+            raise FormatError(
+                f"{what}: {coefs.shape[0]} coefficients for a basis of {space.num_functions} functions"
+            )
+        return THBSpline(space, coefs)
+    basis = root.find(".//Basis[@type='THBSplineBasis2']")
+    if basis is None:
+        raise FormatError(f"{what}: no THBSpline2 or THBSplineBasis2 in the file")
+    return _parse_thb_basis(basis, what)
+
+
+def _boxes(space: THBSpace) -> list[tuple[int, int, int, int, int]]:
+    """The domains F_1, F_2, ... as boxes: maximal runs of cells along u in every row of cells."""
+    h = space.hierarchy
+    out = []
+    for level in range(1, h.num_levels):
+        keys = h.domains[level]
+        if keys.size == 0:
+            continue
+        breaks = np.flatnonzero(np.diff(keys) != 1) + 1
+        starts = keys[np.concatenate([[0], breaks])]
+        ends = keys[np.concatenate([breaks - 1, [keys.size - 1]])]
+        i0, j0 = h.unkey(level, starts)
+        i1, j1 = h.unkey(level, ends)
+        # runs never wrap rows because a row ends at i = nu - 1 and the next starts at i = 0 only if both are
+        # present; split such runs at row ends
+        for a0, b0, a1, b1 in zip(i0.tolist(), j0.tolist(), i1.tolist(), j1.tolist()):
+            nu = h.shape(level)[0]
+            for row in range(b0, b1 + 1):
+                lo = a0 if row == b0 else 0
+                hi = a1 if row == b1 else nu - 1
+                out.append((level, lo, row, hi + 1, row + 1))
+    return out
+
+
+def _basis_element(space: THBSpace) -> ET.Element:
+    basis = ET.Element("Basis", type="THBSplineBasis2", levels=str(space.num_levels))
+    tensor = ET.SubElement(basis, "Basis", type="TensorBSplineBasis2")
+    for index, (deg, knots) in enumerate(zip(space.degree, space.knots)):
+        comp = ET.SubElement(tensor, "Basis", type="BSplineBasis", index=str(index))
+        kv = ET.SubElement(comp, "KnotVector", degree=str(deg))
+        kv.text = " ".join(repr(float(k)) for k in knots)
+    for level, i0, j0, i1, j1 in _boxes(space):
+        box = ET.SubElement(basis, "box", level=str(level))
+        box.text = f"{i0} {j0} {i1} {j1}"
+    return basis
+
+
+def write_gismo(obj: THBSpline | THBSpace, path: str | os.PathLike) -> None:
+    """Write a THB spline (``THBSpline2``) or space (``THBSplineBasis2``) as G+Smo XML (atomically)."""
+    root = ET.Element("xml")
+    if isinstance(obj, THBSpline):
+        geom = ET.SubElement(root, "Geometry", type="THBSpline2", id="0")
+        geom.append(_basis_element(obj.space))
+        coefs = ET.SubElement(geom, "coefs", geoDim=str(obj.dim))
+        coefs.text = "\n" + "\n".join(" ".join(repr(float(x)) for x in row) for row in obj.coefficients) + "\n"
+    else:
+        root.append(_basis_element(obj))
+    ET.indent(root)
+    write_text(path, '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n")
+
+
+def read_gismo(path: str | os.PathLike):
+    """Read a G+Smo XML file: a :class:`THBSpline`, a :class:`THBSpace`, or boundary curves.
+
+    THB content wins; otherwise the file's B-spline/NURBS curves, planar domains or patches are returned as a
+    :class:`thbcad.io.gismo_curves.CurveSet`.
+    """
+    root = parse_file(path)
+    if root.find(".//Geometry[@type='THBSpline2']") is not None or root.find(
+        ".//Basis[@type='THBSplineBasis2']"
+    ) is not None:
+        return read_thb(path)
+    from .gismo_curves import read_curves
+
+    return read_curves(path)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,15 +12,9 @@ from thbcad.boundary import Boundary, turning_angles
 from thbcad.errors import BoundaryError, FormatError
 from thbcad.io.gismo_curves import BSplineCurve, read_curves
 
-FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo"
+from fixtures_path import gismo_file as fixture  # noqa: E402
+
 SQUARE_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-
-
-def fixture(name: str) -> Path:
-    path = FIXTURES / name
-    if not path.exists():
-        pytest.skip(f"G+Smo fixture {name} not found under {FIXTURES} (the shared fixtures folder is absent)")
-    return path
 
 
 def side_t(b: Boundary) -> np.ndarray:

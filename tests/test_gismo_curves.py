@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from math import comb
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,14 +10,8 @@ import pytest
 from thbcad.errors import FormatError
 from thbcad.io.gismo_curves import BSplineCurve, chain_loop, join_curves, read_curves
 
-FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo"
-
-
-def fixture(name: str) -> Path:
-    path = FIXTURES / name
-    if not path.exists():
-        pytest.skip(f"G+Smo fixture {name} not found under {FIXTURES} (the shared fixtures folder is absent)")
-    return path
+from fixtures_path import GISMO as FIXTURES  # noqa: E402
+from fixtures_path import gismo_file as fixture  # noqa: E402
 
 
 def bernstein_curve(ctrl: np.ndarray, t: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from math import comb
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -439,7 +438,7 @@ def test_assess_takes_a_boundary():
         quality.assess(s, b.parameters)
 
 
-FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo" / "paper-era"
+from fixtures_path import gismo_file  # noqa: E402
 
 
 @pytest.mark.parametrize(
@@ -448,9 +447,7 @@ FIXTURES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo"
 )
 def test_gismo_thb_maps(name, expect_regular):
     # G+Smo's own results: a singular puzzle-piece map, its Gauss-Newton repair, and Indiana
-    path = FIXTURES / name
-    if not path.exists():
-        pytest.skip(f"fixture {path} is absent (the shared G+Smo fixtures are not mounted)")
+    path = gismo_file(f"paper-era/{name}")
     from thbcad.io.gismo import read_thb
 
     s = read_thb(path)

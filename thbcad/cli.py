@@ -48,9 +48,22 @@ def _builtin_sample():
     return space
 
 
+def _list_domains() -> int:
+    from .domains import list_domains
+
+    print(f"{'name':24s} {'difficulty':10s} {'method':9s} size (defaults)")
+    for spec in list_domains():
+        sizes = ", ".join(f"{k}={v}" for k, v in spec.defaults.items())
+        print(f"{spec.name:24s} {spec.difficulty:10s} {spec.method:9s} {sizes}")
+        print(f"{'':24s} {spec.description}")
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .splines.thb import THBSpace, THBSpline
 
+    if getattr(args, "domains", False):
+        return _list_domains()
     if args.input is None:
         print("built-in sample: the paper's Table 1 space (boundary refinement, 4 levels)")
         obj = _builtin_sample()
@@ -81,12 +94,110 @@ def _read_any(path: str):
     raise FormatError(f"{path}: unknown input type; give a .json (thbcad) or .xml (G+Smo) file")
 
 
+def _parse_corners(text: str | None):
+    from .errors import BoundaryError
+
+    if text is None or text.strip().lower() == "auto":
+        return None
+    try:
+        values = [int(x) for x in text.replace(" ", "").split(",")]
+    except ValueError:
+        raise BoundaryError(f"--corners {text!r}: give four comma-separated integers I,J,K,L") from None
+    if len(values) != 4:
+        raise BoundaryError(f"--corners {text!r}: give exactly four indices I,J,K,L, not {len(values)}")
+    return values
+
+
+def cmd_parameterize(args) -> int:
+    import json
+    import os
+
+    from .api import DEFAULT_MAX_LEVELS, check_output_path, parameterize
+    from .errors import FormatError, ParameterizationError
+
+    for out in args.output:  # refuse before computing anything
+        check_output_path(out)
+        folder = os.path.dirname(os.path.abspath(out))
+        if not os.path.isdir(folder):
+            raise FormatError(f"{out}: the folder {folder} does not exist")
+    if args.report is not None and not args.report.lower().endswith(".json"):
+        raise FormatError(f"--report {args.report}: the report is JSON; give a .json path")
+    if not os.path.exists(args.input):
+        raise FormatError(f"{args.input}: no such file")
+    if args.degree < 1 or args.degree > 5:
+        raise ParameterizationError(f"--degree {args.degree}: use an integer from 1 to 5")
+    corners = _parse_corners(args.corners)
+
+    bar = None
+    callback = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(desc="thbcad linear", unit="iter", file=sys.stderr, leave=True, dynamic_ncols=True)
+
+        def callback(entry):
+            bar.set_postfix_str(
+                f"levels={entry.levels} dofs={entry.dofs} boundary_error={entry.boundary_error:.2e}", refresh=False)
+            bar.update(1)
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            if args.force:
+                warnings.simplefilter("ignore")
+            result = parameterize(
+                args.input, method=args.method, degree=args.degree, tol=args.tol,
+                max_levels=args.max_levels if args.max_levels is not None else DEFAULT_MAX_LEVELS,
+                lam=args.lam, functional=args.functional, corners=corners, force=args.force, callback=callback)
+    finally:
+        if bar is not None:
+            bar.close()
+    for out in args.output:
+        result.save(out)
+    report = result.report()
+    if args.report is not None:
+        from .io.atomic import write_text
+
+        write_text(args.report, json.dumps(report, indent=2))
+    if not args.quiet:
+        q = result.quality
+        print(
+            f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
+            f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.3g} (tol {result.tol:g}, "
+            f"{'met' if result.tolerance_met else 'NOT met'}, stopped by {result.stopped_by}), "
+            f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
+            f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s",
+            file=sys.stderr)
+    return EXIT_OK if result.ok else EXIT_MISSED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="thbcad", description="THB-spline parameterizations of planar CAD faces")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     info = sub.add_parser("info", help="describe an input file (or the built-in sample)")
     info.add_argument("input", nargs="?", help="a .json THB file or G+Smo .xml; omit for the built-in sample")
+    info.add_argument("--domains", action="store_true", help="list the built-in sample domains (thbcad.domains)")
     info.set_defaults(func=cmd_info)
+
+    par = sub.add_parser("parameterize", help="compute a THB-spline parameterization of a planar domain")
+    par.add_argument("input", help="boundary: .csv/.txt points (x,y a line) or G+Smo .xml curves")
+    par.add_argument("-o", "--output", action="append", required=True, metavar="OUTPUT",
+                     help="output file, by ending: .json (thbcad) or .xml (G+Smo THBSpline2); repeatable")
+    par.add_argument("--method", default="linear", help="linear (nonlinear, indirect, auto: not available yet)")
+    par.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
+    par.add_argument("--tol", type=float, default=1e-5,
+                     help="boundary error tolerance relative to the bounding-box diagonal (default 1e-5)")
+    par.add_argument("--max-levels", type=int, default=None, help="most levels of the hierarchy (default 12)")
+    par.add_argument("--lambda", dest="lam", type=float, default=None,
+                     help="weight of the functional, dimensionless (default 1e-10)")
+    par.add_argument("--functional", choices=["length", "uniformity"], default="uniformity",
+                     help="Q_l (parametric length) or Q_u (thin plate, default)")
+    par.add_argument("--corners", default=None, metavar="I,J,K,L",
+                     help="0-based indices of the points going to (0,0), (1,0), (1,1), (0,1); default automatic")
+    par.add_argument("--report", default=None, metavar="REPORT.json", help="write the JSON report here")
+    par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
+    par.set_defaults(func=cmd_parameterize)
     return parser
 
 

@@ -1,0 +1,316 @@
+"""``thbcad.parameterize``: from a boundary to a THB-spline map with its quality report.
+
+One call runs a method of Falini, Speh, Juttler (2015) inside the shared adaptive loop
+(:mod:`thbcad.methods.adaptive`) and returns a :class:`Result`. Methods are dispatched by name through
+:data:`METHODS`; "linear" (section 3) is available, "nonlinear", "indirect" and "auto" are reserved.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .errors import FormatError, ParameterizationError
+from .methods.adaptive import Iteration, mark_boundary_cells, refine_loop, tensor_product_dofs
+
+__all__ = ["Result", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS", "OUTPUT_TYPES"]
+
+DEFAULT_MAX_LEVELS = 12
+DEFAULT_MAX_ITERATIONS = 25
+#: Output file endings :meth:`Result.save` writes.
+OUTPUT_TYPES = (".json", ".xml")
+
+
+@dataclass
+class Result:
+    """A parameterization and what is known about it.
+
+    Attributes:
+        spline: the map s: [0,1]^2 -> R^2 (:class:`thbcad.THBSpline`), in the input's units.
+        quality: :class:`thbcad.quality.QualityReport` of the final map (boundary error over the input samples).
+        history: one :class:`~thbcad.methods.adaptive.Iteration` per solve of the adaptive loop.
+        boundary: the :class:`thbcad.Boundary` that was parameterized.
+        method: the method's name; ``degree``, ``tol``, ``lam``, ``functional``: the settings used.
+        stopped_by: why the adaptive loop stopped ("tolerance", "max_levels", "max_iterations",
+            "no_new_functions", "stalled").
+        tolerance_met: the boundary error is at most ``tol``.
+        seconds: wall time of the whole call; ``timings``: seconds per stage (assembly, solve, quality, ...).
+        exact_boundary: the boundary coefficients were fixed from exact curves (paper's Remark 1).
+    """
+
+    spline: Any
+    quality: Any
+    history: list[Iteration]
+    boundary: Any
+    method: str
+    degree: tuple[int, int]
+    tol: float
+    lam: float
+    functional: str
+    stopped_by: str
+    tolerance_met: bool
+    seconds: float
+    box: str = "axis"
+    exact_boundary: bool = False
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def levels(self) -> int:
+        return int(self.spline.space.num_levels)
+
+    @property
+    def dofs(self) -> int:
+        return int(self.spline.space.num_functions)
+
+    @property
+    def tensor_product_dofs(self) -> int:
+        return tensor_product_dofs(self.spline.space)
+
+    @property
+    def corners(self) -> list[int]:
+        """Indices, in the caller's original point (or curve sample) sequence, of the four corners used."""
+        b = self.boundary
+        return [int(i) for i in b.source_indices[b.corners]]
+
+    @property
+    def ok(self) -> bool:
+        """What the command line calls success: tolerance met and certified regular."""
+        return bool(self.tolerance_met and self.quality.certified_regular)
+
+    def report(self) -> dict:
+        """The JSON-ready report with the keys of ``shared/DESIGN.md`` and more."""
+        q = self.quality.to_dict()
+        d = {
+            "method": self.method,
+            "degree": list(self.degree),
+            "levels": self.levels,
+            "dofs": self.dofs,
+            "tensor_product_dofs": self.tensor_product_dofs,
+            "boundary_error": q["boundary_error"],
+            "boundary_error_absolute": q["boundary_error_absolute"],
+            "boundary_error_box": self.box,
+            "regular": q["regular"],
+            "certified_regular": q["certified_regular"],
+            "min_det_j": q["min_det_j"],
+            "negative_jacobian_area_fraction": q["negative_jacobian_area_fraction"],
+            "min_scaled_jacobian": q["min_scaled_jacobian"],
+            "mean_scaled_jacobian": q["mean_scaled_jacobian"],
+            "iterations": len(self.history),
+            "seconds": float(self.seconds),
+            "tolerance": float(self.tol),
+            "tolerance_met": bool(self.tolerance_met),
+            "stopped_by": self.stopped_by,
+            "lambda": float(self.lam),
+            "functional": self.functional,
+            "exact_boundary": bool(self.exact_boundary),
+            "corners": self.corners,
+            "corners_automatic": bool(self.boundary.corners_automatic),
+            "corner_angles": [float(a) for a in self.boundary.corner_angles],
+            "boundary_points": int(len(self.boundary)),
+            "uncertified_cells": q["uncertified_cells"],
+            "proven_singular_cells": q["proven_singular_cells"],
+            "orthogonality": q["orthogonality"],
+            "skewness": q["skewness"],
+            "eccentricity": q["eccentricity"],
+            "history": [h.to_dict() for h in self.history],
+            "timings": {k: float(v) for k, v in self.timings.items()},
+            "notes": list(self.boundary.notes),
+        }
+        return d
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the map atomically: ``.json`` (thbcad's lossless format) or ``.xml`` (G+Smo ``THBSpline2``)."""
+        check_output_path(path)
+        ext = os.path.splitext(os.fspath(path))[1].lower()
+        if ext == ".json":
+            from .io.json_format import save
+
+            save(self.spline, path)
+        else:
+            from .io.gismo import write_gismo
+
+            write_gismo(self.spline, path)
+
+
+def check_output_path(path: str | os.PathLike) -> None:
+    """Raise :class:`FormatError` for an output ending :meth:`Result.save` cannot write."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in OUTPUT_TYPES:
+        raise FormatError(
+            f"{os.fspath(path)}: cannot write {ext or 'files without an ending'!r} yet; use "
+            + " or ".join(OUTPUT_TYPES)
+        )
+
+
+# ------------------------------------------------------------------------------------------ methods
+def _boundary_from(obj, corners, force: bool):
+    from .boundary import Boundary
+
+    if isinstance(obj, Boundary):
+        if corners is not None:
+            if obj.curves is not None or obj.parameterization == "curve":
+                raise ParameterizationError(
+                    "corners= cannot re-corner a Boundary built from curves; pass the file path instead")
+            return Boundary.from_points(obj.points, corners=corners, parameterization=obj.parameterization,
+                                        force=force)
+        return obj
+    if isinstance(obj, (str, os.PathLike)):
+        return Boundary.from_file(obj, corners=corners, force=force)
+    return Boundary.from_points(np.asarray(obj, dtype=float), corners=corners, force=force)
+
+
+class _BoundaryFit:
+    """The adaptive-loop adapter of a boundary-fitting method: error and marking over the input samples."""
+
+    def __init__(self, problem, boundary, box: str, neighbours: int | None):
+        from .quality import _box_diagonal
+
+        self.problem = problem
+        self.parameters = np.asarray(boundary.parameters, dtype=float)
+        self.points = np.asarray(boundary.points, dtype=float)
+        self.reference = _box_diagonal(self.points, box)
+        self.neighbours = neighbours
+        self.timings = {"marking": 0.0}
+
+    def solve(self, space):
+        return self.problem.solve(space)
+
+    def mark(self, spline, tol: float):
+        t0 = time.perf_counter()
+        err = np.linalg.norm(spline.evaluate(self.parameters) - self.points, axis=1) / self.reference
+        worst = float(err.max())
+        cells = mark_boundary_cells(spline.space, self.parameters, err, tol, self.neighbours) if worst > tol \
+            else np.empty((0, 3), dtype=np.int64)
+        self.timings["marking"] += time.perf_counter() - t0
+        return worst, cells
+
+
+def _initial_space(boundary, degree, elements, exact: bool):
+    from .methods.linear import curve_base_knots
+    from .splines.thb import THBSpace
+
+    if exact and boundary.curves is not None:
+        knots = curve_base_knots(boundary.curves, degree, elements)
+        if knots is not None:
+            return THBSpace(degree=degree, knots=knots), True
+    return THBSpace(degree=degree, elements=elements), False
+
+
+def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functional, elements, box, exact,
+            neighbours, callback):
+    from .methods.linear import DEFAULT_LAMBDA, LinearProblem
+
+    lam = DEFAULT_LAMBDA if lam is None else float(lam)
+    space, use_curves = _initial_space(boundary, degree, elements, exact)
+    problem = LinearProblem(boundary.parameters, boundary.points, lam=lam, functional=functional,
+                            curves=boundary.curves if use_curves else None)
+    fit = _BoundaryFit(problem, boundary, box, neighbours)
+    loop = refine_loop(fit, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)
+    timings = {**problem.timings, **fit.timings}
+    return loop, lam, problem.exact_used, timings
+
+
+def _not_yet(name: str):
+    def run(*args, **kwargs):
+        raise ParameterizationError(
+            f"method {name!r} is not available yet; use method='linear'")
+    return run
+
+
+#: name -> callable(boundary, **settings) -> (LoopResult, lambda used, exact boundary used, timings)
+METHODS: dict[str, Callable] = {
+    "linear": _linear,
+    "nonlinear": _not_yet("nonlinear"),
+    "indirect": _not_yet("indirect"),
+    "auto": _not_yet("auto"),
+}
+
+
+def parameterize(
+    boundary_or_path,
+    method: str = "linear",
+    degree: int | Sequence[int] = 3,
+    tol: float = 1e-5,
+    max_levels: int = DEFAULT_MAX_LEVELS,
+    lam: float | None = None,
+    functional: str = "uniformity",
+    corners: Sequence[int] | str | None = None,
+    *,
+    elements: int | Sequence[int] = 4,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
+    box: str = "axis",
+    exact: bool = True,
+    neighbours: int | None = None,
+    force: bool = False,
+    callback: Callable[[Iteration], None] | None = None,
+) -> Result:
+    """Parameterize a planar domain by a THB-spline map with adaptive boundary refinement.
+
+    Args:
+        boundary_or_path: a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, or a file
+            (``.csv``/``.txt`` points, G+Smo ``.xml`` curves).
+        method: "linear" (the paper's section 3); "nonlinear", "indirect", "auto" are reserved.
+        degree: bidegree p (or (p, q)).
+        tol: tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding box).
+        max_levels: the number of levels the hierarchy may reach.
+        lam: lambda of the functional, dimensionless (see :mod:`thbcad.methods.linear`; default 1e-10).
+        functional: "uniformity" (Q_u, thin plate) or "length" (Q_l).
+        corners: four indices of the points going to (0,0), (1,0), (1,1), (0,1), or None/"auto".
+        elements: level-0 elements per direction.
+        max_iterations: at most this many solves of the adaptive loop.
+        box: "axis" (the paper's measure) or "oriented" (minimum rotated rectangle: rotation-invariant) for the
+            diagonal the boundary error and the tolerance refer to.
+        exact: keep exact B-spline side curves exactly when the space can represent them (Remark 1).
+        neighbours: cells marked on either side of a marked boundary cell (default ceil((p + 1) / 2)).
+        force: accept a reflex corner with a warning instead of an error.
+        callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
+
+    Returns:
+        :class:`Result`.
+
+    Raises:
+        BoundaryError, FormatError: bad input. ParameterizationError: unknown method or settings, singular system.
+
+    Example:
+        >>> from thbcad import domains, parameterize
+        >>> r = parameterize(domains.wiggly_rectangle(), tol=1e-4)
+        >>> r.tolerance_met, r.dofs < r.tensor_product_dofs
+        (True, True)
+    """
+    t0 = time.perf_counter()
+    name = str(method).lower()
+    if name not in METHODS:
+        raise ParameterizationError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
+    deg = tuple(int(d) for d in np.broadcast_to(np.atleast_1d(degree), (2,)))
+    el = tuple(int(e) for e in np.broadcast_to(np.atleast_1d(elements), (2,)))
+    if not (np.isfinite(tol) and tol > 0):
+        raise ParameterizationError(f"tol must be a positive number, got {tol!r}")
+    if int(max_levels) < 1:
+        raise ParameterizationError(f"max_levels must be at least 1, got {max_levels!r}")
+    if box not in ("axis", "oriented"):
+        raise ParameterizationError(f"box must be 'axis' or 'oriented', not {box!r}")
+    if name == "linear":  # reject settings early, before the boundary work
+        from .methods.functionals import FUNCTIONALS
+
+        if str(functional).lower() not in FUNCTIONALS:
+            raise ParameterizationError(f"unknown functional {functional!r}; use 'length' or 'uniformity'")
+    boundary = _boundary_from(boundary_or_path, corners, force)
+    loop, lam_used, exact_used, timings = METHODS[name](
+        boundary, degree=deg, tol=float(tol), max_levels=int(max_levels), max_iterations=int(max_iterations),
+        lam=lam, functional=str(functional).lower(), elements=el, box=box, exact=exact, neighbours=neighbours,
+        callback=callback)
+    from .quality import assess
+
+    tq = time.perf_counter()
+    quality = assess(loop.spline, boundary.parameters, boundary.points, box=box)
+    timings["quality"] = time.perf_counter() - tq
+    return Result(
+        spline=loop.spline, quality=quality, history=loop.history, boundary=boundary, method=name, degree=deg,
+        tol=float(tol), lam=lam_used, functional=str(functional).lower(), stopped_by=loop.stopped_by,
+        tolerance_met=bool(quality.boundary_error is not None and quality.boundary_error <= tol),
+        seconds=time.perf_counter() - t0, box=box, exact_boundary=exact_used, timings=timings,
+    )

@@ -175,6 +175,21 @@ def test_poisson_rates_on_a_fitted_quarter_annulus(p):
     assert rl2[-2] >= p + 1 - 0.3 and rh1[-2] >= p - 0.3
 
 
+def test_poisson_rates_in_a_locally_refined_thb_space():
+    """A genuinely hierarchical mesh (a refined corner region, three levels) refined uniformly keeps the rates."""
+    space = THBSpace(degree=(2, 2), elements=(4, 4)).refine([(0, 0, 0), (0, 1, 0), (0, 0, 1)])
+    space = space.refine([(1, 0, 0), (1, 1, 0)])
+    geometry = fit_map(space, deformed_square)
+    assert geometry.space.num_levels == 3
+    rl2, rh1, errs = observed_rates(geometry, refinements=3)
+    print(f"hierarchical p=2: L2 rates {np.round(rl2, 2)}, H1 rates {np.round(rh1, 2)}")
+    assert rl2[-1] >= 2.7 and rl2[-2] >= 2.7 and rh1[-1] >= 1.7 and rh1[-2] >= 1.7
+    # local refinement of the map's own space (a user-given refinement) lowers the error
+    problem = IGAProblem(geometry, geometry.space.refine([(0, 3, 3), (0, 2, 3), (0, 3, 2)]))
+    local = problem.errors(problem.solve_poisson(f_exact, u_exact).solution, u_exact, grad_exact)
+    assert local.l2 < errs[0].l2 and local.h1_seminorm < errs[0].h1_seminorm
+
+
 # ---- condition number ---------------------------------------------------------------------------------------
 
 
@@ -255,6 +270,30 @@ def test_folded_map_is_refused_and_mirrored_map_accepted():
     a = poisson(geometry, f_exact, u_exact).solution.coefficients
     b = poisson(mirrored, lambda x, y: f_exact(y, x), lambda x, y: u_exact(y, x)).solution.coefficients
     assert np.allclose(a, b, atol=1e-11)
+
+
+def test_undecided_certificate_falls_back_to_dense_sampling(monkeypatch):
+    from thbcad import quality
+
+    space = THBSpace(degree=(2, 2), elements=(3, 3))
+    regular = fit_map(space, deformed_square)
+    c = regular.coefficients.copy()
+    c[int(np.argmin(np.linalg.norm(c - [0.5, 0.5], axis=1)))] += [0.9, 0.9]
+    folded = THBSpline(space, c)
+    real = quality.certify_regularity
+
+    def undecided(spline, **kw):
+        cert = real(spline, **kw)
+        n = spline.space.num_leaf_cells
+        cert.certified_regular = False
+        cert.cells, cert.bounds = spline.space.leaf_cells(), spline.space.cell_bounds(spline.space.leaf_cells())
+        cert.proven_singular = np.zeros(n, dtype=bool)
+        return cert
+
+    monkeypatch.setattr(quality, "certify_regularity", undecided)
+    assert check_regular(regular) == 1
+    with pytest.raises(ParameterizationError, match=r"the map folds .* samples\), analysis on it is meaningless"):
+        check_regular(folded)
 
 
 def test_analysis_space_must_refine_the_map():

@@ -353,10 +353,11 @@ class IGAProblem:
         return lu.solve(EtW @ _values(g, x, t))
 
     def project(self, u0: Datum, boundary: np.ndarray | None = None) -> np.ndarray:
-        """L2 projection of u0 onto the space; with ``boundary`` coefficients given, onto the interior only."""
+        """L2 projection of u0 (constant, u0(x, y) or u0(x, y, t) at t = 0) onto the space; with ``boundary``
+        coefficients given, onto the interior functions only (the boundary ones fixed)."""
         if not callable(u0) and boundary is None:
             return np.full(self.space.num_functions, float(u0))
-        rhs = self.load_vector(u0)
+        rhs = self.load_vector(u0, 0.0)
         c = np.zeros(self.space.num_functions)
         if boundary is None:
             c[:] = spla.spsolve(self.mass.tocsc(), rhs)

@@ -1,0 +1,105 @@
+"""``thbcad parameterize`` and ``thbcad info --domains``: exit codes 0/2/3, outputs, the report's keys."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from thbcad import domains, load, read_gismo
+from thbcad.cli import main
+
+from fixtures_path import gismo_file
+
+DESIGN_KEYS = {"method", "degree", "levels", "dofs", "tensor_product_dofs", "boundary_error", "regular",
+               "certified_regular", "min_det_j", "negative_jacobian_area_fraction", "min_scaled_jacobian",
+               "iterations", "seconds"}
+MORE_KEYS = {"corners", "tolerance_met", "stopped_by", "history", "lambda", "functional", "timings"}
+
+
+@pytest.fixture(scope="module")
+def wiggly_csv(tmp_path_factory):
+    b = domains.wiggly_rectangle(n=200)
+    path = tmp_path_factory.mktemp("in") / "wiggly.csv"
+    np.savetxt(path, b.points, delimiter=",")
+    return path, [int(i) for i in b.corners]
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "thbcad", *map(str, args)], capture_output=True, text=True)
+
+
+def test_success_writes_outputs_and_report(wiggly_csv, tmp_path):
+    src, corners = wiggly_csv
+    out_json, out_xml, rep = tmp_path / "m.json", tmp_path / "m.xml", tmp_path / "r.json"
+    res = run("parameterize", src, "-o", out_json, "-o", out_xml, "--report", rep, "--tol", "1e-5",
+              "--corners", ",".join(map(str, corners)))
+    assert res.returncode == 0, res.stderr
+    report = json.loads(rep.read_text())
+    assert DESIGN_KEYS | MORE_KEYS <= set(report)
+    assert report["corners"] == corners and report["tolerance_met"] and report["certified_regular"]
+    assert report["iterations"] == len(report["history"]) and report["stopped_by"] == "tolerance"
+    a, b = load(out_json), read_gismo(out_xml)
+    uv = np.random.default_rng(0).random((50, 2))
+    assert np.allclose(a.evaluate(uv), b.evaluate(uv), rtol=0, atol=1e-12)
+    assert a.space.num_functions == report["dofs"]
+    assert "levels=" in res.stderr and "boundary_error=" in res.stderr  # the progress line
+
+
+def test_missed_tolerance_exits_3_and_still_writes(wiggly_csv, tmp_path, capsys):
+    src, _ = wiggly_csv
+    out, rep = tmp_path / "m.json", tmp_path / "r.json"
+    code = main(["parameterize", str(src), "-o", str(out), "--report", str(rep), "--tol", "1e-9",
+                 "--max-levels", "2", "--quiet"])
+    assert code == 3 and out.exists()
+    report = json.loads(rep.read_text())
+    assert not report["tolerance_met"] and report["stopped_by"] == "max_levels" and report["levels"] == 2
+    assert capsys.readouterr().err == ""  # --quiet
+
+
+def test_fold_exits_3(tmp_path):
+    """AustriaSmooth: the linear method meets the tolerance but folds (paper section 6)."""
+    src = gismo_file("paper-era/AustriaSmooth.xml")
+    rep = tmp_path / "r.json"
+    code = main(["parameterize", str(src), "-o", str(tmp_path / "a.json"), "--report", str(rep), "--quiet"])
+    report = json.loads(rep.read_text())
+    assert code == 3 and report["tolerance_met"] and not report["regular"]
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["-o", "{tmp}/m.step"], "cannot write"),
+    (["-o", "{tmp}/m.json", "--corners", "1,2,3"], "four"),
+    (["-o", "{tmp}/m.json", "--corners", "0,5000,6000,7000"], "corner"),
+    (["-o", "{tmp}/m.json", "--method", "nonlinear"], "not available yet"),
+    (["-o", "{tmp}/m.json", "--lambda", "-1"], "lambda"),
+    (["-o", "{tmp}/m.json", "--degree", "9"], "degree"),
+])
+def test_bad_input_exits_2_without_output(wiggly_csv, tmp_path, extra, message):
+    src, _ = wiggly_csv
+    args = [a.format(tmp=tmp_path) for a in extra]
+    res = run("parameterize", src, *args, "--quiet")
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.strip().count("\n") == 0 and message in res.stderr and "Traceback" not in res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_input_and_bad_points(tmp_path):
+    res = run("parameterize", tmp_path / "nope.csv", "-o", tmp_path / "m.json")
+    assert res.returncode == 2 and "no such file" in res.stderr
+    bad = tmp_path / "line.csv"
+    bad.write_text("0,0\n1,0\n2,0\n3,0\n")  # zero area
+    res = run("parameterize", bad, "-o", tmp_path / "m.json", "--quiet")
+    assert res.returncode == 2 and res.stderr.strip().count("\n") == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["line.csv"]
+
+
+def test_info_lists_the_domain_catalog(capsys):
+    from thbcad.domains import CATALOG
+
+    assert main(["info", "--domains"]) == 0
+    out = capsys.readouterr().out
+    for name, spec in CATALOG.items():
+        line = next(ln for ln in out.splitlines() if ln.startswith(name + " "))
+        assert spec.difficulty in line and spec.method in line
+        assert all(f"{k}={v}" in line for k, v in spec.defaults.items())

@@ -84,6 +84,11 @@ def basis_derivatives(knots: np.ndarray, degree: int, span_knot: np.ndarray, u: 
     return out
 
 
+def _falling(m: int, d: int) -> float:
+    """Falling factorial m (m-1) ... (m-d+1)."""
+    return float(np.prod(np.arange(m - d + 1, m + 1))) if d else 1.0
+
+
 def _safe_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     """num / den with 0 where den == 0 (the B-spline convention for repeated knots)."""
     return np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)), where=den != 0)
@@ -133,6 +138,7 @@ class KnotLevels:
         self.span_knot_index = lru_cache(maxsize=None)(self._span_knot_index)
         self.function_cells = lru_cache(maxsize=None)(self._function_cells)
         self.subdivision = lru_cache(maxsize=None)(self._subdivision)
+        self.span_polynomials = lru_cache(maxsize=None)(self._span_polynomials)
 
     def __eq__(self, other: object) -> bool:
         return (
@@ -187,9 +193,41 @@ class KnotLevels:
         return np.minimum(cells, self.num_spans(level) - 1)
 
     def basis(self, level: int, u: np.ndarray, cells: np.ndarray, nder: int) -> tuple[np.ndarray, np.ndarray]:
-        """(first function index per point, derivatives array (nder+1, n, p+1)) on the given cells."""
+        """(first function index per point, derivatives array (nder+1, n, p+1)) on the given cells.
+
+        Uses the Taylor coefficients of every span (:meth:`span_polynomials`) and Horner's rule in the local
+        coordinate t = (u - a) / h of the span [a, a + h].
+        """
+        p = self.degree
         k = self.span_knot_index(level)[cells]
-        return k - self.degree, basis_derivatives(self.knots(level), self.degree, k, u, nder)
+        coef = self.span_polynomials(level)[cells]  # (n, p+1 functions, p+1 powers)
+        br = self.breaks(level)
+        h = br[cells + 1] - br[cells]
+        t = (u - br[cells]) / h
+        out = np.zeros((nder + 1, u.shape[0], p + 1))
+        for d in range(min(nder, p) + 1):
+            # d-th derivative: sum_{m>=d} m!/(m-d)! c_m t^(m-d) / h^d
+            acc = coef[:, :, p] * _falling(p, d)
+            for m in range(p - 1, d - 1, -1):
+                acc = acc * t[:, None] + coef[:, :, m] * _falling(m, d)
+            out[d] = acc / (h ** d)[:, None]
+        return k - p, out
+
+    def _span_polynomials(self, level: int) -> np.ndarray:
+        """(cells, p+1, p+1): B_{k-p+r}(a + t h) = sum_m C[cell, r, m] t^m on every span [a, a + h].
+
+        The coefficients are the Taylor coefficients B^(m)(a) h^m / m! at the left end of the span, exact for
+        the polynomial piece of that span.
+        """
+        p = self.degree
+        br = self.breaks(level)
+        cells = np.arange(self.num_spans(level))
+        a = br[:-1]
+        h = br[1:] - a
+        ders = basis_derivatives(self.knots(level), p, self.span_knot_index(level)[cells], a, p)
+        fact = np.array([np.prod(np.arange(1, m + 1)) for m in range(p + 1)], dtype=float)
+        scale = h[None, :] ** np.arange(p + 1)[:, None] / fact[:, None]  # (p+1, cells)
+        return np.ascontiguousarray(np.transpose(ders * scale[:, :, None], (1, 2, 0)))
 
     def _subdivision(self, level: int) -> sp.csc_matrix:
         """Two-scale matrix from ``level`` to ``level + 1`` (columns: coarse functions)."""

@@ -36,6 +36,9 @@ class _LevelData:
     identity: bool  # the extraction is the identity (a single-level space): skip the product
 
 
+_IDENTITY = object()  # marks a single-level space, whose extraction is the identity
+
+
 class THBSpace:
     """A THB-spline space of bidegree (p, q) on [0, 1]^2 (immutable: refining returns a new space).
 
@@ -424,10 +427,13 @@ class THBSpace:
             raise SpaceError(f"derivative orders {list(orders)} must be between 0 and the degree {self.degree}")
         n = uv.shape[0]
         levels = h.point_levels(uv) if h.num_levels > 1 else np.zeros(n, dtype=np.int64)
-        pieces: list[list[tuple[np.ndarray, sp.csr_matrix]]] = [[] for _ in orders]
+        nloc = (p + 1) * (q + 1)
+        rows = np.empty((n, nloc), dtype=np.int64)
+        vals = [np.empty((n, p + 1, q + 1)) for _ in orders]
+        offsets = self._extraction_offsets
         for level in np.unique(levels):
             level = int(level)
-            sel = np.flatnonzero(levels == level) if h.num_levels > 1 else np.arange(n)
+            sel = np.flatnonzero(levels == level) if h.num_levels > 1 else slice(None)
             u, v = uv[sel, 0], uv[sel, 1]
             a0, du_vals = h.u.basis(level, u, h.u.locate(level, u), nder_u)
             b0, dv_vals = h.v.basis(level, v, h.v.locate(level, v), nder_v)
@@ -435,17 +441,30 @@ class THBSpace:
             keys = (b0[:, None, None] + np.arange(q + 1)[None, None, :]) * nfu + (
                 a0[:, None, None] + np.arange(p + 1)[None, :, None]
             )
-            data = self._levels[level]
-            rows = np.searchsorted(data.rows, keys.reshape(sel.size, -1)).ravel()
-            indptr = np.arange(0, rows.size + 1, (p + 1) * (q + 1))
+            rows[sel] = offsets[level] + np.searchsorted(self._levels[level].rows, keys.reshape(-1, nloc))
             for k, (du, dv) in enumerate(orders):
-                vals = (du_vals[du][:, :, None] * dv_vals[dv][:, None, :]).ravel()
-                local = sp.csr_matrix((vals, rows, indptr), shape=(sel.size, data.rows.size))
-                if data.identity:
-                    pieces[k].append((sel, local))
-                else:
-                    pieces[k].append((sel, local @ data.extraction))
-        return [_stack_rows(piece, n, self.num_functions) for piece in pieces]
+                vals[k][sel] = du_vals[du][:, :, None] * dv_vals[dv][:, None, :]
+        vals = [v.reshape(n, nloc) for v in vals]
+        extraction = self._extraction
+        if extraction is _IDENTITY:
+            indptr = np.arange(0, n * nloc + 1, nloc)
+            return [sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, self.num_functions)) for v in vals]
+        indptr = np.arange(0, n * nloc + 1, nloc)
+        return [
+            sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, extraction.shape[0])) @ extraction
+            for v in vals
+        ]
+
+    @cached_property
+    def _extraction_offsets(self) -> np.ndarray:
+        return np.cumsum([0] + [d.rows.size for d in self._levels])
+
+    @cached_property
+    def _extraction(self) -> sp.csr_matrix:
+        """All levels' extraction matrices stacked (rows: level-l B-splines after those of coarser levels)."""
+        if len(self._levels) == 1 and self._levels[0].identity:
+            return _IDENTITY
+        return sp.vstack([d.extraction for d in self._levels], format="csr")
 
     def evaluate(self, uv: np.ndarray, du: int = 0, dv: int = 0) -> sp.csr_matrix:
         """Values (du = dv = 0) or partial derivatives of all THB functions: CSR, points x functions."""
@@ -604,21 +623,3 @@ def _sum_duplicates(fid, outer, inner, coef, n_outer: int, n_inner: int):
     rest = key // n_inner
     return rest // n_outer, rest % n_outer, inner, summed
 
-
-def _stack_rows(pieces: list[tuple[np.ndarray, sp.csr_matrix]], n_rows: int, n_cols: int) -> sp.csr_matrix:
-    """Assemble CSR blocks whose rows belong to the given row indices into one CSR matrix (no row sort)."""
-    if len(pieces) == 1 and pieces[0][0].size == n_rows:
-        return pieces[0][1]
-    counts = np.zeros(n_rows, dtype=np.int64)
-    for rows, block in pieces:
-        counts[rows] = np.diff(block.indptr)
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    indices = np.empty(indptr[-1], dtype=np.int32 if n_cols < 2**31 else np.int64)
-    data = np.empty(indptr[-1])
-    for rows, block in pieces:
-        nnz_row = np.diff(block.indptr)
-        start = np.repeat(indptr[rows] - block.indptr[:-1], nnz_row)
-        dest = start + np.arange(block.indptr[-1])
-        indices[dest] = block.indices
-        data[dest] = block.data
-    return sp.csr_matrix((data, indices, indptr), shape=(n_rows, n_cols))

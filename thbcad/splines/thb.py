@@ -191,8 +191,11 @@ class THBSpace:
             # only B-splines reaching cells of level >= l matter from here on
             keep = member(self._functions_touching(level, h.touched[level]), fkey)
             fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
-            rows, row_of = np.unique(fkey, return_inverse=True)
-            extraction = sp.csr_matrix((coef, (row_of, fid)), shape=(rows.size, n_total))
+            # entries stay sorted by (function, key): the extraction is built column-wise without a sort
+            rows = self._functions_touching(level, h.touched[level])
+            col_ptr = np.searchsorted(fid, np.arange(n_total + 1))
+            extraction = sp.csc_matrix((coef, np.searchsorted(rows, fkey), col_ptr),
+                                       shape=(rows.size, n_total)).tocsr()
             identity = rows.size == n_total and extraction.nnz == n_total and np.array_equal(
                 extraction.indices, np.arange(n_total)) and np.all(extraction.data == 1.0)
             out.append(_LevelData(rows, extraction, bool(identity)))
@@ -211,23 +214,35 @@ class THBSpace:
     def _subdivide(self, level: int, fid: np.ndarray, fkey: np.ndarray, coef: np.ndarray):
         """Write level-l representation entries in the level-(l+1) basis.
 
-        The two-scale relation is applied one direction at a time (u, then v), summing the coefficients that
-        land on the same (function, B-spline) pair after each step; this keeps the work proportional to the
-        number of entries times p + 2 rather than (p + 2)(q + 2).
+        The entries are sorted by (function, b, a). The two-scale relation is applied one direction at a time
+        as sparse matrix products, which also sum the contributions that meet: along u, the rows are the
+        (function, b) pairs; along v, a block-diagonal operator maps (function, b) rows to (function, b') rows.
+        The result is again sorted by (function, b', a').
         """
         h = self.hierarchy
         nfu0 = h.u.num_functions(level)
         nfu1, nfv1 = h.u.num_functions(level + 1), h.v.num_functions(level + 1)
+        if fid.size == 0:
+            return fid, fkey, coef
         a, b = fkey % nfu0, fkey // nfu0
-        # step u: (fid, b, a) -> (fid, b, a')
-        owner, a1, w = _expand(h.u.subdivision(level), a)
-        fid, b, coef = fid[owner], b[owner], coef[owner] * w
-        fid, b, a1, coef = _sum_duplicates(fid, b, a1, coef, h.v.num_functions(level), nfu1)
-        # step v: (fid, a', b) -> (fid, a', b')
-        owner, b1, w = _expand(h.v.subdivision(level), b)
-        fid, a1, coef = fid[owner], a1[owner], coef[owner] * w
-        fid, a1, b1, coef = _sum_duplicates(fid, a1, b1, coef, nfu1, nfv1)
-        return fid, b1 * nfu1 + a1, coef
+        # step u: rows (function, b), columns a  ->  columns a'
+        start = np.flatnonzero(np.concatenate([[True], (fid[1:] != fid[:-1]) | (b[1:] != b[:-1])]))
+        pair_fid, pair_b = fid[start], b[start]
+        x = sp.csr_matrix((coef, a, np.append(start, fid.size)), shape=(start.size, nfu0))
+        y = (x @ h.u.subdivision(level).T).tocsr()
+        # step v: (function, b) rows -> (function, b') rows
+        sv_t = h.v.subdivision(level).T.tocsr()  # coarse b -> fine b'
+        counts = np.diff(sv_t.indptr)[pair_b]
+        owner = np.repeat(np.arange(start.size), counts)
+        pos = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts) + sv_t.indptr[pair_b][owner]
+        child_b, weight = sv_t.indices[pos], sv_t.data[pos]
+        out_pairs, out_row = np.unique(pair_fid[owner] * nfv1 + child_b, return_inverse=True)
+        kv = sp.csr_matrix((weight, (out_row, owner)), shape=(out_pairs.size, start.size))
+        z = (kv @ y).tocsr()
+        z.sort_indices()
+        row = np.repeat(np.arange(out_pairs.size), np.diff(z.indptr))
+        new_fid, new_b = out_pairs[row] // nfv1, out_pairs[row] % nfv1
+        return new_fid, new_b * nfu1 + z.indices, z.data
 
     @property
     def functions_per_level(self) -> list[int]:
@@ -598,28 +613,4 @@ class THBSpline:
         from ..io.json_format import save
 
         save(self, path)
-
-
-def _expand(s: sp.csc_matrix, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For every coarse index, its children under the two-scale matrix ``s``: (owner, child, weight)."""
-    start, stop = s.indptr[idx], s.indptr[idx + 1]
-    counts = stop - start
-    owner = np.repeat(np.arange(idx.size), counts)
-    pos = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts) + start[owner]
-    return owner, s.indices[pos], s.data[pos]
-
-
-def _sum_duplicates(fid, outer, inner, coef, n_outer: int, n_inner: int):
-    """Sum ``coef`` over equal (fid, outer, inner) triples; drop exact zeros. Returns the sorted triples."""
-    key = (fid * n_outer + outer) * n_inner + inner
-    order = np.argsort(key, kind="stable")
-    key = key[order]
-    first = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]])) if key.size else np.empty(0, np.int64)
-    summed = np.add.reduceat(coef[order], first) if key.size else np.empty(0)
-    key = key[first]
-    nz = summed != 0.0
-    key, summed = key[nz], summed[nz]
-    inner = key % n_inner
-    rest = key // n_inner
-    return rest // n_outer, rest % n_outer, inner, summed
 

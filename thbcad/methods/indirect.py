@@ -1,0 +1,403 @@
+"""The indirect method (Falini, Speh, Juttler 2015, section 5.4): a THB fit of the inverse of a harmonic map.
+
+1. The harmonic map h: Omega -> [0,1]^2 of the boundary correspondence is computed by the boundary element
+   method (:func:`thbcad.methods.bem.harmonic_map`). By Rado-Kneser-Choquet it is univalent.
+2. Points x_j of Omega are sampled and mapped by h, giving pairs (h(x_j), x_j); on the boundary the pairs are
+   known exactly (the boundary's parameters, and dense samples of its exact side curves when it has them).
+3. s is fitted by least squares with a tiny multiple of the thin plate functional Q_u (section 3.1):
+
+       (1/N) sum_j |s(h(x_j)) - x_j|^2 + lambda Q_u(s)  ->  min,
+
+   i.e. (A^T A / N + lambda K) c = A^T x / N with A_jk = tau_k(h(x_j)).
+4. Where the fit error |s(h(x_j)) - x_j| / diagonal exceeds the tolerance (interior samples as well as
+   boundary samples) the leaf cells holding those samples are refined, with the neighbours a THB function
+   of the next level needs, and the fit is repeated: the shared loop :func:`~thbcad.methods.adaptive.refine_loop`.
+
+Sampling: every leaf cell of the current space gets at least (p + 1)(q + 1) + ``extra`` samples (so A has full
+rank and lambda can be tiny) and at most twice that many (so the system grows like the space). Candidates for
+a cell short of samples are found through the current fit: x = s(u, v) for a jittered grid of (u, v) in the
+cell, kept if inside Omega, then mapped exactly, (u, v) = h(x) (the pair is exact whatever the fit's error;
+it lands in or near the cell). The first space is served by a uniform grid of Omega mapped by h.
+
+Everything runs in coordinates normalised by the bounding box (centre, diagonal), so the method is
+invariant under translation, rotation and scaling up to the box's dependence on rotation; the coefficients
+are mapped back at the end (partition of unity). The only parameters are degree, tolerance, starting grid
+and the BEM's number of elements; lambda is a regulariser that does not set the result (default 1e-10).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..boundary import Boundary
+from ..errors import BoundaryError, ParameterizationError
+from ..splines.thb import THBSpace, THBSpline
+from .adaptive import Iteration, mark_boundary_cells, refine_loop
+from .bem import HarmonicMap, harmonic_map
+from .functionals import functional_matrix
+from .linear import Normalisation, solve_spd
+
+__all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood"]
+
+#: Default weight of Q_u relative to the mean squared fit residual (normalised coordinates).
+DEFAULT_LAMBDA = 1e-10
+#: Interior samples closer than this to the boundary (normalised units) are not used (h is not defined on
+#: the fitted BEM boundary, which differs from the input's at about this level).
+BOUNDARY_CLEARANCE = 1e-6
+
+
+def _side_uv(side: int, t: np.ndarray) -> np.ndarray:
+    """Side k of [0,1]^2 at side parameter t: (t,0), (1,t), (1-t,1), (0,1-t) (as in thbcad.boundary)."""
+    z, o = np.zeros_like(t), np.ones_like(t)
+    return np.column_stack([(t, o, 1.0 - t, z)[side], (z, t, o, 1.0 - t)[side]])
+
+
+def boundary_pairs(boundary: Boundary, per_side: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Exact boundary pairs (parameters, points): the boundary's own, plus ``per_side`` samples of each exact
+    side curve (curve parameter = side parameter, ``parameterization == "curve"``) when it has curves."""
+    uv, xy = [np.asarray(boundary.parameters, float)], [np.asarray(boundary.points, float)]
+    if per_side > 0 and boundary.curves is not None and boundary.parameterization == "curve":
+        t = np.linspace(0.0, 1.0, per_side, endpoint=False)
+        for k, c in enumerate(boundary.curves):
+            uv.append(_side_uv(k, t))
+            xy.append(np.asarray(c.evaluate(t), float)[:, :2])
+    return np.vstack(uv), np.vstack(xy)
+
+
+def expand_neighbourhood(space: THBSpace, cells: np.ndarray, rings: int | None = None) -> np.ndarray:
+    """The leaf cells ``cells`` plus, in u and v, ``rings`` cells around each that are leaves of the same or a
+    coarser level (default ceil((p + 1) / 2)): refining a single cell adds no function of the next level,
+    whose support spans p + 1 child intervals, so its neighbours are refined with it."""
+    leaves = space.leaf_cells()
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 3)
+    if cells.shape[0] == 0:
+        return cells
+    k = int(math.ceil((max(space.degree) + 1) / 2)) if rings is None else int(rings)
+    b = space.cell_bounds(cells)
+    cu, cv = (b[:, 0] + b[:, 1]) / 2, (b[:, 2] + b[:, 3]) / 2
+    wu, wv = b[:, 1] - b[:, 0], b[:, 3] - b[:, 2]
+    off = np.arange(-k, k + 1, dtype=float)
+    ou, ov = np.meshgrid(off, off, indexing="ij")
+    pu = (cu[:, None] + wu[:, None] * ou.ravel()[None, :]).ravel()
+    pv = (cv[:, None] + wv[:, None] * ov.ravel()[None, :]).ravel()
+    lev = np.repeat(cells[:, 0], ou.size)
+    ok = (pu > 0) & (pu < 1) & (pv > 0) & (pv < 1)
+    found = space.locate(np.column_stack([pu[ok], pv[ok]]))
+    keep = leaves[found, 0] <= lev[ok]
+    allc = np.vstack([cells, leaves[found[keep]]])
+    return np.unique(allc, axis=0)
+
+
+def _rank_within(groups: np.ndarray) -> np.ndarray:
+    """For every entry, how many earlier entries share its group (0, 1, 2, ... in the original order)."""
+    order = np.argsort(groups, kind="stable")
+    g = groups[order]
+    start = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    counts = np.diff(np.r_[start, g.size])
+    ranks = np.arange(g.size) - np.repeat(start, counts)
+    out = np.empty_like(ranks)
+    out[order] = ranks
+    return out
+
+
+@dataclass
+class IndirectProblem:
+    """Fit of the inverse of a harmonic map on any THB space (paper section 5.4), for :func:`refine_loop`.
+
+    Works in normalised coordinates (``normalise``); ``solve`` returns the normalised map. Holds the pool
+    of exact pairs (uv, x) found so far (interior) and the boundary pairs.
+
+    Args:
+        hmap: the harmonic map (of the normalised boundary).
+        ring: (n, 2) normalised boundary ring of h's domain (for inside tests: the BEM's fitted boundary).
+        boundary_uv, boundary_xy: exact boundary pairs (normalised).
+        lam: weight of Q_u relative to the mean squared residual.
+        extra: samples per leaf cell beyond (p + 1)(q + 1).
+        theta: bulk factor of the marking: a sample marks its cell when its error exceeds
+            max(tol, theta * largest error), so the worst regions are refined first.
+        seed: seed of the jitter (results are deterministic).
+    """
+
+    hmap: HarmonicMap
+    ring: np.ndarray
+    boundary_uv: np.ndarray
+    boundary_xy: np.ndarray
+    lam: float = DEFAULT_LAMBDA
+    extra: int = 4
+    theta: float = 0.1
+    seed: int = 0
+    timings: dict = field(default_factory=lambda: {"sampling": 0.0, "h": 0.0, "fitting": 0.0, "marking": 0.0})
+    stats: list = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        import shapely
+
+        self._poly = shapely.Polygon(self.ring)
+        self._inner = self._poly.buffer(-BOUNDARY_CLEARANCE, quad_segs=2)
+        shapely.prepare(self._inner)
+        self._rng = np.random.default_rng(self.seed)
+        self.pool_uv = np.zeros((0, 2))
+        self.pool_xy = np.zeros((0, 2))
+        self.h_evaluations = 0
+        self._last: THBSpline | None = None
+        self._fit_uv = self._fit_xy = None
+
+    # -------------------------------------------------------------------------------------- sampling
+    def _inside(self, x: np.ndarray) -> np.ndarray:
+        import shapely
+
+        return shapely.contains_xy(self._inner, x[:, 0], x[:, 1])
+
+    def _add(self, x: np.ndarray) -> None:
+        """Map candidate points by h (those inside Omega) and add the exact pairs to the pool."""
+        t0 = time.perf_counter()
+        x = x[self._inside(x)]
+        t1 = time.perf_counter()
+        if x.shape[0]:
+            uv = self.hmap.evaluate(x)
+            ok = np.all(np.isfinite(uv), axis=1) & np.all((uv > 0) & (uv < 1), axis=1)
+            self.pool_uv = np.vstack([self.pool_uv, uv[ok]])
+            self.pool_xy = np.vstack([self.pool_xy, x[ok]])
+            self.h_evaluations += x.shape[0]
+        t2 = time.perf_counter()
+        self.timings["sampling"] += t1 - t0
+        self.timings["h"] += t2 - t1
+
+    def seed_grid(self, count: int) -> None:
+        """A jittered uniform grid of about ``count`` points of Omega, mapped by h (the first samples)."""
+        lo, hi = self.ring.min(axis=0), self.ring.max(axis=0)
+        area = abs(float(self._poly.area))
+        step = math.sqrt(area / max(count, 1))
+        gx = np.arange(lo[0] + step / 2, hi[0], step)
+        gy = np.arange(lo[1] + step / 2, hi[1], step)
+        X, Y = np.meshgrid(gx, gy, indexing="ij")
+        pts = np.column_stack([X.ravel(), Y.ravel()])
+        pts += (self._rng.random(pts.shape) - 0.5) * (0.5 * step)
+        self._add(pts)
+
+    def _fill(self, space: THBSpace, spline: THBSpline, short: np.ndarray) -> None:
+        """Candidates for the leaf cells ``short`` (indices into leaf_cells()): x = s(jittered grid in cell)."""
+        p, q = space.degree
+        gu, gv = p + 2, q + 2
+        b = space.cell_bounds(space.leaf_cells()[short])
+        a = (np.arange(gu) + 0.5) / gu
+        c = (np.arange(gv) + 0.5) / gv
+        A, C = np.meshgrid(a, c, indexing="ij")
+        m = A.size
+        ja = (self._rng.random((b.shape[0], m)) - 0.5) * (0.6 / gu)
+        jc = (self._rng.random((b.shape[0], m)) - 0.5) * (0.6 / gv)
+        u = b[:, :1] + (b[:, 1:2] - b[:, :1]) * (A.ravel()[None, :] + ja)
+        v = b[:, 2:3] + (b[:, 3:4] - b[:, 2:3]) * (C.ravel()[None, :] + jc)
+        t0 = time.perf_counter()
+        x = spline.evaluate(np.column_stack([u.ravel(), v.ravel()]))
+        self.timings["sampling"] += time.perf_counter() - t0
+        self._add(x)
+
+    def _select(self, space: THBSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pool samples to fit with: at most 2 need per leaf cell. Returns (uv, xy, counts per leaf cell)."""
+        p, q = space.degree
+        need = (p + 1) * (q + 1) + self.extra
+        n_cells = space.num_leaf_cells
+        if self.pool_uv.shape[0] == 0:
+            return self.pool_uv, self.pool_xy, np.zeros(n_cells, dtype=np.int64)
+        cell = space.locate(self.pool_uv)
+        keep = _rank_within(cell) < 2 * need
+        counts = np.bincount(cell[keep], minlength=n_cells)
+        return self.pool_uv[keep], self.pool_xy[keep], counts
+
+    # -------------------------------------------------------------------------------------- the method
+    def _fit(self, space: THBSpace, uv: np.ndarray, xy: np.ndarray) -> THBSpline:
+        t0 = time.perf_counter()
+        UV = np.vstack([uv, self.boundary_uv])
+        XY = np.vstack([xy, self.boundary_xy])
+        a = space.evaluate(UV)
+        n = UV.shape[0]
+        k = functional_matrix(space, "uniformity")
+        m = ((a.T @ a) / n + self.lam * k).tocsc()
+        coef = solve_spd(m, np.asarray(a.T @ XY) / n)
+        self._fit_uv, self._fit_xy = UV, XY
+        self._n_interior = uv.shape[0]
+        self.timings["fitting"] += time.perf_counter() - t0
+        return THBSpline(space, coef)
+
+    def solve(self, space: THBSpace, fill_rounds: int = 2) -> THBSpline:
+        """Fit s on ``space`` (normalised), first topping up the samples of leaf cells that are short of
+        (p + 1)(q + 1) + extra through the previous fit, then once more through this fit if still short."""
+        p, q = space.degree
+        need = (p + 1) * (q + 1) + self.extra
+        spline = self._last
+        for r in range(fill_rounds + 1):
+            uv, xy, counts = self._select(space)
+            short = np.flatnonzero(counts < need)
+            if short.size == 0 or spline is None or r == fill_rounds:
+                break
+            self._fill(space, spline, short)
+            if r == 0 and self._last is None:
+                break
+        spline = self._fit(space, uv, xy)
+        if self._last is None or short.size:
+            uv, xy, counts = self._select(space)
+            short = np.flatnonzero(counts < need)
+            if short.size:
+                self._fill(space, spline, short)
+                uv, xy, counts = self._select(space)
+                short = np.flatnonzero(counts < need)
+            spline = self._fit(space, uv, xy)
+        self._short_cells = int(short.size)
+        self._last = spline
+        return spline
+
+    def errors(self, spline: THBSpline) -> np.ndarray:
+        """|s(h(x_j)) - x_j| at the samples of the last fit (normalised units = relative to the diagonal)."""
+        return np.linalg.norm(spline.evaluate(self._fit_uv) - self._fit_xy, axis=1)
+
+    def mark(self, spline: THBSpline, tol: float) -> tuple[float, np.ndarray]:
+        """Fit error (max over interior and boundary samples) and the cells to refine: those holding an
+        interior sample above ``tol`` with their neighbourhood, and the boundary cells holding a boundary
+        sample above ``tol`` with their neighbours along the boundary; of those, only the samples above
+        ``theta`` times the largest error mark (bulk criterion)."""
+        t0 = time.perf_counter()
+        space = spline.space
+        e = self.errors(spline)
+        ni = self._n_interior
+        ei, eb = e[:ni], e[ni:]
+        thr = max(tol, self.theta * float(e.max()))
+        interior = self._fit_uv[:ni][ei > thr]
+        cells = space.leaf_cells()[np.unique(space.locate(interior))] if interior.shape[0] else \
+            np.zeros((0, 3), np.int64)
+        cells = expand_neighbourhood(space, cells)
+        bcells = mark_boundary_cells(space, self._fit_uv[ni:], eb, thr)
+        allc = np.unique(np.vstack([cells, bcells]), axis=0) if (cells.size or bcells.size) else cells
+        self.stats.append({"interior_error": float(ei.max()) if ni else 0.0,
+                           "boundary_error": float(eb.max()) if eb.size else 0.0,
+                           "interior_samples": int(ni), "boundary_samples": int(eb.size),
+                           "short_cells": self._short_cells})
+        self.timings["marking"] += time.perf_counter() - t0
+        return float(e.max()), allc
+
+
+@dataclass
+class IndirectResult:
+    """What :func:`indirect` achieved: the map (input units), its quality and how it was reached.
+
+    ``tolerance_met``: the fit error (interior and boundary samples, relative to the diagonal) is at most tol.
+    ``certified``: det J > 0 proved on every leaf cell (quality.certify_regularity). ``history``: one dict per
+    adaptive iteration (dofs, levels, leaf cells, fit error, interior/boundary error, samples, seconds).
+    """
+
+    spline: THBSpline
+    quality: Any
+    history: list[dict]
+    stopped_by: str
+    tolerance_met: bool
+    certified: bool
+    regular: bool
+    fit_error: float
+    iterations: int
+    timings: dict
+    bem_unknowns: int
+
+    @property
+    def ok(self) -> bool:
+        return self.tolerance_met and self.certified
+
+
+def _check_corners(boundary: Boundary) -> None:
+    ang = np.asarray(boundary.corner_angles, float)
+    names = ("(0,0)", "(1,0)", "(1,1)", "(0,1)")
+    for k in range(4):
+        if ang[k] > 180.0 + 1e-6:
+            raise BoundaryError(
+                f"reflex corner: corner {k} (point {int(boundary.corners[k])}, going to {names[k]}) has an "
+                f"interior angle of {ang[k]:.2f} degrees; the harmonic map onto the square then has no regular "
+                "inverse: choose other corners (e.g. corners='auto')")
+
+
+def indirect(
+    boundary: Boundary | str,
+    degree: int | tuple[int, int] = 3,
+    tol: float = 1e-5,
+    max_levels: int = 10,
+    elements: int | tuple[int, int] = 4,
+    bem_elements: int | None = None,
+    bem_degree: int = 2,
+    lam: float = DEFAULT_LAMBDA,
+    max_iterations: int = 25,
+    curve_samples: int = 1024,
+    callback=None,
+) -> IndirectResult:
+    """Planar parameterization by the indirect method (paper section 5.4): s ~ h^{-1}, h harmonic (BEM).
+
+    Args:
+        boundary: a :class:`~thbcad.boundary.Boundary` or a file for :meth:`Boundary.from_file`.
+        degree: bidegree of the THB space (>= 2).
+        tol: tolerance of the fit error max_j |s(h(x_j)) - x_j| / diagonal (interior and boundary samples).
+        max_levels: cells of level max_levels - 1 are not refined.
+        elements: starting grid (elements per direction of level 0).
+        bem_elements: BEM panels (default min(400, max(32, n_bem // 4)) for n_bem boundary samples).
+        bem_degree: degree of the BEM splines.
+        lam: weight of Q_u (tiny; the sampling makes the system regular without it).
+        max_iterations: at most this many adaptive fits.
+        curve_samples: samples per side of exact side curves used for the BEM and as boundary pairs.
+        callback: called with every :class:`~thbcad.methods.adaptive.Iteration`.
+
+    Raises:
+        BoundaryError: a reflex corner (named, with its angle), a hole (from the file reader), bad input.
+    """
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    if not isinstance(boundary, Boundary):
+        boundary = Boundary.from_file(boundary)
+    _check_corners(boundary)
+    p, q = (degree, degree) if np.isscalar(degree) else tuple(int(d) for d in degree)
+    if min(p, q) < 2:
+        raise ParameterizationError(f"the indirect method needs degree >= 2 (Q_u), got {(p, q)}")
+    ne = (elements, elements) if np.isscalar(elements) else tuple(int(e) for e in elements)
+    norm = Normalisation.of(np.asarray(boundary.points, float))
+    buv, bxy = boundary_pairs(boundary, curve_samples)
+    bxy = norm.forward(bxy)
+    # BEM data: the dense curve samples when there are curves (sorted along the ring), else the points
+    nown = len(boundary)
+    if buv.shape[0] > nown:
+        bem_uv, bem_xy = buv[nown:], bxy[nown:]
+        corners = np.arange(4) * curve_samples
+    else:
+        bem_uv, bem_xy, corners = buv, bxy, np.asarray(boundary.corners)
+    nb = bem_xy.shape[0]
+    if bem_elements is None:
+        bem_elements = int(min(400, max(32, nb // 4)))
+    hmap = harmonic_map(bem_xy, bem_uv, corners, elements=bem_elements, degree=bem_degree)
+    t1 = time.perf_counter()
+    timings["bem"] = t1 - t0
+    # inside tests against the BEM's own boundary rho (h is defined inside it), 16 points per panel
+    u = np.arange(16 * bem_elements) / (16 * bem_elements)
+    bem_ring = hmap.boundary(u)[0]
+    prob = IndirectProblem(hmap, bem_ring, buv, bxy, lam=lam)
+    space = THBSpace(degree=(p, q), elements=ne)
+    prob.seed_grid(4 * ((p + 1) * (q + 1) + prob.extra) * ne[0] * ne[1])
+    loop = refine_loop(prob, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)
+    t2 = time.perf_counter()
+    spline = THBSpline(loop.spline.space, norm.backward(loop.spline.coefficients))
+    from ..quality import assess
+
+    quality = assess(spline, boundary.parameters, boundary.points)
+    t3 = time.perf_counter()
+    history = []
+    for it, st in zip(loop.history, prob.stats):
+        d = it.to_dict()
+        d["fit_error"] = d.pop("boundary_error")
+        d.update(st)
+        history.append(d)
+    timings.update({"sampling": prob.timings["sampling"], "h_evaluation": prob.timings["h"],
+                    "fitting": prob.timings["fitting"], "marking": prob.timings["marking"],
+                    "adaptive_total": t2 - t1, "quality": t3 - t2, "total": t3 - t0,
+                    "h_points": prob.h_evaluations})
+    return IndirectResult(spline, quality, history, loop.stopped_by, loop.tolerance_met,
+                          bool(quality.certified_regular), bool(quality.regular), loop.error,
+                          len(loop.history), timings, hmap.bem.num_unknowns)

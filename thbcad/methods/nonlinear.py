@@ -29,6 +29,7 @@ result.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
@@ -57,7 +58,8 @@ class NonlinearResult:
         stopped_by: ``"certified_regular"``, ``"max_iter"`` or ``"converged"``.
         functional_before, functional_after: weighted functional sum r^2 of the normalised map.
         terms_before, terms_after: unweighted value of each active term.
-        history: per iteration dict(iteration, functional, mu, trials, min_det_sample, step).
+        history: per iteration dict(iteration, functional, mu, trials, step, min_det_sample (when checking
+            regularity), seconds (wall time of the iteration, regularity check included)).
         certified_regular: the final map carries a regularity certificate.
         weights, untangle: the settings used.
     """
@@ -169,6 +171,7 @@ def optimize(
     it = 0
     current = spline
     while not certified and it < max_iter:
+        t_start = time.perf_counter()
         d = h.diagonal()
         d = np.maximum(d, 1e-12 * max(float(d.max()), 1e-300))
         accepted = False
@@ -197,6 +200,7 @@ def optimize(
         if stop_when_regular:
             certified, min_det = _certified(current)
             entry["min_det_sample"] = float(min_det)
+        entry["seconds"] = time.perf_counter() - t_start
         history.append(entry)
         if certified:
             stopped_by = "certified_regular"

@@ -323,7 +323,7 @@ def indirect(
     boundary: Boundary | str,
     degree: int | tuple[int, int] = 3,
     tol: float = 1e-5,
-    max_levels: int = 10,
+    max_levels: int = 14,
     elements: int | tuple[int, int] = 4,
     bem_elements: int | None = None,
     bem_degree: int = 2,

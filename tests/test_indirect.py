@@ -1,0 +1,100 @@
+"""Tests of the indirect method (thbcad.methods.indirect, paper section 5.4).
+
+Measured figures (bidegree 3, 4 x 4 start, BEM 400 panels on 4 x 1024 curve samples), recorded here because
+the tests below use smaller budgets: AustriaSmooth after 12 iterations stalls at fit error 2.4e-4 (certified
+regular); the floor is the BEM's least-squares boundary rho, which deviates from the exact curves by about 2e-4
+of the diagonal (kinks of the Austria outline are not BEM breakpoints), so 1e-5 is NOT reached. jigsaw01 and
+planarDomainPuzzle1 are not regular after 6 iterations (fit errors 1.3e-2 and 3.1e-2: the knobs are squeezed
+into layers ~1e-3 thick by h).
+"""
+
+import numpy as np
+import pytest
+
+from fixtures_path import gismo_file
+from thbcad.boundary import Boundary
+from thbcad.errors import BoundaryError
+from thbcad.methods.indirect import expand_neighbourhood, indirect
+from thbcad.splines.thb import THBSpace
+
+
+def _affine_square(matrix, offset, n=32):
+    t = np.linspace(0, 1, n, endpoint=False)
+    z, o = np.zeros_like(t), np.ones_like(t)
+    P = np.vstack([np.c_[t, z], np.c_[o, t], np.c_[1 - t, o], np.c_[z, 1 - t]])
+    return Boundary.from_points(P @ np.asarray(matrix, float).T + offset, corners=[0, n, 2 * n, 3 * n]), P
+
+
+def test_affine_square_is_reproduced_exactly():
+    """Chord-length correspondence on an affine image of the square: h is affine, so is h^-1, in the space."""
+    A, c = np.array([[2.0, 0.5], [0.3, 1.5]]), np.array([3.0, -1.0])
+    b, _ = _affine_square(A, c)
+    r = indirect(b, degree=3, tol=1e-8)
+    assert r.tolerance_met and r.stopped_by == "tolerance" and r.iterations == 1
+    assert r.certified and r.ok
+    uv = np.random.default_rng(1).random((500, 2))
+    exact = uv @ A.T + c
+    assert np.abs(r.spline.evaluate(uv) - exact).max() < 1e-7 * b.diagonal
+    assert r.quality.boundary_error < 1e-8
+    assert r.history[0]["dofs"] == 49 and r.history[0]["fit_error"] <= 1e-8
+
+
+def test_scale_and_rotation_invariance():
+    rot = np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
+    b1, _ = _affine_square(np.diag([2.0, 1.0]), [0.0, 0.0])
+    b2, _ = _affine_square(1e3 * rot @ np.diag([2.0, 1.0]), [5e3, 2e3])
+    r1, r2 = indirect(b1, tol=1e-8), indirect(b2, tol=1e-8)
+    uv = np.random.default_rng(2).random((200, 2))
+    mapped = r1.spline.evaluate(uv) @ (1e3 * rot).T + [5e3, 2e3]
+    assert np.abs(r2.spline.evaluate(uv) - mapped).max() < 1e-6 * b2.diagonal
+
+
+def test_neighbourhood_expansion_adds_functions():
+    """Refining one interior cell alone adds no cubic function; with its neighbourhood it does."""
+    s = THBSpace(degree=(3, 3), elements=(8, 8))
+    one = np.array([[0, 4, 4]])
+    assert s.refine(one).num_functions == s.num_functions
+    cells = expand_neighbourhood(s, one)
+    assert cells.shape == (25, 3)  # 5 x 5 block, rings = ceil(4 / 2) = 2
+    assert s.refine(cells).num_functions > s.num_functions
+
+
+def test_hole_is_refused():
+    with pytest.raises(BoundaryError, match="hole"):
+        indirect(gismo_file("paper-era/austria1_pdomain.xml"))
+
+
+def test_reflex_corner_is_refused_with_its_angle():
+    path = gismo_file("barrier-era/butterfly_bdry.xml")
+    with pytest.raises(BoundaryError, match=r"18[0-9]\.[0-9]+ degrees"):
+        indirect(path)
+    with pytest.warns(Warning):
+        forced = Boundary.from_file(path, force=True)
+    with pytest.raises(BoundaryError, match=r"reflex corner: corner \d .*18[0-9]\.[0-9]+ degrees"):
+        indirect(forced)
+
+
+def test_austria_certified_and_converging():
+    """AustriaSmooth (one closed curve, automatic corners), bidegree 3, 6 adaptive iterations (~17 s)."""
+    b = Boundary.from_file(gismo_file("paper-era/AustriaSmooth.xml"))
+    r = indirect(b, degree=3, tol=1e-5, max_iterations=6)
+    errs = [h["fit_error"] for h in r.history]
+    assert len(errs) == 6 and r.iterations == 6
+    assert all(e2 < e1 for e1, e2 in zip(errs, errs[1:]))  # measured 1.8e-2 ... 3.1e-4
+    assert errs[-1] < 5e-4
+    assert r.certified and r.regular
+    assert r.quality.boundary_error < 5e-4  # measured 3.05e-4; the 1e-5 target is not met (see module doc)
+    assert not r.tolerance_met and not r.ok  # honest: the tolerance is not claimed
+
+
+@pytest.mark.parametrize("name", ["paper-era/planarDomainPuzzle1.xml", "paper-era/jigsaw01.xml"])
+def test_puzzle_pieces_report_honestly(name):
+    """The puzzle pieces need more levels than this budget: the fit error falls, and nothing is claimed."""
+    b = Boundary.from_file(gismo_file(name))
+    r = indirect(b, degree=3, tol=1e-5, max_iterations=4)
+    errs = [h["fit_error"] for h in r.history]
+    assert errs[-1] < errs[0]
+    assert not r.tolerance_met and r.stopped_by == "max_iterations"
+    assert r.certified == r.quality.certified_regular
+    if not r.quality.regular:
+        assert not r.ok

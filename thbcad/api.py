@@ -57,6 +57,8 @@ class Result:
     box: str = "axis"
     exact_boundary: bool = False
     timings: dict = field(default_factory=dict)
+    #: plane frame of a CAD face (``thbcad.cad.PlaneFrame``: 2-D map -> 3-D plane), None for 2-D input
+    frame: Any = None
 
     @property
     def levels(self) -> int:
@@ -135,6 +137,25 @@ class Result:
 
             write_gismo(self.spline, path)
 
+    # --- CAD out (issue 6): delegates to thbcad.cad.result_io; the result's frame places it in 3-D ---------
+    def to_faces(self, single_patch: bool = False, tol: float = 1e-6) -> list:
+        """build123d Faces of the exact B-spline patches (or one fitted patch), in the face's original plane."""
+        from .cad.result_io import result_to_faces
+
+        return result_to_faces(self, single_patch=single_patch, tol=tol)
+
+    def to_step(self, path: str | os.PathLike, single_patch: bool = False, tol: float = 1e-6) -> str:
+        """Write the exact patches (sewn shell) or one fitted patch to a STEP file, in the original plane."""
+        from .cad.result_io import result_to_step
+
+        return result_to_step(self, path, single_patch=single_patch, tol=tol)
+
+    def to_mesh(self, kind: str = "quad", per_cell: int = 4, target_edge: float | None = None) -> Any:
+        """:class:`thbcad.mesh.Mesh` of the map (det_J, scaled_jacobian, uv), in the original plane."""
+        from .cad.result_io import result_to_mesh
+
+        return result_to_mesh(self, kind=kind, per_cell=per_cell, target_edge=target_edge)
+
 
 def check_output_path(path: str | os.PathLike) -> None:
     """Raise :class:`FormatError` for an output ending :meth:`Result.save` cannot write."""
@@ -161,6 +182,28 @@ def _boundary_from(obj, corners, force: bool):
     if isinstance(obj, (str, os.PathLike)):
         return Boundary.from_file(obj, corners=corners, force=force)
     return Boundary.from_points(np.asarray(obj, dtype=float), corners=corners, force=force)
+
+
+_CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
+
+
+def _cad_boundary(obj, corners, face):
+    """(Boundary, PlaneFrame) for a CAD face (``.wrapped`` / TopoDS) or a STEP/BREP path with ``face``; None for
+    other input. Goes through ``thbcad.cad.face_boundary(...).to_boundary()``."""
+    is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
+    if not is_path and not (hasattr(obj, "wrapped") or type(obj).__module__.startswith("OCP")):
+        if face is not None:
+            raise ParameterizationError("face= selects a face of a STEP/BREP file or CAD model; the input is neither")
+        return None
+    from .cad import face_boundary, read_faces
+
+    if is_path or face is not None:
+        refs = read_faces(obj, 0 if face is None else int(face))
+        target, index = refs[0].face, refs[0].index
+    else:
+        target, index = obj, None
+    fb = face_boundary(target, corners=None if corners in (None, "auto") else corners, index=index)
+    return fb.to_boundary(), fb.frame
 
 
 class _BoundaryFit:
@@ -247,12 +290,15 @@ def parameterize(
     neighbours: int | None = None,
     force: bool = False,
     callback: Callable[[Iteration], None] | None = None,
+    face: int | None = None,
 ) -> Result:
     """Parameterize a planar domain by a THB-spline map with adaptive boundary refinement.
 
     Args:
-        boundary_or_path: a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, or a file
-            (``.csv``/``.txt`` points, G+Smo ``.xml`` curves).
+        boundary_or_path: a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, a file
+            (``.csv``/``.txt`` points, G+Smo ``.xml`` curves, ``.step``/``.stp``/``.brep`` with ``face``), or a
+            CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``); a CAD face is sampled by
+            :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
         method: "linear" (the paper's section 3); "nonlinear", "indirect", "auto" are reserved.
         degree: bidegree p (or (p, q)).
         tol: tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding box).
@@ -268,6 +314,8 @@ def parameterize(
         neighbours: cells marked on either side of a marked boundary cell (default ceil((p + 1) / 2)).
         force: accept a reflex corner with a warning instead of an error.
         callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
+        face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files); for CAD
+            input ``corners`` are as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
 
     Returns:
         :class:`Result`.
@@ -298,7 +346,8 @@ def parameterize(
 
         if str(functional).lower() not in FUNCTIONALS:
             raise ParameterizationError(f"unknown functional {functional!r}; use 'length' or 'uniformity'")
-    boundary = _boundary_from(boundary_or_path, corners, force)
+    cad = _cad_boundary(boundary_or_path, corners, face)
+    boundary, frame = cad if cad is not None else (_boundary_from(boundary_or_path, corners, force), None)
     loop, lam_used, exact_used, timings = METHODS[name](
         boundary, degree=deg, tol=float(tol), max_levels=int(max_levels), max_iterations=int(max_iterations),
         lam=lam, functional=str(functional).lower(), elements=el, box=box, exact=exact, neighbours=neighbours,
@@ -312,5 +361,5 @@ def parameterize(
         spline=loop.spline, quality=quality, history=loop.history, boundary=boundary, method=name, degree=deg,
         tol=float(tol), lam=lam_used, functional=str(functional).lower(), stopped_by=loop.stopped_by,
         tolerance_met=bool(quality.boundary_error is not None and quality.boundary_error <= tol),
-        seconds=time.perf_counter() - t0, box=box, exact_boundary=exact_used, timings=timings,
+        seconds=time.perf_counter() - t0, box=box, exact_boundary=exact_used, timings=timings, frame=frame,
     )

@@ -64,6 +64,8 @@ def cmd_info(args) -> int:
 
     if getattr(args, "domains", False):
         return _list_domains()
+    if args.input is not None and args.input.lower().endswith(_CAD_SUFFIXES):
+        return _info_cad(args.input)
     if args.input is None:
         print("built-in sample: the paper's Table 1 space (boundary refinement, 4 levels)")
         obj = _builtin_sample()
@@ -76,6 +78,48 @@ def cmd_info(args) -> int:
         print("\n".join(_describe_space(obj)))
         return EXIT_OK
     print(obj)
+    return EXIT_OK
+
+
+_CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
+
+
+def _info_cad(path: str) -> int:
+    """``thbcad info MODEL.step``: one line per face (thbcad.cad.describe_faces)."""
+    from .cad import describe_faces
+
+    rows = describe_faces(path)
+    print(f"{'face':>5} {'surface':<18} {'planar':<6} {'holes':>5} {'edges':>5} {'corners':>7} {'area':>12}  patch")
+    for r in rows:
+        if "error" in r:
+            print(f"{r['index']:>5} error: {r['error']}")
+            continue
+        print(f"{r['index']:>5} {r['surface']:<18} {'yes' if r['planar'] else 'no':<6} {r['holes']:>5} "
+              f"{r['edges']:>5} {r['corners']:>7} {r['area']:>12.6g}  {'candidate' if r['ok'] else '-'}")
+    ok = sum(bool(r.get("ok")) for r in rows)
+    print(f"{len(rows)} faces, {sum(bool(r.get('planar')) for r in rows)} planar, "
+          f"{sum(r.get('holes', 0) > 0 for r in rows)} with holes, {ok} single-patch candidates")
+    return EXIT_OK
+
+
+def cmd_convert(args) -> int:
+    """``thbcad convert MODEL -o OUTDIR``: every selected face (thbcad.cad.pipeline); exit 0 once the run
+    completed, whatever single faces did; 2 for unreadable input or bad options."""
+    import os
+
+    from .cad.pipeline import ConvertOptions, convert, format_table, parse_formats
+    from .errors import FormatError
+
+    if not os.path.exists(args.input):
+        raise FormatError(f"{args.input}: no such file")
+    if args.workers < 1:
+        raise FormatError(f"--workers {args.workers}: give a positive number")
+    options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
+                             formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
+                             coons=not args.no_coons)
+    run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
+                  progress=not args.quiet)
+    print(format_table(run))
     return EXIT_OK
 
 
@@ -112,11 +156,12 @@ def cmd_parameterize(args) -> int:
     import json
     import os
 
-    from .api import DEFAULT_MAX_LEVELS, check_output_path, parameterize
+    from .api import DEFAULT_MAX_LEVELS, parameterize
+    from .cad.result_io import check_output, write_result
     from .errors import FormatError, ParameterizationError
 
     for out in args.output:  # refuse before computing anything
-        check_output_path(out)
+        check_output(out)
         folder = os.path.dirname(os.path.abspath(out))
         if not os.path.isdir(folder):
             raise FormatError(f"{out}: the folder {folder} does not exist")
@@ -148,12 +193,13 @@ def cmd_parameterize(args) -> int:
             result = parameterize(
                 args.input, method=args.method, degree=args.degree, tol=args.tol,
                 max_levels=args.max_levels if args.max_levels is not None else DEFAULT_MAX_LEVELS,
-                lam=args.lam, functional=args.functional, corners=corners, force=args.force, callback=callback)
+                lam=args.lam, functional=args.functional, corners=corners, force=args.force, callback=callback,
+                face=args.face)
     finally:
         if bar is not None:
             bar.close()
     for out in args.output:
-        result.save(out)
+        write_result(result, out)
     report = result.report()
     if args.report is not None:
         from .io.atomic import write_text
@@ -175,14 +221,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="thbcad", description="THB-spline parameterizations of planar CAD faces")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     info = sub.add_parser("info", help="describe an input file (or the built-in sample)")
-    info.add_argument("input", nargs="?", help="a .json THB file or G+Smo .xml; omit for the built-in sample")
+    info.add_argument("input", nargs="?", help="a .json THB file, G+Smo .xml, or a .step/.stp/.brep model (its "
+                      "faces); omit for the built-in sample")
     info.add_argument("--domains", action="store_true", help="list the built-in sample domains (thbcad.domains)")
     info.set_defaults(func=cmd_info)
 
     par = sub.add_parser("parameterize", help="compute a THB-spline parameterization of a planar domain")
-    par.add_argument("input", help="boundary: .csv/.txt points (x,y a line) or G+Smo .xml curves")
+    par.add_argument("input", help="boundary: .csv/.txt points (x,y a line), G+Smo .xml curves, or a "
+                     ".step/.stp/.brep model with --face")
     par.add_argument("-o", "--output", action="append", required=True, metavar="OUTPUT",
-                     help="output file, by ending: .json (thbcad) or .xml (G+Smo THBSpline2); repeatable")
+                     help="output file, by ending: .json (thbcad), .xml (G+Smo THBSpline2), .step (B-spline "
+                     "patches in the face's plane), .vtu/.vtk/.xdmf/.msh/.ply/.obj/.glb (meshes); repeatable")
+    par.add_argument("--face", type=int, default=None, metavar="N",
+                     help="face of a STEP/BREP model (0-based, see thbcad info MODEL; default 0)")
     par.add_argument("--method", default="linear", help="linear (nonlinear, indirect, auto: not available yet)")
     par.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     par.add_argument("--tol", type=float, default=1e-5,
@@ -198,6 +249,25 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
     par.set_defaults(func=cmd_parameterize)
+
+    con = sub.add_parser("convert", help="parameterize every selected face of a STEP/BREP model")
+    con.add_argument("input", help="a .step/.stp/.brep model")
+    con.add_argument("-o", "--output", required=True, metavar="OUTDIR",
+                     help="folder for face_<i>.* files, summary.json and timings.json (created if absent)")
+    con.add_argument("--faces", default="all", help="all (default), planar, largest, or indices N,M,...")
+    con.add_argument("--format", default="step,vtu,json",
+                     help="outputs per face: step,vtu,vtk,xdmf,msh,ply,obj,glb,json,xml (default step,vtu,json)")
+    con.add_argument("--method", default="auto", help="auto (default; linear until auto is available), linear, ...")
+    con.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
+    con.add_argument("--tol", type=float, default=1e-5, help="boundary error tolerance (default 1e-5)")
+    con.add_argument("--max-levels", type=int, default=12, help="most levels of the hierarchy (default 12)")
+    con.add_argument("--mesh-kind", choices=["quad", "triangle"], default="quad", help="mesh elements")
+    con.add_argument("--no-coons", action="store_true", help="skip OCC's Coons patch comparison")
+    con.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    con.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run the faces on a dask.distributed scheduler (pip install 'thbcad[dask]')")
+    con.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    con.set_defaults(func=cmd_convert)
     return parser
 
 

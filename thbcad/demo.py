@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["available_methods", "best_method", "quick", "run_demo", "DEMO_DOMAIN", "DEMO_PLANE"]
+__all__ = ["available_methods", "best_method", "quick", "run_methods", "run_demo", "DEMO_DOMAIN", "DEMO_PLANE"]
 
 DEMO_DOMAIN = "rounded_rectangle"
 #: origin and normal of the demo face's plane
@@ -44,6 +44,30 @@ def available_methods() -> list[str]:
 def best_method() -> str:
     """"auto" when it is implemented, otherwise "linear"."""
     return "auto" if "auto" in available_methods() else "linear"
+
+
+def run_methods(boundary: Any, methods: list[str], verbose: bool = True, **settings) -> tuple[dict, dict]:
+    """Run :func:`thbcad.parameterize` with each method and ``settings``; prints one line per method.
+
+    Returns ({name: Result}, {name: why it failed}) -- a method raising a ThbcadError is a failure.
+    """
+    from .api import parameterize
+    from .errors import ThbcadError
+
+    results, failures = {}, {}
+    for name in methods:
+        try:
+            results[name] = r = parameterize(boundary, method=name, **settings)
+            q = r.quality
+            if verbose:
+                print(f"{name:9s}: {r.levels} levels, {r.dofs} DOFs, boundary error {q.boundary_error:.2e}, "
+                      f"certified regular {q.certified_regular}, min scaled Jacobian {q.min_scaled_jacobian:.3f}, "
+                      f"negative det J area {q.negative_jacobian_area_fraction:.1%}, {r.seconds:.1f} s")
+        except ThbcadError as exc:
+            failures[name] = str(exc)
+            if verbose:
+                print(f"{name:9s}: failed: {exc}")
+    return results, failures
 
 
 def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAIN, method: str | None = None,

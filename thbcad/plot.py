@@ -35,6 +35,7 @@ __all__ = [
     "field",
     "basis_functions",
     "overview",
+    "compare",
     "save",
 ]
 
@@ -293,18 +294,18 @@ def basis_functions(space: Any, indices: Sequence[int], ax: Any = None, title_te
     cmap, norm = _level_colours(levels)
     for j in indices:
         z = B[:, int(j)].toarray().reshape(U.shape)
-        z = np.where(z > 1e-9, z, np.nan)
+        z = np.where(z > 2e-3, z, np.nan)  # draw the visible part of the support
         ax.plot_surface(U, V, z, color=cmap(norm(lev[j])), linewidth=0, antialiased=True, alpha=0.9,
                         rstride=1, cstride=1)
     ax.set_xlabel("u")
     ax.set_ylabel("v")
-    ax.set_zlabel("tau")
+    ax.set_zlabel("tau_j(u, v)", labelpad=8)
     ax.set_box_aspect((1, 1, 0.5))  # equal u and v axes
     from matplotlib.cm import ScalarMappable
 
     sm = ScalarMappable(norm=norm, cmap=cmap)
     sm.set_array([])
-    cb = ax.figure.colorbar(sm, ax=ax, label="level", shrink=0.6)
+    cb = ax.figure.colorbar(sm, ax=ax, label="level", shrink=0.6, pad=0.12)
     cb.set_ticks(range(levels))
     if title_text:
         ax.set_title(title_text, fontsize=9)
@@ -321,6 +322,29 @@ def overview(result: Any, case: str, path: str | os.PathLike | None = None, poin
                     points=result.boundary.points if points else None)
     jacobian(result.spline, axes[2], title_text="scaled Jacobian")
     fig.suptitle(title(case, result.method, result), fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        save(fig, path)
+    return fig
+
+
+def compare(results: dict[str, Any], case: str, path: str | os.PathLike | None = None, points: bool = True,
+            lines: int | str = "cells", failures: dict[str, str] | None = None) -> Any:
+    """One row per method of ``results`` (name -> :class:`thbcad.Result`): hierarchical mesh, parameter
+    lines with the input boundary, scaled Jacobian; each row titled with its method's key figures and
+    ``failures`` (name -> reason) listed in the figure title. Saved to ``path``."""
+    n = max(len(results), 1)
+    fig, axes = new_axes(3, n, size=4.0)
+    for row, (name, r) in enumerate(results.items()):
+        a = axes[3 * row:3 * row + 3]
+        hierarchical_mesh(r.spline.space, a[0], title(f"{name}: hierarchical mesh", None, r, width=48))
+        parameter_lines(r.spline, a[1], f"{name}: parameter lines", lines=lines,
+                        points=r.boundary.points if points else None)
+        jacobian(r.spline, a[2], title_text=f"{name}: scaled Jacobian")
+    head = case
+    if failures:
+        head += "\n" + "; ".join(f"{k}: {v}" for k, v in failures.items())
+    fig.suptitle(head, fontsize=11)
     fig.tight_layout()
     if path is not None:
         save(fig, path)

@@ -28,15 +28,17 @@ from .hierarchy import Hierarchy, member
 
 
 @dataclass(frozen=True)
-class _LevelData:
-    """Extraction of one level."""
+class _Extraction:
+    """The extraction of all levels: level l owns rows offsets[l]:offsets[l+1] of ``matrix``."""
 
-    rows: np.ndarray  # sorted function keys of the level-l B-splines in the extraction
-    extraction: sp.csr_matrix  # rows x num_functions: coefficients c^l
-    identity: bool  # the extraction is the identity (a single-level space): skip the product
+    rows: tuple[np.ndarray, ...]  # per level: sorted keys of the level-l B-splines with a row
+    offsets: np.ndarray
+    matrix: object  # CSR (all rows x num_functions): the coefficients c^l, or _IDENTITY
 
 
 _IDENTITY = object()  # marks a single-level space, whose extraction is the identity
+SUBDIVIDE_CHUNK = 1 << 20  # entries per chunk when carrying representations to the next level
+EXTRACTION_GROUP = 128  # THB functions per group when building the extraction (bounds peak memory)
 
 
 class THBSpace:
@@ -168,48 +170,67 @@ class THBSpace:
         return tuple(out)
 
     @cached_property
-    def _levels(self) -> tuple[_LevelData, ...]:
-        """The per-level extraction (see the module docstring), built on first evaluation."""
+    def _extraction(self) -> _Extraction:
+        """The per-level extraction (see the module docstring), built on first evaluation.
+
+        THB functions are independent of each other here, so they are processed in groups of consecutive
+        functions; each group's level-l coefficients become a CSR block, and the blocks are merged into the
+        stacked matrix at the end (freeing each block once copied). Peak memory stays near twice the result.
+        """
         h = self.hierarchy
         active = self._active
         offsets = np.cumsum([0] + [a.size for a in active])
         n_total = int(offsets[-1])
-        out = []
-        fid = np.empty(0, dtype=np.int64)
-        fkey = np.empty(0, dtype=np.int64)
-        coef = np.empty(0)
-        for level in range(h.num_levels):
-            if level > 0:
-                fid, fkey, coef = self._subdivide(level - 1, fid, fkey, coef)
-                # truncation: drop level-l B-splines whose support lies in Omega^l
-                keep = ~member(self._functions_inside(level, h.domains[level]), fkey)
+        rows = [self._functions_touching(level, h.touched[level]) for level in range(h.num_levels)]
+        inside = [None] + [self._functions_inside(level, h.domains[level]) for level in range(1, h.num_levels)]
+        carry = [
+            self._functions_touching(level, np.unique(h.parent_keys(level + 1, h.touched[level + 1])))
+            for level in range(h.num_levels - 1)
+        ]
+        group = EXTRACTION_GROUP
+        parts: list[list[tuple[int, sp.csc_matrix]]] = [[] for _ in range(h.num_levels)]
+        for f0 in range(0, n_total, group):
+            f1 = min(f0 + group, n_total)
+            first_level = int(np.searchsorted(offsets, f0, side="right") - 1)
+            fid = np.empty(0, dtype=np.int64)
+            fkey = np.empty(0, dtype=np.int64)
+            coef = np.empty(0)
+            for level in range(first_level, h.num_levels):
+                if fid.size:
+                    fid, fkey, coef = self._subdivide(level - 1, fid, fkey, coef)
+                    # truncation: drop level-l B-splines whose support lies in Omega^l
+                    keep = ~member(inside[level], fkey)
+                    fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
+                lo, hi = max(f0, offsets[level]), min(f1, offsets[level + 1])
+                if hi > lo:
+                    fid = np.concatenate([fid, np.arange(lo, hi)])
+                    fkey = np.concatenate([fkey, active[level][lo - offsets[level]:hi - offsets[level]]])
+                    coef = np.concatenate([coef, np.ones(hi - lo)])
+                # only B-splines reaching cells of level >= l matter from here on
+                keep = member(rows[level], fkey)
                 fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
-            new = active[level]
-            fid = np.concatenate([fid, offsets[level] + np.arange(new.size)])
-            fkey = np.concatenate([fkey, new])
-            coef = np.concatenate([coef, np.ones(new.size)])
-            # only B-splines reaching cells of level >= l matter from here on
-            keep = member(self._functions_touching(level, h.touched[level]), fkey)
-            fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
-            # entries stay sorted by (function, key): the extraction is built column-wise without a sort
-            rows = self._functions_touching(level, h.touched[level])
-            col_ptr = np.searchsorted(fid, np.arange(n_total + 1))
-            extraction = sp.csc_matrix((coef, np.searchsorted(rows, fkey), col_ptr),
-                                       shape=(rows.size, n_total)).tocsr()
-            identity = rows.size == n_total and extraction.nnz == n_total and np.array_equal(
-                extraction.indices, np.arange(n_total)) and np.all(extraction.data == 1.0)
-            out.append(_LevelData(rows, extraction, bool(identity)))
-            if level + 1 < h.num_levels:
-                # only entries reaching cells with children in the finer levels are carried further
-                parents = np.unique(h.parent_keys(level + 1, h.touched[level + 1]))
-                keep = member(self._functions_touching(level, parents), fkey)
-                fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
-        return tuple(out)
+                # entries stay sorted by (function, key): the block is built column-wise without a sort,
+                # over the group's own columns f0 <= fid < f1
+                col_ptr = np.searchsorted(fid, np.arange(f0, f1 + 1))
+                parts[level].append((f0, sp.csc_matrix(
+                    (coef, np.searchsorted(rows[level], fkey).astype(np.int32), col_ptr),
+                    shape=(rows[level].size, f1 - f0))))
+                if level + 1 < h.num_levels:
+                    # only entries reaching cells with children in the finer levels are carried further
+                    keep = member(carry[level], fkey)
+                    fid, fkey, coef = fid[keep], fkey[keep], coef[keep]
+                if fid.size == 0 and hi >= f1:
+                    break
+        row_offsets = np.cumsum([0] + [r.size for r in rows])
+        if h.num_levels == 1 and len(parts[0]) == 1 and _is_identity(parts[0][0][1]):
+            return _Extraction(tuple(rows), row_offsets, _IDENTITY)
+        return _Extraction(tuple(rows), row_offsets, _merge_blocks(parts, row_offsets, n_total))
 
     @property
     def extraction_nnz(self) -> int:
         """Number of stored extraction coefficients (memory is about 12 bytes each)."""
-        return int(sum(d.extraction.nnz for d in self._levels))
+        m = self._extraction.matrix
+        return self.num_functions if m is _IDENTITY else int(m.nnz)
 
     def _subdivide(self, level: int, fid: np.ndarray, fkey: np.ndarray, coef: np.ndarray):
         """Write level-l representation entries in the level-(l+1) basis.
@@ -219,6 +240,12 @@ class THBSpace:
         (function, b) pairs; along v, a block-diagonal operator maps (function, b) rows to (function, b') rows.
         The result is again sorted by (function, b', a').
         """
+        if fid.size > SUBDIVIDE_CHUNK:
+            # functions are independent: split at function boundaries to bound the temporaries
+            cuts = np.searchsorted(fid, fid[np.arange(SUBDIVIDE_CHUNK, fid.size, SUBDIVIDE_CHUNK)])
+            bounds = np.unique(np.concatenate([[0], cuts, [fid.size]]))
+            parts = [self._subdivide(level, fid[i:j], fkey[i:j], coef[i:j]) for i, j in zip(bounds[:-1], bounds[1:])]
+            return tuple(np.concatenate(x) for x in zip(*parts))
         h = self.hierarchy
         nfu0 = h.u.num_functions(level)
         nfu1, nfv1 = h.u.num_functions(level + 1), h.v.num_functions(level + 1)
@@ -230,6 +257,7 @@ class THBSpace:
         pair_fid, pair_b = fid[start], b[start]
         x = sp.csr_matrix((coef, a, np.append(start, fid.size)), shape=(start.size, nfu0))
         y = (x @ h.u.subdivision(level).T).tocsr()
+        del x, a, b
         # step v: (function, b) rows -> (function, b') rows
         sv_t = h.v.subdivision(level).T.tocsr()  # coarse b -> fine b'
         counts = np.diff(sv_t.indptr)[pair_b]
@@ -239,6 +267,7 @@ class THBSpace:
         out_pairs, out_row = np.unique(pair_fid[owner] * nfv1 + child_b, return_inverse=True)
         kv = sp.csr_matrix((weight, (out_row, owner)), shape=(out_pairs.size, start.size))
         z = (kv @ y).tocsr()
+        del y, kv
         z.sort_indices()
         row = np.repeat(np.arange(out_pairs.size), np.diff(z.indptr))
         new_fid, new_b = out_pairs[row] // nfv1, out_pairs[row] % nfv1
@@ -445,7 +474,7 @@ class THBSpace:
         nloc = (p + 1) * (q + 1)
         rows = np.empty((n, nloc), dtype=np.int64)
         vals = [np.empty((n, p + 1, q + 1)) for _ in orders]
-        offsets = self._extraction_offsets
+        ext = self._extraction
         for level in np.unique(levels):
             level = int(level)
             sel = np.flatnonzero(levels == level) if h.num_levels > 1 else slice(None)
@@ -456,11 +485,11 @@ class THBSpace:
             keys = (b0[:, None, None] + np.arange(q + 1)[None, None, :]) * nfu + (
                 a0[:, None, None] + np.arange(p + 1)[None, :, None]
             )
-            rows[sel] = offsets[level] + np.searchsorted(self._levels[level].rows, keys.reshape(-1, nloc))
+            rows[sel] = ext.offsets[level] + np.searchsorted(ext.rows[level], keys.reshape(-1, nloc))
             for k, (du, dv) in enumerate(orders):
                 vals[k][sel] = du_vals[du][:, :, None] * dv_vals[dv][:, None, :]
         vals = [v.reshape(n, nloc) for v in vals]
-        extraction = self._extraction
+        extraction = ext.matrix
         if extraction is _IDENTITY:
             indptr = np.arange(0, n * nloc + 1, nloc)
             return [sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, self.num_functions)) for v in vals]
@@ -469,17 +498,6 @@ class THBSpace:
             sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, extraction.shape[0])) @ extraction
             for v in vals
         ]
-
-    @cached_property
-    def _extraction_offsets(self) -> np.ndarray:
-        return np.cumsum([0] + [d.rows.size for d in self._levels])
-
-    @cached_property
-    def _extraction(self) -> sp.csr_matrix:
-        """All levels' extraction matrices stacked (rows: level-l B-splines after those of coarser levels)."""
-        if len(self._levels) == 1 and self._levels[0].identity:
-            return _IDENTITY
-        return sp.vstack([d.extraction for d in self._levels], format="csr")
 
     def evaluate(self, uv: np.ndarray, du: int = 0, dv: int = 0) -> sp.csr_matrix:
         """Values (du = dv = 0) or partial derivatives of all THB functions: CSR, points x functions."""
@@ -614,3 +632,40 @@ class THBSpline:
 
         save(self, path)
 
+
+
+def _is_identity(block: sp.csr_matrix) -> bool:
+    """True when a square extraction block is the identity (a single-level space)."""
+    n = block.shape[1]
+    return (block.shape[0] == n and block.nnz == n and np.array_equal(block.indices, np.arange(n))
+            and bool(np.all(block.data == 1.0)))
+
+
+def _merge_blocks(parts: list[list[tuple[int, sp.csc_matrix]]], row_offsets: np.ndarray, n_cols: int) -> sp.csr_matrix:
+    """Stack the levels' rows; inside a level, add the groups' blocks (first column, CSC block).
+
+    The groups' column ranges are disjoint and increasing, so row r of a level is the concatenation of row r
+    of its blocks in order, which keeps columns sorted. Each block is freed once copied.
+    """
+    nnz = sum(b.nnz for level in parts for _, b in level)
+    data = np.empty(nnz)
+    indices = np.empty(nnz, dtype=np.int32)
+    counts = np.zeros(row_offsets[-1], dtype=np.int64)
+    for level, blocks in enumerate(parts):
+        r0 = row_offsets[level]
+        for _, b in blocks:
+            counts[r0:r0 + b.shape[0]] += np.bincount(b.indices, minlength=b.shape[0])
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    for level, blocks in enumerate(parts):
+        r0, r1 = row_offsets[level], row_offsets[level + 1]
+        fill = indptr[r0:r1].copy()  # next free position in every row of this level
+        while blocks:
+            f0, block = blocks.pop(0)
+            b = block.tocsr()
+            del block
+            row_nnz = np.diff(b.indptr)
+            dest = np.repeat(fill - b.indptr[:-1], row_nnz) + np.arange(b.nnz)
+            data[dest] = b.data
+            indices[dest] = b.indices + f0
+            fill += row_nnz
+    return sp.csr_matrix((data, indices, indptr), shape=(row_offsets[-1], n_cols))

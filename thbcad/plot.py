@@ -234,9 +234,16 @@ def _triangulation(spline: Any, per_cell: int | None):
     return msh, tri
 
 
+def _outline(ax: Any, spline: Any, m: int = 400) -> None:
+    """The image of the boundary of [0, 1]^2 as a thin grey line."""
+    uv = _edge_uv(np.array([[0.0, 1.0, 0.0, 1.0]]), m).reshape(-1, 2)
+    xy = spline.evaluate(np.concatenate([uv, uv[:1]]))
+    ax.plot(xy[:, 0], xy[:, 1], color="0.35", lw=0.6)
+
+
 def _colour(ax, tri, values, name, title_text, cmap, vmin, vmax, contours):
     pm = ax.tripcolor(tri, values, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
-    if contours:
+    if contours is not None and np.size(contours) and np.ptp(values) > 0:
         ax.tricontour(tri, values, levels=contours, colors="k", linewidths=0.4)
     ax.autoscale_view()
     _finish(ax, pm, name, title_text, "x", "y")
@@ -260,12 +267,13 @@ def jacobian(spline: Any, ax: Any = None, title_text: str | None = None, kind: s
         a = float(np.max(np.abs(values)))
         vmin, vmax = -a, a
     name = "scaled Jacobian det J / (|s_u| |s_v|)" if kind == "scaled_jacobian" else "det J"
+    _outline(ax, spline)
     return _colour(ax, tri, values, name, title_text, cmap, vmin, vmax, [0.0] if values.min() < 0 else None)
 
 
 def field(spline: Any, values: Any, ax: Any = None, title_text: str | None = None, name: str = "u",
           per_cell: int | None = None, cmap: str = "inferno", vmin: float | None = None,
-          vmax: float | None = None, contours: int | None = 10) -> Any:
+          vmax: float | None = None, contours: Any = 10) -> Any:
     """A scalar field on the domain s([0, 1]^2): ``values`` is a scalar THBSpline on the parameter square (an
     IGA solution u_h(s(u, v))), or a callable f(x, y) of the physical coordinates. Colour bar ``name``."""
     ax = _axes(ax)
@@ -274,6 +282,7 @@ def field(spline: Any, values: Any, ax: Any = None, title_text: str | None = Non
         v = np.asarray(values(msh.points[:, 0], msh.points[:, 1]), dtype=float)
     else:
         v = values.evaluate(msh.uv)[:, 0]
+    _outline(ax, spline)
     return _colour(ax, tri, v, name, title_text, cmap, vmin, vmax, contours)
 
 

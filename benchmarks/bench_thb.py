@@ -7,12 +7,14 @@ Measures, in one process, on the same random points:
   direction and a row-wise Kronecker product), and thbcad's own single-level space of that size;
 - pygismo and nutils on the same space if they are importable (nothing is installed by this script);
 - refinement: the step to a 12-level boundary-refined hierarchy, and building it level by level;
-- memory: a hierarchy of about 100,000 leaf cells with its extraction (tracemalloc peak).
+- memory: a hierarchy of about 100,000 leaf cells (13 levels, refined along one side) with its extraction
+  (tracemalloc peak).
 Medians of several repetitions are printed.
 """
 
 from __future__ import annotations
 
+import os
 import platform
 import statistics
 import sys
@@ -30,11 +32,14 @@ from thbcad import THBSpace  # noqa: E402
 
 
 def median_time(fn, repeat=5):
-    times = []
+    """Median wall time; the median CPU time of the process is kept in ``median_time.cpu``."""
+    times, cpu = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    median_time.cpu = statistics.median(cpu)
     return statistics.median(times)
 
 
@@ -71,16 +76,6 @@ def tensor_reference(uv, n_elements=32, p=3):
     return values, Bu, Bv
 
 
-def tensor_reference_derivs(uv, n_elements=32, p=3):
-    knots = np.concatenate([np.zeros(p), np.linspace(0, 1, n_elements + 1), np.ones(p)])
-    n = n_elements + p
-    eye = np.eye(n)
-    # derivative design matrices by differentiating each basis function (scipy has no sparse derivative matrix)
-    u = np.minimum(uv[:, 0], 1 - 1e-15)
-    dBu = BSpline(knots, eye, p).derivative()(u)
-    return dBu
-
-
 def main():
     rng = np.random.default_rng(0)
     uv = rng.random((200_000, 2))
@@ -91,16 +86,23 @@ def main():
     space.evaluate(uv[:10])  # build the extraction once
     print(f"python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
           f"machine {platform.machine()} {platform.processor() or ''}")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; wall (cpu) medians of 5 runs")
     t_val = median_time(lambda: space.evaluate(uv))
+    c_val = median_time.cpu
     t_all = median_time(lambda: space.basis(uv, ((0, 0), (1, 0), (0, 1))))
-    print(f"THB 385 functions, 200k points: values {t_val:.3f} s; values + du + dv {t_all:.3f} s")
+    c_all = median_time.cpu
+    print(f"THB 385 functions, 200k points: values {t_val:.3f} ({c_val:.3f}) s; "
+          f"values + du + dv {t_all:.3f} ({c_all:.3f}) s")
     t_ref = median_time(lambda: tensor_reference(uv))
-    print(f"reference 35x35 tensor product (scipy design_matrix + row Kronecker): values {t_ref:.3f} s")
+    print(f"reference 35x35 tensor product (scipy design_matrix + row Kronecker): values {t_ref:.3f} "
+          f"({median_time.cpu:.3f}) s")
     tp = THBSpace((3, 3), (32, 32))
     tp.evaluate(uv[:10])
     t_tp = median_time(lambda: tp.basis(uv, ((0, 0), (1, 0), (0, 1))))
-    print(f"thbcad single-level 35x35 space: values + du + dv {t_tp:.3f} s")
-    print(f"ratio THB / tensor (values + first derivatives, thbcad both): {t_all / t_tp:.2f}")
+    c_tp = median_time.cpu
+    print(f"thbcad single-level 35x35 space: values + du + dv {t_tp:.3f} ({c_tp:.3f}) s")
+    print(f"ratio THB / tensor (values + first derivatives, thbcad both): wall {t_all / t_tp:.2f}, "
+          f"cpu {c_all / c_tp:.2f}")
     try:
         import pygismo  # noqa: F401
 
@@ -134,8 +136,8 @@ def main():
     # memory: about 100,000 leaf cells
     tracemalloc.start()
     s = THBSpace((3, 3), (4, 4))
-    while s.num_leaf_cells < 100_000:
-        s = refine_boundary(s, (0, 1))
+    while s.num_leaf_cells < 95_000:
+        s = refine_boundary(s, (0,))
     s.num_functions
     s.evaluate(uv[:10])
     _, peak = tracemalloc.get_traced_memory()

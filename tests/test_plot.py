@@ -1,0 +1,48 @@
+"""thbcad.plot: titles carry the key figures, colour bars and equal axes, level colours, PNGs written."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from thbcad import THBSpace, THBSpline, ThbcadError, plot
+
+
+@pytest.fixture
+def square():
+    space = THBSpace(degree=(2, 2), elements=(4, 4)).refine([(0, 0, 0), (0, 1, 0)])
+    return THBSpline.fit_identity(space)
+
+
+def test_title_figures():
+    t = plot.title("case", "linear", dofs=97, boundary_error=1.234e-6, min_scaled_jacobian=0.5)
+    assert t.splitlines()[0] == "case - linear"
+    assert "DOFs 97" in t and "bdry err 1.23e-06" in t and "min SJ 0.5" in t
+
+
+def test_hierarchical_mesh_levels(square):
+    ax = plot.hierarchical_mesh(square.space, title_text="m")
+    coll = ax.collections[0]
+    assert len(coll.get_paths()) == square.space.num_leaf_cells == 16 - 2 + 8
+    assert sorted(set(coll.get_array().tolist())) == [0, 1]
+    assert ax.get_aspect() == 1.0
+    assert ax.figure.axes[-1].get_ylabel() == "level"
+
+
+def test_jacobian_and_field(square, tmp_path):
+    ax = plot.jacobian(square, kind="det_J", title_text="identity")
+    tri = ax.collections[0]
+    assert np.allclose(tri.get_array(), 1.0)  # det J of the identity map
+    assert ax.figure.axes[-1].get_ylabel() == "det J"
+    plot.save(ax, tmp_path / "j.png")
+    assert (tmp_path / "j.png").stat().st_size > 5000
+    ax = plot.field(square, lambda x, y: x + y, name="x + y")
+    assert np.allclose(np.sort(ax.collections[0].get_array())[[0, -1]], [0, 2])
+    with pytest.raises(ThbcadError):
+        plot.jacobian(square, kind="area")
+
+
+def test_parameter_lines_bounds(square):
+    ax = plot.parameter_lines(square, lines=5, points=np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]))
+    x0, x1 = ax.get_xlim()
+    assert x0 < 0 < 1 < x1

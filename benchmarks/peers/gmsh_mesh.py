@@ -1,0 +1,137 @@
+"""gmsh's transfinite structured quad mesh of each fixture domain against thbcad's quad mesh of the same size.
+
+For each simply connected fixture:
+
+- thbcad: the linear method's map (saved by the ``thbcad:linear`` run of :mod:`benchmarks.peers.parameterize`,
+  recomputed when absent), meshed by ``thbcad.mesh.mesh(spline, kind="quad", per_cell=2)``: M quads (with
+  hanging nodes between leaves of different levels: the mesh is not conforming);
+- gmsh: the face bounded by the same boundary points (geo kernel: one interpolating ``Spline`` per side through
+  that side's samples, the four corners of :class:`thbcad.Boundary`), ``setTransfiniteCurve`` with n x n
+  elements, n = ceil(sqrt(M)), ``setTransfiniteSurface`` on the four corners, recombined into quads.
+
+Quality of both by one formula: the scaled Jacobian of the straight-sided quads, min over the four corners of
+cross(e1, e2) / (|e1| |e2|) (thbcad's ``element_quality``; for gmsh computed on its nodes), and the fraction of
+elements with a value <= 0 (inverted). gmsh's own ``getElementQualities(..., "minSJ")`` is recorded beside it:
+it is computed from Bezier bounds of the Jacobian and drops below -1 on inverted quads, so it is not the same
+number.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def thbcad_map(path: Path):
+    from thbcad import load, parameterize
+
+    from benchmarks.peers.parameterize import MAPS_DIR
+
+    saved = MAPS_DIR / f"{path.stem}.json"
+    if saved.exists():
+        return load(str(saved)), "saved linear map"
+    return parameterize(path, method="linear", force=True).spline, "recomputed linear map"
+
+
+def gmsh_transfinite(boundary, n: int) -> dict:
+    import gmsh
+
+    from thbcad.mesh import _element_quality
+
+    pts = np.asarray(boundary.points, dtype=float)
+    corners = [int(c) for c in boundary.corners]
+    t0 = time.perf_counter()
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("face")
+        tags = [gmsh.model.geo.addPoint(float(x), float(y), 0.0) for x, y in pts]
+        curves = []
+        for k in range(4):
+            a, b = corners[k], corners[(k + 1) % 4]
+            idx = list(range(a, b + 1)) if b > a else list(range(a, len(pts))) + list(range(0, b + 1))
+            curves.append(gmsh.model.geo.addSpline([tags[i] for i in idx]))
+        loop = gmsh.model.geo.addCurveLoop(curves)
+        surf = gmsh.model.geo.addPlaneSurface([loop])
+        gmsh.model.geo.synchronize()
+        for c in curves:
+            gmsh.model.mesh.setTransfiniteCurve(c, n + 1)
+        gmsh.model.mesh.setTransfiniteSurface(surf, "Left", [tags[c] for c in corners])
+        gmsh.model.mesh.setRecombine(2, surf)
+        gmsh.model.mesh.generate(2)
+        etypes, etags, enodes = gmsh.model.mesh.getElements(2, surf)
+        quads = [i for i, t in enumerate(etypes) if t == 3]
+        if not quads:
+            raise RuntimeError(f"gmsh made no quads (element types {list(etypes)})")
+        el_tags = np.asarray(etags[quads[0]])
+        conn = np.asarray(enodes[quads[0]]).reshape(-1, 4)
+        seconds = time.perf_counter() - t0
+        q = np.asarray(gmsh.model.mesh.getElementQualities(el_tags.tolist(), "minSJ"))
+        node_tags, coords, _ = gmsh.model.mesh.getNodes()
+        xyz = np.asarray(coords).reshape(-1, 3)[:, :2]
+        pos = np.empty(int(np.max(node_tags)) + 1, dtype=np.int64)
+        pos[np.asarray(node_tags, dtype=np.int64)] = np.arange(len(node_tags))
+        cells = pos[conn]
+        own = _element_quality(xyz, cells)
+        if np.mean(own) < 0:  # gmsh orients elements along the surface normal: compare |orientation|-free
+            own = -own
+        return {"elements": int(len(el_tags)), "min_sj": float(own.min()), "mean_sj": float(own.mean()),
+                "inverted_fraction": float(np.mean(own <= 0)), "gmsh_minSJ_min": float(q.min()),
+                "gmsh_minSJ_mean": float(q.mean()), "gmsh_minSJ_inverted_fraction": float(np.mean(q <= 0)),
+                "seconds": seconds, "n": int(n)}
+    finally:
+        gmsh.finalize()
+
+
+def compare(path: Path) -> dict:
+    from thbcad.mesh import mesh
+
+    from benchmarks.peers.surfaces import load_sides
+
+    boundary, _ = load_sides(path)
+    spline, origin = thbcad_map(path)
+    t0 = time.perf_counter()
+    m = mesh(spline, kind="quad", per_cell=2)
+    t_mesh = time.perf_counter() - t0
+    eq = np.asarray(m.cell_data["element_quality"])
+    thb = {"elements": int(m.num_cells), "min_sj": float(eq.min()), "mean_sj": float(eq.mean()),
+           "inverted_fraction": float(np.mean(eq <= 0)),
+           "map_min_sj": float(np.asarray(m.cell_data["min_scaled_jacobian"]).min()),
+           "conforming": bool(m.conforming), "seconds": t_mesh, "map": origin}
+    n = max(2, math.ceil(math.sqrt(m.num_cells)))
+    try:
+        g = gmsh_transfinite(boundary, n)
+    except Exception as exc:  # noqa: BLE001 - recorded
+        g = {"error": f"{type(exc).__name__}: {exc}"}
+    return {"thbcad": thb, "gmsh": g}
+
+
+TOOLS = {"mesh:gmsh-vs-thbcad": compare}
+
+
+def markdown(results: dict) -> str:
+    lines = ["Quad meshes of the same size: thbcad `mesh(linear map, kind='quad', per_cell=2)` (hanging nodes) "
+             "against gmsh's transfinite structured mesh (n x n, conforming); min / mean scaled Jacobian of the "
+             "straight-sided elements (gmsh: `getElementQualities(..., 'minSJ')`), inverted = minSJ <= 0.", "",
+             "| input | thbcad elements | thbcad min SJ | thbcad mean SJ | thbcad inverted | gmsh elements | "
+             "gmsh min SJ | gmsh mean SJ | gmsh inverted | gmsh's own minSJ (min) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    better = [0, 0]
+    for name, r in results.items():
+        if not r.get("ok"):
+            lines.append(f"| {name} | FAIL: {r.get('error', '?')[:100]} | | | | | | | | |")
+            continue
+        t, g = r["thbcad"], r["gmsh"]
+        if "error" in g:
+            gcells = f"FAIL: {g['error'][:80]} | | | |"
+        else:
+            gcells = f"{g['elements']} | {g['min_sj']:.3f} | {g['mean_sj']:.3f} | {100 * g['inverted_fraction']:.1f} % | "
+                      f"{g['gmsh_minSJ_min']:.3f}"
+            better[0 if t["min_sj"] > g["min_sj"] else 1] += 1
+        lines.append(f"| {name} | {t['elements']} | {t['min_sj']:.3f} | {t['mean_sj']:.3f} | "
+                     f"{100 * t['inverted_fraction']:.1f} % | {gcells} |")
+    lines.append(f"\nHigher minimum scaled Jacobian: thbcad on {better[0]} inputs, gmsh on {better[1]}.")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,139 @@
+"""Common ground for comparing planar parameterizations from different tools.
+
+- :func:`load_sides`: the four exact boundary curves of a G+Smo fixture (via :class:`thbcad.Boundary`, so every
+  tool gets the same corners and the same curves), CCW, each on [0, 1];
+- :func:`tensor_sides`: the same curves as (south, east, north, west) with increasing parameters, opposite
+  sides made compatible (common degree by exact elevation, common knots by exact knot insertion), as tensor
+  patch builders need;
+- :class:`TensorPatch`: a (rational) tensor B-spline evaluated on grids with numpy;
+- :func:`map_quality`: the comparison measures, the same for every tool: det J and the scaled Jacobian
+  det J / (|S_u| |S_v|) on a dense uniform grid (regular = every sample has det J > 0, with the orientation of
+  the map's own mean det J), and the boundary error max |S(t_i) - b_i| / (diagonal of the bounding box) at the
+  boundary samples of :class:`thbcad.Boundary` (their exact curve parameters).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+GRID = 401  # samples per direction of the dense det J grid
+
+
+def load_sides(path):
+    """(Boundary, four CCW side curves on [0, 1]). Reflex corners are accepted (``force``): the peers do not
+    refuse them, and the table says how each tool copes."""
+    from thbcad import Boundary
+
+    b = Boundary.from_file(path, force=True)
+    if b.curves is None:
+        raise RuntimeError("no exact side curves for this boundary: " + "; ".join(b.notes))
+    return b, list(b.curves)
+
+
+def _union_knots(a: np.ndarray, b: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+    vals = np.unique(np.concatenate([a, b]))
+    keep = np.concatenate([[True], np.diff(vals) > tol])
+    vals = vals[keep]
+    out = []
+    for x in vals:
+        m = max(int(np.sum(np.abs(a - x) <= tol)), int(np.sum(np.abs(b - x) <= tol)))
+        out += [x] * m
+    return np.array(out)
+
+
+def make_compatible(c1, c2):
+    """The two curves in one spline space (same degree, same knots), exactly."""
+    p = max(c1.degree, c2.degree)
+    c1, c2 = c1.clamped().elevated(p), c2.clamped().elevated(p)
+    k = _union_knots(c1.knots, c2.knots)
+    return c1._refit(p, k), c2._refit(p, k)
+
+
+def tensor_sides(loop):
+    """(south, east, north, west): v = 0 and v = 1 along increasing u, u = 1 and u = 0 along increasing v."""
+    south, east, north, west = loop[0], loop[1], loop[2].reversed(), loop[3].reversed()
+    south, north = make_compatible(south, north)
+    east, west = make_compatible(east, west)
+    return south, east, north, west
+
+
+def basis_matrices(knots: np.ndarray, degree: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from thbcad.cad.nurbs import collocation
+
+    b = collocation(np.asarray(knots, dtype=float), int(degree), np.asarray(x, dtype=float), 1)
+    return b[0], b[1]
+
+
+@dataclass
+class TensorPatch:
+    """S(u, v) = sum w_ij P_ij N_i(u) M_j(v) / sum w_ij N_i(u) M_j(v) on [ku[p], ku[-p-1]] x [kv[q], kv[-q-1]]."""
+
+    degree: tuple[int, int]
+    knots_u: np.ndarray
+    knots_v: np.ndarray
+    control_points: np.ndarray  # (nu, nv, 2)
+    weights: np.ndarray | None = None  # (nu, nv)
+
+    @property
+    def dofs(self) -> int:
+        return int(self.control_points.shape[0] * self.control_points.shape[1])
+
+    def grid(self, s: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Values, S_u, S_v on the grid of unit parameters s x t in [0,1] (mapped to the patch's domain);
+        arrays (len(s), len(t), 2); the derivatives are with respect to the unit parameters."""
+        p, q = self.degree
+        ku, kv = np.asarray(self.knots_u, float), np.asarray(self.knots_v, float)
+        (u0, u1), (v0, v1) = (ku[p], ku[-p - 1]), (kv[q], kv[-q - 1])
+        bu, dbu = basis_matrices(ku, p, u0 + (u1 - u0) * s)
+        bv, dbv = basis_matrices(kv, q, v0 + (v1 - v0) * t)
+        dbu, dbv = dbu * (u1 - u0), dbv * (v1 - v0)
+        w = np.ones(self.control_points.shape[:2]) if self.weights is None else self.weights
+        hom = np.concatenate([self.control_points * w[..., None], w[..., None]], axis=2)
+
+        def apply(a, b):
+            t = np.tensordot(a, hom, axes=(1, 0))  # (A, nv, 3)
+            return (t.transpose(0, 2, 1) @ b.T).transpose(0, 2, 1)  # (A, B, 3)
+
+        n, nu_, nv_ = apply(bu, bv), apply(dbu, bv), apply(bu, dbv)
+        x = n[..., :2] / n[..., 2:]
+        xu = (nu_[..., :2] - x * nu_[..., 2:]) / n[..., 2:]
+        xv = (nv_[..., :2] - x * nv_[..., 2:]) / n[..., 2:]
+        return x, xu, xv
+
+    def evaluate(self, uv: np.ndarray) -> np.ndarray:
+        """Values at scattered unit parameters (n, 2)."""
+        p, q = self.degree
+        ku, kv = np.asarray(self.knots_u, float), np.asarray(self.knots_v, float)
+        (u0, u1), (v0, v1) = (ku[p], ku[-p - 1]), (kv[q], kv[-q - 1])
+        bu, _ = basis_matrices(ku, p, u0 + (u1 - u0) * uv[:, 0])
+        bv, _ = basis_matrices(kv, q, v0 + (v1 - v0) * uv[:, 1])
+        w = np.ones(self.control_points.shape[:2]) if self.weights is None else self.weights
+        hom = np.concatenate([self.control_points * w[..., None], w[..., None]], axis=2)
+        n = np.einsum("ni,ijd,nj->nd", bu, hom, bv)
+        return n[:, :2] / n[:, 2:]
+
+
+def map_quality(grid_fn: Callable, eval_fn: Callable, boundary, samples: int = GRID) -> dict:
+    """Dense-sampling quality of a map given ``grid_fn(s, t) -> (x, x_u, x_v)`` on a grid and
+    ``eval_fn(uv) -> x`` at scattered points (see the module docstring)."""
+    s = np.linspace(0.0, 1.0, samples)
+    _, xu, xv = grid_fn(s, s)
+    det = xu[..., 0] * xv[..., 1] - xu[..., 1] * xv[..., 0]
+    norm = np.linalg.norm(xu, axis=-1) * np.linalg.norm(xv, axis=-1)
+    sj = np.divide(det, norm, out=np.zeros_like(det), where=norm > 0)
+    sign = 1.0 if det.mean() >= 0 else -1.0
+    det, sj = sign * det, sign * sj
+    got = eval_fn(np.asarray(boundary.parameters, dtype=float))
+    err = np.linalg.norm(got - boundary.points, axis=1).max() / boundary.diagonal
+    return {
+        "regular": bool(np.all(det > 0)),
+        "min_scaled_jacobian": float(sj.min()),
+        "mean_scaled_jacobian": float(sj.mean()),
+        "nonpositive_fraction": float(np.mean(det <= 0)),
+        "boundary_error": float(err),
+        "orientation": "positive" if sign > 0 else "reversed",
+        "samples": int(samples * samples),
+    }

@@ -52,6 +52,8 @@ __all__ = ["LaplaceBEM", "HarmonicMap", "harmonic_map", "log_gauss_rule", "gauss
 
 _TWO_PI = 2.0 * np.pi
 _CHUNK_ENTRIES = 2_000_000  # kernel entries per chunk: a few arrays of this size at once (~16 MB each)
+_HO_NODES = 16  # interpolation nodes per panel of the nearly singular rule
+_HO_RADIUS = 2.0  # |w0| below which (panel scaled to [-1, 1]) the product rule is used, else N-point Gauss
 
 
 # ---------------------------------------------------------------------------------------------- quadrature
@@ -125,7 +127,8 @@ class LaplaceBEM:
     """
 
     def __init__(self, boundary: PeriodicSpline, dirichlet: PeriodicSpline, *, flux_space: str = "discontinuous",
-                 quad_order: int | None = None, near_factor: float = 1.5) -> None:
+                 quad_order: int | None = None, near_factor: float = 1.5,
+                 near_method: str = "interp") -> None:
         space = boundary.space
         if dirichlet.space is not space and not (
                 np.array_equal(dirichlet.space.breaks, space.breaks)
@@ -140,6 +143,9 @@ class LaplaceBEM:
         self.degree = p
         self.flux_space_kind = flux_space
         self.near_factor = float(near_factor)
+        if near_method not in ("interp", "graded"):
+            raise ParameterizationError(f"near_method must be 'interp' or 'graded', got {near_method!r}")
+        self.near_method = near_method
         self.quad_order = int(quad_order or max(6, p + 4))
         self.corners = _space_corners(space)
         # ---- internal scaling (bounding-box diagonal 1)
@@ -437,6 +443,7 @@ class LaplaceBEM:
         self.flux_coefficients = c  # flux of the scaled problem
         self._g = PeriodicSpline(self.space_g, c)
         self._tree = None
+        self._ho_a = None
         self._gq = np.einsum("eqa,ead->eqd", self._Bg, c[self.space_g.idx]) * self._jw[..., None]
         self._fq = np.einsum("eqa,ead->eqd", self._Bf, self.dirichlet.coefficients[self.space_f.idx]) \
             * self._jw[..., None]
@@ -489,12 +496,131 @@ class LaplaceBEM:
         return out
 
     def _near_contrib(self, y: np.ndarray, e: np.ndarray, target: np.ndarray, m: int) -> np.ndarray:
-        """Graded-quadrature contributions of panels e to h at points y, summed per target index."""
-        SG, SD = self._near_integrals(y, e)
-        cg = self.flux_coefficients[self.space_g.idx[e]]
-        cf = self.dirichlet.coefficients[self.space_f.idx[e]]
-        val = np.einsum("ka,kad->kd", SG, cg) - np.einsum("ka,kad->kd", SD, cf)
+        """Nearly singular contributions of panels e to h at points y, summed per target index.
+
+        ``near_method="interp"`` (default): :meth:`_near_values` (complex-polynomial product rule);
+        ``"graded"``: the graded subdivision of :meth:`_near_integrals` (slower; kept as a reference).
+        """
+        if self.near_method == "graded":
+            SG, SD = self._near_integrals(y, e)
+            cg = self.flux_coefficients[self.space_g.idx[e]]
+            cf = self.dirichlet.coefficients[self.space_f.idx[e]]
+            val = np.einsum("ka,kad->kd", SG, cg) - np.einsum("ka,kad->kd", SD, cf)
+        else:
+            val = np.zeros((e.size, self._gq.shape[-1]))
+            step = max(1, _CHUNK_ENTRIES // (4 * _HO_NODES))
+            for s0 in range(0, e.size, step):
+                val[s0:s0 + step] = self._near_values(y[s0:s0 + step], e[s0:s0 + step])
         return np.stack([np.bincount(target, weights=val[:, d], minlength=m) for d in range(val.shape[1])], axis=1)
+
+    # ---- nearly singular evaluation by complex polynomial interpolation (Helsing & Ojala 2008)
+    def _setup_near(self) -> None:
+        """Per panel: N Gauss nodes, the panel in the scaled complex variable w = (z - c) / hl (the ends at
+        -1, 1), and the monomial coefficients (in w) of f and of g conj(tau) interpolated at the nodes."""
+        N = _HO_NODES
+        sg, sf, P = self.space_g, self.space_f, self._rho.poly
+        E = sf.num_panels
+        tn, wn = gauss_rule01(N)
+        e = np.broadcast_to(np.arange(E)[:, None], (E, N))
+        t = np.broadcast_to(tn, (E, N))
+        x = eval_poly(P[e], t)
+        d = eval_poly(P[e], t, sf.h[e], 1)
+        z = x[..., 0] + 1j * x[..., 1]
+        dz = d[..., 0] + 1j * d[..., 1]
+        speed = np.abs(dz)
+        zs = eval_poly(P, np.zeros(E))
+        ze = eval_poly(P, np.ones(E))
+        zs, ze = zs[:, 0] + 1j * zs[:, 1], ze[:, 0] + 1j * ze[:, 1]
+        c, hl = 0.5 * (zs + ze), 0.5 * (ze - zs)
+        w = (z - c[:, None]) / hl[:, None]
+        V = w[..., None] ** np.arange(N)  # (E, N, N)
+        Vinv = np.linalg.inv(V)
+        fv = np.einsum("eqa,ead->eqd", sf.local_basis(e, t), self.dirichlet.coefficients[sf.idx])
+        gv = np.einsum("eqa,ead->eqd", sg.local_basis(e, t), self.flux_coefficients[sg.idx])
+        tau_conj = np.conj(dz) / speed
+        self._ho_a = np.einsum("ejq,eqd->ejd", Vinv, fv.astype(complex))  # f ~ sum_j a_j w^j
+        self._ho_b = np.einsum("ejq,eqd->ejd", Vinv, gv * tau_conj[..., None])  # g ds/dz ~ sum_j b_j w^j
+        self._ho_c, self._ho_hl = c, hl
+        self._ho_loghl = np.log(hl)
+        # power form of w(t) on each panel (for the test whether a point lies between the panel and its chord)
+        Pc = (P[..., 0] + 1j * P[..., 1])  # (E, p+1) in t
+        Pw = Pc / hl[:, None]
+        Pw[:, 0] -= c / hl
+        self._ho_pw = Pw
+        self._ho_bulge = np.max(np.abs(w.imag), axis=1) * 1.5 + 1e-12
+        # plain N-point Gauss rule for the near pairs that are not very near
+        ds = speed * sf.h[:, None] * wn[None, :]
+        self._ho_x = z
+        self._ho_n = -1j * dz / speed  # outward unit normal as a complex number
+        self._ho_gds = gv * ds[..., None]
+        self._ho_fds = fv * ds[..., None]
+
+    def _near_values(self, y: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Contributions to h(y) (scaled problem) of panels e at near points y: (k, components).
+
+        Very near pairs (|w0| < :data:`_HO_RADIUS` in the panel's scaled variable) use exact integrals of the
+        interpolating polynomials: with p_k = int w^k / (w - w0) dw along the panel (p_0 = the log of the end
+        ratio, corrected by 2 pi i when w0 lies between the panel and its chord; p_k = w0 p_(k-1) + int w^(k-1)),
+        int f dG/dn ds = -(1/2pi) Im sum a_k p_k and int g G ds = -(1/2pi) Re hl sum b_k (q_k + log(hl) m_k)
+        where q_k = int w^k log(w - w0) dw follows from p_(k+1) by parts.  Others use the N-point Gauss rule.
+        """
+        if getattr(self, "_ho_a", None) is None:
+            self._setup_near()
+        N = _HO_NODES
+        ncomp = self._gq.shape[-1]
+        yc = y[:, 0] + 1j * y[:, 1]
+        w0 = (yc - self._ho_c[e]) / self._ho_hl[e]
+        out = np.zeros((e.size, ncomp))
+        very = np.abs(w0) < _HO_RADIUS
+        # ---- N-point Gauss for the rest
+        o = np.flatnonzero(~very)
+        if o.size:
+            dzy = self._ho_x[e[o]] - yc[o][:, None]
+            r2 = np.abs(dzy) ** 2
+            G = -np.log(r2) / (2 * _TWO_PI)
+            Dn = -np.real(self._ho_n[e[o]] * np.conj(dzy)) / r2 / _TWO_PI
+            out[o] = np.einsum("kq,kqd->kd", G, self._ho_gds[e[o]]) - np.einsum("kq,kqd->kd", Dn, self._ho_fds[e[o]])
+        v = np.flatnonzero(very)
+        if v.size == 0:
+            return out
+        ev, w0 = e[v], w0[v]
+        Ls = np.log(-1.0 - w0)
+        p0 = np.log((1.0 - w0) / (-1.0 - w0))
+        # between the panel and its chord? then the angle differs from the chord's by 2 pi
+        cand = (np.abs(w0.real) < 1.0) & (np.abs(w0.imag) < self._ho_bulge[ev])
+        if np.any(cand):
+            ci = np.flatnonzero(cand)
+            Pw = self._ho_pw[ev[ci]]
+            p = Pw.shape[1] - 1
+            t = 0.5 * (w0[ci].real + 1.0)
+            for _ in range(8):
+                val = np.zeros(ci.size, complex)
+                der = np.zeros(ci.size, complex)
+                for k in range(p, -1, -1):
+                    der = der * t + val
+                    val = val * t + Pw[:, k]
+                dre = np.where(np.abs(der.real) > 1e-300, der.real, 1e-300)
+                t = np.clip(t - (val.real - w0[ci].real) / dre, 0.0, 1.0)
+            val = np.zeros(ci.size, complex)
+            for k in range(p, -1, -1):
+                val = val * t + Pw[:, k]
+            yi, wi = w0[ci].imag, val.imag
+            up = (wi > 0) & (yi >= 0) & (yi < wi)
+            down = (wi < 0) & (yi < 0) & (yi > wi)
+            p0[ci] += np.where(up, -2j * np.pi, np.where(down, 2j * np.pi, 0.0))
+        pk = np.empty((v.size, N + 1), complex)
+        pk[:, 0] = p0
+        for k in range(1, N + 1):
+            pk[:, k] = w0 * pk[:, k - 1] + (1.0 - (-1.0) ** k) / k
+        kk = np.arange(N)
+        Le = Ls + p0
+        mk = (1.0 - (-1.0) ** (kk + 1)) / (kk + 1)
+        qk = (Le[:, None] - ((-1.0) ** (kk + 1))[None, :] * Ls[:, None]) / (kk + 1) - pk[:, 1:] / (kk + 1)
+        qk = qk + self._ho_loghl[ev][:, None] * mk[None, :]
+        dbl = np.einsum("kj,kjd->kd", pk[:, :N], self._ho_a[ev])
+        sgl = np.einsum("kj,kjd->kd", qk, self._ho_b[ev]) * self._ho_hl[ev][:, None]
+        out[v] = (-sgl.real + dbl.imag) / _TWO_PI
+        return out
 
     # ---- tree code
     _TREE_TERMS = 24
@@ -528,7 +654,7 @@ class LaplaceBEM:
                 ak = np.einsum("eq,eqd->ed", pw, q) / k
                 C[:, k] = np.add.reduceat(ak + 1j * bk, lo, axis=0)
             C[:, 0] = np.add.reduceat(q.sum(axis=1), lo, axis=0)
-            levels.append((lo, hi, zc, R, np.ascontiguousarray(C.transpose(1, 0, 2))))
+            levels.append((lo, hi, zc, R, C))  # C: (nodes, P + 1, d)
         self._tree = levels
 
     def _evaluate_tree(self, Y: np.ndarray) -> np.ndarray:
@@ -547,12 +673,21 @@ class LaplaceBEM:
             diff = y[pi] - zc[node]
             ok = np.abs(diff) * self._TREE_THETA > R[node]
             if np.any(ok):
-                pa, na = pi[ok], node[ok]
-                w = 1.0 / diff[ok]
-                S = np.zeros((pa.size, ncomp), complex)
-                for k in range(P, 0, -1):
-                    S = (S + C[k][na]) * w[:, None]
-                val = (-np.log(np.abs(diff[ok]))[:, None] * C[0][na].real + S.real) / _TWO_PI
+                # group the accepted (point, node) pairs by node: Horner with the node's constant coefficients
+                order = np.argsort(node[ok], kind="stable")
+                pa, na, da = pi[ok][order], node[ok][order], diff[ok][order]
+                w = 1.0 / da
+                val = np.empty((pa.size, ncomp))
+                starts = np.flatnonzero(np.r_[True, na[1:] != na[:-1]])
+                ends = np.r_[starts[1:], na.size]
+                for a, b in zip(starts, ends):
+                    Cn = C[na[a]]  # (P + 1, d)
+                    wb = w[a:b, None]
+                    S = Cn[P] * wb
+                    for k in range(P - 1, 0, -1):
+                        S += Cn[k]
+                        S *= wb
+                    val[a:b] = (-np.log(np.abs(da[a:b]))[:, None] * Cn[0].real + S.real) / _TWO_PI
                 for d in range(ncomp):
                     out[:, d] += np.bincount(pa, weights=val[:, d], minlength=m)
             pi, node = pi[~ok], node[~ok]
@@ -725,3 +860,166 @@ def harmonic_map(points: np.ndarray, targets: np.ndarray, corners: Sequence[int]
     except SpaceError as exc:
         raise BoundaryError(str(exc)) from exc
     return HarmonicMap(LaplaceBEM(R, F, **kwargs), uc, u)
+
+
+# ---------------------------------------------------------------------------------------------- exact curves
+#: Tangent jumps (radians) above this at a curve knot make the knot a kink of the BEM (C0 breakpoint).
+KINK_ANGLE = 1e-8
+
+
+def _side_square(side: int, t: np.ndarray) -> np.ndarray:
+    """Side k of [0,1]^2 at side parameter t: (t,0), (1,t), (1-t,1), (0,1-t) (thbcad.boundary's convention)."""
+    z, o = np.zeros_like(t), np.ones_like(t)
+    return np.column_stack([(t, o, 1.0 - t, z)[side], (z, t, o, 1.0 - t)[side]])
+
+
+def _curve_spans(curve) -> tuple[np.ndarray, np.ndarray]:
+    """Breakpoints of a clamped curve on [0, 1] and the multiplicity of each interior knot."""
+    bp = curve.breakpoints
+    k = np.asarray(curve.knots, float)
+    mult = np.array([int(np.sum(k == b)) for b in bp[1:-1]], int)
+    return bp, mult
+
+
+def curve_boundary_space(curves: Sequence, elements: int, degree: int = 2, grading: int = 4):
+    """Periodic space and exact splines rho, f of a boundary given by four polynomial B-spline side curves.
+
+    Side k (``curves[k]``, CCW, domain [0, 1], curve parameter t = side parameter) occupies the BEM parameters
+    ``u = s_k + (s_{k+1} - s_k) t`` with s_k proportional to the cumulative arc length (s_0 = 0).  The space has
+    degree P = max(degree, curve degrees) and contains every side curve exactly: its breakpoints are the
+    curves' breakpoints (curve knot multiplicity m of a degree-p curve becomes P - p + m), subdivided
+    uniformly in t so that there are about ``elements`` panels spread in proportion to arc length; the four
+    corners and every *kink* (an interior knot where the tangent direction jumps by more than
+    :data:`KINK_ANGLE`) have multiplicity P and are BEM corners (the flux may jump there, alpha = angle/2pi);
+    ``grading`` extra breakpoints are placed geometrically (ratio 1/2) towards each corner and kink on both
+    sides.  rho is then the least-squares fit of the curves at 2 (P + 1) Gauss points per panel, which
+    reproduces them up to round-off because they lie in the space, and f(u) = the side of the unit square at
+    t, which is affine in u per side (exact too).
+
+    Returns ``(space, rho, f, corner_u, kink_u)``.
+    """
+    curves = list(curves)
+    if len(curves) != 4:
+        raise BoundaryError(f"need four side curves, got {len(curves)}")
+    if any(c.is_rational for c in curves):
+        raise BoundaryError("rational side curves are not represented exactly by the BEM's polynomial splines; "
+                            "use the sampled boundary (harmonic_map) instead")
+    curves = [c.clamped() for c in curves]
+    P = max(int(degree), max(int(c.degree) for c in curves))
+    tg, wg = gauss_rule01(8)
+    span_len, span_bp, span_mult, kinks_t = [], [], [], []
+    for c in curves:
+        bp, mult = _curve_spans(c)
+        a, b = bp[:-1], bp[1:]
+        t = (a[:, None] + (b - a)[:, None] * tg[None, :])
+        sp_ = np.linalg.norm(c.evaluate(t.ravel(), 1), axis=1).reshape(t.shape)
+        span_len.append((sp_ * wg[None, :]).sum(axis=1) * (b - a))
+        inner = bp[1:-1]
+        if inner.size:
+            # one-sided tangents: just inside the two spans meeting at the knot
+            eps = 1e-9 * np.minimum(inner - bp[:-2], bp[2:] - inner)
+            dl = c.evaluate(inner - eps, 1)
+            dr = c.evaluate(inner + eps, 1)
+            ang = np.abs(np.arctan2(dl[:, 0] * dr[:, 1] - dl[:, 1] * dr[:, 0], np.sum(dl * dr, axis=1)))
+            kink = (ang > KINK_ANGLE) | (mult >= c.degree)
+        else:
+            kink = np.zeros(0, bool)
+        span_bp.append(bp)
+        span_mult.append(np.minimum(P, mult + (P - c.degree)))
+        kinks_t.append(kink)
+    side_len = np.array([s.sum() for s in span_len])
+    total = side_len.sum()
+    s_k = np.concatenate([[0.0], np.cumsum(side_len) / total])
+    s_k[-1] = 1.0
+    breaks, mults, corner_u, kink_u = [], [], [], []
+    for k in range(4):
+        bp, L = span_bp[k], span_len[k]
+        width = s_k[k + 1] - s_k[k]
+        n_sub = np.maximum(1, np.round(elements * L / total)).astype(int)
+        special = np.concatenate([[True], kinks_t[k], [True]])  # span ends that are corners or kinks
+        tb, mb = [], []
+        for i in range(bp.size - 1):
+            a, b = bp[i], bp[i + 1]
+            pts = list(a + (b - a) * np.arange(n_sub[i]) / n_sub[i])
+            mu = [P if special[i] else (span_mult[k][i - 1] if i > 0 else P)] + [1] * (n_sub[i] - 1)
+            h = (b - a) / n_sub[i]
+            extra = []
+            if special[i] and grading > 0:
+                extra += list(a + h * 0.5 ** np.arange(1, grading + 1))
+            if special[i + 1] and grading > 0:
+                extra += list(b - h * 0.5 ** np.arange(1, grading + 1))
+            pts += extra
+            mu += [1] * len(extra)
+            tb.append(np.asarray(pts))
+            mb.append(np.asarray(mu))
+        tb, mb = np.concatenate(tb), np.concatenate(mb)
+        o = np.argsort(tb)
+        tb, mb = tb[o], mb[o]
+        u = s_k[k] + width * tb
+        breaks.append(u)
+        mults.append(mb)
+        corner_u.append(s_k[k])
+        kink_u.extend(list(s_k[k] + width * bp[1:-1][kinks_t[k]]))
+    breaks, mults = np.concatenate(breaks), np.concatenate(mults)
+    space = PeriodicSplineSpace(breaks, P, mults)
+    corner_u = np.asarray(corner_u)
+    kink_u = np.asarray(kink_u, float)
+    # snap the kinks onto the stored breakpoints (same arithmetic, but be safe)
+    if kink_u.size:
+        kink_u = breaks[np.argmin(np.abs(breaks[None, :] - kink_u[:, None]), axis=1)]
+    space.corners = np.sort(np.concatenate([corner_u, kink_u]))
+
+    def side_of(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        w = np.mod(u, 1.0)
+        k = np.clip(np.searchsorted(s_k, w, side="right") - 1, 0, 3)
+        return k, np.clip((w - s_k[k]) / (s_k[k + 1] - s_k[k]), 0.0, 1.0)
+
+    def rho_fn(u: np.ndarray) -> np.ndarray:
+        k, t = side_of(u)
+        out = np.empty((u.size, 2))
+        for s in range(4):
+            m = k == s
+            if np.any(m):
+                out[m] = np.asarray(curves[s].evaluate(t[m]), float)[:, :2]
+        return out
+
+    def f_fn(u: np.ndarray) -> np.ndarray:
+        k, t = side_of(u)
+        out = np.empty((u.size, 2))
+        for s in range(4):
+            m = k == s
+            out[m] = _side_square(s, t[m])
+        return out
+
+    q = 2 * (P + 1)
+    tq, _ = gauss_rule01(q)
+    uq = (space.a[:, None] + tq[None, :] * space.h[:, None]).ravel()
+    fr, ff = _corner_fix(space, lambda c: rho_fn(c), lambda c: f_fn(c))
+    # corners of the fix are all C0 breakpoints (square corners and kinks): the one B-spline equal to 1 there
+    R = fit_periodic(space, uq, rho_fn(uq), fr)
+    F = fit_periodic(space, uq, f_fn(uq), ff)
+    space.side_breaks = s_k
+    return space, R, F, corner_u, kink_u
+
+
+def harmonic_map_from_curves(curves: Sequence, elements: int = 400, degree: int = 2, grading: int = 4,
+                             **kwargs) -> HarmonicMap:
+    """Harmonic map onto [0, 1]^2 of the domain bounded by four exact polynomial side curves (paper section 5).
+
+    The BEM geometry and data are the curves themselves (:func:`curve_boundary_space`): no fitting error, and
+    kinks inside sides are breakpoints where the flux may jump.  ``HarmonicMap.corner_parameters`` are the BEM
+    parameters of the four corners; ``HarmonicMap.kink_parameters`` those of the kinks;
+    ``HarmonicMap.fit_deviation`` the largest distance (relative to the diagonal) between rho and the curves
+    at check points (round-off).  Extra keyword arguments go to :class:`LaplaceBEM`.
+    """
+    space, R, F, corner_u, kink_u = curve_boundary_space(curves, elements, degree, grading)
+    hm = HarmonicMap(LaplaceBEM(R, F, **kwargs), corner_u, space.breaks)
+    hm.kink_parameters = kink_u
+    s_k = space.side_breaks
+    uc = np.concatenate([s_k[k] + (s_k[k + 1] - s_k[k]) * np.linspace(0, 1, 257)[:-1] for k in range(4)])
+    tt = np.linspace(0, 1, 257)[:-1]
+    exact = np.vstack([np.asarray(c.evaluate(tt), float)[:, :2] for c in curves])
+    diag = float(np.hypot(*(exact.max(axis=0) - exact.min(axis=0))))
+    hm.fit_deviation = float(np.max(np.linalg.norm(R(uc) - exact, axis=1)) / diag)
+    hm.side_breaks = s_k
+    return hm

@@ -39,7 +39,7 @@ from ..boundary import Boundary
 from ..errors import BoundaryError, ParameterizationError
 from ..splines.thb import THBSpace, THBSpline
 from .adaptive import Iteration, mark_boundary_cells, refine_loop
-from .bem import HarmonicMap, harmonic_map
+from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
 from .functionals import functional_matrix
 from .linear import Normalisation, solve_spd
 
@@ -372,11 +372,19 @@ def indirect(
     nb = bem_xy.shape[0]
     if bem_elements is None:
         bem_elements = int(min(400, max(32, nb // 4)))
-    hmap = harmonic_map(bem_xy, bem_uv, corners, elements=bem_elements, degree=bem_degree)
+    exact = (boundary.curves is not None and boundary.parameterization == "curve"
+             and not any(c.is_rational for c in boundary.curves))
+    if exact:
+        # the BEM geometry and data are the exact side curves (no boundary fit error, kinks are breakpoints)
+        curves_n = [c.transformed(np.eye(2) / norm.scale, -norm.centre / norm.scale) for c in boundary.curves]
+        hmap = harmonic_map_from_curves(curves_n, elements=bem_elements, degree=bem_degree)
+    else:
+        hmap = harmonic_map(bem_xy, bem_uv, corners, elements=bem_elements, degree=bem_degree)
     t1 = time.perf_counter()
     timings["bem"] = t1 - t0
     # inside tests against the BEM's own boundary rho (h is defined inside it), 16 points per panel
-    u = np.arange(16 * bem_elements) / (16 * bem_elements)
+    sb = hmap.bem.space_f
+    u = (sb.a[:, None] + sb.h[:, None] * (np.arange(16) / 16)[None, :]).ravel()
     bem_ring = hmap.boundary(u)[0]
     prob = IndirectProblem(hmap, bem_ring, buv, bxy, lam=lam)
     space = THBSpace(degree=(p, q), elements=ne)

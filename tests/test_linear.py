@@ -67,15 +67,14 @@ def test_marking_adds_neighbours_along_the_boundary():
     assert mark_boundary_cells(space, uv, np.array([0.1]), 0.5).shape == (0, 3)
 
 
-def test_stop_reasons_and_reserved_methods():
+def test_stop_reasons_and_unknown_method():
     b = domains.wiggly_rectangle(n=200)
     r = parameterize(b, tol=1e-9, max_levels=2)
     assert r.stopped_by == "max_levels" and r.levels == 2 and not r.tolerance_met and not r.ok
     r = parameterize(b, tol=1e-9, max_iterations=2)
     assert r.stopped_by == "max_iterations" and len(r.history) == 2
-    for name in ("nonlinear", "indirect", "auto"):
-        with pytest.raises(ParameterizationError, match="not available yet"):
-            parameterize(b, method=name)
+    with pytest.raises(ParameterizationError, match="unknown method 'magic'"):
+        parameterize(b, method="magic")
 
 
 def test_larger_lambda_pulls_the_boundary_more():

@@ -68,10 +68,11 @@ def test_fold_exits_3(tmp_path):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["-o", "{tmp}/m.step"], "cannot write"),
+    (["-o", "{tmp}/m.dat"], "cannot write"),
     (["-o", "{tmp}/m.json", "--corners", "1,2,3"], "four"),
     (["-o", "{tmp}/m.json", "--corners", "0,5000,6000,7000"], "corner"),
-    (["-o", "{tmp}/m.json", "--method", "nonlinear"], "not available yet"),
+    (["-o", "{tmp}/m.json", "--method", "nonlinear", "--weights", "s=one"], "weights"),
+    (["-o", "{tmp}/m.json", "--method", "magic"], "invalid choice"),
     (["-o", "{tmp}/m.json", "--lambda", "-1"], "lambda"),
     (["-o", "{tmp}/m.json", "--degree", "9"], "degree"),
 ])

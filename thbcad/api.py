@@ -2,7 +2,8 @@
 
 One call runs a method of Falini, Speh, Juttler (2015) inside the shared adaptive loop
 (:mod:`thbcad.methods.adaptive`) and returns a :class:`Result`. Methods are dispatched by name through
-:data:`METHODS`; "linear" (section 3) is available, "nonlinear", "indirect" and "auto" are reserved.
+:data:`METHODS`: "linear" (section 3), "nonlinear" (section 4), "indirect" (section 5) and "auto" (each in
+turn until the map is certified regular).
 """
 
 from __future__ import annotations
@@ -59,6 +60,9 @@ class Result:
     timings: dict = field(default_factory=dict)
     #: plane frame of a CAD face (``thbcad.cad.PlaneFrame``: 2-D map -> 3-D plane), None for 2-D input
     frame: Any = None
+    #: method-specific report entries (nonlinear: Gauss-Newton iterations, functional before/after; indirect:
+    #: fit error, BEM unknowns; auto: the attempts made)
+    details: dict = field(default_factory=dict)
 
     @property
     def levels(self) -> int:
@@ -122,6 +126,8 @@ class Result:
             "timings": {k: float(v) for k, v in self.timings.items()},
             "notes": list(self.boundary.notes),
         }
+        d["adaptive_iterations"] = d["iterations"]
+        d.update(self.details)
         return d
 
     def save(self, path: str | os.PathLike) -> None:
@@ -244,7 +250,8 @@ def _initial_space(boundary, degree, elements, exact: bool):
 
 
 def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functional, elements, box, exact,
-            neighbours, callback):
+            neighbours, callback, options):
+    """The linear direct method (paper section 3) in the shared adaptive loop."""
     from .methods.linear import DEFAULT_LAMBDA, LinearProblem
 
     lam = DEFAULT_LAMBDA if lam is None else float(lam)
@@ -254,22 +261,113 @@ def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functiona
     fit = _BoundaryFit(problem, boundary, box, neighbours)
     loop = refine_loop(fit, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)
     timings = {**problem.timings, **fit.timings}
-    return loop, lam, problem.exact_used, timings
+    return loop, lam, problem.exact_used, timings, {}
 
 
-def _not_yet(name: str):
-    def run(*args, **kwargs):
-        raise ParameterizationError(
-            f"method {name!r} is not available yet; use method='linear'")
-    return run
+def _nonlinear(boundary, **settings):
+    """The nonlinear direct method (paper section 4): the linear result, then Gauss-Newton on the inner
+    control points (:func:`thbcad.methods.nonlinear.optimize`; ``weights="auto"``: its documented schedule)."""
+    loop, lam, exact, timings, _ = _linear(boundary, **settings)
+    return _nonlinear_from(loop, lam, exact, timings, settings)
 
 
-#: name -> callable(boundary, **settings) -> (LoopResult, lambda used, exact boundary used, timings)
+def _nonlinear_from(loop, lam, exact, timings, settings):
+    from dataclasses import replace
+
+    from .methods.nonlinear import optimize, optimize_auto
+
+    opts = settings["options"]
+    t0 = time.perf_counter()
+    weights = opts.get("weights")
+    if isinstance(weights, str) and weights.lower() == "auto":
+        auto = optimize_auto(loop.spline, max_iter=opts["max_iter"])
+        res, tried = auto.best, auto.tried
+    else:
+        res = optimize(loop.spline, weights=weights, max_iter=opts["max_iter"], untangle=opts.get("untangle"))
+        tried = None
+    timings["nonlinear"] = time.perf_counter() - t0
+    details = {
+        "iterations": int(res.iterations),
+        "nonlinear_stopped_by": res.stopped_by,
+        "weights": dict(res.weights),
+        "untangle": res.untangle,
+        "functional_before": float(res.functional_before),
+        "functional_after": float(res.functional_after),
+        "terms_before": {k: float(v) for k, v in res.terms_before.items()},
+        "terms_after": {k: float(v) for k, v in res.terms_after.items()},
+    }
+    if tried is not None:
+        details["tried"] = tried
+    return replace(loop, spline=res.spline), lam, exact, timings, details
+
+
+def _indirect(boundary, *, degree, tol, max_levels, max_iterations, lam, functional, elements, box, exact,
+              neighbours, callback, options):
+    """The indirect method (paper section 5): BEM harmonic map, THB fit of its inverse, interior refinement."""
+    from .methods.adaptive import Iteration, LoopResult
+    from .methods.indirect import indirect
+
+    kwargs = dict(degree=degree, tol=tol, max_levels=max_levels, elements=elements[0],
+                  max_iterations=max_iterations, bem_elements=options.get("bem_elements"), callback=callback)
+    if lam is not None:
+        kwargs["lam"] = float(lam)
+    res = indirect(boundary, **kwargs)
+    fields = Iteration.__dataclass_fields__
+    history = [Iteration(**{k: (h["fit_error"] if k == "boundary_error" else h[k]) for k in fields})
+               for h in res.history]
+    loop = LoopResult(spline=res.spline, history=history, stopped_by=res.stopped_by,
+                      tolerance_met=res.tolerance_met, error=res.fit_error)
+    details = {"fit_error": float(res.fit_error), "bem_unknowns": int(res.bem_unknowns),
+               "fit_history": res.history}
+    return loop, kwargs.get("lam", float("nan")), False, dict(res.timings), details
+
+
+def _auto(boundary, **settings):
+    """Linear, then nonlinear (the ``auto`` weight schedule) if the map is not certified regular, then indirect
+    if it still is not; keeps the first certified result, else the one folding on the least parameter area."""
+    from .quality import assess
+
+    attempts = []
+
+    def judge(name, out):
+        q = assess(out[0].spline, boundary.parameters, boundary.points, box=settings["box"])
+        attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
+                         "boundary_error": q.boundary_error, "min_scaled_jacobian": q.min_scaled_jacobian,
+                         "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
+                         "dofs": int(out[0].spline.space.num_functions)})
+        return q
+
+    candidates = []
+    linear = _linear(boundary, **settings)
+    q = judge("linear", linear)
+    candidates.append((q, linear))
+    if not q.certified_regular:
+        opts = {**settings["options"], "weights": "auto"}
+        nonlinear = _nonlinear_from(linear[0], linear[1], linear[2], dict(linear[3]), {**settings, "options": opts})
+        q = judge("nonlinear", nonlinear)
+        candidates.append((q, nonlinear))
+    if not q.certified_regular:
+        try:
+            indirect = _indirect(boundary, **settings)
+        except ParameterizationError as exc:
+            attempts.append({"method": "indirect", "error": str(exc)})
+        else:
+            q = judge("indirect", indirect)
+            candidates.append((q, indirect))
+    certified = [c for c in candidates if c[0].certified_regular and c[0].boundary_error <= settings["tol"]]
+    certified = certified or [c for c in candidates if c[0].certified_regular]
+    _, best = certified[0] if certified else min(candidates, key=lambda c: c[0].negative_jacobian_area_fraction)
+    loop, lam, exact, timings, details = best
+    chosen = attempts[[c[1] for c in candidates].index(best)]["method"]
+    return loop, lam, exact, timings, {**details, "attempts": attempts, "chosen_method": chosen}
+
+
+#: name -> callable(boundary, **settings) -> (LoopResult, lambda used, exact boundary used, timings, details)
 METHODS: dict[str, Callable] = {
     "linear": _linear,
-    "nonlinear": _not_yet("nonlinear"),
-    "indirect": _not_yet("indirect"),
-    "auto": _not_yet("auto"),
+    "nonlinear": _nonlinear,
+    "indirect": _indirect,
+    "auto": _auto,
 }
 
 
@@ -291,6 +389,10 @@ def parameterize(
     force: bool = False,
     callback: Callable[[Iteration], None] | None = None,
     face: int | None = None,
+    weights: dict | str | None = None,
+    max_iter: int = 90,
+    untangle: float | None = None,
+    bem_elements: int | None = None,
 ) -> Result:
     """Parameterize a planar domain by a THB-spline map with adaptive boundary refinement.
 
@@ -299,7 +401,9 @@ def parameterize(
             (``.csv``/``.txt`` points, G+Smo ``.xml`` curves, ``.step``/``.stp``/``.brep`` with ``face``), or a
             CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``); a CAD face is sampled by
             :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
-        method: "linear" (the paper's section 3); "nonlinear", "indirect", "auto" are reserved.
+        method: "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
+            Gauss-Newton on quality functionals), "indirect" (section 5: harmonic map by BEM, THB fit of its
+            inverse) or "auto" (linear, then nonlinear if the map is not certified regular, then indirect).
         degree: bidegree p (or (p, q)).
         tol: tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding box).
         max_levels: the number of levels the hierarchy may reach.
@@ -316,6 +420,11 @@ def parameterize(
         callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
         face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files); for CAD
             input ``corners`` are as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
+        weights: nonlinear method: omega for "u", "l", "o", "s", "e" (default the paper's s = 1, e = 0.001), or
+            "auto" for the schedule of :func:`thbcad.methods.nonlinear.optimize_auto`.
+        max_iter: nonlinear method: Gauss-Newton iteration limit (the paper used 90).
+        untangle: nonlinear method: weight of the term penalising det J below a small positive threshold.
+        bem_elements: indirect method: boundary elements of the BEM (default from the boundary's size).
 
     Returns:
         :class:`Result`.
@@ -348,10 +457,13 @@ def parameterize(
             raise ParameterizationError(f"unknown functional {functional!r}; use 'length' or 'uniformity'")
     cad = _cad_boundary(boundary_or_path, corners, face)
     boundary, frame = cad if cad is not None else (_boundary_from(boundary_or_path, corners, force), None)
-    loop, lam_used, exact_used, timings = METHODS[name](
+    if int(max_iter) < 0:
+        raise ParameterizationError(f"max_iter must be non-negative, got {max_iter!r}")
+    options = {"weights": weights, "max_iter": int(max_iter), "untangle": untangle, "bem_elements": bem_elements}
+    loop, lam_used, exact_used, timings, details = METHODS[name](
         boundary, degree=deg, tol=float(tol), max_levels=int(max_levels), max_iterations=int(max_iterations),
         lam=lam, functional=str(functional).lower(), elements=el, box=box, exact=exact, neighbours=neighbours,
-        callback=callback)
+        callback=callback, options=options)
     from .quality import assess
 
     tq = time.perf_counter()
@@ -362,4 +474,5 @@ def parameterize(
         tol=float(tol), lam=lam_used, functional=str(functional).lower(), stopped_by=loop.stopped_by,
         tolerance_met=bool(quality.boundary_error is not None and quality.boundary_error <= tol),
         seconds=time.perf_counter() - t0, box=box, exact_boundary=exact_used, timings=timings, frame=frame,
+        details=details,
     )

@@ -152,6 +152,33 @@ def _parse_corners(text: str | None):
     return values
 
 
+def _parse_weights(text: str | None):
+    """``u=0,l=0,o=0,s=1,e=0.001`` -> dict; ``auto`` stays a string; None stays None."""
+    from .errors import ParameterizationError
+
+    if text is None or text.strip().lower() == "auto":
+        return None if text is None else "auto"
+    weights = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        key = key.strip().lower()
+        try:
+            if not sep or key not in ("u", "l", "o", "s", "e"):
+                raise ValueError
+            weights[key] = float(value)
+        except ValueError:
+            raise ParameterizationError(
+                f"--weights {text!r}: give name=value pairs with names u, l, o, s, e (e.g. s=1,e=0.001) "
+                "or 'auto'") from None
+    return weights
+
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    return EXIT_OK if run_demo(args.outdir)["ok"] else EXIT_MISSED
+
+
 def cmd_parameterize(args) -> int:
     import json
     import os
@@ -178,7 +205,7 @@ def cmd_parameterize(args) -> int:
     if not args.quiet:
         from tqdm import tqdm
 
-        bar = tqdm(desc="thbcad linear", unit="iter", file=sys.stderr, leave=True, dynamic_ncols=True)
+        bar = tqdm(desc=f"thbcad {args.method}", unit="iter", file=sys.stderr, leave=True, dynamic_ncols=True)
 
         def callback(entry):
             bar.set_postfix_str(
@@ -194,7 +221,8 @@ def cmd_parameterize(args) -> int:
                 args.input, method=args.method, degree=args.degree, tol=args.tol,
                 max_levels=args.max_levels if args.max_levels is not None else DEFAULT_MAX_LEVELS,
                 lam=args.lam, functional=args.functional, corners=corners, force=args.force, callback=callback,
-                face=args.face)
+                face=args.face, weights=_parse_weights(args.weights), max_iter=args.max_iter,
+                untangle=args.untangle, bem_elements=args.bem_elements)
     finally:
         if bar is not None:
             bar.close()
@@ -234,7 +262,16 @@ def build_parser() -> argparse.ArgumentParser:
                      "patches in the face's plane), .vtu/.vtk/.xdmf/.msh/.ply/.obj/.glb (meshes); repeatable")
     par.add_argument("--face", type=int, default=None, metavar="N",
                      help="face of a STEP/BREP model (0-based, see thbcad info MODEL; default 0)")
-    par.add_argument("--method", default="linear", help="linear (nonlinear, indirect, auto: not available yet)")
+    par.add_argument("--method", default="linear", choices=["linear", "nonlinear", "indirect", "auto"],
+                     help="linear (default), nonlinear (Gauss-Newton on quality functionals), indirect (harmonic "
+                          "map by BEM), auto (each in turn until the map is certified regular)")
+    par.add_argument("--weights", default=None, metavar="u=0,l=0,o=0,s=1,e=0.001",
+                     help="nonlinear: weights of the functionals (default s=1,e=0.001), or 'auto' for a schedule")
+    par.add_argument("--max-iter", type=int, default=90, help="nonlinear: Gauss-Newton iterations (default 90)")
+    par.add_argument("--untangle", type=float, default=None, metavar="W",
+                     help="nonlinear: weight of the term penalising small or negative det J")
+    par.add_argument("--bem-elements", type=int, default=None, metavar="N",
+                     help="indirect: boundary elements of the BEM (default from the boundary's size)")
     par.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     par.add_argument("--tol", type=float, default=1e-5,
                      help="boundary error tolerance relative to the bounding-box diagonal (default 1e-5)")
@@ -250,6 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
     par.set_defaults(func=cmd_parameterize)
 
+    demo = sub.add_parser("demo", help="the whole pipeline on a built-in build123d face; no input file")
+    demo.add_argument("outdir", nargs="?", default="thbcad-demo", help="folder for STEP, VTU, PNG and report")
+    demo.set_defaults(func=cmd_demo)
     con = sub.add_parser("convert", help="parameterize every selected face of a STEP/BREP model")
     con.add_argument("input", help="a .step/.stp/.brep model")
     con.add_argument("-o", "--output", required=True, metavar="OUTDIR",

@@ -34,16 +34,15 @@ def quick() -> bool:
 
 
 def available_methods() -> list[str]:
-    """The method names of :data:`thbcad.api.METHODS` that are implemented (not the "not available yet"
-    placeholders), in the table's order."""
+    """The method names of :data:`thbcad.api.METHODS`, in the table's order."""
     from .api import METHODS
 
-    return [name for name, fn in METHODS.items() if "_not_yet" not in getattr(fn, "__qualname__", "")]
+    return list(METHODS)
 
 
 def best_method() -> str:
-    """"auto" when it is implemented, otherwise "linear"."""
-    return "auto" if "auto" in available_methods() else "linear"
+    """The method a user should try first: "auto"."""
+    return "auto"
 
 
 def run_methods(boundary: Any, methods: list[str], verbose: bool = True, **settings) -> tuple[dict, dict]:

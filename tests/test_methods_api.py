@@ -1,0 +1,61 @@
+"""The methods behind thbcad.parameterize: nonlinear, indirect and auto through the one entry point."""
+
+import json
+
+import numpy as np
+import pytest
+
+from thbcad import domains, parameterize
+from thbcad.cli import main
+
+
+@pytest.fixture(scope="module")
+def jigsaw():
+    return domains.jigsaw_piece()
+
+
+def test_nonlinear_moves_only_inner_coefficients_and_lowers_the_functional(jigsaw):
+    linear = parameterize(jigsaw, tol=1e-4, max_levels=6)
+    assert not linear.quality.certified_regular  # the linear method folds on the jigsaw piece
+    nonlinear = parameterize(jigsaw, method="nonlinear", tol=1e-4, max_levels=6, max_iter=8)
+    rep = nonlinear.report()
+    assert rep["method"] == "nonlinear" and rep["iterations"] == 8
+    assert rep["functional_after"] < rep["functional_before"]
+    assert nonlinear.quality.negative_jacobian_area_fraction < linear.quality.negative_jacobian_area_fraction
+    fixed = nonlinear.spline.space.boundary_functions()
+    assert np.array_equal(nonlinear.spline.coefficients[fixed], linear.spline.coefficients[fixed])
+    assert nonlinear.spline.space == linear.spline.space
+
+
+def test_auto_stops_at_the_first_certified_method():
+    result = parameterize(domains.wiggly_rectangle(), method="auto", tol=1e-4)
+    rep = result.report()
+    assert result.ok and rep["chosen_method"] == "linear"
+    assert [a["method"] for a in rep["attempts"]] == ["linear"]
+
+
+def test_auto_tries_the_next_methods_when_the_map_folds(jigsaw):
+    result = parameterize(jigsaw, method="auto", tol=1e-3, max_levels=5, max_iter=5, max_iterations=3)
+    rep = result.report()
+    tried = [a["method"] for a in rep["attempts"]]
+    assert tried[:2] == ["linear", "nonlinear"]
+    assert rep["chosen_method"] in tried
+    chosen = rep["attempts"][tried.index(rep["chosen_method"])]
+    assert chosen["certified_regular"] == result.quality.certified_regular
+    if not result.quality.certified_regular:  # none certified: the least folded one is kept
+        folded = [a["negative_jacobian_area_fraction"] for a in rep["attempts"] if "error" not in a]
+        assert chosen["negative_jacobian_area_fraction"] == min(folded)
+
+
+def test_cli_nonlinear_report(tmp_path):
+    out, report = tmp_path / "m.json", tmp_path / "r.json"
+    b = domains.wiggly_rectangle(n=200)
+    pts = tmp_path / "b.csv"
+    np.savetxt(pts, b.points, delimiter=",")
+    code = main(["parameterize", str(pts), "-o", str(out), "--method", "nonlinear", "--weights", "s=1,e=0.001",
+                 "--max-iter", "3", "--tol", "1e-4", "--quiet", "--report", str(report)])
+    rep = json.loads(report.read_text())
+    assert code in (0, 3) and out.exists()
+    assert rep["weights"]["s"] == 1.0 and rep["weights"]["e"] == 0.001
+    assert {"iterations", "functional_before", "functional_after"} <= set(rep)
+    assert code == (0 if rep["tolerance_met"] and rep["certified_regular"] else 3)

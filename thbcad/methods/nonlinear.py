@@ -35,11 +35,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .. import quality
 from ..errors import ParameterizationError
 from ..splines import THBSpline
+from .linear import solve_spd
 from .residuals import TERMS, Residuals
 
 __all__ = ["NonlinearResult", "AutoResult", "AUTO_SCHEDULE", "PAPER_WEIGHTS", "optimize", "optimize_auto"]
@@ -88,11 +88,6 @@ class NonlinearResult:
             "weights": self.weights,
             "untangle": self.untangle,
         }
-
-
-def _solve_spd(a: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-    lu = spla.splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
-    return lu.solve(b)
 
 
 def _certified(spline: THBSpline) -> tuple[bool, float]:
@@ -176,7 +171,7 @@ def optimize(
         d = np.maximum(d, 1e-12 * max(float(d.max()), 1e-300))
         accepted = False
         for trial in range(1, 31):
-            step = _solve_spd(h + sp.diags(mu * d), -g)
+            step = solve_spd(h + sp.diags(mu * d), -g[:, None])[:, 0]
             x_new = x + step
             r_new = res.values(res.unpack(x_new))
             f_new = float(r_new @ r_new)

@@ -344,3 +344,89 @@ def test_fit_interpolates_corners_and_reproduces_splines():
     with pytest.raises(SpaceError):
         uu = np.linspace(0, 0.5, space.num_functions + 10)
         fit_periodic(space, uu, f(uu))
+
+
+# ------------------------------------------------------------------------------- nearly singular evaluation
+@pytest.mark.parametrize("name", ["ellipse", "star"])
+def test_product_rule_matches_graded_rule_near_the_boundary(name):
+    """The complex-polynomial product rule (default) and the graded subdivision agree to 1e-7 at points
+    1e-2 ... 1e-9 from the boundary, and both match the exact solution to the discretisation error."""
+    geo = {"ellipse": ellipse, "star": star}[name]
+
+    def data(u):
+        x = geo(u)
+        return np.stack([x[:, 0] ** 2 - x[:, 1] ** 2, np.exp(x[:, 0]) * np.cos(x[:, 1])], axis=1)
+
+    fast = LaplaceBEM.from_functions(geo, data, elements=96, degree=3)
+    slow = LaplaceBEM.from_functions(geo, data, elements=96, degree=3, near_method="graded")
+    u = np.random.default_rng(3).random(300)
+    x, d = fast.boundary(u), fast.boundary(u, 1)
+    n = np.c_[d[:, 1], -d[:, 0]] / np.linalg.norm(d, axis=1)[:, None]
+    for dist in (1e-2, 1e-4, 1e-6, 1e-9):
+        Y = x - dist * n
+        hf, hs = fast.evaluate(Y), slow.evaluate(Y)
+        exact = np.stack([Y[:, 0] ** 2 - Y[:, 1] ** 2, np.exp(Y[:, 0]) * np.cos(Y[:, 1])], axis=1)
+        assert np.abs(hf - hs).max() < 1e-7  # measured <= 1.7e-8
+        assert np.abs(hf - exact).max() < 2e-5
+
+
+def test_constant_data_is_reproduced_at_near_points():
+    """f = 1: the double layer's exact constant -1 (interior) and flux 0 give h = 1 to round-off, also at
+    points 1e-10 from the boundary (the product rule's 2 pi i branch correction between panel and chord)."""
+    bem = LaplaceBEM.from_functions(star, lambda u: np.ones((u.size, 1)), elements=64, degree=2)
+    u = np.random.default_rng(4).random(2000)
+    x, d = bem.boundary(u), bem.boundary(u, 1)
+    n = np.c_[d[:, 1], -d[:, 0]] / np.linalg.norm(d, axis=1)[:, None]
+    for dist in (1e-3, 1e-6, 1e-10):
+        assert np.abs(bem.evaluate(x - dist * n) - 1.0).max() < 1e-9
+
+
+# ------------------------------------------------------------------------------------- exact side curves
+def _square_curves(A, c):
+    from thbcad.io.gismo_curves import BSplineCurve
+
+    P = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], float) @ np.asarray(A).T + c
+    return [BSplineCurve(1, [0, 0, 1, 1], P[k:k + 2]) for k in range(4)]
+
+
+def test_curves_affine_square_gives_affine_map_near_boundary():
+    """Four straight sides (an affine image of the square): h is the inverse affine map, also 1e-7 from sides."""
+    from thbcad.methods.bem import harmonic_map_from_curves
+
+    A, c = np.array([[2.0, 0.5], [0.3, 1.5]]), np.array([3.0, -1.0])
+    hm = harmonic_map_from_curves(_square_curves(A, c), elements=64, degree=2)
+    assert hm.fit_deviation < 1e-13 and hm.kink_parameters.size == 0
+    assert np.allclose(np.degrees(hm.bem.corner_angles).sum(), 360.0)
+    rng = np.random.default_rng(5)
+    uv = np.vstack([rng.random((500, 2)), np.c_[rng.random(200), np.full(200, 1e-7)],
+                    np.c_[np.full(200, 1 - 1e-7), rng.random(200)]])
+    x = uv @ A.T + c
+    assert np.abs(hm.evaluate(x) - uv).max() < 1e-6
+
+
+def test_curves_austria_exact_with_kink():
+    """AustriaSmooth: rho reproduces the curves to round-off; the double knot inside side 2 is a kink
+    (interior angle 206.57 degrees) and a corner of the BEM."""
+    from fixtures_path import gismo_file
+    from thbcad.boundary import Boundary
+    from thbcad.methods.bem import harmonic_map_from_curves
+
+    b = Boundary.from_file(gismo_file("paper-era/AustriaSmooth.xml"))
+    hm = harmonic_map_from_curves(b.curves, elements=200, degree=2)
+    assert hm.fit_deviation < 1e-13
+    assert hm.kink_parameters.size == 1
+    ang = np.degrees(hm.bem.corner_angles)
+    assert ang.size == 5 and np.isclose(ang.max(), 206.565, atol=1e-2)
+    # h at points 1e-7 diagonals inside sides 0..3 is f (the side of the square) up to the BEM's discretisation
+    # error, which falls as the panels are refined (measured max 4.2e-4, 9.7e-5, 3.2e-5 for 200, 400, 800)
+    errs = []
+    for el in (200, 400):
+        hm = harmonic_map_from_curves(b.curves, elements=el, degree=2)
+        s = hm.side_breaks
+        t = np.linspace(0.01, 0.99, 150)
+        u = np.concatenate([s[k] + (s[k + 1] - s[k]) * t for k in range(4)])
+        x, d = hm.bem.boundary(u), hm.bem.boundary(u, 1)
+        n = np.c_[d[:, 1], -d[:, 0]] / np.linalg.norm(d, axis=1)[:, None]
+        errs.append(np.abs(hm.evaluate(x - 1e-7 * b.diagonal * n) - hm.bem.dirichlet(u)).max())
+    print("Austria |h - f| at 1e-7 from the boundary, 200 / 400 elements:", errs)
+    assert errs[0] < 6e-4 and errs[1] < 1.5e-4 and errs[1] < errs[0] / 3

@@ -8,11 +8,9 @@ import importlib.util
 import numpy as np
 import pytest
 
-import thbcad
 from thbcad import THBSpace, THBSpline, ThbcadError
 from thbcad.cad import nurbs
 
-from fixtures_path import gismo_file
 
 HAS_OCP = importlib.util.find_spec("build123d") is not None
 needs_ocp = pytest.mark.skipif(not HAS_OCP, reason="build123d/OCP not installed (pip install thbcad[cad])")
@@ -20,16 +18,6 @@ needs_ocp = pytest.mark.skipif(not HAS_OCP, reason="build123d/OCP not installed 
 
 def _scale(spline):
     return float(np.abs(spline.coefficients).max())
-
-
-@pytest.fixture(scope="module")
-def puzzle():
-    return thbcad.read_gismo(gismo_file("paper-era/thbPuzzlePiece.xml"))
-
-
-@pytest.fixture(scope="module")
-def indiana():
-    return thbcad.read_gismo(gismo_file("paper-era/indiana_thb.xml"))
 
 
 @pytest.fixture(scope="module")

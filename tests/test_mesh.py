@@ -7,25 +7,13 @@ import importlib.util
 import numpy as np
 import pytest
 
-import thbcad
 from thbcad import THBSpace, THBSpline, ThbcadError
 from thbcad.mesh import mesh
 
-from fixtures_path import gismo_file
 
 HAS_MESHIO = importlib.util.find_spec("meshio") is not None
 HAS_H5PY = importlib.util.find_spec("h5py") is not None
 needs_meshio = pytest.mark.skipif(not HAS_MESHIO, reason="meshio not installed (pip install meshio)")
-
-
-@pytest.fixture(scope="module")
-def puzzle():
-    return thbcad.read_gismo(gismo_file("paper-era/thbPuzzlePiece.xml"))
-
-
-@pytest.fixture(scope="module")
-def indiana():
-    return thbcad.read_gismo(gismo_file("paper-era/indiana_thb.xml"))
 
 
 def _warped(space):

@@ -27,6 +27,10 @@ _LAZY = {
     "Boundary": "thbcad.boundary",
     "quality": "thbcad.quality",
     "domains": "thbcad.domains",
+    "iga": "thbcad.iga",
+    "mesh": "thbcad.mesh",
+    "plot": "thbcad.plot",
+    "cad": "thbcad.cad",
     "parameterize": "thbcad.api",
     "Result": "thbcad.api",
 }

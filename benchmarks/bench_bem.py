@@ -1,5 +1,5 @@
 """Benchmark of the Laplace BEM (thbcad.methods.bem): assembly + LU solve, h at 100,000 interior points,
-peak traced memory (tracemalloc), for n = 250, 500, 1000, 2000 (and optionally 4000) flux unknowns.
+peak traced memory (tracemalloc; a fifth of the points within 1e-3 of the boundary), for n = 250, 500, 1000, 2000 (and optionally 4000) flux unknowns.
 
 Domain: the ellipse x^2 + (y/0.6)^2 < 1, degree 2, data of h = (x^2 - y^2, e^x cos y); prints medians of
 ``--reps`` repetitions and the maximum error of h at the points.  Usage:
@@ -34,6 +34,10 @@ def main() -> None:
     rng = np.random.default_rng(0)
     m = args.points
     r = np.sqrt(rng.random(m)) * 0.999
+    # a fifth of the points within 1e-3 of the boundary (distance log-uniform in [1e-7, 1e-3]), as the indirect
+    # method's samples are
+    k = m // 5
+    r[:k] = 1.0 - 10.0 ** rng.uniform(-7, -3, k)
     th = rng.random(m) * 2 * np.pi
     Y = np.stack([r * np.cos(th), 0.6 * r * np.sin(th)], axis=1)
     ye = exact(Y)

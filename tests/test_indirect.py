@@ -1,11 +1,11 @@
 """Tests of the indirect method (thbcad.methods.indirect, paper section 5.4).
 
-Measured figures (bidegree 3, 4 x 4 start, BEM 400 panels on 4 x 1024 curve samples), recorded here because
-the tests below use smaller budgets: AustriaSmooth after 12 iterations stalls at fit error 2.4e-4 (certified
-regular); the floor is the BEM's least-squares boundary rho, which deviates from the exact curves by about 2e-4
-of the diagonal (kinks of the Austria outline are not BEM breakpoints), so 1e-5 is NOT reached. jigsaw01 and
-planarDomainPuzzle1 are not regular after 6 iterations (fit errors 1.3e-2 and 3.1e-2: the knobs are squeezed
-into layers ~1e-3 thick by h).
+Measured figures (bidegree 3, 4 x 4 start, BEM on the exact side curves, 400 panels, degree 2): AustriaSmooth
+after 10 iterations (17,651 DOFs, 54 s, of which h 18 s for 606k points and fitting 23 s) stalls at fit error
+1.45e-4 (certified regular); rho is now the exact curve (deviation 6e-16) and the kink inside side 2 is a BEM
+corner, so the floor is the BEM's own discretisation error next to the boundary (|h - f| about 1e-4 at 400
+panels, 3e-5 at 800: tests/test_bem.py), and 1e-5 is NOT reached. The puzzle pieces were not re-measured with
+the exact-curve BEM within this session's budget.
 """
 
 import numpy as np

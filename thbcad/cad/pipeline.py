@@ -305,12 +305,21 @@ def _serial(jobs: list, progress: Callable) -> Iterable[FaceOutcome]:
         yield out
 
 
+#: imported once by the fork server (missing ones are skipped by multiprocessing)
+_PRELOAD = ("thbcad.cad.pipeline", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.nurbs", "thbcad.cad.result_io",
+            "thbcad.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
+            "trimesh")
+
+
 def _pool(jobs: list, workers: int, progress: Callable) -> Iterable[FaceOutcome]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    # spawn: fresh interpreters (no forked OCP/BLAS/tqdm thread state); each worker imports thbcad once
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+    # forkserver: workers fork from a clean server process (no threads of this one: tqdm, BLAS) that has
+    # imported the heavy modules once (build123d alone takes 3-7 s), instead of each worker importing them
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(_PRELOAD))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
         futures = [ex.submit(_process_star, job) for job in jobs]
         for fut in as_completed(futures):
             out = fut.result()

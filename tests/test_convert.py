@@ -1,0 +1,223 @@
+"""thbcad convert (issue 6): gmsh's STEP models face by face, serial / process pool / dask alike; STEP and mesh
+outputs read back; build123d faces through thbcad.parameterize(face)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bd = pytest.importorskip("build123d", reason="build123d (the CAD extra) is not installed")
+
+import thbcad  # noqa: E402
+from thbcad.cli import main  # noqa: E402
+from thbcad.errors import UnsupportedFaceError  # noqa: E402
+
+GMSH_DOC = Path(sys.prefix) / "share" / "doc" / "gmsh" / "examples"
+AS1 = GMSH_DOC / "api" / "as1-tu-203.stp"
+COMPONENT8 = GMSH_DOC / "boolean" / "component8.step"
+need_as1 = pytest.mark.skipif(not AS1.is_file(), reason=f"gmsh's example STEP file is absent ({AS1}); pip install gmsh")
+need_c8 = pytest.mark.skipif(not COMPONENT8.is_file(), reason=f"gmsh's example STEP file is absent ({COMPONENT8})")
+TOL = 1e-5
+
+# as1-tu-203: faces the LINEAR method leaves uncertified (measured; see the report of issue 6):
+#  - 14 discs (two half-circle B-spline edges, corners at fillet points): det J < 0 in the 4 corner cells;
+#  - 4 six-line faces: the linear map folds (108 cells proven singular).
+# Corner det J = p q (n-1)^2 cross(c10 - c00, c01 - c00) is fixed by the boundary coefficients, so the nonlinear
+# method (which moves inner coefficients only) cannot repair the discs; it is listed here, not hidden.
+AS1_LINEAR_UNCERTIFIED_DISCS = {16, 17, 21, 23, 36, 38, 51, 53, 100, 102, 115, 117, 130, 132}
+AS1_LINEAR_FOLDED = {71, 72, 150, 151}
+
+
+def run_convert(model: Path, out: Path, *extra: str) -> dict:
+    code = main(["convert", str(model), "-o", str(out), "--quiet", "--tol", str(TOL), *extra])
+    assert code == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def as1_run(tmp_path_factory):
+    if not AS1.is_file():
+        pytest.skip(f"gmsh's example STEP file is absent ({AS1}); pip install gmsh")
+    out = tmp_path_factory.mktemp("as1")
+    # linear: "auto" would try the nonlinear and indirect methods on the 18 faces below (minutes on 2 cores)
+    return out, run_convert(AS1, out, "--workers", "2", "--format", "step,vtu,json", "--method", "linear")
+
+
+@need_as1
+def test_as1_every_face_accounted_for(as1_run, capsys):
+    out, summary = as1_run
+    recs = summary["faces"]
+    assert summary["faces_total"] == 160 and len(recs) == 160
+    assert [r["index"] for r in recs] == list(range(160))
+    refused = [r for r in recs if r["status"] == "refused"]
+    assert all(r["error"] == "UnsupportedFaceError" for r in refused)
+    assert sum("not planar" in r["reason"] for r in refused) == 70
+    assert sum("hole" in r["reason"] for r in refused) == 32
+    assert len(refused) == 102 and not [r for r in recs if r["status"] == "failed"]
+    done = [r for r in recs if r["status"] in ("ok", "missed")]
+    assert len(done) == 58
+    for r in done:  # every planar face without holes: boundary error below the tolerance, files written
+        assert r["boundary_error"] <= TOL and r["tolerance_met"], r["index"]
+        assert r["files"] == sorted(f"face_{r['index']}{e}" for e in (".step", ".vtu", ".json", ".report.json"))
+        assert all((out / f).is_file() for f in r["files"])
+        assert r["coons_min_scaled_jacobian"] is not None
+    uncertified = {r["index"] for r in done if not r["certified_regular"]}
+    linear = {r["method_used"] for r in done} == {"linear"}
+    expected = AS1_LINEAR_UNCERTIFIED_DISCS | (AS1_LINEAR_FOLDED if linear else set())
+    assert uncertified <= expected, uncertified - expected
+    if linear:
+        assert uncertified == expected
+    for r in done:
+        assert (r["status"] == "ok") == r["certified_regular"]
+        if not r["certified_regular"]:
+            assert "not certified regular" in r["reason"]
+    for i in AS1_LINEAR_UNCERTIFIED_DISCS:
+        assert recs[i]["corners"] == "fillet" and recs[i]["edge_types"] == ["BSplineCurve", "BSplineCurve"]
+    timings = json.loads((out / "timings.json").read_text())
+    assert timings["workers"] == 2 and len(timings["peak_rss_mb_per_worker"]) <= 2
+
+
+@need_as1
+def test_as1_step_patches_reproduce_map(as1_run):
+    """Re-import face_<i>.step: every B-spline patch equals the THB map placed by the face frame to 1e-9."""
+    from thbcad.cad.faces import PlaneFrame
+    from thbcad.cad.nurbs import surface_to_patch
+    from thbcad.cad.step_io import read_faces
+    from thbcad.io.json_format import load
+    from OCP.BRep import BRep_Tool
+
+    out, summary = as1_run
+    done = [r for r in summary["faces"] if r["status"] in ("ok", "missed")]
+    rng = np.random.default_rng(3)
+    checked = 0
+    for r in done[:: max(1, len(done) // 8)]:
+        i = r["index"]
+        spline = load(out / f"face_{i}.json")
+        frame = PlaneFrame(*(np.array(r["frame"][k]) for k in ("origin", "x_axis", "y_axis", "normal")))
+        scale = np.ptp(frame.to_3d(spline.coefficients), axis=0).max()
+        for ref in read_faces(out / f"face_{i}.step"):
+            patch = surface_to_patch(BRep_Tool.Surface_s(ref.face))
+            (u0, u1), (v0, v1) = patch.u_range, patch.v_range
+            uv = np.column_stack([rng.uniform(u0, u1, 50), rng.uniform(v0, v1, 50)])
+            err = np.abs(patch.evaluate(uv) - frame.to_3d(spline.evaluate(uv))).max()
+            assert err <= 1e-9 * scale, (i, err / scale)
+            checked += 1
+    assert checked >= 8
+
+
+@need_as1
+def test_as1_meshes_carry_fields(as1_run):
+    meshio = pytest.importorskip("meshio")
+    from thbcad.cad.faces import PlaneFrame
+
+    out, summary = as1_run
+    r = next(r for r in summary["faces"] if r["status"] == "ok")
+    m = meshio.read(out / f"face_{r['index']}.vtu")
+    for key in ("det_J", "scaled_jacobian", "uv"):
+        assert key in m.point_data and len(m.point_data[key]) == len(m.points)
+    assert m.point_data["det_J"].min() > 0  # certified regular
+    frame = PlaneFrame(*(np.array(r["frame"][k]) for k in ("origin", "x_axis", "y_axis", "normal")))
+    assert np.abs(frame.offset(m.points)).max() < 1e-9 * np.ptp(m.points, axis=0).max()  # in the face's plane
+
+
+@need_c8
+def test_component8_serial_pool_dask_identical(tmp_path):
+    s1 = run_convert(COMPONENT8, tmp_path / "w1", "--format", "step,ply")  # default method: auto
+    s2 = run_convert(COMPONENT8, tmp_path / "w2", "--workers", "2", "--format", "step,ply")
+    assert s1 == s2
+    recs = s1["faces"]
+    assert len(recs) == 21
+    done = [r for r in recs if r["status"] != "refused"]
+    assert [r["index"] for r in done] == [2, 4, 5, 6, 7, 8]  # planar, hole-free (B-spline surfaces)
+    assert all(r["status"] == "ok" and r["certified_regular"] and r["boundary_error"] <= TOL for r in done)
+    refused = [r for r in recs if r["status"] == "refused"]
+    assert sum("not planar" in r["reason"] for r in refused) == 14 and sum("hole" in r["reason"] for r in refused) == 1
+    for name in ("face_2.step", "face_2.ply"):
+        assert (tmp_path / "w1" / name).read_bytes()[:4] == (tmp_path / "w2" / name).read_bytes()[:4]
+    distributed = pytest.importorskip("distributed", reason='dask.distributed not installed (pip install "thbcad[dask]")')
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        s3 = run_convert(COMPONENT8, tmp_path / "dask", "--format", "step,ply", "--scheduler",
+                         cluster.scheduler_address)
+    assert s3 == s1
+
+
+def test_unreadable_input_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.step"
+    bad.write_text("not a step file")
+    assert main(["convert", str(bad), "-o", str(tmp_path / "o"), "--quiet"]) == 2
+    assert main(["convert", str(tmp_path / "missing.step"), "-o", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "thbcad: error" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
+@need_c8
+def test_bad_options_exit_2(tmp_path):
+    assert main(["convert", str(COMPONENT8), "-o", str(tmp_path), "--format", "docx", "--quiet"]) == 2
+    assert main(["convert", str(COMPONENT8), "-o", str(tmp_path), "--faces", "999", "--quiet"]) == 2
+
+
+@need_c8
+def test_info_and_parameterize_step(tmp_path, capsys):
+    assert main(["info", str(COMPONENT8)]) == 0
+    text = capsys.readouterr().out
+    assert "21 faces, 7 planar, 1 with holes, 6 single-patch candidates" in text
+    outs = [tmp_path / "f.step", tmp_path / "f.vtu", tmp_path / "f.json"]
+    code = main(["parameterize", str(COMPONENT8), "--face", "2", "--quiet", *sum((["-o", str(o)] for o in outs), [])])
+    assert code == 0 and all(o.is_file() for o in outs)
+    assert main(["parameterize", str(COMPONENT8), "--face", "0", "-o", str(tmp_path / "h.json"), "--quiet"]) == 2
+
+
+# --------------------------------------------------------------------------------------------- build123d faces
+def plate_with_spline_side():
+    edges = [bd.Edge.make_line((0, 0), (4, 0)), bd.Edge.make_line((4, 0), (4, 2)),
+             bd.Edge.make_spline([(4, 2), (2, 3), (0, 2)]), bd.Edge.make_line((0, 2), (0, 0))]
+    return bd.Face(bd.Wire(edges))
+
+
+def test_build123d_faces_certified(tmp_path):
+    tilt = bd.Rot(30, 20, 0)
+    for face in (plate_with_spline_side(), tilt * plate_with_spline_side(), bd.RegularPolygon(1.0, 6).faces()[0]):
+        r = thbcad.parameterize(face, tol=TOL, method="linear")
+        assert r.ok and r.quality.certified_regular and r.quality.boundary_error <= TOL
+        assert r.frame is not None
+        # back in the face's own plane
+        xyz = r.to_mesh(per_cell=2).points
+        assert np.abs(r.frame.offset(xyz)).max() < 1e-9 * np.ptp(xyz, axis=0).max()
+        faces = r.to_faces()
+        assert abs(sum(f.area for f in faces) - face.area) < 1e-3 * face.area
+    r.to_step(tmp_path / "hex.step")
+    assert len(bd.import_step(tmp_path / "hex.step").faces()) == len(faces)
+
+
+def test_rounded_rectangle_honestly_uncertified():
+    """All corners filleted: the automatic corners sit at fillet points where the sampled boundary turns by
+    only ~5.6 degrees; the linear boundary fit makes det J < 0 in the four corner cells (and nowhere else).
+    Reported honestly: tolerance met, not certified (a corner-aware boundary fit is needed, see issue 6)."""
+    r = thbcad.parameterize(bd.RectangleRounded(4, 2, 0.5).faces()[0], tol=TOL, method="linear")
+    q = r.quality.to_dict()
+    assert r.tolerance_met and not q["certified_regular"] and not r.ok
+    top = r.levels - 1
+    n = 4 * 2 ** top
+    corner_cells = {(top, 0, 0), (top, n - 1, 0), (top, 0, n - 1), (top, n - 1, n - 1)}
+    assert {tuple(c) for c in q["uncertified_cell_list"]} == corner_cells
+    assert (r.spline.det_jacobian(np.array([[0.0, 0.0], [1, 0], [1, 1], [0, 1]])) < 0).all()
+
+
+def test_hole_and_cylinder_refused():
+    with pytest.raises(UnsupportedFaceError, match="1 hole .*simply connected"):
+        thbcad.parameterize((bd.Rectangle(4, 4) - bd.Circle(1)).faces()[0])
+    with pytest.raises(UnsupportedFaceError, match="not planar"):
+        thbcad.parameterize(bd.Cylinder(1, 2).faces().filter_by(bd.GeomType.CYLINDER)[0])
+
+
+def test_cadquery_face():
+    cq = pytest.importorskip("cadquery", reason="CadQuery is not installed in this environment (see the cad extra)")
+    r = thbcad.parameterize(cq.Workplane("XY").rect(4, 2).extrude(1).faces(">Z"), tol=TOL)
+    assert r.ok and np.allclose(r.frame.normal, [0, 0, 1])
+    with pytest.raises(UnsupportedFaceError, match="1 hole"):
+        thbcad.parameterize(cq.Workplane("XY").rect(4, 4).extrude(1).faces(">Z").workplane().hole(1).faces(">Z"))

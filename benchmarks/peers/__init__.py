@@ -43,6 +43,11 @@ def median_time(fn: Callable[[], object], repeat: int = 3) -> tuple[float, objec
     return statistics.median(times), out
 
 
+def one_line(msg: str, n: int = 90) -> str:
+    """A message fit for a markdown table cell."""
+    return " ".join(str(msg).split())[:n].replace("|", "/")
+
+
 def versions() -> dict[str, str | None]:
     out: dict[str, str | None] = {"python": platform.python_version()}
     for name in DISTRIBUTIONS:

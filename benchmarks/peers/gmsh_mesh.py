@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.peers import one_line
+
 
 def thbcad_map(path: Path):
     from thbcad import load, parameterize
@@ -122,14 +124,14 @@ def markdown(results: dict) -> str:
     better = [0, 0]
     for name, r in results.items():
         if not r.get("ok"):
-            lines.append(f"| {name} | FAIL: {r.get('error', '?')[:100]} | | | | | | | | |")
+            lines.append(f"| {name} | FAIL: {one_line(r.get('error', '?'))} | | | | | | | | |")
             continue
         t, g = r["thbcad"], r["gmsh"]
         if "error" in g:
-            gcells = f"FAIL: {g['error'][:80]} | | | |"
+            gcells = f"FAIL: {one_line(g['error'])} | | | |"
         else:
-            gcells = f"{g['elements']} | {g['min_sj']:.3f} | {g['mean_sj']:.3f} | {100 * g['inverted_fraction']:.1f} % | "
-                      f"{g['gmsh_minSJ_min']:.3f}"
+            gcells = (f"{g['elements']} | {g['min_sj']:.3f} | {g['mean_sj']:.3f} | "
+                      f"{100 * g['inverted_fraction']:.1f} % | {g['gmsh_minSJ_min']:.3f}")
             better[0 if t["min_sj"] > g["min_sj"] else 1] += 1
         lines.append(f"| {name} | {t['elements']} | {t['min_sj']:.3f} | {t['mean_sj']:.3f} | "
                      f"{100 * t['inverted_fraction']:.1f} % | {gcells} |")

@@ -24,10 +24,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import selectors
+import queue
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from benchmarks.peers import ROOT, simply_connected_fixtures  # noqa: E402
+from benchmarks.peers import ROOT, one_line, simply_connected_fixtures  # noqa: E402
 from benchmarks.peers.surfaces import TensorPatch, load_sides, map_quality, tensor_sides  # noqa: E402
 
 MAPS_DIR = Path(os.environ.get("THBCAD_BENCH_MAPS", Path(tempfile.gettempdir()) / "thbcad-bench-maps"))
@@ -239,14 +240,15 @@ def gismo_tool(kind: str):
         wall = time.perf_counter() - t0
         m = GismoMap(geom, keep)
         # check pygismo's derivative layout against central differences (a wrong guess would show here)
-        uv = np.array([[0.3, 0.6]])
-        _, xu, xv = m.grid(np.array([0.3]), np.array([0.6]))
+        uv = np.array([[0.3141, 0.6718]])
+        _, xu, xv = m.grid(uv[:, 0], uv[:, 1])
         h = 1e-6
         fd_u = (m.evaluate(uv + [h, 0]) - m.evaluate(uv - [h, 0])) / (2 * h)
         fd_v = (m.evaluate(uv + [0, h]) - m.evaluate(uv - [0, h])) / (2 * h)
-        scale = b.diagonal
-        if not (np.allclose(fd_u, xu[0, 0], atol=1e-5 * scale) and np.allclose(fd_v, xv[0, 0], atol=1e-5 * scale)):
-            raise RuntimeError("pygismo derivative layout check failed")
+        tol = 1e-4 * (np.abs(xu).max() + np.abs(xv).max() + b.diagonal)  # a wrong layout is off by O(|S'|)
+        if not (np.abs(fd_u - xu[0, 0]).max() < tol and np.abs(fd_v - xv[0, 0]).max() < tol):
+            raise RuntimeError(f"pygismo derivative layout check failed: {xu[0, 0]}, {xv[0, 0]} vs "
+                               f"central differences {fd_u[0]}, {fd_v[0]}")
         return {**map_quality(m.grid, m.evaluate, b), "dofs": m.dofs, "seconds": wall}
 
     return run
@@ -283,68 +285,108 @@ def worker(tool: str, paths: list[str]) -> None:
         out.write(json.dumps({"input": p, "result": rec}) + "\n")
 
 
+def _reader(stream, sink: queue.Queue | None, tail: list[str]) -> None:
+    """Forward lines of a worker's pipe (stdout to ``sink``; stderr kept as a short tail), so that neither pipe
+    can fill up and block the worker."""
+    for line in iter(stream.readline, ""):
+        if sink is not None:
+            sink.put(line)
+        else:
+            tail.append(line)
+            del tail[:-20]
+    if sink is not None:
+        sink.put(None)  # end of stream
+
+
 def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python: str = sys.executable) -> dict:
-    """Results of one tool on every input, in worker subprocesses restarted after a crash or a timeout."""
+    """Results of one tool on every input, in worker subprocesses restarted after a crash or a timeout; inputs
+    not started within ``budget`` seconds are recorded as skipped."""
     results: dict[str, dict] = {}
     todo = [str(p) for p in paths]
     t_start = time.perf_counter()
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     while todo:
         if time.perf_counter() - t_start > budget:
-            for p in todo:
-                results[Path(p).stem] = {"ok": False, "error": f"skipped: tool budget of {budget:.0f} s used up"}
             break
         proc = subprocess.Popen([python, "-m", "benchmarks.peers.parameterize", "--worker", tool, *todo],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(ROOT), env=env)
-        sel = selectors.DefaultSelector()
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        current, deadline = None, time.perf_counter() + timeout + 30  # start-up allowance
-        buf = ""
+        lines: queue.Queue = queue.Queue()
+        tail: list[str] = []
+        threads = [threading.Thread(target=_reader, args=(proc.stdout, lines, tail), daemon=True),
+                   threading.Thread(target=_reader, args=(proc.stderr, None, tail), daemon=True)]
+        for t in threads:
+            t.start()
+        current, deadline, why = None, time.perf_counter() + timeout + 30, None  # start-up allowance
         while True:
-            left = deadline - time.perf_counter()
-            if left <= 0:
-                proc.kill()
-                break
-            if not sel.select(timeout=min(left, 1.0)):
-                if proc.poll() is not None and not proc.stdout.readable():
+            try:
+                line = lines.get(timeout=max(0.05, min(1.0, deadline - time.perf_counter())))
+            except queue.Empty:
+                if time.perf_counter() >= deadline:
+                    why = f"timeout after {timeout:.0f} s"
+                    proc.kill()
                     break
                 continue
-            line = proc.stdout.readline()
-            if not line:
+            if line is None:
                 break
-            buf = line
-            msg = json.loads(buf)
+            msg = json.loads(line)
             if "start" in msg:
+                if time.perf_counter() - t_start > budget:  # do not start another input
+                    proc.kill()
+                    break
                 current, deadline = msg["start"], time.perf_counter() + timeout
             else:
                 results[Path(msg["input"]).stem] = msg["result"]
                 todo.remove(msg["input"])
-                current = None
+                current, deadline = None, time.perf_counter() + 60  # the next start is immediate
         proc.wait()
-        stderr = proc.stderr.read()
+        for t in threads:
+            t.join(timeout=5)
         if current is not None:
-            if time.perf_counter() >= deadline:
-                why = f"timeout after {timeout:.0f} s"
-            else:
-                tail = stderr.strip().splitlines()[-3:]
-                why = f"crash (exit code {proc.returncode}): " + " | ".join(tail)[:300]
+            if why is None:
+                why = f"crash (exit code {proc.returncode}): " + " | ".join(x.strip() for x in tail[-3:])[:300]
             results[Path(current).stem] = {"ok": False, "error": why, "wall": None}
             todo.remove(current)
-        elif todo:  # the worker died before starting an input
+        elif todo and time.perf_counter() - t_start <= budget:  # died outside an input
             for p in todo:
-                results[Path(p).stem] = {"ok": False, "error": f"worker failed to start: {stderr[-300:]}"}
-            break
+                results[Path(p).stem] = {"ok": False, "error": "worker failed: " + " ".join(tail[-3:])[:300]}
+            todo = []
+    for p in todo:
+        results[Path(p).stem] = {"ok": False, "error": f"skipped: tool budget of {budget:.0f} s used up"}
     return results
 
 
-def main(tool_names=None, timeout: float = 90.0, budget: float = 300.0, python: str = sys.executable) -> dict:
+def ordered(names: list[str]) -> tuple[list[str], list[str]]:
+    """(fast tools, slow tools): the peers and thbcad's linear method take seconds per input, thbcad's
+    nonlinear, indirect and auto methods up to minutes; the slow ones share what is left of a time budget."""
+    fast = [n for n in names if not n.startswith("thbcad:") or n == "thbcad:linear"]
+    return fast, [n for n in names if n not in fast]
+
+
+def run_tools(names: list[str], paths: list[Path], budget: float, fast_budget: float = 90.0,
+              timeout: float = 90.0, reserve: float = 0.0, python: str = sys.executable) -> dict:
+    """Every tool on every input within ``budget`` seconds: each fast tool gets up to ``fast_budget``, the slow
+    ones share the rest (minus ``reserve``) equally; inputs not reached are recorded as not run."""
+    t0 = time.perf_counter()
+    fast, slow = ordered(names)
+    out = {}
+    for name in fast:
+        t1 = time.perf_counter()
+        out[name] = run_tool(name, paths, min(timeout, fast_budget), fast_budget, python)
+        print(f"[peers] {name}: {time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
+    for k, name in enumerate(slow):
+        left = budget - reserve - (time.perf_counter() - t0)
+        share = max(20.0, left / (len(slow) - k))
+        t1 = time.perf_counter()
+        out[name] = run_tool(name, paths, min(timeout, share), share, python)
+        print(f"[peers] {name}: {time.perf_counter() - t1:.0f} s (share {share:.0f} s)", file=sys.stderr, flush=True)
+    return out
+
+
+def main(tool_names=None, timeout: float = 90.0, budget: float = 600.0, python: str = sys.executable) -> dict:
     paths = simply_connected_fixtures()
     names = tool_names or list(tools())
-    res = {"inputs": [p.stem for p in paths], "grid": "401 x 401", "tools": {}}
-    for name in names:
-        t0 = time.perf_counter()
-        res["tools"][name] = run_tool(name, paths, timeout, budget, python)
-        print(f"{name}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+    res = {"inputs": [p.stem for p in paths], "grid": "401 x 401"}
+    res["tools"] = run_tools(names, paths, budget, timeout=timeout, python=python)
     return res
 
 
@@ -363,7 +405,7 @@ def markdown(res: dict) -> str:
         for n in names:
             r = res["tools"][n].get(inp, {})
             if not r.get("ok"):
-                row.append("FAIL: " + r.get("error", "?")[:80].replace("|", "/"))
+                row.append("FAIL: " + one_line(r.get("error", "?")))
                 continue
             reg = "yes" if r["regular"] else "no"
             if "certified" in r:
@@ -375,12 +417,13 @@ def markdown(res: dict) -> str:
     for n in names:
         rs = [res["tools"][n].get(i, {}) for i in res["inputs"]]
         reg = sum(1 for r in rs if r.get("ok") and r["regular"])
-        fail = sum(1 for r in rs if not r.get("ok"))
+        skipped = sum(1 for r in rs if str(r.get("error", "")).startswith("skipped"))
+        fail = sum(1 for r in rs if not r.get("ok")) - skipped
         cert = sum(1 for r in rs if r.get("ok") and r.get("certified"))
         s = f"**{reg} / {len(rs)} regular**"
         if any("certified" in r for r in rs):
             s += f" ({cert} certified)"
-        summ.append(s + (f", {fail} failed" if fail else ""))
+        summ.append(s + (f", {fail} failed" if fail else "") + (f", {skipped} not run (time budget)" if skipped else ""))
     lines.append("| **regular maps** | " + " | ".join(summ) + " |")
     return "\n".join(lines) + "\n"
 
@@ -390,7 +433,7 @@ if __name__ == "__main__":
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--tools", help="comma-separated tool names (default: all)")
     ap.add_argument("--timeout", type=float, default=90.0, help="seconds per input")
-    ap.add_argument("--budget", type=float, default=300.0, help="seconds per tool")
+    ap.add_argument("--budget", type=float, default=600.0, help="seconds for all tools")
     ap.add_argument("--json")
     ap.add_argument("paths", nargs="*")
     a = ap.parse_args()

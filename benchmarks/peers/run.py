@@ -57,19 +57,16 @@ def main(out_dir: Path = RESULTS, quick: bool = False, budget: float = 600.0) ->
     with tempfile.TemporaryDirectory() as maps:
         os.environ["THBCAD_BENCH_MAPS"] = maps
         parameterize.MAPS_DIR = Path(maps)
-        names = list(parameterize.tools())
-        per_tool = max(30.0, 0.85 * left / (len(names) + 1))
-        t0 = time.perf_counter()
-        par = {"inputs": [p.stem for p in parameterize.simply_connected_fixtures()], "tools": {}}
         paths = parameterize.simply_connected_fixtures()
-        for name in names:
-            t1 = time.perf_counter()
-            par["tools"][name] = parameterize.run_tool(name, paths, timeout=min(90.0, per_tool), budget=per_tool)
-            print(f"[peers] {name}: {time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        par = {"inputs": [p.stem for p in paths], "grid": "401 x 401"}
+        fast_budget = 45.0 if quick else 90.0
+        par["tools"] = parameterize.run_tools(list(parameterize.tools()), paths, left, fast_budget=fast_budget,
+                                              timeout=60.0, reserve=60.0)
         par["seconds"] = time.perf_counter() - t0
         res["parameterize"] = par
         t0 = time.perf_counter()
-        res["mesh"] = parameterize.run_tool("mesh:gmsh-vs-thbcad", paths, timeout=60.0, budget=per_tool)
+        res["mesh"] = parameterize.run_tool("mesh:gmsh-vs-thbcad", paths, timeout=30.0, budget=60.0)
         print(f"[peers] meshes: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     res["seconds"] = time.perf_counter() - t_start
     out_dir.mkdir(parents=True, exist_ok=True)

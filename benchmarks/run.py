@@ -3,7 +3,8 @@
     python benchmarks/run.py [--budget 870] [--quick]
 
 1. each ``benchmarks/bench_*.py`` script in its own subprocess (settings reduced where the defaults would
-   not fit the budget; see SCRIPTS), stdout captured, with a time limit each;
+   not fit the budget, see SCRIPTS; scripts not listed there run with their defaults and a 60 s limit),
+   stdout captured, with a time limit each;
 2. the peer comparisons (:mod:`benchmarks.peers.run`: THB evaluation against pygismo and nutils,
    parameterizations against splipy, OCC, G+Smo, quad meshes against gmsh), where the peers are installed
    (``.venv-bench``, see benchmarks/peers/__init__.py); what is missing is recorded, not fatal.
@@ -36,6 +37,10 @@ SCRIPTS = {
 }
 
 
+#: time limit of a bench_*.py script not listed in SCRIPTS (run with its defaults)
+DEFAULT_LIMIT = 60
+
+
 def run_script(name: str, args: list[str], limit: float) -> dict:
     path = HERE / name
     if not path.exists():
@@ -59,7 +64,10 @@ def main(budget: float = 870.0, quick: bool = False, out_dir: Path = RESULTS) ->
     t_start = time.perf_counter()
     res: dict = {"machine": machine(), "versions": versions(), "scripts": {}}
     script_share = 0.4 * budget
-    for name, (args, limit) in SCRIPTS.items():
+    found = sorted(p.name for p in HERE.glob("bench_*.py"))
+    plan = {n: SCRIPTS[n] for n in SCRIPTS if n in found}
+    plan.update({n: ([], DEFAULT_LIMIT) for n in found if n not in SCRIPTS})  # scripts added later: defaults
+    for name, (args, limit) in plan.items():
         used = time.perf_counter() - t_start
         left = script_share - used
         if left < 10:

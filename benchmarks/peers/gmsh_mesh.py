@@ -117,7 +117,8 @@ TOOLS = {"mesh:gmsh-vs-thbcad": compare}
 def markdown(results: dict) -> str:
     lines = ["Quad meshes of the same size: thbcad `mesh(linear map, kind='quad', per_cell=2)` (hanging nodes) "
              "against gmsh's transfinite structured mesh (n x n, conforming); min / mean scaled Jacobian of the "
-             "straight-sided elements (gmsh: `getElementQualities(..., 'minSJ')`), inverted = minSJ <= 0.", "",
+             "straight-sided quads by one corner formula for both (inverted: a value <= 0); the last column is "
+             "gmsh's own `getElementQualities(..., 'minSJ')`, a Bezier bound that drops below -1.", "",
              "| input | thbcad elements | thbcad min SJ | thbcad mean SJ | thbcad inverted | gmsh elements | "
              "gmsh min SJ | gmsh mean SJ | gmsh inverted | gmsh's own minSJ (min) |",
              "|---|---|---|---|---|---|---|---|---|---|"]

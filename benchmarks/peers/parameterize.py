@@ -377,7 +377,8 @@ def run_tools(names: list[str], paths: list[Path], budget: float, fast_budget: f
         left = budget - reserve - (time.perf_counter() - t0)
         share = max(20.0, left / (len(slow) - k))
         t1 = time.perf_counter()
-        out[name] = run_tool(name, paths, min(timeout, share), share, python)
+        per_input = min(timeout, share / 3)
+        out[name] = run_tool(name, paths, per_input, share - per_input, python)  # ends within the share
         print(f"[peers] {name}: {time.perf_counter() - t1:.0f} s (share {share:.0f} s)", file=sys.stderr, flush=True)
     return out
 

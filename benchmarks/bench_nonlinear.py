@@ -22,7 +22,8 @@ import numpy as np
 from thbcad import THBSpace, THBSpline, quality
 import scipy.sparse as sp
 
-from thbcad.methods.nonlinear import _certified, _solve_spd, optimize
+from thbcad.methods.linear import solve_spd
+from thbcad.methods.nonlinear import _certified, optimize
 from thbcad.methods.residuals import Residuals
 
 
@@ -64,7 +65,7 @@ def main() -> None:
             _, h, g = res.normal_equations(s.coefficients[free])
             assemble = time.perf_counter() - t
             t = time.perf_counter()
-            _solve_spd(h + sp.diags(1e-3 * h.diagonal()), -g)
+            solve_spd(h + sp.diags(1e-3 * h.diagonal()), -g[:, None])
             solve = time.perf_counter() - t
             run = optimize(s, max_iter=args.iters, stop_when_regular=False)
             per = statistics.median(h["seconds"] / h["trials"] for h in run.history)

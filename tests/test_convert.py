@@ -23,12 +23,10 @@ need_as1 = pytest.mark.skipif(not AS1.is_file(), reason=f"gmsh's example STEP fi
 need_c8 = pytest.mark.skipif(not COMPONENT8.is_file(), reason=f"gmsh's example STEP file is absent ({COMPONENT8})")
 TOL = 1e-5
 
-# as1-tu-203: faces the LINEAR method leaves uncertified (measured; see the report of issue 6):
-#  - 14 discs (two half-circle B-spline edges, corners at fillet points): det J < 0 in the 4 corner cells;
-#  - 4 six-line faces: the linear map folds (108 cells proven singular).
-# Corner det J = p q (n-1)^2 cross(c10 - c00, c01 - c00) is fixed by the boundary coefficients, so the nonlinear
-# method (which moves inner coefficients only) cannot repair the discs; it is listed here, not hidden.
-AS1_LINEAR_UNCERTIFIED_DISCS = {16, 17, 21, 23, 36, 38, 51, 53, 100, 102, 115, 117, 130, 132}
+# as1-tu-203: the discs (two half-circle B-spline edges, corners at fillet points on a smooth circle) need the
+# corner-aware boundary refinement of the linear method (a folded corner marks its cells); the 4 six-line faces
+# still fold with the linear method (measured; see the report of issue 6), listed here, not hidden.
+AS1_DISCS = {16, 17, 21, 23, 36, 38, 51, 53, 100, 102, 115, 117, 130, 132}
 AS1_LINEAR_FOLDED = {71, 72, 150, 151}
 
 
@@ -66,17 +64,15 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
         assert all((out / f).is_file() for f in r["files"])
         assert r["coons_min_scaled_jacobian"] is not None
     uncertified = {r["index"] for r in done if not r["certified_regular"]}
-    linear = {r["method_used"] for r in done} == {"linear"}
-    expected = AS1_LINEAR_UNCERTIFIED_DISCS | (AS1_LINEAR_FOLDED if linear else set())
-    assert uncertified <= expected, uncertified - expected
-    if linear:
-        assert uncertified == expected
+    assert {r["method_used"] for r in done} == {"linear"}
+    assert uncertified == AS1_LINEAR_FOLDED
     for r in done:
         assert (r["status"] == "ok") == r["certified_regular"]
         if not r["certified_regular"]:
             assert "not certified regular" in r["reason"]
-    for i in AS1_LINEAR_UNCERTIFIED_DISCS:
+    for i in AS1_DISCS:
         assert recs[i]["corners"] == "fillet" and recs[i]["edge_types"] == ["BSplineCurve", "BSplineCurve"]
+        assert recs[i]["certified_regular"]
     timings = json.loads((out / "timings.json").read_text())
     assert timings["workers"] == 2 and len(timings["peak_rss_mb_per_worker"]) <= 2
 
@@ -194,18 +190,15 @@ def test_build123d_faces_certified(tmp_path):
     assert len(bd.import_step(tmp_path / "hex.step").faces()) == len(faces)
 
 
-def test_rounded_rectangle_honestly_uncertified():
+def test_rounded_rectangle_certified():
     """All corners filleted: the automatic corners sit at fillet points where the sampled boundary turns by
-    only ~5.6 degrees; the linear boundary fit makes det J < 0 in the four corner cells (and nowhere else).
-    Reported honestly: tolerance met, not certified (a corner-aware boundary fit is needed, see issue 6)."""
-    r = thbcad.parameterize(bd.RectangleRounded(4, 2, 0.5).faces()[0], tol=TOL, method="linear")
+    only ~5.6 degrees. A plain boundary fit there makes det J < 0 at the four parameter corners; the linear
+    method refines a folded corner until the map keeps the input's corner, and the result is certified."""
+    face = bd.RectangleRounded(4, 2, 0.5).faces()[0]
+    r = thbcad.parameterize(face, tol=TOL, method="linear")
     q = r.quality.to_dict()
-    assert r.tolerance_met and not q["certified_regular"] and not r.ok
-    top = r.levels - 1
-    n = 4 * 2 ** top
-    corner_cells = {(top, 0, 0), (top, n - 1, 0), (top, 0, n - 1), (top, n - 1, n - 1)}
-    assert {tuple(c) for c in q["uncertified_cell_list"]} == corner_cells
-    assert (r.spline.det_jacobian(np.array([[0.0, 0.0], [1, 0], [1, 1], [0, 1]])) < 0).all()
+    assert r.tolerance_met and q["certified_regular"] and r.ok
+    assert (r.spline.det_jacobian(np.array([[0.0, 0.0], [1, 0], [1, 1], [0, 1]])) > 0).all()
 
 
 def test_hole_and_cylinder_refused():

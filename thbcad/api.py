@@ -21,6 +21,8 @@ from .methods.adaptive import Iteration, mark_boundary_cells, refine_loop, tenso
 __all__ = ["Result", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS", "OUTPUT_TYPES"]
 
 DEFAULT_MAX_LEVELS = 12
+#: The parameter corners (0,0), (1,0), (1,1), (0,1) of the unit square, in the Boundary's corner order.
+SQUARE_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 DEFAULT_MAX_ITERATIONS = 25
 #: Output file endings :meth:`Result.save` writes.
 OUTPUT_TYPES = (".json", ".xml")
@@ -222,6 +224,7 @@ class _BoundaryFit:
         self.parameters = np.asarray(boundary.parameters, dtype=float)
         self.points = np.asarray(boundary.points, dtype=float)
         self.reference = _box_diagonal(self.points, box)
+        self.corner_angles = np.asarray(boundary.corner_angles, dtype=float)
         self.neighbours = neighbours
         self.timings = {"marking": 0.0}
 
@@ -229,13 +232,40 @@ class _BoundaryFit:
         return self.problem.solve(space)
 
     def mark(self, spline, tol: float):
+        """Boundary error over the samples and the boundary cells to refine.
+
+        det J at a parameter corner is fixed by the three boundary coefficients there, so only a finer boundary
+        fit recovers the corner's angle (rounded corners, circles split at four points). A corner where the map
+        folds (scaled Jacobian <= 0) marks its cells and keeps the error reported to the loop at 2 ``tol`` at
+        least, so the loop goes on (or stalls) rather than stop there; a corner that is only much flatter than
+        the input (below half the sine of its interior angle) joins the refinement whenever the samples ask
+        for one.
+        """
         t0 = time.perf_counter()
         err = np.linalg.norm(spline.evaluate(self.parameters) - self.points, axis=1) / self.reference
         worst = float(err.max())
         cells = mark_boundary_cells(spline.space, self.parameters, err, tol, self.neighbours) if worst > tol \
             else np.empty((0, 3), dtype=np.int64)
+        scaled, expected = self._corner_scaled_jacobians(spline)
+        folded = scaled <= 0.0
+        flat = folded | ((scaled < 0.5 * expected) & (worst > tol))
+        if flat.any():
+            corner_cells = mark_boundary_cells(spline.space, SQUARE_CORNERS, flat.astype(float), 0.5,
+                                               self.neighbours)
+            cells = np.unique(np.vstack([cells, corner_cells]), axis=0)
+        if folded.any():
+            worst = max(worst, 2.0 * tol)
         self.timings["marking"] += time.perf_counter() - t0
         return worst, cells
+
+    def _corner_scaled_jacobians(self, spline) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled Jacobians of the map at the four parameter corners, and the sines of the input's angles."""
+        jac = spline.jacobian(SQUARE_CORNERS)
+        su, sv = jac[:, :, 0], jac[:, :, 1]
+        det = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
+        norms = np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)
+        scaled = np.divide(det, norms, out=np.zeros(4), where=norms > 0)
+        return scaled, np.sin(np.radians(np.clip(self.corner_angles, 0.0, 180.0)))
 
 
 def _initial_space(boundary, degree, elements, exact: bool):

@@ -74,17 +74,19 @@ def test_reflex_corner_is_refused_with_its_angle():
         indirect(forced)
 
 
-def test_austria_certified_and_converging():
-    """AustriaSmooth (one closed curve, automatic corners), bidegree 3, 6 adaptive iterations (~17 s)."""
+def test_austria_reaches_the_paper_tolerance_certified():
+    """AustriaSmooth (one closed curve, automatic corners), bidegree 3, tolerance 1e-5 as in the paper (which
+    needed 8 adaptive iterations): the boundary error meets it and the map is certified regular."""
     b = Boundary.from_file(gismo_file("paper-era/AustriaSmooth.xml"))
-    r = indirect(b, degree=3, tol=1e-5, max_iterations=6)
-    errs = [h["fit_error"] for h in r.history]
-    assert len(errs) == 6 and r.iterations == 6
-    assert all(e2 < e1 for e1, e2 in zip(errs, errs[1:]))  # measured 1.8e-2 ... 3.1e-4
-    assert errs[-1] < 5e-4
-    assert r.certified and r.regular
-    assert r.quality.boundary_error < 5e-4  # measured 3.05e-4; the 1e-5 target is not met (see module doc)
-    assert not r.tolerance_met and not r.ok  # honest: the tolerance is not claimed
+    r = indirect(b, degree=3, tol=1e-5)
+    errs = [h["boundary_error"] for h in r.history]
+    assert r.tolerance_met and r.stopped_by == "tolerance" and r.ok
+    assert r.certified and r.quality.certified_regular
+    assert r.quality.boundary_error <= 1e-5
+    assert errs[-1] <= 1e-5 < errs[0]
+    assert 8 <= r.iterations <= 14  # measured 11
+    print(f"Austria indirect: {r.iterations} iterations, {r.spline.space.num_functions} DOFs, "
+          f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")
 
 
 @pytest.mark.parametrize("name", ["paper-era/planarDomainPuzzle1.xml", "paper-era/jigsaw01.xml"])

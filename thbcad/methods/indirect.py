@@ -4,14 +4,20 @@
    method (:func:`thbcad.methods.bem.harmonic_map`). By Rado-Kneser-Choquet it is univalent.
 2. Points x_j of Omega are sampled and mapped by h, giving pairs (h(x_j), x_j); on the boundary the pairs are
    known exactly (the boundary's parameters, and dense samples of its exact side curves when it has them).
-3. s is fitted by least squares with a tiny multiple of the thin plate functional Q_u (section 3.1):
+3. s is fitted by least squares with a tiny multiple of the thin plate functional Q_u (section 3.1), in two
+   steps: the boundary coefficients as the linear method finds them (the exact boundary pairs plus
+   lambda Q_u), then the inner coefficients to the interior pairs with the boundary coefficients held,
 
-       (1/N) sum_j |s(h(x_j)) - x_j|^2 + lambda Q_u(s)  ->  min,
+       (1/N) sum_j |s(h(x_j)) - x_j|^2 + lambda Q_u(s)  ->  min over the inner coefficients.
 
-   i.e. (A^T A / N + lambda K) c = A^T x / N with A_jk = tau_k(h(x_j)).
-4. Where the fit error |s(h(x_j)) - x_j| / diagonal exceeds the tolerance (interior samples as well as
-   boundary samples) the leaf cells holding those samples are refined, with the neighbours a THB function
-   of the next level needs, and the fit is repeated: the shared loop :func:`~thbcad.methods.adaptive.refine_loop`.
+   h carries the BEM's discretisation error, largest near the boundary; fitted together with the boundary
+   pairs it would hold the boundary error at that level (about 1e-4 of the diagonal on Austria with 400
+   panels); held apart, the boundary converges like the linear method's and the interior follows h.
+4. Where the boundary error exceeds the tolerance, or the interior fit error exceeds the interior tolerance
+   max(10 tol, 2 e_BEM) (e_BEM: how far h just inside the boundary is from its boundary values,
+   :func:`bem_boundary_error`), the leaf cells holding those samples are refined, with the neighbours a THB
+   function of the next level needs, and the fit is repeated: the shared loop
+   :func:`~thbcad.methods.adaptive.refine_loop`.
 
 Sampling: every leaf cell of the current space gets at least (p + 1)(q + 1) + ``extra`` samples (so A has full
 rank and lambda can be tiny) and at most twice that many (so the system grows like the space). Candidates for
@@ -22,7 +28,8 @@ it lands in or near the cell). The first space is served by a uniform grid of Om
 Everything runs in coordinates normalised by the bounding box (centre, diagonal), so the method is
 invariant under translation, rotation and scaling up to the box's dependence on rotation; the coefficients
 are mapped back at the end (partition of unity). The only parameters are degree, tolerance, starting grid
-and the BEM's number of elements; lambda is a regulariser that does not set the result (default 1e-10).
+and the BEM's number of elements; lambda is a regulariser (default 1e-12: a larger one rounds the kinks of a
+boundary, 1e-10 held Austria's reflex kink at 9e-5; 1e-14 left the map folded there).
 """
 
 from __future__ import annotations
@@ -33,20 +40,21 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..boundary import Boundary
 from ..errors import BoundaryError, ParameterizationError
 from ..splines.thb import THBSpace, THBSpline
-from .adaptive import Iteration, mark_boundary_cells, refine_loop
+from .adaptive import mark_boundary_cells, refine_loop
 from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
 from .functionals import functional_matrix
 from .linear import Normalisation, solve_spd
 
 __all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood"]
 
+#: Interior fit tolerance as a multiple of the (boundary) tolerance (see IndirectProblem).
+INTERIOR_FACTOR = 10.0
 #: Default weight of Q_u relative to the mean squared fit residual (normalised coordinates).
-DEFAULT_LAMBDA = 1e-10
+DEFAULT_LAMBDA = 1e-12
 #: Interior samples closer than this to the boundary (normalised units) are not used (h is not defined on
 #: the fitted BEM boundary, which differs from the input's at about this level).
 BOUNDARY_CLEARANCE = 1e-6
@@ -122,6 +130,10 @@ class IndirectProblem:
         theta: bulk factor of the marking: a sample marks its cell when its error exceeds
             max(tol, theta * largest error), so the worst regions are refined first.
         seed: seed of the jitter (results are deterministic).
+        interior_factor, bem_error: the interior fit error is held to max(interior_factor * tol, 2 *
+            bem_error). Interior pairs carry the BEM's discretisation error of h (largest near the boundary:
+            :func:`bem_boundary_error` measures it), which no fit can remove; what the interior needs is a
+            regular map, accurate to what h is known.
     """
 
     hmap: HarmonicMap
@@ -131,6 +143,8 @@ class IndirectProblem:
     lam: float = DEFAULT_LAMBDA
     extra: int = 4
     theta: float = 0.1
+    interior_factor: float = INTERIOR_FACTOR
+    bem_error: float = 0.0
     seed: int = 0
     timings: dict = field(default_factory=lambda: {"sampling": 0.0, "h": 0.0, "fitting": 0.0, "marking": 0.0})
     stats: list = field(default_factory=list)
@@ -213,15 +227,30 @@ class IndirectProblem:
 
     # -------------------------------------------------------------------------------------- the method
     def _fit(self, space: THBSpace, uv: np.ndarray, xy: np.ndarray) -> THBSpline:
+        """Two least-squares fits: the boundary coefficients as the linear method finds them (the exact boundary
+        pairs plus lambda Q_u over the whole space), then the inner coefficients to the interior pairs
+        (h(x), x) with the boundary coefficients held.
+        The BEM's error in h, largest near the boundary, then never pulls the boundary; both fits add
+        lambda Q_u (normalised by the number of their samples)."""
         t0 = time.perf_counter()
-        UV = np.vstack([uv, self.boundary_uv])
-        XY = np.vstack([xy, self.boundary_xy])
-        a = space.evaluate(UV)
-        n = UV.shape[0]
-        k = functional_matrix(space, "uniformity")
-        m = ((a.T @ a) / n + self.lam * k).tocsc()
-        coef = solve_spd(m, np.asarray(a.T @ XY) / n)
-        self._fit_uv, self._fit_xy = UV, XY
+        k = functional_matrix(space, "uniformity").tocsr()
+        on_boundary = np.zeros(space.num_functions, dtype=bool)
+        on_boundary[space.boundary_functions()] = True
+        bnd, inner = np.flatnonzero(on_boundary), np.flatnonzero(~on_boundary)
+        ab = space.evaluate(self.boundary_uv).tocsc()
+        nb = ab.shape[0]
+        mb = ((ab.T @ ab) / nb + self.lam * k).tocsc()
+        coef = np.zeros((space.num_functions, 2))
+        coef[bnd] = solve_spd(mb, np.asarray(ab.T @ self.boundary_xy) / nb)[bnd]
+        if inner.size:
+            a = space.evaluate(uv).tocsc()
+            ni = max(uv.shape[0], 1)
+            ai = a[:, inner]
+            rhs = xy - a[:, bnd] @ coef[bnd]
+            mi = ((ai.T @ ai) / ni + self.lam * k[inner][:, inner]).tocsc()
+            coef[inner] = solve_spd(mi, np.asarray(ai.T @ rhs) / ni - self.lam * (k[inner][:, bnd] @ coef[bnd]))
+        self._fit_uv = np.vstack([uv, self.boundary_uv])
+        self._fit_xy = np.vstack([xy, self.boundary_xy])
         self._n_interior = uv.shape[0]
         self.timings["fitting"] += time.perf_counter() - t0
         return THBSpline(space, coef)
@@ -257,6 +286,10 @@ class IndirectProblem:
         """|s(h(x_j)) - x_j| at the samples of the last fit (normalised units = relative to the diagonal)."""
         return np.linalg.norm(spline.evaluate(self._fit_uv) - self._fit_xy, axis=1)
 
+    def interior_tolerance(self, tol: float) -> float:
+        """The tolerance of the interior fit error (see the class docstring)."""
+        return max(self.interior_factor * tol, 2.0 * self.bem_error)
+
     def mark(self, spline: THBSpline, tol: float) -> tuple[float, np.ndarray]:
         """Fit error (max over interior and boundary samples) and the cells to refine: those holding an
         interior sample above ``tol`` with their neighbourhood, and the boundary cells holding a boundary
@@ -267,7 +300,10 @@ class IndirectProblem:
         e = self.errors(spline)
         ni = self._n_interior
         ei, eb = e[:ni], e[ni:]
-        thr = max(tol, self.theta * float(e.max()))
+        # errors in units of their tolerance: boundary against tol, interior against the interior tolerance
+        ei = ei * (tol / self.interior_tolerance(tol))
+        scaled = np.concatenate([ei, eb])
+        thr = max(tol, self.theta * float(scaled.max()))
         interior = self._fit_uv[:ni][ei > thr]
         cells = space.leaf_cells()[np.unique(space.locate(interior))] if interior.shape[0] else \
             np.zeros((0, 3), np.int64)
@@ -279,7 +315,7 @@ class IndirectProblem:
                            "interior_samples": int(ni), "boundary_samples": int(eb.size),
                            "short_cells": self._short_cells})
         self.timings["marking"] += time.perf_counter() - t0
-        return float(e.max()), allc
+        return float(scaled.max()), allc
 
 
 @dataclass
@@ -317,6 +353,23 @@ def _check_corners(boundary: Boundary) -> None:
                 f"reflex corner: corner {k} (point {int(boundary.corners[k])}, going to {names[k]}) has an "
                 f"interior angle of {ang[k]:.2f} degrees; the harmonic map onto the square then has no regular "
                 "inverse: choose other corners (e.g. corners='auto')")
+
+
+def bem_boundary_error(hmap: HarmonicMap, samples: int = 1024, depth: float = 1e-7) -> float:
+    """How far h, just inside the boundary, is from its boundary values: the BEM's own error near the boundary.
+
+    h is evaluated at ``depth`` (normalised units) inside rho(u) along the inward normal, at ``samples`` values
+    of u, and compared with f(u); the 99th percentile of |h - f| is returned (the corners, where the flux is
+    singular, do not set it).
+    """
+    u = (np.arange(samples) + 0.5) / samples
+    eps = 1e-6 / samples
+    rho, f = hmap.boundary(u)
+    tangent = hmap.boundary((u + eps) % 1.0)[0] - hmap.boundary((u - eps) % 1.0)[0]
+    tangent /= np.linalg.norm(tangent, axis=1)[:, None]
+    inward = np.column_stack([-tangent[:, 1], tangent[:, 0]])  # the ring is counter-clockwise
+    err = np.linalg.norm(hmap.evaluate(rho + depth * inward) - f, axis=1)
+    return float(np.percentile(err, 99))
 
 
 def indirect(
@@ -386,7 +439,7 @@ def indirect(
     sb = hmap.bem.space_f
     u = (sb.a[:, None] + sb.h[:, None] * (np.arange(16) / 16)[None, :]).ravel()
     bem_ring = hmap.boundary(u)[0]
-    prob = IndirectProblem(hmap, bem_ring, buv, bxy, lam=lam)
+    prob = IndirectProblem(hmap, bem_ring, buv, bxy, lam=lam, bem_error=bem_boundary_error(hmap))
     space = THBSpace(degree=(p, q), elements=ne)
     prob.seed_grid(4 * ((p + 1) * (q + 1) + prob.extra) * ne[0] * ne[1])
     loop = refine_loop(prob, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)

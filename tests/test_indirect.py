@@ -89,7 +89,7 @@ def test_austria_reaches_the_paper_tolerance_certified():
           f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")
 
 
-@pytest.mark.parametrize("name", ["paper-era/planarDomainPuzzle1.xml", "paper-era/jigsaw01.xml"])
+@pytest.mark.parametrize("name", ["paper-era/planarDomainPuzzle1.xml"])
 def test_puzzle_pieces_report_honestly(name):
     """The puzzle pieces need more levels than this budget: the fit error falls, and nothing is claimed."""
     b = Boundary.from_file(gismo_file(name))
@@ -100,3 +100,13 @@ def test_puzzle_pieces_report_honestly(name):
     assert r.certified == r.quality.certified_regular
     if not r.quality.regular:
         assert not r.ok
+
+
+def test_jigsaw_boundary_piece_certified_at_the_tolerance():
+    """jigsaw01 (the paper's Figure 2 piece, where the linear method folds): tolerance 1e-5 met and certified
+    regular; the uncertified cells left once the errors are met are refined until the certificate holds."""
+    r = indirect(Boundary.from_file(gismo_file("paper-era/jigsaw01.xml")), degree=3, tol=1e-5)
+    assert r.ok and r.tolerance_met and r.certified
+    assert r.quality.boundary_error <= 1e-5 and r.quality.min_scaled_jacobian > 0
+    print(f"jigsaw01 indirect: {r.iterations} iterations, {r.spline.space.num_functions} DOFs, "
+          f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")

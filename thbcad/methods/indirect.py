@@ -14,8 +14,10 @@
    pairs it would hold the boundary error at that level (about 1e-4 of the diagonal on Austria with 400
    panels); held apart, the boundary converges like the linear method's and the interior follows h.
 4. Where the boundary error exceeds the tolerance, or the interior fit error exceeds the interior tolerance
-   max(10 tol, 2 e_BEM) (e_BEM: how far h just inside the boundary is from its boundary values,
-   :func:`bem_boundary_error`), the leaf cells holding those samples are refined, with the neighbours a THB
+   max(10 tol, 2 e_BEM |J_s|) (e_BEM: how far h just inside the boundary is from its boundary values,
+   :func:`bem_boundary_error`; J_s: the map's Jacobian at the sample, which amplifies an error of h), the
+   leaf cells holding those samples are refined, and once both are met, the cells the regularity certificate
+   cannot certify (the harmonic map is univalent: a fold is a fit not fine enough there), with the neighbours a THB
    function of the next level needs, and the fit is repeated: the shared loop
    :func:`~thbcad.methods.adaptive.refine_loop`.
 
@@ -130,10 +132,10 @@ class IndirectProblem:
         theta: bulk factor of the marking: a sample marks its cell when its error exceeds
             max(tol, theta * largest error), so the worst regions are refined first.
         seed: seed of the jitter (results are deterministic).
-        interior_factor, bem_error: the interior fit error is held to max(interior_factor * tol, 2 *
-            bem_error). Interior pairs carry the BEM's discretisation error of h (largest near the boundary:
-            :func:`bem_boundary_error` measures it), which no fit can remove; what the interior needs is a
-            regular map, accurate to what h is known.
+        interior_factor, bem_error: the interior fit error of a sample is held to max(interior_factor * tol,
+            2 bem_error |J_s|). Interior pairs carry the BEM's discretisation error of h (largest near the
+            boundary: :func:`bem_boundary_error` measures it), amplified by the map's Jacobian, which no fit can
+            remove; what the interior needs is a regular map, accurate to what h is known.
     """
 
     hmap: HarmonicMap
@@ -286,9 +288,13 @@ class IndirectProblem:
         """|s(h(x_j)) - x_j| at the samples of the last fit (normalised units = relative to the diagonal)."""
         return np.linalg.norm(spline.evaluate(self._fit_uv) - self._fit_xy, axis=1)
 
-    def interior_tolerance(self, tol: float) -> float:
-        """The tolerance of the interior fit error (see the class docstring)."""
-        return max(self.interior_factor * tol, 2.0 * self.bem_error)
+    def interior_tolerance(self, tol: float, spline: THBSpline, uv: np.ndarray) -> np.ndarray:
+        """Per interior sample: max(interior_factor * tol, 2 e_BEM |J_s(h(x))|_F).
+
+        A pair (h(x), x) is only as exact as h: an error e_BEM in h moves the fitted point by |J_s| e_BEM, which
+        is large where h compresses the domain (the knobs of a puzzle piece map into thin layers)."""
+        jac = spline.jacobian(uv)
+        return np.maximum(self.interior_factor * tol, 2.0 * self.bem_error * np.sqrt((jac ** 2).sum(axis=(1, 2))))
 
     def mark(self, spline: THBSpline, tol: float) -> tuple[float, np.ndarray]:
         """Fit error (max over interior and boundary samples) and the cells to refine: those holding an
@@ -301,7 +307,7 @@ class IndirectProblem:
         ni = self._n_interior
         ei, eb = e[:ni], e[ni:]
         # errors in units of their tolerance: boundary against tol, interior against the interior tolerance
-        ei = ei * (tol / self.interior_tolerance(tol))
+        ei = ei * (tol / self.interior_tolerance(tol, spline, self._fit_uv[:ni]))
         scaled = np.concatenate([ei, eb])
         thr = max(tol, self.theta * float(scaled.max()))
         interior = self._fit_uv[:ni][ei > thr]
@@ -314,8 +320,18 @@ class IndirectProblem:
                            "boundary_error": float(eb.max()) if eb.size else 0.0,
                            "interior_samples": int(ni), "boundary_samples": int(eb.size),
                            "short_cells": self._short_cells})
+        worst = float(scaled.max())
+        if worst <= tol:
+            # accurate enough: the harmonic map is univalent, so a fold left here is a fit not yet fine enough
+            # where it folds; refine the uncertified cells (with their neighbourhoods) and go on
+            from ..quality import certify_regularity
+
+            cert = certify_regularity(spline)
+            if not cert.certified_regular:
+                allc = expand_neighbourhood(space, cert.cells)
+                worst = 2.0 * tol
         self.timings["marking"] += time.perf_counter() - t0
-        return float(scaled.max()), allc
+        return worst, allc
 
 
 @dataclass

@@ -389,3 +389,32 @@ def test_values_are_scipy_sparse():
     space = refine_boundary(THBSpace((3, 3), (4, 4)))
     B = space.evaluate(np.random.default_rng(9).random((10, 2)))
     assert sp.isspmatrix_csr(B) or isinstance(B, sp.csr_array)
+
+
+@pytest.mark.parametrize("name", ["paper-era/lake_pd.xml", "paper-era/AustriaSmooth.xml", "paper-era/curvedL.xml",
+                                  "paper-era/austria1_pdomain.xml"])
+def test_gismo_curves_and_planar_domains_round_trip(tmp_path, name):
+    from thbcad.io.gismo_curves import read_curves
+
+    original = read_curves(gismo_file(name))
+    write_gismo(original, tmp_path / "domain.xml")
+    again = read_curves(tmp_path / "domain.xml")
+    assert again.kind == "PlanarDomain" and again.num_loops == original.num_loops
+    t = np.linspace(0.0, 1.0, 97)
+    for loop_a, loop_b in zip(original.loops, again.loops):
+        assert len(loop_a) == len(loop_b)
+        for a, b in zip(loop_a, loop_b):
+            assert a.degree == b.degree and np.array_equal(a.knots, b.knots)
+            assert (a.weights is None) == (b.weights is None)
+            ts = a.domain[0] + (a.domain[1] - a.domain[0]) * t
+            np.testing.assert_array_equal(a.evaluate(ts), b.evaluate(ts))
+    closed = read_curves(gismo_file("paper-era/AustriaSmooth.xml")).loops[0][0]  # one closed curve
+    write_gismo(closed, tmp_path / "curve.xml")
+    back = read_curves(tmp_path / "curve.xml")
+    assert back.kind == "BSpline"
+    np.testing.assert_array_equal(back.loops[0][0].control_points, closed.control_points)
+    from thbcad import FormatError
+
+    with pytest.raises(FormatError, match="cannot write"):
+        write_gismo(object(), tmp_path / "bad.xml")
+    assert not (tmp_path / "bad.xml").exists()

@@ -107,23 +107,61 @@ def _basis_element(space: THBSpace) -> ET.Element:
     for index, (deg, knots) in enumerate(zip(space.degree, space.knots)):
         comp = ET.SubElement(tensor, "Basis", type="BSplineBasis", index=str(index))
         kv = ET.SubElement(comp, "KnotVector", degree=str(deg))
-        kv.text = " ".join(repr(float(k)) for k in knots)
+        kv.text = _numbers(knots)
     for level, i0, j0, i1, j1 in _boxes(space):
         box = ET.SubElement(basis, "box", level=str(level))
         box.text = f"{i0} {j0} {i1} {j1}"
     return basis
 
 
-def write_gismo(obj: THBSpline | THBSpace, path: str | os.PathLike) -> None:
-    """Write a THB spline (``THBSpline2``) or space (``THBSplineBasis2``) as G+Smo XML (atomically)."""
+def _numbers(values) -> str:
+    return " ".join(repr(float(x)) for x in np.ravel(values))
+
+
+def _curve_element(curve, index: int) -> ET.Element:
+    """``<Geometry type="BSpline">`` (or ``Nurbs``) of a :class:`~thbcad.io.gismo_curves.BSplineCurve`."""
+    rational = curve.weights is not None
+    geom = ET.Element("Geometry", type="Nurbs" if rational else "BSpline", id=str(index))
+    basis = ET.SubElement(geom, "Basis", type="NurbsBasis" if rational else "BSplineBasis")
+    inner = ET.SubElement(basis, "Basis", type="BSplineBasis") if rational else basis
+    kv = ET.SubElement(inner, "KnotVector", degree=str(int(curve.degree)))
+    kv.text = _numbers(curve.knots)
+    if rational:
+        ET.SubElement(basis, "weights").text = _numbers(curve.weights)
+    ctrl = np.asarray(curve.control_points, dtype=float)
+    coefs = ET.SubElement(geom, "coefs", geoDim=str(ctrl.shape[1]))
+    coefs.text = "\n" + "\n".join(_numbers(row) for row in ctrl) + "\n"
+    return geom
+
+
+def write_gismo(obj, path: str | os.PathLike) -> None:
+    """Write G+Smo XML (atomically): a THB spline (``THBSpline2``), a THB space (``THBSplineBasis2``), a
+    B-spline/NURBS curve (``BSpline``/``Nurbs``), or a sequence of curves forming a closed loop (a
+    ``PlanarDomain`` with one ``CurveLoop``; a :class:`~thbcad.io.gismo_curves.CurveSet` writes all its loops).
+    """
+    from .gismo_curves import BSplineCurve, CurveSet
+
     root = ET.Element("xml")
-    if isinstance(obj, THBSpline):
+    if isinstance(obj, BSplineCurve):
+        root.append(_curve_element(obj, 0))
+    elif isinstance(obj, CurveSet) or (isinstance(obj, (list, tuple)) and obj
+                                        and all(isinstance(c, BSplineCurve) for c in obj)):
+        loops = obj.loops if isinstance(obj, CurveSet) else [list(obj)]
+        domain = ET.SubElement(root, "PlanarDomain", id="0")
+        for k, loop in enumerate(loops):
+            cl = ET.SubElement(domain, "CurveLoop", index=str(k))
+            for i, curve in enumerate(loop):
+                cl.append(_curve_element(curve, i))
+    elif isinstance(obj, THBSpline):
         geom = ET.SubElement(root, "Geometry", type="THBSpline2", id="0")
         geom.append(_basis_element(obj.space))
         coefs = ET.SubElement(geom, "coefs", geoDim=str(obj.dim))
-        coefs.text = "\n" + "\n".join(" ".join(repr(float(x)) for x in row) for row in obj.coefficients) + "\n"
-    else:
+        coefs.text = "\n" + "\n".join(_numbers(row) for row in obj.coefficients) + "\n"
+    elif isinstance(obj, THBSpace):
         root.append(_basis_element(obj))
+    else:
+        raise FormatError(f"cannot write {type(obj).__name__} as G+Smo XML: give a THBSpline, THBSpace, "
+                          "BSplineCurve or a list of curves")
     ET.indent(root)
     write_text(path, '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n")
 

@@ -32,3 +32,15 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
     assert unknown.returncode == 2 and "unknown input type" in unknown.stderr
     usage = run("frobnicate")
     assert usage.returncode == 2 and "Traceback" not in usage.stderr
+
+
+def test_written_files_have_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    from thbcad.io.atomic import write_text
+
+    write_text(tmp_path / "a.json", "{}")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(os.stat(tmp_path / "a.json").st_mode) == 0o666 & ~mask

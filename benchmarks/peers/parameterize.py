@@ -383,11 +383,12 @@ def run_tools(names: list[str], paths: list[Path], budget: float, fast_budget: f
     return out
 
 
-def main(tool_names=None, timeout: float = 90.0, budget: float = 600.0, python: str = sys.executable) -> dict:
+def main(tool_names=None, timeout: float = 90.0, budget: float = 600.0, python: str = sys.executable,
+         fast_budget: float = 90.0) -> dict:
     paths = simply_connected_fixtures()
     names = tool_names or list(tools())
     res = {"inputs": [p.stem for p in paths], "grid": "401 x 401"}
-    res["tools"] = run_tools(names, paths, budget, timeout=timeout, python=python)
+    res["tools"] = run_tools(names, paths, budget, fast_budget=fast_budget, timeout=timeout, python=python)
     return res
 
 
@@ -435,13 +436,15 @@ if __name__ == "__main__":
     ap.add_argument("--tools", help="comma-separated tool names (default: all)")
     ap.add_argument("--timeout", type=float, default=90.0, help="seconds per input")
     ap.add_argument("--budget", type=float, default=600.0, help="seconds for all tools")
+    ap.add_argument("--fast-budget", type=float, default=90.0,
+                    help="seconds for each fast tool (the peers, thbcad linear) on all inputs")
     ap.add_argument("--json")
     ap.add_argument("paths", nargs="*")
     a = ap.parse_args()
     if a.worker:
         worker(a.worker, a.paths)
     else:
-        r = main(a.tools.split(",") if a.tools else None, a.timeout, a.budget)
+        r = main(a.tools.split(",") if a.tools else None, a.timeout, a.budget, fast_budget=a.fast_budget)
         print(markdown(r))
         if a.json:
             Path(a.json).write_text(json.dumps(r, indent=1))

@@ -52,6 +52,9 @@ def main(out_dir: Path = RESULTS, quick: bool = False, budget: float = 600.0) ->
     res["thb_eval"] = _subprocess_json(["benchmarks.peers.thb_eval", "--points", str(points), "--repeat",
                                         str(repeat)], timeout=min(300.0, budget * 0.4))
     print(f"[peers] THB evaluation: {res['thb_eval'].get('seconds', 0):.0f} s", file=sys.stderr, flush=True)
+    res["cad_faces"] = _subprocess_json(["benchmarks.peers.cad_faces", "--methods", "linear"],
+                                        timeout=min(240.0, budget * 0.25))
+    print(f"[peers] CAD faces: {res['cad_faces'].get('seconds', 0):.0f} s", file=sys.stderr, flush=True)
     left = budget - (time.perf_counter() - t_start)
     # parameterizations: per tool a budget share, per input a timeout
     with tempfile.TemporaryDirectory() as maps:
@@ -77,7 +80,7 @@ def main(out_dir: Path = RESULTS, quick: bool = False, budget: float = 600.0) ->
 
 
 def render(res: dict) -> str:
-    from benchmarks.peers import gmsh_mesh, parameterize, thb_eval
+    from benchmarks.peers import cad_faces, gmsh_mesh, parameterize, thb_eval
 
     m, v = res["machine"], res["versions"]
     parts = [f"Measured {m['date']} on `{m['uname']}`, {m['nproc']} cores ({m['cpu']}), load average at start "
@@ -89,7 +92,12 @@ def render(res: dict) -> str:
     te = res["thb_eval"]
     parts.append(thb_eval.markdown(te) if "error" not in te else f"THB evaluation failed: {te['error']}\n")
     parts += ["### Parameterizations", "", parameterize.markdown(res["parameterize"]), "### Quad meshes", "",
-              gmsh_mesh.markdown(res["mesh"]), f"Peer part of the run: {res['seconds']:.0f} s."]
+              gmsh_mesh.markdown(res["mesh"])]
+    cf = res.get("cad_faces")
+    if cf is not None:
+        parts += ["### CAD faces (OCC Coons, gmsh transfinite)", "",
+                  cad_faces.markdown(cf) if "error" not in cf else f"CAD faces failed: {cf['error']}\n"]
+    parts += [f"Peer part of the run: {res['seconds']:.0f} s."]
     return "\n".join(parts) + "\n"
 
 

@@ -24,9 +24,10 @@ eps = 1e-6).  Where |s_u| = 0 exactly the skewness and eccentricity residuals ar
 The map's derivatives are linear in the coefficients, s_u = B_u c etc. with B the sampled basis matrices
 (:meth:`THBSpace.basis`); only the *free* (inner) coefficients X are unknowns, the others enter as constants.
 The Jacobian of a residual row is then sum_t alpha_t(x_i) B_t[i, :] per coordinate (chain rule for the
-rational terms); all B_t are stored on one common sparsity pattern so the Jacobian is built by elementwise
-products on the nonzeros only (cost linear in the number of nonzeros).  Unknowns are ordered
-[X[:, 0]; X[:, 1]].
+rational terms).  Every Gauss node of a leaf cell sees the same functions, so the B_t are stored as dense
+per-cell blocks (cells, nodes per cell, functions per cell) and the normal equations J^T J, J^T r are formed
+cell by cell and scattered into a CSR pattern computed once from the cell/function incidence (cost linear in
+the number of cells; no sorting of entries).  Unknowns are ordered [X[:, 0]; X[:, 1]].
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ class Residuals:
         order: Gauss nodes per direction and leaf cell (default (p, q), as G+Smo's gsQualityMeasure, the
             implementation behind the paper's examples; (p + 1, q + 1) integrates Q_l and Q_u exactly).
         eps: relative guard of the denominators (see the module docstring).
+        untangle_order: Gauss nodes per direction and cell of the untangling term (default (p + 1, q + 1):
+            more than the functionals' (p, q) so that folds between their nodes are seen).
 
     ``sum(values(X)**2)`` is the weighted functional sum_k omega_k Q_k (+ untangling term).
     """
@@ -80,6 +83,7 @@ class Residuals:
         untangle_threshold: float = 0.1,
         order: tuple[int, int] | None = None,
         eps: float = 1e-6,
+        untangle_order: tuple[int, int] | None = None,
     ):
         c = np.asarray(coefficients, dtype=float)
         if c.ndim != 2 or c.shape != (space.num_functions, 2):
@@ -111,92 +115,132 @@ class Residuals:
         self.guard = (eps * self.length) ** 2
 
         self.order = tuple(int(k) for k in (order if order is not None else (p, q)))
-        uv, w = gauss_rule(space, self.order)
-        self.uv, self.w = uv, w
-        self.sqw = np.sqrt(w)
-        orders = sorted({o for k in active for o in _ORDERS[k]} | {(1, 0), (0, 1)})
-        mats = space.basis(uv, orders)
-        # common sparsity pattern of the free columns of all basis matrices
-        free_mats = [m.tocsc()[:, self.free].tocoo() for m in mats]
-        keys = [m.row.astype(np.int64) * max(self.n, 1) + m.col for m in free_mats]
-        union = np.unique(np.concatenate(keys)) if keys else np.zeros(0, np.int64)
-        self.rows = union // max(self.n, 1)
-        self.cols = union % max(self.n, 1)
-        self.m = uv.shape[0]
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.rows, minlength=self.m))])
-        self.data: dict[str, np.ndarray] = {}
-        self.op: dict[str, sp.csr_matrix] = {}
-        self.const: dict[str, np.ndarray] = {}
-        for o, m, fm, k in zip(orders, mats, free_mats, keys):
-            d = np.zeros(union.size)
-            d[np.searchsorted(union, k)] = fm.data
-            name = _NAMES[o]
-            self.data[name] = d
-            self.op[name] = sp.csr_matrix((d, self.cols, self.indptr), shape=(self.m, self.n))
-            self.const[name] = m.tocsc()[:, fixed] @ c[fixed] if fixed.size else np.zeros((self.m, 2))
-        self._setup_cells()
+        self.untangle_order = tuple(
+            int(k) for k in (untangle_order if untangle_order is not None else (p + 1, q + 1))
+        )
+        self._pattern(space)
         x0 = c[self.free]
-        su, sv = self._derivs(x0)["u"], self._derivs(x0)["v"]
-        self.area = abs(float(w @ (su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0])))
-        self.mean_det = self.area / float(w.sum()) if self.area > 0 else 1.0
+        orders = sorted({o for k in active if k != "untangle" for o in _ORDERS[k]} | {(1, 0), (0, 1)})
+        self.main = self._rule(space, c, self.order, orders)
+        self.unt = self._rule(space, c, self.untangle_order, ((1, 0), (0, 1))) if self.untangle > 0 else None
+        self.uv, self.w, self.sqw, self.m, self.npc = (
+            self.main["uv"], self.main["w"], self.main["sqw"], self.main["m"], self.main["npc"])
+        d = self._derivs(x0, self.main)
+        su, sv = d["u"], d["v"]
+        self.area = abs(float(self.w @ (su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0])))
+        self.mean_det = self.area / float(self.w.sum()) if self.area > 0 else 1.0
 
-    def _setup_cells(self) -> None:
-        """Dense per-cell basis blocks for the normal equations.
+    def _pattern(self, space) -> None:
+        """Per-cell free functions and the CSR pattern of the normal matrix, from the cell structure directly.
 
-        gauss_rule lists the nodes cell after cell, npc = nu * nv per cell; every node of a cell sees the same
-        functions (those not vanishing on the cell).  B_t is stored as (cells, npc, nmax) with the cell's free
-        functions ``local`` (cells, nmax; -1 = padding), and the global CSR structure of the normal matrix is
-        found once: ``_inverse`` maps every valid entry of the per-cell blocks to its CSR position.
+        THB functions are non-negative combinations of B-splines that are positive inside their supports, so
+        the functions whose value at a cell's centre is nonzero are exactly those not vanishing on the cell.
+        ``local`` (cells, nmax) lists a cell's free functions (sorted, -1 = padding).  The n x n pattern S of
+        the coupling of free functions (shared by the xx, xy, yx, yy blocks of the 2n x 2n normal matrix) is
+        A^T A for the cell/function incidence A; ``_spos`` maps every pair of a cell's local functions to its
+        position in S (globally sorted keys and searchsorted: cost O(entries log), no sort of the entries).
         """
-        npc = self.order[0] * self.order[1]
-        ncell = self.m // npc
         n = max(self.n, 1)
-        cell = self.rows // npc
-        ukeys, inv = np.unique(cell * n + self.cols, return_inverse=True)
-        ucell = ukeys // n
-        start = np.searchsorted(ucell, np.arange(ncell))
-        count = np.bincount(ucell, minlength=ncell)
+        bounds = space.cell_bounds(space.leaf_cells())
+        centre = np.column_stack([(bounds[:, 0] + bounds[:, 1]) / 2, (bounds[:, 2] + bounds[:, 3]) / 2])
+        colmap = np.full(space.num_functions, -1, dtype=np.int64)
+        colmap[self.free] = np.arange(self.n)
+        inc = space.basis(centre, ((0, 0),))[0].tocoo()
+        keep = colmap[inc.col] >= 0
+        a = sp.csr_matrix((np.ones(int(keep.sum())), (inc.row[keep], colmap[inc.col[keep]])),
+                          shape=(centre.shape[0], n))
+        a.sum_duplicates()
+        a.sort_indices()
+        ncell = centre.shape[0]
+        count = np.diff(a.indptr)
         nmax = int(count.max()) if count.size else 0
-        pos_u = np.arange(ukeys.size) - start[ucell]
+        pos = np.arange(a.nnz) - np.repeat(a.indptr[:-1], count)
         local = np.full((ncell, nmax), -1, dtype=np.int64)
-        local[ucell, pos_u] = ukeys % n
-        pos = pos_u[inv]
-        self.npc, self.ncell, self.nmax, self.local = npc, ncell, nmax, local
-        self.dense: dict[str, np.ndarray] = {}
-        for name, d in self.data.items():
-            b = np.zeros((ncell, npc, nmax))
-            b[cell, self.rows % npc, pos] = d
-            self.dense[name] = b
-        gl = np.concatenate([local, np.where(local >= 0, local + self.n, -1)], axis=1)  # (cells, 2 nmax)
-        valid = (gl[:, :, None] >= 0) & (gl[:, None, :] >= 0)
-        keys = (gl[:, :, None] * (2 * n) + gl[:, None, :])[valid]
-        hkeys, hinv = np.unique(keys, return_inverse=True)
+        local[np.repeat(np.arange(ncell), count), pos] = a.indices
+        self.ncell, self.nmax, self.local, self.colmap = ncell, nmax, local, colmap
+        self._cell_keys = np.repeat(np.arange(ncell), count) * n + a.indices  # sorted
+        s = (a.T @ a).tocsr()
+        s.sort_indices()
+        self._s = s
+        srows = np.repeat(np.arange(s.shape[0]), np.diff(s.indptr))
+        skeys = srows * n + s.indices
+        valid = (local[:, :, None] >= 0) & (local[:, None, :] >= 0)
+        pairs = (local[:, :, None] * n + local[:, None, :])[valid]
         self._valid = valid
-        self._inverse = hinv
-        self._h_rows, self._h_cols = hkeys // (2 * n), hkeys % (2 * n)
-        self._h_indptr = np.concatenate([[0], np.cumsum(np.bincount(self._h_rows, minlength=2 * self.n))])
-        self._glocal = gl
+        self._spos = np.searchsorted(skeys, pairs)
+        # the 2n x 2n pattern: row i (x) holds S_i then S_i + n, row n + i (y) the same
+        nnz_row = np.diff(s.indptr)
+        big_indptr = np.concatenate([[0], np.cumsum(np.concatenate([2 * nnz_row, 2 * nnz_row]))])
+        rstart = 2 * s.indptr[:-1]
+        within = np.arange(s.nnz) - np.repeat(s.indptr[:-1], nnz_row)
+        base = np.repeat(rstart, nnz_row) + within
+        shift = np.repeat(nnz_row, nnz_row)
+        off = 2 * s.nnz
+        self._bigpos = (base, base + shift, off + base, off + base + shift)  # xx, xy, yx, yy
+        idx = np.empty(4 * s.nnz, dtype=np.int64)
+        for k, blk in enumerate(self._bigpos):
+            idx[blk] = s.indices + (self.n if k in (1, 3) else 0)
+        self._big_indices, self._big_indptr = idx, big_indptr
+
+    def _rule(self, space, c: np.ndarray, order: tuple[int, int], orders) -> dict:
+        """Gauss rule with ``order`` nodes per cell direction; dense per-cell basis blocks of the free functions
+        (cells, npc, nmax) for each derivative order and the contribution of the fixed coefficients (m, 2)."""
+        uv, w = gauss_rule(space, order)
+        npc = order[0] * order[1]
+        m = uv.shape[0]
+        n = max(self.n, 1)
+        mats = space.basis(uv, orders)
+        dense, const = {}, {}
+        for o, mat in zip(orders, mats):
+            coo = mat.tocoo()
+            fr = self.colmap[coo.col]
+            isfree = fr >= 0
+            row = coo.row[isfree]
+            cell = row // npc
+            key = cell * n + fr[isfree]
+            pos = np.searchsorted(self._cell_keys, key)
+            if not np.array_equal(self._cell_keys[np.minimum(pos, self._cell_keys.size - 1)], key):
+                raise ParameterizationError("internal: a basis function is nonzero outside its cell pattern")
+            pos -= np.searchsorted(self._cell_keys, cell * n)  # position within the cell's list
+            b = np.zeros((self.ncell, npc, self.nmax))
+            b[cell, row % npc, pos] = coo.data[isfree]
+            name = _NAMES[o]
+            dense[name] = b
+            fx = ~isfree
+            const[name] = np.zeros((m, 2))
+            if fx.any():
+                np.add.at(const[name], coo.row[fx], coo.data[fx, None] * c[coo.col[fx]])
+        return {"uv": uv, "w": w, "sqw": np.sqrt(w), "m": m, "npc": npc, "dense": dense, "const": const}
 
     def normal_equations(self, X: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray]:
         """(r, J^T J, J^T r) at X, assembled from dense per-cell blocks (cost linear in the number of cells)."""
         rs, blocks = [], []
-        for _, r, coef in self._groups(X, want_jac=True):
+        for _, r, coef, rule in self._groups(X, want_jac=True):
             rs.append(r)
-            jg = np.zeros((self.ncell, self.npc, 2, self.nmax))
+            npc = rule["npc"]
+            jg = np.zeros((self.ncell, npc, 2, self.nmax))
             for b, alpha in coef.items():
-                base = self.dense[b]
+                base = rule["dense"][b]
                 for k in range(2):
-                    jg[:, :, k, :] += alpha[k].reshape(self.ncell, self.npc, 1) * base
-            blocks.append(jg.reshape(self.ncell, self.npc, 2 * self.nmax))
-        jd = np.concatenate(blocks, axis=1)  # (cells, groups * npc, 2 nmax)
-        rd = np.concatenate([r.reshape(self.ncell, self.npc) for r in rs], axis=1)
-        hc = np.matmul(jd.transpose(0, 2, 1), jd)
-        gc = np.einsum("cri,cr->ci", jd, rd)
+                    jg[:, :, k, :] += alpha[k].reshape(self.ncell, npc, 1) * base
+            blocks.append((jg, r.reshape(self.ncell, npc)))
+        nm = self.nmax
+        hc = np.zeros((self.ncell, 2 * nm, 2 * nm))
+        gc = np.zeros((self.ncell, 2 * nm))
+        for jg, rd in blocks:
+            jd = jg.reshape(self.ncell, jg.shape[1], 2 * nm)
+            hc += np.matmul(jd.transpose(0, 2, 1), jd)
+            gc += np.einsum("cri,cr->ci", jd, rd)
         n2 = 2 * self.n
-        hdata = np.bincount(self._inverse, weights=hc[self._valid], minlength=self._h_rows.size)
-        h = sp.csr_matrix((hdata, self._h_cols, self._h_indptr), shape=(n2, n2))
-        ok = self._glocal >= 0
-        g = np.bincount(self._glocal[ok], weights=gc[ok], minlength=n2)
+        snnz = self._s.nnz
+        data = np.empty(4 * snnz)
+        for k, (a0, b0) in enumerate(((0, 0), (0, 1), (1, 0), (1, 1))):
+            blk = hc[:, a0 * nm:(a0 + 1) * nm, b0 * nm:(b0 + 1) * nm][self._valid]
+            data[self._bigpos[k]] = np.bincount(self._spos, weights=blk, minlength=snnz)
+        h = sp.csr_matrix((data, self._big_indices, self._big_indptr), shape=(n2, n2))
+        ok = self.local >= 0
+        g = np.bincount(self.local[ok], weights=gc[:, :nm][ok], minlength=self.n)
+        g = np.concatenate([g, np.bincount(self.local[ok], weights=gc[:, nm:][ok], minlength=self.n)])
         return np.concatenate(rs), h, g
 
     # -------------------------------------------------------------------------------------------------
@@ -207,21 +251,27 @@ class Residuals:
     def unpack(self, x: np.ndarray) -> np.ndarray:
         return np.column_stack([x[: self.n], x[self.n :]])
 
-    def _derivs(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        return {k: self.op[k] @ X + self.const[k] for k in self.op}
+    def _derivs(self, X: np.ndarray, rule: dict) -> dict[str, np.ndarray]:
+        """Derivatives of the map at the rule's nodes: per-cell blocks times the cell's free coefficients."""
+        xl = np.where(self.local[:, :, None] >= 0, X[np.maximum(self.local, 0)], 0.0)  # (cells, nmax, 2)
+        return {k: np.matmul(b, xl).reshape(rule["m"], 2) + rule["const"][k] for k, b in rule["dense"].items()}
 
     def _groups(self, X: np.ndarray, want_jac: bool):
-        """Yield (name, residual (m,), coefficient lists) per residual group.
+        """Yield (name, residual (m,), coefficient lists, rule) per residual group.
 
         The coefficients are {basis name: (alpha_x (m,), alpha_y (m,))}: d r / d X[:, k] = sum_t alpha_k diag B_t.
         """
-        d = self._derivs(X)
+        d = self._derivs(X, self.main)
         su, sv = d["u"], d["v"]
         zero = np.zeros(self.m)
         one = np.ones(self.m)
+        rule = self.main
         for name in self.active:
             if name == "untangle":
-                s = np.sqrt(self.untangle) * self.sqw
+                rule = self.unt
+                d = self._derivs(X, rule)
+                su, sv = d["u"], d["v"]
+                s = np.sqrt(self.untangle) * rule["sqw"]
             else:
                 s = np.sqrt(self.weights[name]) * self.sqw
             if name in ("l", "u"):
@@ -230,10 +280,10 @@ class Residuals:
                     for k in range(2):
                         r = s * f * d[b][:, k]
                         alpha = (s * f * one, zero) if k == 0 else (zero, s * f * one)
-                        yield name, r, {b: alpha}
+                        yield name, r, {b: alpha}, rule
             elif name == "o":
                 g = _dot(su, sv)
-                yield name, s * g, {"u": (s * sv[:, 0], s * sv[:, 1]), "v": (s * su[:, 0], s * su[:, 1])}
+                yield name, s * g, {"u": (s * sv[:, 0], s * sv[:, 1]), "v": (s * su[:, 0], s * su[:, 1])}, rule
             elif name == "s":
                 g = _dot(su, sv)
                 a = _dot(su, su) + self.guard
@@ -241,7 +291,7 @@ class Residuals:
                 ab = a * b
                 r = s * g * g / ab
                 if not want_jac:
-                    yield name, r, {}
+                    yield name, r, {}, rule
                     continue
                 cg = s * 2 * g / ab
                 ca = -s * g * g / (a * ab)
@@ -249,7 +299,7 @@ class Residuals:
                 yield name, r, {
                     "u": (cg * sv[:, 0] + 2 * ca * su[:, 0], cg * sv[:, 1] + 2 * ca * su[:, 1]),
                     "v": (cg * su[:, 0] + 2 * cb * sv[:, 0], cg * su[:, 1] + 2 * cb * sv[:, 1]),
-                }
+                }, rule
             elif name == "e":
                 for t, tt in (("u", "uu"), ("v", "vv")):
                     st, stt = d[t], d[tt]
@@ -257,53 +307,45 @@ class Residuals:
                     h = _dot(st, stt)
                     r = s * h / a
                     coef_t = (s * (stt[:, 0] / a - 2 * h * st[:, 0] / a**2), s * (stt[:, 1] / a - 2 * h * st[:, 1] / a**2))
-                    yield name, r, {t: coef_t, tt: (s * st[:, 0] / a, s * st[:, 1] / a)}
+                    yield name, r, {t: coef_t, tt: (s * st[:, 0] / a, s * st[:, 1] / a)}, rule
             else:  # untangle
                 det = (su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]) / self.mean_det
                 act = det < self.delta
                 r = np.where(act, s * (self.delta - det), 0.0)
                 c = np.where(act, -s / self.mean_det, 0.0)
                 # d det / d X_x = sv_y B_u - su_y B_v ; d det / d X_y = su_x B_v - sv_x B_u
-                yield name, r, {"u": (c * sv[:, 1], -c * sv[:, 0]), "v": (-c * su[:, 1], c * su[:, 0])}
+                yield name, r, {"u": (c * sv[:, 1], -c * sv[:, 0]), "v": (-c * su[:, 1], c * su[:, 0])}, rule
 
     def values(self, X: np.ndarray) -> np.ndarray:
         """Residual vector r(X) (X: (n, 2) free coefficients), sum r^2 = weighted functional."""
-        return np.concatenate([r for _, r, _ in self._groups(X, want_jac=False)])
+        return np.concatenate([r for _, r, _, _ in self._groups(X, want_jac=False)])
 
     def terms(self, X: np.ndarray) -> dict[str, float]:
         """Unweighted value of every active functional (Q_k, and the untangling term) at X."""
         out: dict[str, float] = {}
-        for name, r, _ in self._groups(X, want_jac=False):
+        for name, r, _, _ in self._groups(X, want_jac=False):
             wgt = self.untangle if name == "untangle" else self.weights[name]
             out[name] = out.get(name, 0.0) + float(r @ r) / wgt
         return out
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
-        """Residuals and their Jacobian d r / d [X[:, 0]; X[:, 1]] (CSR, len(r) x 2n)."""
-        rs, blocks = [], []
-        nnz_row = np.diff(self.indptr)
-        for _, r, coef in self._groups(X, want_jac=True):
+        """Residuals and their explicit Jacobian d r / d [X[:, 0]; X[:, 1]] (CSR, len(r) x 2n; for checks)."""
+        rs, rows, cols, vals = [], [], [], []
+        offset = 0
+        ok = self.local >= 0
+        for _, r, coef, rule in self._groups(X, want_jac=True):
+            npc = rule["npc"]
             rs.append(r)
-            parts = []
+            row = offset + np.arange(rule["m"]).reshape(self.ncell, npc, 1)
             for k in range(2):
-                dat = np.zeros(self.rows.size)
+                blk = np.zeros((self.ncell, npc, self.nmax))
                 for b, alpha in coef.items():
-                    dat += alpha[k][self.rows] * self.data[b]
-                parts.append(dat)
-            blocks.append(parts)
-        nrows = [r.size for r in rs]
-        # interleave the x and y parts row by row: row i holds its x entries, then its y entries
-        indptr = np.concatenate([[0], np.cumsum(np.tile(2 * nnz_row, len(rs)))])
-        row_start = self.indptr[:-1]
-        pos = np.arange(self.rows.size) - row_start[self.rows] + 2 * row_start[self.rows]
-        k = self.rows.size
-        data = np.empty(2 * k * len(rs))
-        idx = np.empty(2 * k * len(rs), dtype=np.int64)
-        for g, (dx, dy) in enumerate(blocks):
-            off = 2 * k * g
-            data[off + pos] = dx
-            data[off + pos + nnz_row[self.rows]] = dy
-            idx[off + pos] = self.cols
-            idx[off + pos + nnz_row[self.rows]] = self.cols + self.n
-        jac = sp.csr_matrix((data, idx, indptr), shape=(sum(nrows), 2 * self.n))
+                    blk += alpha[k].reshape(self.ncell, npc, 1) * rule["dense"][b]
+                sel = np.broadcast_to(ok[:, None, :], blk.shape)
+                rows.append(np.broadcast_to(row, blk.shape)[sel])
+                cols.append(np.broadcast_to(self.local[:, None, :] + k * self.n, blk.shape)[sel])
+                vals.append(blk[sel])
+            offset += r.size
+        jac = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                            shape=(offset, 2 * self.n))
         return np.concatenate(rs), jac

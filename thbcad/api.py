@@ -198,8 +198,10 @@ _CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
 def _cad_boundary(obj, corners, face):
     """(Boundary, PlaneFrame) for a CAD face (``.wrapped`` / TopoDS) or a STEP/BREP path with ``face``; None for
     other input. Goes through ``thbcad.cad.face_boundary(...).to_boundary()``."""
+    from .cad.faces import is_cad_object
+
     is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
-    if not is_path and not (hasattr(obj, "wrapped") or type(obj).__module__.startswith("OCP")):
+    if not is_path and not is_cad_object(obj):
         if face is not None:
             raise ParameterizationError("face= selects a face of a STEP/BREP file or CAD model; the input is neither")
         return None

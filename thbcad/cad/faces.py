@@ -113,6 +113,13 @@ def surface_type_name(face: Any) -> str:
 # ----------------------------------------------------------------------------------------------------------
 
 
+def is_cad_object(obj: Any) -> bool:
+    """True for the objects :func:`faces_of` takes: OCP shapes, build123d and CadQuery objects (a CadQuery
+    ``Workplane`` included), anything with a ``.wrapped`` shape. Imports nothing."""
+    module = type(obj).__module__ or ""
+    return hasattr(obj, "wrapped") or module.split(".")[0] in ("OCP", "cadquery", "build123d")
+
+
 def faces_of(obj: Any) -> list:
     """All ``TopoDS_Face`` objects of ``obj`` (deduplicated, in explorer order).
 

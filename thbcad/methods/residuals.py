@@ -214,33 +214,30 @@ class Residuals:
 
     def normal_equations(self, X: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray]:
         """(r, J^T J, J^T r) at X, assembled from dense per-cell blocks (cost linear in the number of cells)."""
-        rs, blocks = [], []
+        rs, jx, jy, rr = [], [], [], []
         for _, r, coef, rule in self._groups(X, want_jac=True):
             rs.append(r)
             npc = rule["npc"]
-            jg = np.zeros((self.ncell, npc, 2, self.nmax))
-            for b, alpha in coef.items():
-                base = rule["dense"][b]
-                for k in range(2):
-                    jg[:, :, k, :] += alpha[k].reshape(self.ncell, npc, 1) * base
-            blocks.append((jg, r.reshape(self.ncell, npc)))
-        nm = self.nmax
-        hc = np.zeros((self.ncell, 2 * nm, 2 * nm))
-        gc = np.zeros((self.ncell, 2 * nm))
-        for jg, rd in blocks:
-            jd = jg.reshape(self.ncell, jg.shape[1], 2 * nm)
-            hc += np.matmul(jd.transpose(0, 2, 1), jd)
-            gc += np.einsum("cri,cr->ci", jd, rd)
+            for k, out in ((0, jx), (1, jy)):
+                blk = np.zeros((self.ncell, npc, self.nmax))
+                for b, alpha in coef.items():
+                    blk += alpha[k].reshape(self.ncell, npc, 1) * rule["dense"][b]
+                out.append(blk)
+            rr.append(r.reshape(self.ncell, npc))
+        jx, jy, rd = (np.concatenate(a, axis=1) for a in (jx, jy, rr))  # (cells, rows, nmax), (cells, rows)
+        hxx = np.einsum("cri,crj->cij", jx, jx, optimize=True)
+        hxy = np.einsum("cri,crj->cij", jx, jy, optimize=True)
+        hyy = np.einsum("cri,crj->cij", jy, jy, optimize=True)
+        gx = np.einsum("cri,cr->ci", jx, rd)
+        gy = np.einsum("cri,cr->ci", jy, rd)
         n2 = 2 * self.n
         snnz = self._s.nnz
         data = np.empty(4 * snnz)
-        for k, (a0, b0) in enumerate(((0, 0), (0, 1), (1, 0), (1, 1))):
-            blk = hc[:, a0 * nm:(a0 + 1) * nm, b0 * nm:(b0 + 1) * nm][self._valid]
-            data[self._bigpos[k]] = np.bincount(self._spos, weights=blk, minlength=snnz)
+        for k, blk in enumerate((hxx, hxy, hxy.transpose(0, 2, 1), hyy)):
+            data[self._bigpos[k]] = np.bincount(self._spos, weights=blk[self._valid], minlength=snnz)
         h = sp.csr_matrix((data, self._big_indices, self._big_indptr), shape=(n2, n2))
         ok = self.local >= 0
-        g = np.bincount(self.local[ok], weights=gc[:, :nm][ok], minlength=self.n)
-        g = np.concatenate([g, np.bincount(self.local[ok], weights=gc[:, nm:][ok], minlength=self.n)])
+        g = np.concatenate([np.bincount(self.local[ok], weights=gk[ok], minlength=self.n) for gk in (gx, gy)])
         return np.concatenate(rs), h, g
 
     # -------------------------------------------------------------------------------------------------

@@ -102,6 +102,7 @@ def plot(rows: list[dict], methods: list[str], path: Path) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5))
     exps: dict = {}
@@ -124,6 +125,7 @@ def plot(rows: list[dict], methods: list[str], path: Path) -> dict:
         ax.set_xlabel("boundary samples n (wiggly rectangle, 3 waves)" if kind == "samples"
                       else "DOFs reached (wiggly rectangle, 2..W waves, 300 samples per wave)")
         ax.set_ylabel(ylabel)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # minor labels overlap on short ranges
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("thbcad scaling (tol 1e-5; fitted exponents: least squares of log y on log x)")
@@ -157,7 +159,13 @@ def main() -> None:
     ap.add_argument("--tol", type=float, default=1e-5)
     ap.add_argument("--cap", type=float, default=120.0, help="a method slower than this is not run larger")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--replot", action="store_true", help="redraw scaling.png from scaling.json, no runs")
     a = ap.parse_args()
+    if a.replot:
+        old = json.loads((a.out / "scaling.json").read_text())
+        exps = plot(old["rows"], ["linear", "indirect", "nonlinear"], a.out / "scaling.png")
+        print(table(old["rows"]))
+        return
     k = int(np.floor(2 * np.log10(a.max_samples) + 1e-9))
     n_sizes = sorted({int(round(10 ** (e / 2))) for e in range(4, k + 1)})  # 100, 316, 1000, ...
     w_sizes = [w for w in (2, 4, 8, 16, 32, 64) if w <= a.max_waves]

@@ -4,9 +4,10 @@ For bicubic THB spaces from a few hundred to 10,000 functions (uniform n x n ele
 with the left half of the cells refined), a smooth warp of the unit square with small random perturbations of
 the inner coefficients is optimised with the paper's weights (s = 1, e = 0.001) for a few iterations.  Printed
 per size: the setup (quadrature, basis blocks), one assembly of the residuals and per-cell normal equations,
-one sparse LU solve (SuperLU, MMD ordering) of the damped system, the median time of one iteration per trial step (residuals + per-cell normal
-equations + sparse LU solve of the damped system + the trial evaluation), the regularity check (dense sampling
-and Bernstein certificate) and time / DOF.  Then the paper's puzzle piece end to end.  Usage:
+one sparse LU solve (SuperLU, MMD ordering) of the damped system, the median time of one iteration per trial
+step (residuals + per-cell normal equations + sparse LU solve of the damped system + the trial evaluation), the
+regularity check (dense sampling and Bernstein certificate) and time / DOF; then the exponent k of a log-log fit
+t ~ DOFs^k per column.  Then the paper's puzzle piece end to end.  Usage:
     python benchmarks/bench_nonlinear.py [--iters 3] [--sizes 324 1024 2500 5041 10000]
 """
 
@@ -54,6 +55,7 @@ def main() -> None:
     args = ap.parse_args()
     print(f"{'space':>8} {'DOFs':>6} {'cells':>6} {'setup s':>8} {'assemble s':>10} {'LU solve s':>10} "
           f"{'iter s':>8} {'check s':>8} {'assemble us/DOF':>15}")
+    table: dict[str, list[tuple[int, float, float, float, float]]] = {}
     for target in args.sizes:
         for kind, space in spaces(target):
             s = warped(space)
@@ -73,8 +75,16 @@ def main() -> None:
             _certified(run.spline)
             check = time.perf_counter() - t
             n = space.num_functions
+            table.setdefault(kind, []).append((n, setup, assemble, solve, per))
             print(f"{kind:>8} {n:>6} {space.num_leaf_cells:>6} {setup:>8.3f} {assemble:>10.3f} {solve:>10.3f} "
                   f"{per:>8.3f} {check:>8.3f} {1e6 * assemble / n:>15.1f}", flush=True)
+    for kind, rows in table.items():
+        if len(rows) < 2:
+            continue
+        a = np.array(rows)
+        fit = {name: np.polyfit(np.log(a[:, 0]), np.log(a[:, k]), 1)[0]
+               for k, name in ((1, "setup"), (2, "assemble"), (3, "solve"), (4, "iteration"))}
+        print(f"{kind}: fitted exponent t ~ DOFs^k: " + ", ".join(f"{k} {v:.2f}" for k, v in fit.items()))
     path = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "gismo" / "paper-era" / "thbPuzzlePieceSingular.xml"
     if path.exists():
         from thbcad.io.gismo import read_gismo

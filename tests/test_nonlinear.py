@@ -194,3 +194,44 @@ def test_invalid_settings():
         optimize(THBSpline.fit_identity(THBSpace((1, 1), (3, 3))), weights={"e": 1.0})
     with pytest.raises(ParameterizationError, match="damping"):
         optimize(s, damping="wolfe")
+
+
+def _linear_result(name: str) -> THBSpline:
+    import thbcad
+
+    return thbcad.parameterize(gismo_file(f"paper-era/{name}.xml"), method="linear", degree=3).spline
+
+
+def test_linear_result_planar_domain_puzzle1_certified_with_untangling():
+    """Measured: 10.2% folded area -> certified regular after 13 iterations (untangle 100, delta 0.3)."""
+    s = _linear_result("planarDomainPuzzle1")
+    before = quality.assess(s)
+    assert 0.09 < before.negative_jacobian_area_fraction < 0.11
+    run = optimize(s, weights=dict(s=1, e=0.001), untangle=100.0, untangle_threshold=0.3, max_iter=90)
+    assert run.stopped_by == "certified_regular" and run.iterations <= 20
+    after = quality.assess(run.spline)
+    assert after.certified_regular and after.min_scaled_jacobian > 0
+    bnd = s.space.boundary_functions()
+    assert np.array_equal(run.spline.coefficients[bnd], s.coefficients[bnd])
+    print(f"\nplanarDomainPuzzle1: certified after {run.iterations} iterations, msj {after.min_scaled_jacobian:.4f}")
+
+
+def test_linear_result_jigsaw01_certified_with_untangling():
+    """Measured: 15.7% folded area -> certified regular after 41 iterations (untangle 100, delta 0.1)."""
+    s = _linear_result("jigsaw01")
+    assert 0.15 < quality.assess(s).negative_jacobian_area_fraction < 0.165
+    run = optimize(s, weights=dict(s=1, e=0.001), untangle=100.0, max_iter=90)
+    assert run.stopped_by == "certified_regular" and run.iterations <= 60
+    assert quality.assess(run.spline).certified_regular
+    print(f"\njigsaw01: certified after {run.iterations} iterations")
+
+
+def test_linear_result_austria_folded_area_drops():
+    """Paper: 4% -> 2% (s = 1, e = 0.001, 25 iterations).  Measured with untangle 100: 4.7% -> 0.0002%."""
+    s = _linear_result("AustriaSmooth")
+    before = quality.assess(s).negative_jacobian_area_fraction
+    assert 0.04 < before < 0.05
+    run = optimize(s, weights=dict(s=1, e=0.001), untangle=100.0, max_iter=25)
+    after = quality.assess(run.spline).negative_jacobian_area_fraction
+    assert after < 1e-4 < before
+    print(f"\nAustria: folded area {before:.4f} -> {after:.2e} after {run.iterations} iterations")

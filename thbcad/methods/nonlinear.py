@@ -111,6 +111,7 @@ def optimize(
     mu0: float = 1e-3,
     eps: float = 1e-6,
     damping: str = "lm",
+    untangle_order: tuple[int, int] | None = None,
 ) -> NonlinearResult:
     """Gauss-Newton / Levenberg-Marquardt on eq. (3) of the paper over the inner coefficients of ``spline``.
 
@@ -120,6 +121,7 @@ def optimize(
         max_iter: iteration limit (the paper used 90).
         untangle: weight of the untangling term max(0, delta - det J / mean det J)^2 (None: off).
         untangle_threshold: delta.
+        untangle_order: Gauss nodes per direction and cell of the untangling term (default (p + 1, q + 1)).
         stop_when_regular: stop as soon as the map is certified regular (checked before the first iteration
             too); False runs until ``max_iter`` or convergence.
         order: Gauss nodes per direction and leaf cell (default (p, q) as in G+Smo's gsQualityMeasure; on the
@@ -148,7 +150,7 @@ def optimize(
     free = np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
     if free.size == 0:
         raise ParameterizationError("the space has no inner coefficients to move; refine it first")
-    res = Residuals(space, cn, free, weights, untangle, untangle_threshold, order, eps)
+    res = Residuals(space, cn, free, weights, untangle, untangle_threshold, order, eps, untangle_order)
 
     def to_spline(x: np.ndarray) -> THBSpline:
         out = c.copy()
@@ -220,15 +222,20 @@ def optimize(
     )
 
 
-#: The ``auto`` schedule, tried in order, each run starting from the input map:
+#: The ``auto`` schedule, tried in order, each run starting from the input map (measured from the linear
+#: method's bicubic results, 90 iterations at most):
 #: 1. the paper's weights (s = 1, e = 0.001);
-#: 2. the same plus the untangling term (weight 1, delta = 0.1);
-#: 3. orthogonality and parametric length with untangling (o = 1, l = 0.1, untangle 10);
+#: 2. the same plus a strong untangling term (weight 100, delta = 0.3): planarDomainPuzzle1 certified regular
+#:    after 13 iterations (negative-det-J area 10.2% before);
+#: 3. the same with delta = 0.1: jigsaw01 certified after 41 iterations (15.7% before), AustriaSmooth 4.7% ->
+#:    0.0002% in 25 iterations;
 #: 4. thin-plate uniformity with a strong untangling term (u = 0.01, untangle 100).
+#: Also tried: untangling weight 1 or 10 (Austria 3.1% / 0.3% after 90 iterations, puzzle1 stalls at 0.07%),
+#: weight 1000 (puzzle1 stalls at 0.0006%).
 AUTO_SCHEDULE: tuple[dict[str, Any], ...] = (
     {"weights": {"s": 1.0, "e": 0.001}, "untangle": None},
-    {"weights": {"s": 1.0, "e": 0.001}, "untangle": 1.0},
-    {"weights": {"o": 1.0, "l": 0.1}, "untangle": 10.0},
+    {"weights": {"s": 1.0, "e": 0.001}, "untangle": 100.0, "untangle_threshold": 0.3},
+    {"weights": {"s": 1.0, "e": 0.001}, "untangle": 100.0, "untangle_threshold": 0.1},
     {"weights": {"u": 0.01}, "untangle": 100.0},
 )
 
@@ -252,7 +259,7 @@ def optimize_auto(
     stop_at_first: bool = False,
     **kwargs: Any,
 ) -> AutoResult:
-    """Try each entry of ``schedule`` (dicts with ``weights`` and ``untangle``) and keep the best regular map.
+    """Try each entry of ``schedule`` (dicts with ``weights``, ``untangle``, ``untangle_threshold``) and keep the best regular map.
 
     "Best" is the certified-regular result with the largest minimum scaled Jacobian
     (:func:`thbcad.quality.assess`); if none is certified, the one with the smallest fraction of parameter
@@ -264,11 +271,13 @@ def optimize_auto(
     best_key: tuple[float, float] | None = None
     tried: list[dict[str, Any]] = []
     for entry in schedule:
-        run = optimize(spline, weights=entry["weights"], untangle=entry.get("untangle"), max_iter=max_iter, **kwargs)
+        run = optimize(spline, weights=entry["weights"], untangle=entry.get("untangle"), max_iter=max_iter,
+                       untangle_threshold=entry.get("untangle_threshold", 0.1), **kwargs)
         rep = quality.assess(run.spline)
         info = {
             "weights": dict(entry["weights"]),
             "untangle": entry.get("untangle"),
+            "untangle_threshold": entry.get("untangle_threshold", 0.1),
             "iterations": run.iterations,
             "stopped_by": run.stopped_by,
             "certified_regular": rep.certified_regular,

@@ -312,7 +312,7 @@ def _nonlinear_from(loop, lam, exact, timings, settings):
     t0 = time.perf_counter()
     weights = opts.get("weights")
     if isinstance(weights, str) and weights.lower() == "auto":
-        auto = optimize_auto(loop.spline, max_iter=opts["max_iter"])
+        auto = optimize_auto(loop.spline, max_iter=opts["max_iter"], stop_at_first=True)
         res, tried = auto.best, auto.tried
     else:
         res = optimize(loop.spline, weights=weights, max_iter=opts["max_iter"], untangle=opts.get("untangle"))

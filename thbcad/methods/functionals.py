@@ -81,6 +81,11 @@ def _cell_blocks(values: sp.csr_matrix, per_cell: int):
         yield members, dense, ids
 
 
+#: Entries of the dense cell matrices assembled at once (bounds the memory of deep hierarchies, where a cell
+#: carries functions of many levels).
+ASSEMBLY_CHUNK = 1 << 20
+
+
 def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int]) -> sp.csr_matrix:
     """sum over leaf cells and terms (du, dv, factor) of factor * int d^(du,dv) tau_i d^(du,dv) tau_j.
 
@@ -101,24 +106,27 @@ def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int]
     values = space.evaluate(uv)
     n = space.num_functions
     wc = w.reshape(-1, per)
-    rows, cols, data = [], [], []
-    for cells, dense, ids in _cell_blocks(values, per):
-        m, k = ids.shape
-        grid = dense.reshape(m, nu, nv, k)
-        local = np.zeros((m, k, k))
-        for a, b, factor in terms:
-            f = grid
-            for _ in range(a):
-                f = np.einsum("ia,cabk->cibk", du_ref, f)
-            for _ in range(b):
-                f = np.einsum("jb,cabk->cajk", dv_ref, f)
-            f = f.reshape(m, per, k)
-            scale = factor / (hu[cells] ** (2 * a) * hv[cells] ** (2 * b))
-            local += np.einsum("cpi,cp,cpj->cij", f, wc[cells] * scale[:, None], f, optimize=True)
-        rows.append(np.repeat(ids, k, axis=1).ravel())
-        cols.append(np.tile(ids, (1, k)).ravel())
-        data.append(local.ravel())
-    mat = sp.csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    mat = sp.csr_matrix((n, n))
+    for group_cells, group_dense, group_ids in _cell_blocks(values, per):
+        k = group_ids.shape[1]
+        step = max(1, ASSEMBLY_CHUNK // (k * k))  # bound the dense cell matrices held at once
+        for c0 in range(0, group_ids.shape[0], step):
+            cells, ids = group_cells[c0:c0 + step], group_ids[c0:c0 + step]
+            m = ids.shape[0]
+            grid = group_dense[c0:c0 + step].reshape(m, nu, nv, k)
+            local = np.zeros((m, k, k))
+            for a, b, factor in terms:
+                f = grid
+                for _ in range(a):
+                    f = np.einsum("ia,cabk->cibk", du_ref, f)
+                for _ in range(b):
+                    f = np.einsum("jb,cabk->cajk", dv_ref, f)
+                f = f.reshape(m, per, k)
+                scale = factor / (hu[cells] ** (2 * a) * hv[cells] ** (2 * b))
+                local += np.einsum("cpi,cp,cpj->cij", f, wc[cells] * scale[:, None], f, optimize=True)
+            rows = np.repeat(ids, k, axis=1).ravel()
+            cols = np.tile(ids, (1, k)).ravel()
+            mat = mat + sp.csr_matrix((local.ravel(), (rows, cols)), shape=(n, n))
     mat = ((mat + mat.T) * 0.5).tocsr()  # exact symmetry against round-off
     mat.eliminate_zeros()
     return mat

@@ -319,6 +319,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ThbcadError as exc:
         print(f"thbcad: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
+        sys.stderr.close()
+        return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ class _Extraction:
 
 _IDENTITY = object()  # marks a single-level space, whose extraction is the identity
 SUBDIVIDE_CHUNK = 1 << 20  # entries per chunk when carrying representations to the next level
+ROW_TABLE_LIMIT = 1 << 22  # tensor spaces up to this size get a dense key -> row table (32 MB at most)
 EXTRACTION_GROUP = 128  # THB functions per group when building the extraction (bounds peak memory)
 
 
@@ -485,7 +486,7 @@ class THBSpace:
             keys = (b0[:, None, None] + np.arange(q + 1)[None, None, :]) * nfu + (
                 a0[:, None, None] + np.arange(p + 1)[None, :, None]
             )
-            rows[sel] = ext.offsets[level] + np.searchsorted(ext.rows[level], keys.reshape(-1, nloc))
+            rows[sel] = self._extraction_rows(level, keys.reshape(-1, nloc))
             for k, (du, dv) in enumerate(orders):
                 vals[k][sel] = du_vals[du][:, :, None] * dv_vals[dv][:, None, :]
         vals = [v.reshape(n, nloc) for v in vals]
@@ -498,6 +499,24 @@ class THBSpace:
             sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, extraction.shape[0])) @ extraction
             for v in vals
         ]
+
+    def _extraction_rows(self, level: int, keys: np.ndarray) -> np.ndarray:
+        """Rows of the stacked extraction of level-l tensor B-splines given by their keys: a dense table when
+        the level's tensor space is small enough (a gather), a binary search otherwise."""
+        ext = self._extraction
+        nfu, nfv = self.tensor_shape(level)
+        if nfu * nfv > ROW_TABLE_LIMIT:
+            return ext.offsets[level] + np.searchsorted(ext.rows[level], keys)
+        table = self._row_tables.get(level)
+        if table is None:
+            table = np.full(nfu * nfv, -1, dtype=np.int64)
+            table[ext.rows[level]] = ext.offsets[level] + np.arange(ext.rows[level].size)
+            self._row_tables[level] = table
+        return table[keys]
+
+    @cached_property
+    def _row_tables(self) -> dict:
+        return {}
 
     def evaluate(self, uv: np.ndarray, du: int = 0, dv: int = 0) -> sp.csr_matrix:
         """Values (du = dv = 0) or partial derivatives of all THB functions: CSR, points x functions."""

@@ -57,9 +57,11 @@ __all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhoo
 INTERIOR_FACTOR = 10.0
 #: Default weight of Q_u relative to the mean squared fit residual (normalised coordinates).
 DEFAULT_LAMBDA = 1e-12
-#: Interior samples closer than this to the boundary (normalised units) are not used (h is not defined on
-#: the fitted BEM boundary, which differs from the input's at about this level).
-BOUNDARY_CLEARANCE = 1e-6
+#: Interior samples closer than this to the boundary (normalised units: the diagonal is 1) are not used: there
+#: the BEM's h is least accurate (its error times the map's Jacobian grows without bound towards corners), and
+#: the boundary pairs fix the map anyway. 1e-6 let the interior fit of puzzle4 degrade and stall at 2e-4;
+#: 1e-3 left Austria's map folded; 1e-4 solves both, jigsaw01 too (measured).
+BOUNDARY_CLEARANCE = 1e-4
 
 
 def _side_uv(side: int, t: np.ndarray) -> np.ndarray:

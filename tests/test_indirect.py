@@ -110,3 +110,12 @@ def test_jigsaw_boundary_piece_certified_at_the_tolerance():
     assert r.quality.boundary_error <= 1e-5 and r.quality.min_scaled_jacobian > 0
     print(f"jigsaw01 indirect: {r.iterations} iterations, {r.spline.space.num_functions} DOFs, "
           f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")
+
+
+@pytest.mark.parametrize("name", ["barrier-era/male_bdry.xml", "barrier-era/puzzle4_bdry.xml"])
+def test_barrier_era_boundaries_certified(name):
+    """Boundaries G+Smo's barrier method was made for: certified regular within 1e-5 (table in BENCHMARKS.md)."""
+    r = indirect(Boundary.from_file(gismo_file(name)), degree=3, tol=1e-5)
+    assert r.ok and r.certified and r.quality.boundary_error <= 1e-5
+    print(f"{name}: {r.iterations} iterations, {r.spline.space.num_functions} DOFs, "
+          f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")

@@ -30,14 +30,6 @@ AS1 = GMSH_DOC / "api" / "as1-tu-203.stp"
 COMPONENT8 = GMSH_DOC / "boolean" / "component8.step"
 
 
-def _have_boundary() -> bool:
-    try:
-        from thbcad import Boundary  # noqa: F401
-    except Exception:
-        return False
-    return True
-
-
 # ---------------------------------------------------------------------------------------------- test faces
 def plate_with_spline_side() -> "bd.Face":
     edges = [bd.Edge.make_line((0, 0), (4, 0)), bd.Edge.make_line((4, 0), (4, 2)),
@@ -317,7 +309,6 @@ def test_convex_polygons(angles, radius, tilt):
     assert_same_point_set(corner_points_3d(fb), v3, 1e-9)
 
 
-@pytest.mark.skipif(not _have_boundary(), reason="thbcad.boundary not available yet")
 def test_to_boundary():
     for make in (plate_with_spline_side, rounded_rectangle, l_shape):
         fb = face_boundary(make())
@@ -356,13 +347,11 @@ def test_gmsh_component8_bspline_planes():
 
 
 def check_boundaries(good: list[FaceBoundary]) -> None:
-    use_boundary = _have_boundary()
     for fb in good:
         assert len(fb.corners) == 4 and fb.corners[0] == 0
         assert abs(fb.sampled_area - fb.face_area) <= area_bound(fb), fb.index
         assert np.abs(fb.frame.offset(fb.points_3d)).max() < 1e-6 * fb.size
-        if use_boundary:
-            fb.to_boundary()
+        fb.to_boundary()
 
 
 # ------------------------------------------------------------------------------------------------- CadQuery

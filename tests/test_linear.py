@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from thbcad import Boundary, ParameterizationError, THBSpace, THBSpline, domains, parameterize, read_gismo
+from thbcad import Boundary, ParameterizationError, THBSpace, domains, parameterize, read_gismo
 from thbcad.methods.adaptive import mark_boundary_cells, tensor_product_dofs
 from thbcad.methods.functionals import functional_matrix, functional_matrix_reference
 from thbcad.methods.linear import boundary_weights, curve_base_knots

@@ -21,7 +21,7 @@ matplotlib is imported inside the functions, never at ``import thbcad``.
 from __future__ import annotations
 
 import os
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 

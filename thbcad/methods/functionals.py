@@ -32,7 +32,6 @@ FUNCTIONALS = {"length": "length", "q_l": "length", "uniformity": "uniformity", 
 
 def _lagrange_derivative(x: np.ndarray) -> np.ndarray:
     """D with (D f)(x_i) = f'(x_i) for every polynomial f of degree < len(x) sampled at the nodes x."""
-    n = x.size
     diff = x[:, None] - x[None, :]
     np.fill_diagonal(diff, 1.0)
     c = np.prod(diff, axis=1)  # barycentric: c_i = prod_{j != i} (x_i - x_j)

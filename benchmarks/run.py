@@ -35,7 +35,7 @@ SCRIPTS = {
     "bench_bem.py": (["--reps", "1", "--sizes", "250", "500", "1000"], 90),
     "bench_indirect.py": ([], 90),
     # the fixture table of BENCHMARKS.md at a coarse tolerance (full: bench_indirect_fixtures.py, about 4 min)
-    "bench_indirect_fixtures.py": (["1e-3", "6"], 150),
+    "bench_indirect_fixtures.py": (["1e-2", "4"], 120),
     # full size (about 20-30 min here): python benchmarks/bench_scaling.py
     "bench_scaling.py": (["--max-samples", "3162", "--max-waves", "4", "--nonlinear-max-samples", "316",
                           "--nonlinear-max-waves", "2", "--cap", "20", "--out", "benchmarks/results/reduced"], 150),

@@ -44,13 +44,7 @@ def median_time(fn, repeat=5):
 
 
 def refine_boundary(space, sides=(0, 1, 2, 3)):
-    cells = space.leaf_cells()
-    top = cells[:, 0].max()
-    fine = cells[cells[:, 0] == top]
-    nu, nv = space.level_shape(int(top))
-    tests = [fine[:, 2] == 0, fine[:, 1] == nu - 1, fine[:, 2] == nv - 1, fine[:, 1] == 0]
-    on = np.any([tests[s] for s in sides], axis=0)
-    return space.refine(fine[on])
+    return space.refine(space.finest_boundary_cells(sides))
 
 
 def tensor_reference(uv, n_elements=32, p=3):

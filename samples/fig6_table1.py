@@ -26,12 +26,7 @@ from thbcad.quality import assess
 
 def boundary_ring(space: THBSpace) -> np.ndarray:
     """The finest-level leaf cells touching the boundary of [0, 1]^2."""
-    cells = space.leaf_cells()
-    top = int(cells[:, 0].max())
-    fine = cells[cells[:, 0] == top]
-    nu, nv = space.level_shape(top)
-    on = (fine[:, 1] == 0) | (fine[:, 2] == 0) | (fine[:, 1] == nu - 1) | (fine[:, 2] == nv - 1)
-    return fine[on]
+    return space.finest_boundary_cells()
 
 
 def main(outdir: str | os.PathLike = "out/fig6_table1", levels: int = 4, lam: float = 1e-10) -> list[dict]:

@@ -19,12 +19,7 @@ from fixtures_path import gismo_file
 
 def refine_boundary(space: THBSpace) -> THBSpace:
     """Refine every finest-level cell touching the boundary of [0, 1]^2 (the paper's Table 1 experiment)."""
-    cells = space.leaf_cells()
-    top = cells[:, 0].max()
-    fine = cells[cells[:, 0] == top]
-    nu, nv = space.level_shape(int(top))
-    on = (fine[:, 1] == 0) | (fine[:, 2] == 0) | (fine[:, 1] == nu - 1) | (fine[:, 2] == nv - 1)
-    return space.refine(fine[on])
+    return space.refine(space.finest_boundary_cells())
 
 
 def test_table1_dimensions():

@@ -39,12 +39,7 @@ def _builtin_sample():
 
     space = THBSpace(degree=(3, 3), elements=(4, 4))
     for _ in range(3):
-        cells = space.leaf_cells()
-        top = cells[:, 0].max()
-        fine = cells[cells[:, 0] == top]
-        nu, nv = space.level_shape(int(top))
-        on = (fine[:, 1] == 0) | (fine[:, 2] == 0) | (fine[:, 1] == nu - 1) | (fine[:, 2] == nv - 1)
-        space = space.refine(fine[on])
+        space = space.refine(space.finest_boundary_cells())
     return space
 
 

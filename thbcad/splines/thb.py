@@ -389,6 +389,16 @@ class THBSpace:
         merged = {lev: np.concatenate(v) for lev, v in additions.items()}
         return THBSpace(_hierarchy=h.with_cells(merged))
 
+    def finest_boundary_cells(self, sides: Sequence[int] = (0, 1, 2, 3)) -> np.ndarray:
+        """(n, 3) leaf cells of the finest level that touch the given sides of [0, 1]^2 (0: v=0, 1: u=1,
+        2: v=1, 3: u=0): what the paper's Table 1 experiment refines at every step."""
+        cells = self.leaf_cells()
+        top = int(cells[:, 0].max())
+        fine = cells[cells[:, 0] == top]
+        nu, nv = self.level_shape(top)
+        tests = [fine[:, 2] == 0, fine[:, 1] == nu - 1, fine[:, 2] == nv - 1, fine[:, 1] == 0]
+        return fine[np.any([tests[s] for s in sides], axis=0)]
+
     def refine_boxes(self, boxes: Iterable[Sequence[int]]) -> "THBSpace":
         """Insert G+Smo boxes (level, i0, j0, i1, j1): level-l cells i0 <= i < i1, j0 <= j < j1 join Omega^l."""
         h = self.hierarchy

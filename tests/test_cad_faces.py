@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 bd = pytest.importorskip("build123d", reason="build123d (the CAD extra) is not installed")
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from thbcad.cad import (  # noqa: E402
@@ -295,18 +295,31 @@ def test_multi_face_shape_describe_and_boundaries(tmp_path):
 @settings(max_examples=20, deadline=None)
 @given(st.lists(st.floats(0.0, 2 * math.pi), min_size=4, max_size=9, unique=True),
        st.floats(0.3, 3.0), st.floats(0.0, 2 * math.pi))
+@example(angles=[0.0, 2.0, 2.5, 2.25], radius=1.0, tilt=0.0)  # a 14-degree vertex: three sharp corners + a flat
 def test_convex_polygons(angles, radius, tilt):
-    """Random convex polygons in a random plane: exact area, corners on vertices, 4 corners."""
+    """Random convex polygons in a random plane: exact area; the four corners are vertices when at least four
+    vertices turn by more than min_corner_deg (20 degrees), else those vertices plus flat points."""
     ang = np.sort(np.asarray(angles))
     if np.min(np.diff(np.concatenate([ang, [ang[0] + 2 * math.pi]]))) < 0.2:
         return  # near-duplicate vertices: not an interesting CAD face
+    gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * math.pi]]))
+    turning = np.degrees(0.5 * (gaps + np.roll(gaps, 1)))  # exterior angle at vertex i of the inscribed polygon
+    if np.any(np.abs(turning - 20.0) < 0.5):
+        return  # at the eligibility threshold (min_corner_deg = 20): either answer is right
     verts = [(radius * math.cos(a), radius * math.sin(a)) for a in ang]
-    face = bd.Polygon(*verts, align=None).faces()[0].rotate(bd.Axis((0, 0, 0), (1, 0.5, 0.2)), math.degrees(tilt))
+    axis, deg = bd.Axis((0, 0, 0), (1, 0.5, 0.2)), math.degrees(tilt)
+    face = bd.Polygon(*verts, align=None).faces()[0].rotate(axis, deg)
     fb = face_boundary(face)
     assert fb.sampled_area == pytest.approx(face.area, rel=1e-12)
-    assert len(fb.corners) == 4 and fb.corner_source == "sharp"
+    assert len(fb.corners) == 4
     v3 = np.array([tuple(v) for v in face.vertices()])
-    assert_same_point_set(corner_points_3d(fb), v3, 1e-9)
+    eligible = np.array([tuple(bd.Vertex(x, y, 0).rotate(axis, deg)) for (x, y), t in zip(verts, turning) if t > 20])
+    if len(eligible) >= 4:  # the four corners are polygon vertices
+        assert fb.corner_source == "sharp"
+        assert_same_point_set(corner_points_3d(fb), v3, 1e-9)
+    else:  # every vertex that turns enough is a corner, the others are flat midpoints of long stretches
+        assert fb.corner_source == ("sharp+flat" if len(eligible) else "flat")
+        assert_same_point_set(eligible, corner_points_3d(fb), 1e-9)
 
 
 def test_to_boundary():
@@ -315,6 +328,146 @@ def test_to_boundary():
         b = fb.to_boundary()
         assert np.array_equal(np.asarray(b.corners), fb.corners)
         assert np.allclose(b.points, fb.points)
+
+
+# --------------------------------------------------------------------------------- sampling tolerance
+def occ_points(edge, u) -> np.ndarray:
+    """3-D points of an edge at curve parameters u, by BRepAdaptor_Curve (the location of the edge applied)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    adaptor = BRepAdaptor_Curve(edge)
+    out = []
+    for x in np.ravel(u):
+        p = adaptor.Value(float(x))
+        out.append((p.X(), p.Y(), p.Z()))
+    return np.array(out).reshape(np.shape(u) + (3,))
+
+
+def polyline_deviation(fb: FaceBoundary, per_edge: int = 3000) -> float:
+    """Largest distance (relative to the face size) from dense points of the true edges (BRepAdaptor_Curve at
+    uniform parameters, independent of the samples' parameters) to the samples' closed polygon."""
+    import shapely
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    dense = []
+    for edge in fb.edge_shapes:
+        a = BRepAdaptor_Curve(edge)
+        dense.append(occ_points(edge, np.linspace(a.FirstParameter(), a.LastParameter(), per_edge)))
+    xy = fb.frame.to_2d(np.vstack(dense))
+    ring = shapely.LinearRing(fb.points)
+    return float(shapely.distance(ring, shapely.points(xy)).max()) / fb.size
+
+
+def spline_plate() -> "bd.Face":
+    """Three lines and a cubic B-spline side with chord-length interior knots."""
+    edges = [bd.Edge.make_line((0, 0), (4, 0)), bd.Edge.make_line((4, 0), (4, 2)),
+             bd.Edge.make_spline([(4, 2), (3, 2.8), (2, 3), (1, 2.5), (0, 2)]), bd.Edge.make_line((0, 2), (0, 0))]
+    return bd.Face(bd.Wire(edges))
+
+
+@pytest.mark.parametrize("make", [rounded_rectangle, spline_plate])
+def test_sample_tolerance_controls_deviation(make):
+    """A smaller sampling tolerance: more samples, and a polygon closer to the true edges (within tol)."""
+    face = make()
+    tols = (1e-4, 1e-5, 1e-6)
+    fbs = [face_boundary(face, tolerance=t) for t in tols]
+    counts = [len(fb.points) for fb in fbs]
+    devs = [polyline_deviation(fb) for fb in fbs]
+    assert counts[0] < counts[1] < counts[2] and counts[2] >= 3 * counts[0], counts
+    for t, d in zip(tols, devs):
+        assert d <= t, (t, d)
+    assert devs[2] < devs[0] / 20, devs
+    for fb in fbs:  # the samples lie on the edges
+        pts = np.vstack([occ_points(fb.edge_shapes[e], fb.params[fb.edge_index == e]) for e in range(len(fb.edges))])
+        order = np.concatenate([np.flatnonzero(fb.edge_index == e) for e in range(len(fb.edges))])
+        assert np.abs(fb.points_3d[order] - pts).max() < 1e-12 * fb.size
+
+
+@pytest.mark.parametrize("bad", [0, -1e-3, 0.5, 1e-9, float("nan"), float("inf"), "x", None])
+def test_bad_sample_tolerance_refused(bad):
+    with pytest.raises(BoundaryError, match=r"sample tolerance .*from 1e-07 to 0\.1"):
+        face_boundary(rounded_rectangle(), tolerance=bad)
+    with pytest.raises(BoundaryError, match="from 1e-07 to 0.1"):  # before any face is read
+        face_boundaries(bd.Box(1, 1, 1), tolerance=bad)
+
+
+# ------------------------------------------------------------------------------ exact sides (Remark 1)
+def check_exact_sides(fb: FaceBoundary, degree=3, rng=np.random.default_rng(0)) -> float:
+    """Largest distance (relative to the face size) between each exact side curve at random t and the OCC
+    edge at u_start + t (u_end - u_start), evaluated by BRepAdaptor_Curve and mapped into the frame."""
+    worst = 0.0
+    for s in fb.side_curves(degree):
+        assert s.exact, s.reason
+        assert s.curve.domain == (0.0, 1.0) and not s.curve.is_rational
+        t = np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 40)])
+        ref = fb.frame.to_2d(occ_points(fb.edge_shapes[s.edges[0]], s.u_start + t * (s.u_end - s.u_start)))
+        worst = max(worst, float(np.abs(s.curve.evaluate(t)[:, :2] - ref).max()) / fb.size)
+    return worst
+
+
+def bezier_plate(deg: int) -> "bd.Face":
+    top = [(4, 2)] + [(4 - 4 * (i + 1) / deg, 2 + 0.8 * (-1) ** i) for i in range(deg - 1)] + [(0, 2)]
+    edges = [bd.Edge.make_line((0, 0), (4, 0)), bd.Edge.make_line((4, 0), (4, 2)), bd.Edge.make_bezier(*top),
+             bd.Edge.make_line((0, 2), (0, 0))]
+    return bd.Face(bd.Wire(edges))
+
+
+def test_exact_side_curves():
+    tilt = bd.Location((1, -2, 3), (1, 2, 0.5), 37)  # a located face: the edge location must be applied
+    quad = bd.Polygon((0, 0), (3, 0.5), (2.5, 2), (0.2, 1.5), align=None).faces()[0]
+    for face, types in ((quad, ["Line"] * 4), (tilt * quad, ["Line"] * 4),
+                        (spline_plate(), ["Line", "Line", "BSplineCurve", "Line"]),
+                        (tilt * spline_plate(), ["Line", "Line", "BSplineCurve", "Line"]),
+                        (plate_with_spline_side(), ["Line", "Line", "BSplineCurve", "Line"]),
+                        (bezier_plate(3), ["Line", "Line", "BezierCurve", "Line"])):
+        fb = face_boundary(face)
+        assert [s.curve_type for s in fb.side_curves()] == types
+        assert check_exact_sides(fb) < 1e-13
+        b = fb.to_boundary(degree=3)
+        assert b.curves is not None and b.parameterization == "curve"
+        assert np.abs(b.corner_points - fb.points[fb.corners]).max() < 1e-13 * fb.size
+        assert any("exact side curves" in n for n in b.notes)
+    # the spline side keeps its interior knots (chord length, 3 of them) and degree 3 (no elevation needed)
+    side = face_boundary(spline_plate()).side_curves(3)[2]
+    assert side.curve.degree == 3 and side.curve.num_control_points == 7
+    # a triangle: the fourth corner is a flat point inside the longest edge, which gives two exact line pieces
+    fb = face_boundary(bd.Polygon((0, 0), (4, 0), (1, 2), align=None).faces()[0])
+    assert fb.corner_source == "sharp+flat" and check_exact_sides(fb) < 1e-13
+    # degree elevation: lines and the quadratic spline side to degree (4, 5); a degree-5 Bezier side needs p >= 5
+    fb = face_boundary(plate_with_spline_side())
+    assert [s.curve.degree for s in fb.side_curves((4, 5))] == [4, 5, 4, 5]
+    assert check_exact_sides(fb, (4, 5)) < 1e-13
+    fb = face_boundary(bezier_plate(5))
+    assert check_exact_sides(fb, 5) < 1e-13
+    assert "degree-5 Bezier edge, above the space's degree 3" in fb.side_curves(3)[2].reason
+
+
+def test_sampled_side_fallbacks():
+    """Sides that cannot be exact say why, and the boundary falls back to the samples."""
+    arc = bd.Face(bd.Wire([bd.Edge.make_line((0, 0), (4, 0)), bd.Edge.make_line((4, 0), (4, 2)),
+                           bd.Edge.make_three_point_arc((4, 2), (2, 3), (0, 2)), bd.Edge.make_line((0, 2), (0, 0))]))
+    cases = {
+        "rounded": (rounded_rectangle(), [None] * 4, "runs along 3 edges (Circle+Line+Circle)"),
+        "arc": (arc, [True, True, None, True], "is a Circle edge, not a line or polynomial B-spline"),
+        "l_shape": (l_shape(), [True, True, None, True], "runs along 3 edges (Line+Line+Line)"),
+        "bezier5": (bezier_plate(5), [True, True, None, True], "degree-5 Bezier edge"),
+    }
+    for name, (face, pattern, reason) in cases.items():
+        fb = face_boundary(face)
+        sides = fb.side_curves(3)
+        if pattern is not None:
+            assert [True if s.exact else None for s in sides] == pattern, name
+        assert any(reason in s.reason for s in sides), (name, [s.reason for s in sides])
+        b = fb.to_boundary(degree=3)
+        assert b.curves is None and np.array_equal(b.points, fb.points) and np.array_equal(b.corners, fb.corners)
+        note = next(n for n in b.notes if n.startswith("boundary sampled"))
+        assert reason in note
+        if name == "arc":
+            assert "sides 0, 1, 3 could be exact" in note
+    # a closed one-edge B-spline loop: corners inside the edge; a side across the edge's seam is not exact
+    circle_like = bd.Face(bd.Wire([bd.Edge.make_spline([(1, 0), (0, 1), (-1, 0), (0, -1)], periodic=True)]))
+    reasons = [s.reason for s in face_boundary(circle_like).side_curves(3)]
+    assert reasons == ["is a periodic B-spline edge"] * 3 + ["crosses the start of the closed edge 0"], reasons
 
 
 # ------------------------------------------------------------------------------------------- gmsh STEP files

@@ -73,6 +73,12 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
     for i in AS1_DISCS:
         assert recs[i]["corners"] == "fillet" and recs[i]["edge_types"] == ["BSplineCurve", "BSplineCurve"]
         assert recs[i]["certified_regular"]
+        assert not any(recs[i]["exact_sides"]) and "rational B-spline edge" in recs[i]["sides"][0]["reason"]
+    # the four-line faces keep their sides exactly (Remark 1); the others (discs, six-line faces) are sampled
+    exact = [r for r in done if all(r["exact_sides"])]
+    assert len(exact) == 40 and all(r["edge_types"] == ["Line"] * 4 for r in exact)
+    assert all(r["exact_boundary"] and r["boundary_error"] < 1e-12 and r["certified_regular"] for r in exact)
+    assert not any(r["exact_boundary"] for r in done if not all(r["exact_sides"]))
     timings = json.loads((out / "timings.json").read_text())
     assert timings["workers"] == 2 and len(timings["peak_rss_mb_per_worker"]) <= 2
 
@@ -214,3 +220,142 @@ def test_cadquery_face():
     assert r.ok and np.allclose(r.frame.normal, [0, 0, 1])
     with pytest.raises(UnsupportedFaceError, match="1 hole"):
         thbcad.parameterize(cq.Workplane("XY").rect(4, 4).extrude(1).faces(">Z").workplane().hole(1).faces(">Z"))
+
+
+# ------------------------------------------------------------------ exact CAD sides (Remark 1), sampling tolerance
+SQUARE_SIDE = (lambda t: np.column_stack([t, 0 * t]), lambda t: np.column_stack([1 + 0 * t, t]),
+               lambda t: np.column_stack([1 - t, 1 + 0 * t]), lambda t: np.column_stack([0 * t, 1 - t]))
+
+
+def wire_edges(face):
+    """The outer wire's edges in walk order (BRepTools_WireExplorer), independent of thbcad."""
+    from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
+
+    ex = BRepTools_WireExplorer(BRepTools.OuterWire_s(face.wrapped), face.wrapped)
+    out = []
+    while ex.More():
+        out.append(ex.Current())
+        ex.Next()
+    return out
+
+
+def occ_points(edge, u):
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    a = BRepAdaptor_Curve(edge)
+    return np.array([(p.X(), p.Y(), p.Z()) for p in (a.Value(float(x)) for x in u)])
+
+
+def edge_error(result, face, rng=np.random.default_rng(1)) -> float:
+    """Largest distance, relative to the face's bounding box, between the map on each side of the square at
+    random t and the OCC edge of that side at u_start + t (u_end - u_start), mapped to 3-D by the result's
+    frame."""
+    edges = wire_edges(face)
+    worst = 0.0
+    for side in result.details["cad_sides"]:
+        (e,), (u0, u1) = side["edges"], side["edge_range"]
+        t = np.concatenate([[0.0, 1.0], rng.uniform(0.0, 1.0, 60)])
+        xyz = result.frame.to_3d(result.spline.evaluate(SQUARE_SIDE[side["side"]](t)))
+        worst = max(worst, float(np.abs(xyz - occ_points(edges[e], u0 + t * (u1 - u0))).max()))
+    return worst / np.ptp(np.array([tuple(v) for v in face.vertices()]), axis=0).max()
+
+
+def plate(top):
+    return bd.Face(bd.Wire([bd.Edge.make_line((0, 0), (4, 0)), bd.Edge.make_line((4, 0), (4, 2)), top,
+                            bd.Edge.make_line((0, 2), (0, 0))]))
+
+
+TOP = [(4, 2), (3, 2.8), (2, 3), (1, 2.5), (0, 2)]
+
+
+def builder_spline_plate():
+    with bd.BuildLine() as top:
+        bd.Spline(*TOP)
+    return plate(top.edges()[0])
+
+
+def test_exact_cad_sides_reproduce_edges():
+    """Line and B-spline sides go in as exact curves: the map's boundary is the CAD edges to round-off (checked
+    against BRepAdaptor_Curve at random parameters); sampled, the same faces miss them by ~1e-6."""
+    tilt = bd.Location((1, -2, 3), (1, 2, 0.5), 37)
+    quad = bd.Polygon((0, 0), (3, 0.5), (2.5, 2), (0.2, 1.5), align=None).faces()[0]
+    chord = plate(bd.Edge.make_spline(TOP))  # interior knots at chord lengths: the space takes them in
+    aligned = plate(bd.Edge.make_spline(TOP, parameters=[0, 0.25, 0.5, 0.75, 1]))  # knots on the 4x4 grid
+    cases = {"quad": (quad, 49), "tilted quad": (tilt * quad, 49), "chord knots": (chord, 70),
+             "grid knots": (aligned, 49), "tilted spline": (tilt * chord, 70), "Spline": (builder_spline_plate(), 70)}
+    for name, (face, dofs) in cases.items():
+        r = thbcad.parameterize(face, tol=TOL, method="linear")
+        assert r.exact_boundary and all(s["exact"] for s in r.details["cad_sides"]), name
+        err = edge_error(r, face)
+        assert err < 1e-12, (name, err)
+        assert r.quality.boundary_error < 1e-12 and r.ok and r.dofs == dofs, (name, r.dofs)
+        if "spline" in name.lower() or "knots" in name:
+            sampled = thbcad.parameterize(face, tol=TOL, method="linear", exact=False)
+            assert not sampled.exact_boundary and "cad_sides" not in sampled.details and sampled.ok
+            assert 1e-8 < sampled.quality.boundary_error <= TOL and sampled.dofs > r.dofs, name
+
+
+def test_sampled_cad_sides_fall_back():
+    arc = plate(bd.Edge.make_three_point_arc((4, 2), (2, 3), (0, 2)))
+    for face, exact in ((arc, [True, True, False, True]), (bd.RectangleRounded(4, 2, 0.5).faces()[0], [False] * 4)):
+        r = thbcad.parameterize(face, tol=TOL, method="linear")
+        sides = r.details["cad_sides"]
+        assert [s["exact"] for s in sides] == exact and not r.exact_boundary and r.ok
+        assert all(s["reason"] for s in sides if not s["exact"])
+        assert any(n.startswith("boundary sampled") for n in r.report()["notes"])
+
+
+def test_parameterize_sample_tol():
+    face = bd.RectangleRounded(4, 2, 0.5).faces()[0]
+    n = [len(thbcad.parameterize(face, tol=1e-3, method="linear", sample_tol=t).boundary) for t in (1e-4, 1e-6)]
+    assert n[1] > 3 * n[0]
+    with pytest.raises(thbcad.errors.BoundaryError, match="from 1e-07 to 0.1"):
+        thbcad.parameterize(face, sample_tol=0.0)
+    with pytest.raises(thbcad.errors.ParameterizationError, match="no CAD face"):
+        thbcad.parameterize([[0, 0], [1, 0], [1, 1], [0, 1]], sample_tol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def mixed_brep(tmp_path_factory):
+    """A BREP compound: quad, spline plate, plate with an arc side (faces 0..2)."""
+    from OCP.BRepTools import BRepTools
+
+    faces = [bd.Polygon((0, 0), (3, 0.5), (2.5, 2), (0.2, 1.5), align=None).faces()[0], plate(bd.Edge.make_spline(TOP)),
+             plate(bd.Edge.make_three_point_arc((4, 2), (2, 3), (0, 2)))]
+    path = tmp_path_factory.mktemp("mixed") / "mixed.brep"
+    BRepTools.Write_s(bd.Compound(faces).wrapped, str(path))
+    return path
+
+
+def test_convert_sample_tol_and_exact_sides(mixed_brep, tmp_path):
+    runs = {t: run_convert(mixed_brep, tmp_path / t, "--format", "json", "--method", "linear", "--sample-tol", t)
+            for t in ("1e-4", "1e-6")}
+    coarse, fine = (runs[t]["faces"] for t in ("1e-4", "1e-6"))
+    assert [runs[t]["options"]["sample_tolerance"] for t in runs] == [1e-4, 1e-6]
+    assert all(r["status"] == "ok" for r in coarse + fine)
+    # curved edges: more samples at the finer tolerance (the arc: 192 -> 1152 measured, chord rule ~ tol**-0.5)
+    assert fine[1]["boundary_points"] > coarse[1]["boundary_points"]
+    assert fine[2]["boundary_points"] > 3 * coarse[2]["boundary_points"]
+    assert coarse[2]["boundary_error"] <= TOL and fine[2]["boundary_error"] <= TOL
+    for recs in (coarse, fine):
+        assert [r["exact_sides"] for r in recs] == [[True] * 4, [True] * 4, [True, True, False, True]]
+        assert [r["exact_boundary"] for r in recs] == [True, True, False]
+        assert recs[0]["boundary_error"] < 1e-12 and recs[1]["boundary_error"] < 1e-12
+        assert "Circle edge" in recs[2]["sides"][2]["reason"]
+    plain = run_convert(mixed_brep, tmp_path / "plain", "--format", "json", "--method", "linear", "--no-exact",
+                        "--faces", "1")["faces"][0]
+    assert plain["sides"] is None and not plain["exact_boundary"] and 1e-8 < plain["boundary_error"] <= TOL
+
+
+@pytest.mark.parametrize("bad", ["0", "-1e-3", "1", "1e-9", "nan", "abc"])
+def test_convert_bad_sample_tol_exits_2(mixed_brep, tmp_path, capsys, bad):
+    assert main(["convert", str(mixed_brep), "-o", str(tmp_path / "o"), "--quiet", f"--sample-tol={bad}"]) == 2
+    err = capsys.readouterr().err
+    assert f"--sample-tol {bad}: give a number from 1e-07 to 0.1" in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+    from thbcad.cad.pipeline import ConvertOptions, convert
+
+    value = bad if bad == "abc" else float(bad)
+    with pytest.raises(thbcad.errors.BoundaryError, match="sample_tolerance"):
+        convert(mixed_brep, tmp_path / "p", options=ConvertOptions(sample_tolerance=value), progress=False)
+    assert not (tmp_path / "p").exists()

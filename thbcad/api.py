@@ -195,15 +195,19 @@ def _boundary_from(obj, corners, force: bool):
 _CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
 
 
-def _cad_boundary(obj, corners, face):
-    """(Boundary, PlaneFrame) for a CAD face (``.wrapped`` / TopoDS) or a STEP/BREP path with ``face``; None for
-    other input. Goes through ``thbcad.cad.face_boundary(...).to_boundary()``."""
+def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
+    """(Boundary, PlaneFrame, details) for a CAD face (``.wrapped`` / TopoDS) or a STEP/BREP path with ``face``;
+    None for other input. Goes through ``thbcad.cad.face_boundary(...).boundary_and_sides(degree)``: with the
+    space's ``degree``, sides that are single line/B-spline edges become exact curves (Remark 1) when all four
+    are; details["cad_sides"] says which sides are exact and why the others are not."""
     from .cad.faces import is_cad_object
 
     is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
     if not is_path and not is_cad_object(obj):
         if face is not None:
             raise ParameterizationError("face= selects a face of a STEP/BREP file or CAD model; the input is neither")
+        if sample_tol is not None:
+            raise ParameterizationError("sample_tol= sets the sampling of a CAD face's edges; the input is no CAD face")
         return None
     from .cad import face_boundary, read_faces
 
@@ -212,8 +216,10 @@ def _cad_boundary(obj, corners, face):
         target, index = refs[0].face, refs[0].index
     else:
         target, index = obj, None
-    fb = face_boundary(target, corners=None if corners in (None, "auto") else corners, index=index)
-    return fb.to_boundary(), fb.frame
+    extra = {} if sample_tol is None else {"tolerance": sample_tol}
+    fb = face_boundary(target, corners=None if corners in (None, "auto") else corners, index=index, **extra)
+    boundary, sides = fb.boundary_and_sides(degree)
+    return boundary, fb.frame, ({} if degree is None else {"cad_sides": [s.to_dict() for s in sides]})
 
 
 class _BoundaryFit:
@@ -425,6 +431,7 @@ def parameterize(
     max_iter: int = 90,
     untangle: float | None = None,
     bem_elements: int | None = None,
+    sample_tol: float | None = None,
 ) -> Result:
     """Parameterize a planar domain by a THB-spline map with adaptive boundary refinement.
 
@@ -457,6 +464,9 @@ def parameterize(
         max_iter: nonlinear method: Gauss-Newton iteration limit (the paper used 90).
         untangle: nonlinear method: weight of the term penalising det J below a small positive threshold.
         bem_elements: indirect method: boundary elements of the BEM (default from the boundary's size).
+        sample_tol: CAD input: the relative sampling tolerance of the face's edges (``tolerance`` of
+            :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose four sides are each
+            one line or polynomial B-spline edge keeps them as exact curves (``details["cad_sides"]``).
 
     Returns:
         :class:`Result`.
@@ -487,8 +497,9 @@ def parameterize(
 
         if str(functional).lower() not in FUNCTIONALS:
             raise ParameterizationError(f"unknown functional {functional!r}; use 'length' or 'uniformity'")
-    cad = _cad_boundary(boundary_or_path, corners, face)
-    boundary, frame = cad if cad is not None else (_boundary_from(boundary_or_path, corners, force), None)
+    cad = _cad_boundary(boundary_or_path, corners, face, deg if exact else None, sample_tol)
+    boundary, frame, cad_details = cad if cad is not None else (_boundary_from(boundary_or_path, corners, force),
+                                                                None, {})
     if int(max_iter) < 0:
         raise ParameterizationError(f"max_iter must be non-negative, got {max_iter!r}")
     options = {"weights": weights, "max_iter": int(max_iter), "untangle": untangle, "bem_elements": bem_elements}
@@ -496,6 +507,7 @@ def parameterize(
         boundary, degree=deg, tol=float(tol), max_levels=int(max_levels), max_iterations=int(max_iterations),
         lam=lam, functional=str(functional).lower(), elements=el, box=box, exact=exact, neighbours=neighbours,
         callback=callback, options=options)
+    details = {**details, **cad_details}
     from .quality import assess
 
     tq = time.perf_counter()

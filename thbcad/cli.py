@@ -109,9 +109,12 @@ def cmd_convert(args) -> int:
         raise FormatError(f"{args.input}: no such file")
     if args.workers < 1:
         raise FormatError(f"--workers {args.workers}: give a positive number")
+    from .cad.faces import check_sample_tolerance
+
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
-                             coons=not args.no_coons)
+                             sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
+                             exact=not args.no_exact, coons=not args.no_coons)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
                   progress=not args.quiet)
     print(format_table(run))
@@ -296,6 +299,12 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     con.add_argument("--tol", type=float, default=1e-5, help="boundary error tolerance (default 1e-5)")
     con.add_argument("--max-levels", type=int, default=12, help="most levels of the hierarchy (default 12)")
+    con.add_argument("--sample-tol", default="1e-3", metavar="REL",
+                     help="boundary sampling tolerance: largest deviation of the sampled polygon from the edges, "
+                          "relative to the face size (1e-7 to 0.1; default 1e-3)")
+    con.add_argument("--no-exact", action="store_true",
+                     help="sample every side, even where the CAD edges are lines or B-splines the map could keep "
+                          "exactly")
     con.add_argument("--mesh-kind", choices=["quad", "triangle"], default="quad", help="mesh elements")
     con.add_argument("--no-coons", action="store_true", help="skip OCC's Coons patch comparison")
     con.add_argument("--workers", type=int, default=1, help="processes (default 1)")

@@ -51,12 +51,36 @@ __all__ = [
     "surface_type_name",
     "face_boundary",
     "choose_corners",
+    "check_sample_tolerance",
+    "SideCurve",
+    "SAMPLE_TOLERANCE_RANGE",
 ]
 
 #: Default relative tolerances (fractions of the face size, :func:`face_size`: outer wire length / pi).
 DEFAULT_TOLERANCE = 1e-3  # chord deviation of the boundary samples
 DEFAULT_MAX_SPACING = 0.02  # longest sampled segment
 DEFAULT_PLANAR_TOLERANCE = 1e-6  # GeomLib_IsPlanarSurface tolerance
+#: Accepted sampling tolerances: below, a curved edge takes hundreds of thousands of samples (the count grows
+#: like tol**-0.5); above, the polygon no longer follows the edges.
+SAMPLE_TOLERANCE_RANGE = (1e-7, 0.1)
+#: Side curves whose ends are this far apart (relative to the face size) are snapped to a common corner.
+CORNER_SNAP_TOLERANCE = 1e-6
+
+
+def check_sample_tolerance(value: Any, what: str = "sample tolerance") -> float:
+    """``value`` as a float if it is a relative sampling tolerance in :data:`SAMPLE_TOLERANCE_RANGE`, else a
+    :class:`BoundaryError` naming ``what`` (e.g. the command-line option) and the accepted range."""
+    lo, hi = SAMPLE_TOLERANCE_RANGE
+    try:
+        tol = float(value)
+    except (TypeError, ValueError):
+        tol = math.nan
+    if not lo <= tol <= hi:  # also refuses NaN
+        raise BoundaryError(
+            f"{what} {value}: give a number from {lo:g} to {hi:g}, the largest deviation of the boundary samples' "
+            f"polygon from the face's edges as a fraction of the face size (default {DEFAULT_TOLERANCE:g})"
+        )
+    return tol
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -395,6 +419,7 @@ class _EdgeSamples:
     points: np.ndarray  # (m, 3)
     tangents: np.ndarray  # (m, 3) oriented along the walk
     kinks: list  # (local sample index, t_in, t_out) in walk orientation
+    edge: Any = None  # the TopoDS_Edge
 
     @property
     def length(self) -> float:
@@ -456,7 +481,7 @@ def _sample_edge(edge: Any, tol: float, max_len: float, max_turn: float, angle_t
         u, p, d = u[::-1].copy(), p[::-1].copy(), -d[::-1]
         local_kinks = [(m - 1 - j, -tr, -tl) for j, tl, tr in local_kinks]
     local_kinks.sort(key=lambda k: k[0])
-    return _EdgeSamples(_enum_name(adaptor.GetType(), "GeomAbs_"), reverse, u0, u1, u, p, d, local_kinks)
+    return _EdgeSamples(_enum_name(adaptor.GetType(), "GeomAbs_"), reverse, u0, u1, u, p, d, local_kinks, edge)
 
 
 def _outer_wire_samples(face: Any, tol: float, max_len: float, max_turn: float,
@@ -615,6 +640,7 @@ class FaceBoundary:
     face: Any = field(repr=False, compare=False)
     index: int | None = None
     warnings: tuple[str, ...] = ()
+    edge_shapes: tuple = field(default=(), repr=False, compare=False)  # the TopoDS_Edges, walk order
 
     @property
     def points_3d(self) -> np.ndarray:
@@ -643,11 +669,204 @@ class FaceBoundary:
                 best[c.index] = c
         return np.array([best[i].interior_deg if i in best else 180.0 for i in self.corners])
 
-    def to_boundary(self, **kwargs: Any) -> Any:
-        """``thbcad.boundary.Boundary.from_points(points, corners=corners, **kwargs)``."""
-        from ..boundary import Boundary
+    def side_curves(self, degree: int | Sequence[int] = 3) -> tuple["SideCurve", ...]:
+        """The four sides (corner k to corner k + 1) as exact B-spline curves where the CAD edges allow it.
 
-        return Boundary.from_points(self.points, corners=[int(c) for c in self.corners], **kwargs)
+        A side is exact when it runs along one edge (all of it or a piece between corners) whose curve is a
+        line or a polynomial B-spline/Bezier curve of degree at most the space's (``degree``: p for sides 0 and
+        2, q for sides 1 and 3): the edge's poles are mapped into the plane frame (an affine map, so the curve
+        maps with them), the piece is cut out, oriented along the counter-clockwise walk, reparameterized
+        affinely to [0, 1] and degree-elevated, all exactly (the paper's Remark 1).  Side parameter t then
+        corresponds to the edge parameter ``u_start + t (u_end - u_start)``.  Other sides carry the reason.
+        """
+        p, q = (int(d) for d in np.broadcast_to(np.atleast_1d(degree), (2,)))
+        return tuple(self._side(k, p if k in (0, 2) else q) for k in range(4))
+
+    def _side(self, k: int, degree: int) -> "SideCurve":
+        n = len(self.points)
+        a, b = int(self.corners[k]), (int(self.corners[k + 1]) if k < 3 else n)
+        along = list(dict.fromkeys(int(e) for e in self.edge_index[a:b]))  # edges in walk order
+        types = "+".join(self.edges[e].curve_type for e in along)
+        if len(along) != 1:
+            return SideCurve(k, tuple(along), types, None, f"runs along {len(along)} edges ({types})")
+        e = along[0]
+        info = self.edges[e]
+        j = b % n
+        if int(self.edge_index[j]) == e and j != info.start:  # the side ends inside edge e
+            u_end = float(self.params[j])
+        else:  # at the edge's end in walk order
+            u_end = info.first if info.reversed else info.last
+        u = np.append(self.params[a:b], u_end)
+        step = np.diff(u) * (-1.0 if info.reversed else 1.0)
+        if not np.all(step > 0):
+            return SideCurve(k, (e,), types, None, f"crosses the start of the closed edge {e}")
+        if not self.edge_shapes:
+            return SideCurve(k, (e,), types, None, "the edges were not kept")
+        curve, reason = _edge_bspline(self.edge_shapes[e], float(u[0]), u_end, self.frame, degree, self.size)
+        return SideCurve(k, (e,), types, curve, reason, float(u[0]), u_end)
+
+    def boundary_and_sides(self, degree: int | Sequence[int] | None = None,
+                           **kwargs: Any) -> tuple[Any, tuple["SideCurve", ...]]:
+        """(:class:`thbcad.boundary.Boundary`, the four :class:`SideCurve`) for a space of bidegree ``degree``.
+
+        When all four sides are exact (:meth:`side_curves`) the boundary is ``Boundary.from_curves`` of the
+        four side curves with the corners at their joints, so that a method that supports it (the linear
+        method, Remark 1) keeps them exactly; the curves' ends are snapped to a common point at each corner
+        when they differ by at most :data:`CORNER_SNAP_TOLERANCE` of the face size (a note gives the gap).
+        Otherwise it is ``Boundary.from_points`` of the samples with these corners and a note that says which
+        sides could be exact and why the others cannot; with ``degree=None`` the samples alone and no sides.
+        """
+        from ..boundary import Boundary
+        from ..methods.linear import curve_base_knots
+
+        sides = () if degree is None else self.side_curves(degree)
+        notes = []
+        if degree is not None and all(s.exact for s in sides):
+            curves, gap = _snap_corners([s.curve for s in sides])
+            deg = tuple(int(d) for d in np.broadcast_to(np.atleast_1d(degree), (2,)))
+            if curve_base_knots(curves, deg, (1, 1)) is None:
+                sides = tuple(replace(s, curve=None, reason="has knots the space cannot take (over 256 knots "
+                                      "across opposite sides)") for s in sides)
+            elif gap <= CORNER_SNAP_TOLERANCE * self.size:
+                per = int(max(64, max(np.diff(np.append(self.corners, len(self.points))))))
+                b = Boundary.from_curves(curves, samples_per_curve=per, corners="joints",
+                                         parameterization=kwargs.pop("parameterization", "curve"), **kwargs)
+                notes.append("exact side curves from the CAD edges (sides 0-3: "
+                             + ", ".join(s.curve_type for s in sides) + ")")
+                if gap > 0:
+                    notes.append(f"side curve ends snapped at the corners (largest gap {gap:.3g})")
+                return replace(b, notes=(*b.notes, *notes)), sides
+            else:
+                sides = tuple(replace(s, curve=None, reason=f"has curve ends {gap:.3g} apart at a corner")
+                              for s in sides)
+        b = Boundary.from_points(self.points, corners=[int(c) for c in self.corners], **kwargs)
+        if degree is not None:
+            exact = [str(s.side) for s in sides if s.exact]
+            notes.append("boundary sampled: " + "; ".join(f"side {s.side} {s.reason}" for s in sides if not s.exact)
+                         + (f" (side{'s' if len(exact) > 1 else ''} {', '.join(exact)} could be exact)"
+                            if exact else ""))
+        return replace(b, notes=(*b.notes, *notes)), sides
+
+    def to_boundary(self, degree: int | Sequence[int] | None = None, **kwargs: Any) -> Any:
+        """The :class:`thbcad.boundary.Boundary` of the face: with ``degree=None``,
+        ``Boundary.from_points(points, corners=corners, **kwargs)``; with the space's degree, exact side curves
+        where all four sides allow it (see :meth:`boundary_and_sides`)."""
+        return self.boundary_and_sides(degree, **kwargs)[0]
+
+
+@dataclass(frozen=True)
+class SideCurve:
+    """Side ``side`` of a :class:`FaceBoundary` (corner k to corner k + 1) and whether it is kept exactly.
+
+    edges: outer-wire edges (walk order) it runs along; curve_type: their types joined by '+'; curve: the exact
+    side curve (:class:`thbcad.io.gismo_curves.BSplineCurve` in frame coordinates, domain [0, 1], walk
+    direction) or None; reason: why it is not exact; u_start, u_end: edge parameters of its ends (exact sides).
+    """
+
+    side: int
+    edges: tuple[int, ...]
+    curve_type: str
+    curve: Any = None
+    reason: str = ""
+    u_start: float | None = None
+    u_end: float | None = None
+
+    @property
+    def exact(self) -> bool:
+        return self.curve is not None
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no curve data)."""
+        out = {"side": self.side, "edges": list(self.edges), "curve_type": self.curve_type, "exact": self.exact}
+        if self.exact:
+            out.update(degree=int(self.curve.degree), control_points=int(self.curve.num_control_points),
+                       edge_range=[self.u_start, self.u_end])
+        else:
+            out["reason"] = self.reason
+        return out
+
+
+def _pole_array(curve: Any) -> np.ndarray:
+    """(n, 3) poles of a Geom_BSplineCurve / Geom_BezierCurve."""
+    out = np.empty((curve.NbPoles(), 3))
+    for i in range(curve.NbPoles()):
+        p = curve.Pole(i + 1)
+        out[i] = p.X(), p.Y(), p.Z()
+    return out
+
+
+def _edge_bspline(edge: Any, u_start: float, u_end: float, frame: PlaneFrame, degree: int,
+                  size: float) -> tuple[Any, str]:
+    """The piece [u_start, u_end] of an edge's curve (line, polynomial B-spline or Bezier) as a 2-D
+    ``BSplineCurve`` on [0, 1] of degree ``degree`` in walk direction, or (None, why not).
+
+    Lines become degree-1 B-splines through the two end points (a line's point is affine in its parameter).
+    ``BRepAdaptor_Curve.BSpline()``/``Bezier()`` return the curve with the edge's location applied.  The result
+    is checked against ``BRepAdaptor_Curve`` values at 7 parameters (1e-9 of the face size).
+    """
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.GeomAbs import GeomAbs_BezierCurve, GeomAbs_BSplineCurve, GeomAbs_Line
+
+    from ..io.gismo_curves import BSplineCurve
+
+    adaptor = BRepAdaptor_Curve(edge)
+    kind = adaptor.GetType()
+    lo, hi = min(u_start, u_end), max(u_start, u_end)
+    if kind == GeomAbs_Line:
+        curve = BSplineCurve(1, [lo, lo, hi, hi], frame.to_2d(_evaluate(adaptor, np.array([lo, hi]))[0]))
+    elif kind in (GeomAbs_BSplineCurve, GeomAbs_BezierCurve):
+        geom = adaptor.BSpline() if kind == GeomAbs_BSplineCurve else adaptor.Bezier()
+        name = "B-spline" if kind == GeomAbs_BSplineCurve else "Bezier"
+        d = int(geom.Degree())
+        if geom.IsRational():
+            w = np.array([geom.Weight(i + 1) for i in range(geom.NbPoles())])
+            if np.ptp(w) > 1e-14 * w.max():
+                return None, f"is a rational {name} edge (weights {w.min():.6g}..{w.max():.6g}): the map is polynomial"
+        if kind == GeomAbs_BSplineCurve and geom.IsPeriodic():
+            return None, "is a periodic B-spline edge"
+        if d > degree:
+            return None, f"is a degree-{d} {name} edge, above the space's degree {degree}"
+        poles = _pole_array(geom)
+        off = float(np.abs(frame.offset(poles)).max())
+        if off > 1e-9 * size:
+            return None, f"has poles {off:.3g} off the face plane"
+        if kind == GeomAbs_BSplineCurve:
+            seq = geom.KnotSequence()
+            knots = np.array([seq.Value(i) for i in range(seq.Lower(), seq.Upper() + 1)])
+        else:
+            knots = np.repeat([0.0, 1.0], d + 1)
+        curve = BSplineCurve(d, knots, frame.to_2d(poles))
+        a0, b0 = curve.domain
+        eps = 1e-13 * max(b0 - a0, 1e-300)
+        if lo > a0 + eps or hi < b0 - eps:
+            curve = curve.restricted(max(lo, a0), min(hi, b0))
+    else:
+        return None, f"is a {_enum_name(kind, 'GeomAbs_')} edge, not a line or polynomial B-spline"
+    if u_end < u_start:
+        curve = curve.reversed()
+    curve = curve.reparameterized(0.0, 1.0).elevated(degree)
+    t = np.linspace(0.0, 1.0, 7)
+    ref = frame.to_2d(_evaluate(adaptor, u_start + t * (u_end - u_start))[0])
+    dev = float(np.linalg.norm(curve.evaluate(t)[:, :2] - ref, axis=1).max())
+    if dev > 1e-9 * size:
+        return None, f"converts to a B-spline {dev:.3g} away from the edge"
+    return curve, ""
+
+
+def _snap_corners(curves: list) -> tuple[list, float]:
+    """Move the end control points of four clamped side curves to the mean of the two curve ends at each corner
+    (end of side k, start of side k + 1); returns (curves, largest gap)."""
+    from ..io.gismo_curves import BSplineCurve
+
+    ctrl = [np.array(c.control_points[:, :2]) for c in curves]
+    gap = 0.0
+    for k in range(4):
+        a, b = ctrl[k][-1], ctrl[(k + 1) % 4][0]
+        gap = max(gap, float(np.linalg.norm(a - b)))
+        ctrl[k][-1] = ctrl[(k + 1) % 4][0] = 0.5 * (a + b)
+    if gap == 0.0:
+        return list(curves), 0.0
+    return [BSplineCurve(c.degree, c.knots, p, c.weights) for c, p in zip(curves, ctrl)], gap
 
 
 @dataclass(frozen=True)
@@ -719,8 +938,10 @@ def face_boundary(face: Any, corners: Sequence[Any] | None = None, tolerance: fl
     size; max_turn_deg: largest tangent turn per segment; min_corner_deg: the least turning (180 minus the
     interior angle) that makes a corner candidate eligible.
 
-    Raises UnsupportedFaceError for faces with holes (with their count) or non-planar faces.
+    Raises UnsupportedFaceError for faces with holes (with their count) or non-planar faces; BoundaryError for a
+    tolerance outside :data:`SAMPLE_TOLERANCE_RANGE` (:func:`check_sample_tolerance`).
     """
+    tolerance = check_sample_tolerance(tolerance)
     face = as_face(face)
     holes = count_holes(face)
     if holes:
@@ -803,6 +1024,7 @@ def face_boundary(face: Any, corners: Sequence[Any] | None = None, tolerance: fl
         points=roll(xy), corners=np.array(sorted(shift(i) for i in chosen)), frame=frame,
         edge_index=roll(edge_index), params=roll(params), edges=edges, candidates=cands, corner_source=source,
         tolerance=tol, size=size, face_area=face_area(face), face=face, index=index, warnings=tuple(warnings),
+        edge_shapes=tuple(es.edge for es in samples),
     )
 
 

@@ -58,7 +58,10 @@ class ConvertOptions:
     method: as :func:`thbcad.parameterize` ("auto" falls back to "linear" while "auto" is not available, and the
     record says so); degree, tol, max_levels: ditto; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
     mesh files; sample_tolerance: chord deviation of the boundary samples relative to the face size
-    (:func:`thbcad.cad.face_boundary`); coons: compute OCC's Coons patch quality beside the map's.
+    (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.faces.check_sample_tolerance`); exact: keep
+    side curves exactly where all four sides are single line/B-spline edges
+    (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compute OCC's Coons patch
+    quality beside the map's.
     """
 
     method: str = "auto"
@@ -69,6 +72,7 @@ class ConvertOptions:
     mesh_kind: str = "quad"
     per_cell: int = 4
     sample_tolerance: float = 1e-3
+    exact: bool = True
     coons: bool = True
 
 
@@ -167,7 +171,9 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
     Record keys: index, status ("ok": tolerance met and certified regular; "missed": a result was written but
     misses that; "refused": the face is not a single-patch candidate, ``reason`` says why; "failed": an error),
     reason, error, corners (the kinds of the corners chosen), corner_indices, edges, edge_types,
-    boundary_points, method, method_used, degree, levels, dofs, boundary_error, tolerance_met, regular,
+    boundary_points, sides (per side: edges, curve type, exact or the reason why not), exact_sides (four bools),
+    exact_boundary (the method kept the exact side curves), method, method_used, degree, levels, dofs,
+    boundary_error, tolerance_met, regular,
     certified_regular, min_det_j, min_scaled_jacobian, coons_min_scaled_jacobian, coons_nonpositive_fraction,
     frame (origin, x_axis, y_axis, normal), files, notes.
     """
@@ -195,7 +201,9 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
                    notes=list(fb.warnings))
         t0 = time.perf_counter()
         try:
-            boundary = fb.to_boundary()
+            boundary, sides = fb.boundary_and_sides((options.degree, options.degree) if options.exact else None)
+            rec.update(sides=[sd.to_dict() for sd in sides] if options.exact else None,
+                       exact_sides=[sd.exact for sd in sides] if options.exact else None)
             result, notes = _run_method(boundary, options)
         except ThbcadError as exc:
             kind = "refused" if not isinstance(exc, ParameterizationError) else "failed"
@@ -207,6 +215,7 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
         q = result.quality
         rec["notes"] += notes
         rec.update(method_used=result.method, degree=list(result.degree), levels=result.levels, dofs=result.dofs,
+                   exact_boundary=bool(result.exact_boundary),
                    boundary_error=_f(q.boundary_error), tolerance_met=bool(result.tolerance_met),
                    regular=bool(q.regular), certified_regular=bool(q.certified_regular), min_det_j=_f(q.min_det_j),
                    min_scaled_jacobian=_f(q.min_scaled_jacobian), stopped_by=result.stopped_by)
@@ -368,9 +377,13 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
         progress: a tqdm bar over the faces on stderr.
 
     Raises:
-        FormatError: unreadable model or bad selection. Single faces never raise (their records say why).
+        FormatError: unreadable model or bad selection. BoundaryError: a sample tolerance outside
+        :data:`thbcad.cad.faces.SAMPLE_TOLERANCE_RANGE`. Single faces never raise (their records say why).
     """
+    from .faces import check_sample_tolerance
+
     options = options or ConvertOptions()
+    check_sample_tolerance(options.sample_tolerance, "sample_tolerance")
     if int(workers) < 1:
         raise FormatError(f"--workers {workers}: give a positive number")
     out = Path(outdir)

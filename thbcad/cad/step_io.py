@@ -19,6 +19,7 @@ from .faces import (
     FaceFailure,
     _planarity,
     _sub_shapes,
+    check_sample_tolerance,
     count_holes,
     curve_type_name,
     face_area,
@@ -135,7 +136,10 @@ def read_faces(source: str | Path | Any, select: Any = None, *,
 
 def face_boundaries(source: str | Path | Any, select: Any = None, **kwargs: Any) -> list[FaceBoundary | FaceFailure]:
     """:func:`face_boundary` of every selected face; a face that fails gives a :class:`FaceFailure` holding the
-    typed error (holes, not planar, ...), so one bad face never stops the others."""
+    typed error (holes, not planar, ...), so one bad face never stops the others. A bad ``tolerance`` is the
+    caller's error, not the faces': it raises ``BoundaryError`` before any face is read."""
+    if "tolerance" in kwargs:
+        check_sample_tolerance(kwargs["tolerance"])
     out: list[FaceBoundary | FaceFailure] = []
     planar_tolerance = kwargs.get("planar_tolerance", DEFAULT_PLANAR_TOLERANCE)
     for ref in read_faces(source, select, planar_tolerance=planar_tolerance):

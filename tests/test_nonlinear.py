@@ -1,4 +1,13 @@
-"""Tests of the nonlinear direct method (issue 4; paper section 4): residuals, Jacobians, the puzzle-piece repair."""
+"""Tests of the nonlinear direct method (issue 4; paper section 4): residuals, Jacobians, the puzzle-piece repair.
+
+Agreement with the paper's implementation: 90 undamped Gauss-Newton steps (``damping="none"``, p x q Gauss nodes,
+no stopping test: G+Smo's gsQualityMeasure as run for the fixture) from ``thbPuzzlePieceSingular.xml`` give
+``thbPuzzlePiece.xml`` to 1.8e-11 of the diagonal, so Q_s, Q_e, their Jacobians and the step are the paper's.
+
+The paper's Austria claim (section 6: folded area 4% -> 2% with s = 1, e = 0.001, 25 iterations) is NOT
+reproduced from this package's linear result, and no globalisation can reproduce it from there: see
+:func:`test_austria_paper_weights_alone_raise_folded_area` for what was tried and measured.
+"""
 
 from __future__ import annotations
 
@@ -226,12 +235,92 @@ def test_linear_result_jigsaw01_certified_with_untangling():
     print(f"\njigsaw01: certified after {run.iterations} iterations")
 
 
-def test_linear_result_austria_folded_area_drops():
-    """Paper: 4% -> 2% (s = 1, e = 0.001, 25 iterations).  Measured with untangle 100: 4.7% -> 0.0002%."""
-    s = _linear_result("AustriaSmooth")
+@pytest.fixture(scope="module")
+def austria_linear() -> THBSpline:
+    return _linear_result("AustriaSmooth")
+
+
+def test_linear_result_austria_folded_area_drops(austria_linear):
+    """With the untangling term (beyond the paper): 4.7% -> 0.0002% folded area in 25 iterations."""
+    s = austria_linear
     before = quality.assess(s).negative_jacobian_area_fraction
     assert 0.04 < before < 0.05
     run = optimize(s, weights=dict(s=1, e=0.001), untangle=100.0, max_iter=25)
     after = quality.assess(run.spline).negative_jacobian_area_fraction
     assert after < 1e-4 < before
     print(f"\nAustria: folded area {before:.4f} -> {after:.2e} after {run.iterations} iterations")
+
+
+def test_undamped_gauss_newton_reproduces_gismo_thb_puzzle_piece():
+    """G+Smo's ``gsQualityMeasure -I thbPuzzlePieceSingular.xml -i 90 -s 1 -e 0.001`` made thbPuzzlePiece.xml.
+
+    Its iteration is a full Gauss-Newton step (A x = J^T q solved, c -= x) on p x q Gauss nodes per leaf cell, run a
+    fixed number of times.  ``damping="none"`` with ``stop_when_regular=False`` is that iteration; measured: the
+    result agrees with the file to 1.8e-11 of the diagonal (the inner coefficients moved by 0.198 of it), folded
+    area 3.4% -> 0 (first zero at iteration 82), functional 0.1253 -> 0.0256; 2.7 s CPU.
+    """
+    singular = read_gismo(gismo_file("paper-era/thbPuzzlePieceSingular.xml"))
+    gismo = read_gismo(gismo_file("paper-era/thbPuzzlePiece.xml"))
+    diag = float(np.hypot(*np.ptp(singular.coefficients, axis=0)))
+    assert np.abs(gismo.coefficients - singular.coefficients).max() > 0.1 * diag
+    run = optimize(singular, weights=dict(s=1, e=0.001), max_iter=90, damping="none", stop_when_regular=False)
+    assert run.iterations == 90 and run.stopped_by == "max_iter"
+    assert np.abs(run.spline.coefficients - gismo.coefficients).max() < 1e-9 * diag
+    assert run.certified_regular
+
+
+def test_austria_paper_weights_alone_raise_folded_area(austria_linear):
+    """The paper's Austria claim with the paper's weights alone is not reproduced; this records what happens.
+
+    Paper (section 6): bidegree 3, the linear result folds on 4% of the parameter area, 25 Gauss-Newton iterations
+    with omega_s = 1, omega_e = 0.001 bring it to 2%.  Start here: ``parameterize(AustriaSmooth.xml, "linear",
+    degree=3)``, 778 DOFs, 6 levels, folded area 4.68% (Gauss nodes; a 100 x 100 grid as G+Smo's example samples
+    gives 4.63%).  Measured, folded area after 25 iterations (smallest over the 25 iterates in brackets):
+
+    * undamped Gauss-Newton as G+Smo (this test): 12.5% (12.5%); with 2 x 2 Gauss nodes 11.1%, 4 x 4 12.5%;
+      the same step by conjugate gradients from 0 (G+Smo's solver) gives the same iterates to 3 digits;
+    * Levenberg-Marquardt (the default, monotone functional): 12.9% (12.4%); 2 x 2: 12.5%; 4 x 4: 13.5%;
+    * G+Smo's "dumped" variant (step halved up to 10 times until the functional falls): 17.3% (9.2%);
+    * longer runs: see BENCHMARKS.md (no iterate below the start either);
+    * 29 other linear starts (lambda 1e-12 ... 1e-6, Q_u or Q_l, 4 to 6 levels, four corner choices): the folded
+      area rose in every one, to 11-18%.
+
+    Why no globalisation can help (step acceptance that forbids growth of the folded area, keeping the best
+    iterate, a line search): along the Gauss-Newton direction and along the steepest-descent direction of
+    Q_s + 0.001 Q_e the folded area grows from the smallest step on (below), while the functional falls; so every
+    descent step is refused by such a rule, and the best iterate is the input.  Mechanism: Q_s integrates
+    cos^4 of the angle between s_u and s_v and does not see orientation; the linear map's fold is a thin sliver
+    with nearly parallel derivatives (mean cos^2 0.90 there), and the functional falls (0.439 -> 0.108) by opening
+    it into a larger reversed region with nearly orthogonal derivatives (mean cos^2 0.24), bounded by lines where
+    |s_u| or |s_v| almost vanishes (median 2.6% of the typical length).  The paper's own start map is not
+    available; the untangling term does reduce the folded area (test above).
+    """
+    s = austria_linear
+    before = quality.negative_jacobian_area_fraction(s)
+    assert 0.04 < before < 0.05
+    # 1. the descent directions of the paper's functional fold more from the first small step
+    space, c = s.space, s.coefficients
+    free = _inner(space)
+    res = Residuals(space, c, free, dict(s=1, e=0.001))
+    x = res.pack(c[free])
+    r, h, g = res.normal_equations(c[free])
+    gn = np.linalg.solve(h.toarray(), -g)
+    steepest = -g * (np.abs(gn).max() / np.abs(g).max())
+    for direction in (gn, steepest):
+        for t in (1e-3, 1e-2):
+            moved = c.copy()
+            moved[free] = res.unpack(x + t * direction)
+            r_new = res.values(moved[free])
+            assert r_new @ r_new < r @ r  # a descent step ...
+            assert quality.negative_jacobian_area_fraction(THBSpline(space, moved)) > before + 3e-4  # ... that folds
+    # 2. G+Smo's iteration, 25 steps: every iterate folds at least twice as much as the start
+    run = optimize(s, weights=dict(s=1, e=0.001), max_iter=25, damping="none", stop_when_regular=False,
+                   track_folded=True)
+    folded = np.array([e["negative_area_fraction"] for e in run.history])
+    assert run.folded_area_before == before and folded.size == 25
+    assert folded.min() > 2 * before and run.functional_after < 0.5 * run.functional_before
+    # 3. the default (Levenberg-Marquardt, monotone) does the same from its first step
+    lm = optimize(s, weights=dict(s=1, e=0.001), max_iter=3, stop_when_regular=False, track_folded=True)
+    assert lm.iterations == 3 and min(e["negative_area_fraction"] for e in lm.history) > 2 * before
+    print(f"\nAustria s=1 e=0.001 alone: folded {before:.4f} -> {folded[-1]:.4f} after 25 undamped GN steps "
+          f"(min {folded.min():.4f}); LM after 3: {lm.history[-1]['negative_area_fraction']:.4f}")

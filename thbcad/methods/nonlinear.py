@@ -22,6 +22,20 @@ run stops as soon as the map is certified regular (``stopped_by="certified_regul
 Scale invariance: coordinates are normalised internally, c -> (c - centre) / L with the centre and diagonal L
 of the bounding box of the coefficients; reported functional values are those of the normalised map.
 
+Agreement with the paper's implementation: ``damping="none"``, ``order=None`` (p x q Gauss nodes per leaf cell)
+and ``stop_when_regular=False`` is the iteration of G+Smo's gsQualityMeasure (a full Gauss-Newton step per
+iteration, a fixed number of iterations); 90 such steps from ``thbPuzzlePieceSingular.xml`` give the file
+``thbPuzzlePiece.xml`` that G+Smo produced to 1.8e-11 of the diagonal (tests/test_nonlinear.py).
+
+The paper's Austria example (section 6: folded area 4% -> 2% after 25 iterations with s = 1, e = 0.001) is not
+reproduced from this package's linear result (4.68%): undamped Gauss-Newton ends at 12.5%, Levenberg-Marquardt at
+12.9%, G+Smo's halving variant at 17.3%, with 2, 3 or 4 Gauss nodes per direction, and in 31 other linear starts.
+The Gauss-Newton and the steepest-descent directions of Q_s + 0.001 Q_e both increase the folded area from the
+smallest step on while the functional falls, so no step acceptance, line search or best-iterate rule can lower
+it: Q_s ignores orientation, and it falls when the thin folded sliver of the linear map (nearly parallel s_u, s_v)
+opens into a larger reversed region with nearly orthogonal derivatives.  The untangling term below does lower it
+(4.7% -> 0.0002%).  The figures are in the docstring of ``test_austria_paper_weights_alone_raise_folded_area``.
+
 Beyond the paper: ``untangle`` adds int max(0, delta - det J / mean det J)^2 (see residuals), and
 :func:`optimize_auto` tries a short schedule of weights (:data:`AUTO_SCHEDULE`) and keeps the best regular
 result.
@@ -62,6 +76,9 @@ class NonlinearResult:
             regularity), seconds (wall time of the iteration, regularity check included)).
         certified_regular: the final map carries a regularity certificate.
         weights, untangle: the settings used.
+        folded_area_before: with ``track_folded``, the input's fraction of parameter area with det J <= 0
+            (:func:`thbcad.quality.negative_jacobian_area_fraction`); every history entry then carries the
+            iterate's value as ``negative_area_fraction``.  None otherwise.
     """
 
     spline: THBSpline
@@ -75,6 +92,7 @@ class NonlinearResult:
     certified_regular: bool
     weights: dict[str, float]
     untangle: float | None
+    folded_area_before: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -112,6 +130,7 @@ def optimize(
     eps: float = 1e-6,
     damping: str = "lm",
     untangle_order: tuple[int, int] | None = None,
+    track_folded: bool = False,
 ) -> NonlinearResult:
     """Gauss-Newton / Levenberg-Marquardt on eq. (3) of the paper over the inner coefficients of ``spline``.
 
@@ -130,7 +149,12 @@ def optimize(
         mu0: initial damping; eps: denominator guard (see :mod:`thbcad.methods.residuals`).
         damping: ``"lm"`` (Levenberg-Marquardt, monotone decrease) or ``"none"`` (full Gauss-Newton steps
             as G+Smo's gsQualityMeasure takes them: every step accepted, the functional may go up; a tiny
-            1e-12 diag(J^T J) shift keeps the system solvable).
+            1e-12 diag(J^T J) shift keeps the system solvable).  With ``order=None`` and
+            ``stop_when_regular=False`` this is G+Smo's gsQualityMeasure iteration: 90 such steps from
+            ``thbPuzzlePieceSingular.xml`` give ``thbPuzzlePiece.xml`` to 2e-11 of the diagonal (tests).
+        track_folded: record the fraction of parameter area with det J <= 0 of the input
+            (``folded_area_before``) and of every iterate (``history[k]["negative_area_fraction"]``); costs one
+            Gauss-node evaluation of det J per iteration.
 
     Returns:
         A :class:`NonlinearResult`.
@@ -162,6 +186,7 @@ def optimize(
     f = float(r @ r)
     f0, terms0 = f, res.terms(res.unpack(x))
     history: list[dict[str, float]] = []
+    folded0 = quality.negative_jacobian_area_fraction(spline) if track_folded else None
     certified, _ = _certified(spline) if stop_when_regular else (False, 0.0)
     stopped_by = "certified_regular" if certified else "max_iter"
     mu = mu0 if damping == "lm" else 1e-12
@@ -197,6 +222,8 @@ def optimize(
         if stop_when_regular:
             certified, min_det = _certified(current)
             entry["min_det_sample"] = float(min_det)
+        if track_folded:
+            entry["negative_area_fraction"] = quality.negative_jacobian_area_fraction(current)
         entry["seconds"] = time.perf_counter() - t_start
         history.append(entry)
         if certified:
@@ -219,6 +246,7 @@ def optimize(
         certified_regular=bool(certified),
         weights={k: float(weights.get(k, 0.0)) for k in TERMS},
         untangle=untangle,
+        folded_area_before=folded0,
     )
 
 

@@ -702,7 +702,10 @@ class FaceBoundary:
             return SideCurve(k, (e,), types, None, f"crosses the start of the closed edge {e}")
         if not self.edge_shapes:
             return SideCurve(k, (e,), types, None, "the edges were not kept")
-        curve, reason = _edge_bspline(self.edge_shapes[e], float(u[0]), u_end, self.frame, degree, self.size)
+        try:
+            curve, reason = _edge_bspline(self.edge_shapes[e], float(u[0]), u_end, self.frame, degree, self.size)
+        except Exception as exc:  # an OCP or conversion failure costs the side its exactness, not the face
+            curve, reason = None, f"could not be read as a B-spline ({type(exc).__name__}: {exc})"
         return SideCurve(k, (e,), types, curve, reason, float(u[0]), u_end)
 
     def boundary_and_sides(self, degree: int | Sequence[int] | None = None,
@@ -801,8 +804,11 @@ def _edge_bspline(edge: Any, u_start: float, u_end: float, frame: PlaneFrame, de
     ``BSplineCurve`` on [0, 1] of degree ``degree`` in walk direction, or (None, why not).
 
     Lines become degree-1 B-splines through the two end points (a line's point is affine in its parameter).
-    ``BRepAdaptor_Curve.BSpline()``/``Bezier()`` return the curve with the edge's location applied.  The result
-    is checked against ``BRepAdaptor_Curve`` values at 7 parameters (1e-9 of the face size).
+    ``BRepAdaptor_Curve.BSpline()``/``Bezier()`` return the curve with the edge's location applied.  The poles
+    are projected orthogonally onto the plane; the projection is affine, so the 2-D curve is exactly the
+    projection of the edge, as the samples are (STEP edges may leave the plane within the planarity tolerance,
+    their poles farther).  The result is checked against projected ``BRepAdaptor_Curve`` values at 7 parameters
+    (1e-9 of the face size).
     """
     from OCP.BRepAdaptor import BRepAdaptor_Curve
     from OCP.GeomAbs import GeomAbs_BezierCurve, GeomAbs_BSplineCurve, GeomAbs_Line
@@ -827,9 +833,6 @@ def _edge_bspline(edge: Any, u_start: float, u_end: float, frame: PlaneFrame, de
         if d > degree:
             return None, f"is a degree-{d} {name} edge, above the space's degree {degree}"
         poles = _pole_array(geom)
-        off = float(np.abs(frame.offset(poles)).max())
-        if off > 1e-9 * size:
-            return None, f"has poles {off:.3g} off the face plane"
         if kind == GeomAbs_BSplineCurve:
             seq = geom.KnotSequence()
             knots = np.array([seq.Value(i) for i in range(seq.Lower(), seq.Upper() + 1)])

@@ -286,9 +286,11 @@ def test_austria_paper_weights_alone_raise_folded_area(austria_linear):
       area rose in every one, to 11-18%.
 
     Why no globalisation can help (step acceptance that forbids growth of the folded area, keeping the best
-    iterate, a line search): along the Gauss-Newton direction and along the steepest-descent direction of
-    Q_s + 0.001 Q_e the folded area grows from the smallest step on (below), while the functional falls; so every
-    descent step is refused by such a rule, and the best iterate is the input.  Mechanism: Q_s integrates
+    iterate, a line search, any damping): along the Gauss-Newton direction, the Levenberg-Marquardt directions
+    (mu = 1, 100 and the large-mu limit diag(J^T J)^-1 grad) and the steepest-descent direction of Q_s + 0.001 Q_e
+    the folded area grows from the smallest step on (1e-4 of the GN step length: 4.676% -> 4.679 ... 4.685%;
+    1e-3: 4.72 ... 4.74%), while the functional falls; so every descent step is refused by such a rule, and the
+    best iterate is the input.  Mechanism: Q_s integrates
     cos^4 of the angle between s_u and s_v and does not see orientation; the linear map's fold is a thin sliver
     with nearly parallel derivatives (mean cos^2 0.90 there), and the functional falls (0.439 -> 0.108) by opening
     it into a larger reversed region with nearly orthogonal derivatives (mean cos^2 0.24), bounded by lines where
@@ -305,8 +307,10 @@ def test_austria_paper_weights_alone_raise_folded_area(austria_linear):
     x = res.pack(c[free])
     r, h, g = res.normal_equations(c[free])
     gn = np.linalg.solve(h.toarray(), -g)
-    steepest = -g * (np.abs(gn).max() / np.abs(g).max())
-    for direction in (gn, steepest):
+    d = h.diagonal()
+    lm1 = np.linalg.solve(h.toarray() + np.diag(d), -g)  # Levenberg-Marquardt, mu = 1
+    for direction in (gn, lm1, -g / d, -g):  # ... and its large-mu limit, steepest descent
+        direction = direction * (np.abs(gn).max() / np.abs(direction).max())
         for t in (1e-3, 1e-2):
             moved = c.copy()
             moved[free] = res.unpack(x + t * direction)

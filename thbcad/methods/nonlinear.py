@@ -29,12 +29,14 @@ iteration, a fixed number of iterations); 90 such steps from ``thbPuzzlePieceSin
 
 The paper's Austria example (section 6: folded area 4% -> 2% after 25 iterations with s = 1, e = 0.001) is not
 reproduced from this package's linear result (4.68%): undamped Gauss-Newton ends at 12.5%, Levenberg-Marquardt at
-12.9%, G+Smo's halving variant at 17.3%, with 2, 3 or 4 Gauss nodes per direction, and in 31 other linear starts.
-The Gauss-Newton and the steepest-descent directions of Q_s + 0.001 Q_e both increase the folded area from the
-smallest step on while the functional falls, so no step acceptance, line search or best-iterate rule can lower
-it: Q_s ignores orientation, and it falls when the thin folded sliver of the linear map (nearly parallel s_u, s_v)
-opens into a larger reversed region with nearly orthogonal derivatives.  The untangling term below does lower it
-(4.7% -> 0.0002%).  The figures are in the docstring of ``test_austria_paper_weights_alone_raise_folded_area``.
+12.9%, G+Smo's halving variant at 17.3%; it rises as well with 2 or 4 Gauss nodes per direction and from 31 other
+linear starts.
+The Gauss-Newton, Levenberg-Marquardt and steepest-descent directions of Q_s + 0.001 Q_e all increase the
+folded area from the smallest step on while the functional falls, so no step acceptance, line search or
+best-iterate rule can lower it: Q_s ignores orientation, and it falls when the thin folded sliver of the linear
+map (nearly parallel s_u, s_v) opens into a larger reversed region with nearly orthogonal derivatives.  The
+untangling term below does lower it (4.7% -> 0.0002%).  The figures are in the docstring of
+``test_austria_paper_weights_alone_raise_folded_area``.
 
 Beyond the paper: ``untangle`` adds int max(0, delta - det J / mean det J)^2 (see residuals), and
 :func:`optimize_auto` tries a short schedule of weights (:data:`AUTO_SCHEDULE`) and keeps the best regular

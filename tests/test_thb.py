@@ -180,6 +180,27 @@ def test_against_dense_reference(space):
     np.testing.assert_allclose(ours, ref, atol=1e-12)
 
 
+def test_blocks_and_split_point_sets_give_the_same_matrices(monkeypatch):
+    """Evaluation runs on blocks of points and halves point sets whose cell matrices are too big: with tiny
+    limits (many blocks, several halvings, padding of cells of different widths) every order's matrix is the
+    one-pass result entry for entry, and the values match the independent dense reference."""
+    from thbcad.splines import evaluation
+
+    space = refine_boundary(THBSpace((3, 2), (3, 4)))
+    space = space.refine(space.finest_boundary_cells(sides=(0, 3)))
+    uv = np.clip(sample_points(space, per_cell=3, seed=8), 0.0, 1.0 - 1e-12)
+    orders = ((0, 0), (1, 0), (0, 1), (2, 1), (1, 2))
+    one_pass = space.basis(uv, orders)
+    monkeypatch.setattr(evaluation, "BLOCK_POINTS", 7)
+    monkeypatch.setattr(evaluation, "ENTRY_BUDGET", 2000)
+    monkeypatch.setattr(evaluation, "MIN_SPLIT", 16)
+    split = space.basis(uv, orders)
+    for a, b in zip(one_pass, split):
+        assert a.nnz == b.nnz and (a != b).nnz == 0
+        assert not np.any(b.data == 0.0)  # exact zeros (and the padding) are not stored
+    np.testing.assert_allclose(split[0].toarray(), dense_reference(space, uv), atol=1e-12)
+
+
 def test_level0_matches_tensor_product_and_derivatives():
     ku = np.array([0, 0, 0, 0, 0.2, 0.2, 0.5, 1, 1, 1, 1.0])
     kv = np.array([0, 0, 0, 0.3, 0.6, 1, 1, 1.0])

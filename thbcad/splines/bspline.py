@@ -139,6 +139,7 @@ class KnotLevels:
         self.function_cells = lru_cache(maxsize=None)(self._function_cells)
         self.subdivision = lru_cache(maxsize=None)(self._subdivision)
         self.span_polynomials = lru_cache(maxsize=None)(self._span_polynomials)
+        self.stacked_spans = lru_cache(maxsize=None)(self._stacked_spans)
 
     def __eq__(self, other: object) -> bool:
         return (
@@ -192,26 +193,49 @@ class KnotLevels:
         cells = np.searchsorted(self.breaks(level), u, side="right") - 1
         return np.minimum(cells, self.num_spans(level) - 1)
 
-    def basis(self, level: int, u: np.ndarray, cells: np.ndarray, nder: int) -> tuple[np.ndarray, np.ndarray]:
-        """(first function index per point, derivatives array (nder+1, n, p+1)) on the given cells.
+    def basis_on_spans(
+        self, levels: np.ndarray, cells: np.ndarray, u: np.ndarray, nder: int, num_levels: int
+    ) -> np.ndarray:
+        """Derivatives (nder+1, n, p+1) of the p+1 B-splines that do not vanish at each point, at its own level.
 
-        Uses the Taylor coefficients of every span (:meth:`span_polynomials`) and Horner's rule in the local
-        coordinate t = (u - a) / h of the span [a, a + h].
+        Point n lies in span ``cells[n]`` of level ``levels[n]`` (all levels below ``num_levels``). Uses the
+        Taylor coefficients of every span (:meth:`span_polynomials`, stacked over the levels) and Horner's rule
+        in the local coordinate t = (u - a) / h of the span [a, a + h]: the d-th derivative (d <= nder <= p) is
+        sum_{m>=d} m!/(m-d)! c_m t^(m-d) / h^d.
         """
         p = self.degree
-        k = self.span_knot_index(level)[cells]
-        coef = self.span_polynomials(level)[cells]  # (n, p+1 functions, p+1 powers)
-        br = self.breaks(level)
-        h = br[cells + 1] - br[cells]
-        t = (u - br[cells]) / h
-        out = np.zeros((nder + 1, u.shape[0], p + 1))
-        for d in range(min(nder, p) + 1):
-            # d-th derivative: sum_{m>=d} m!/(m-d)! c_m t^(m-d) / h^d
-            acc = coef[:, :, p] * _falling(p, d)
+        offsets, polynomials, left, width, _ = self.stacked_spans(num_levels)
+        g = offsets[levels] + cells
+        coef = [polynomials[m][g] for m in range(p + 1)]  # per power m: (n, p+1 functions), contiguous
+        h = width[g]
+        t = (u - left[g])[:, None] / h[:, None]
+        out = np.empty((nder + 1, u.shape[0], p + 1))
+        for d in range(nder + 1):
+            acc = out[d]
+            np.multiply(coef[p], _falling(p, d), out=acc)
             for m in range(p - 1, d - 1, -1):
-                acc = acc * t[:, None] + coef[:, :, m] * _falling(m, d)
-            out[d] = acc / (h ** d)[:, None]
-        return k - p, out
+                acc *= t
+                acc += coef[m] * _falling(m, d) if d else coef[m]
+            if d:
+                acc /= (h ** d)[:, None]
+        return out
+
+    def first_functions(self, levels: np.ndarray, cells: np.ndarray, num_levels: int) -> np.ndarray:
+        """Index of the first of the p+1 B-splines that do not vanish on span ``cells[n]`` of ``levels[n]``."""
+        offsets, _, _, _, first = self.stacked_spans(num_levels)
+        return first[offsets[levels] + cells]
+
+    def _stacked_spans(self, num_levels: int) -> tuple[np.ndarray, ...]:
+        """The spans of levels 0 .. num_levels-1 in one table: (level offsets, Taylor coefficients (power,
+        span, function), left end, width, first non-zero function) -- span i of level l is offsets[l] + i."""
+        levels = range(num_levels)
+        offsets = np.cumsum([0] + [self.num_spans(level) for level in levels])
+        polynomials = np.concatenate([self.span_polynomials(level) for level in levels]).transpose(2, 0, 1)
+        polynomials = np.ascontiguousarray(polynomials)
+        left = np.concatenate([self.breaks(level)[:-1] for level in levels])
+        width = np.concatenate([np.diff(self.breaks(level)) for level in levels])
+        first = np.concatenate([self.span_knot_index(level) - self.degree for level in levels])
+        return offsets, polynomials, left, width, first
 
     def _span_polynomials(self, level: int) -> np.ndarray:
         """(cells, p+1, p+1): B_{k-p+r}(a + t h) = sum_m C[cell, r, m] t^m on every span [a, a + h].

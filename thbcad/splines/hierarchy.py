@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import SpaceError
 from .bspline import KnotLevels
 
+DENSE_TABLE_LIMIT = 1 << 22  # level grids up to this many cells get a boolean membership table (4 MB)
 CHILD_OFFSETS = np.array([(0, 0), (1, 0), (0, 1), (1, 1)], dtype=np.int64)
 
 
@@ -151,11 +152,40 @@ class Hierarchy:
     # ---- queries -------------------------------------------------------------------------------------
     def point_levels(self, uv: np.ndarray) -> np.ndarray:
         """Representation level of each point: the finest l with the point's level-l cell in F_l."""
+        return self.point_cells(uv)[0]
+
+    def point_cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(representation level, span along u, span along v) of each point, the spans at that level.
+
+        One binary search per direction at the finest level; span i of level L lies in span i >> (L - l) of
+        level l, since every level-l span splits into two equal level-(l+1) spans.
+        """
+        top = self.num_levels - 1
+        fine_u = self.u.locate(top, uv[:, 0])
+        fine_v = self.v.locate(top, uv[:, 1])
         levels = np.zeros(uv.shape[0], dtype=np.int64)
         for level in range(1, self.num_levels):
-            keys = self.key(level, self.u.locate(level, uv[:, 0]), self.v.locate(level, uv[:, 1]))
-            levels[member(self.domains[level], keys)] = level
-        return levels
+            shift = top - level
+            levels[self.contains(level, self.key(level, fine_u >> shift, fine_v >> shift))] = level
+        shift = top - levels
+        return levels, fine_u >> shift, fine_v >> shift
+
+    def contains(self, level: int, keys: np.ndarray) -> np.ndarray:
+        """Boolean mask: which level-l cell keys are in F_l (a dense table for grids up to DENSE_TABLE_LIMIT)."""
+        table = self._domain_tables[level]
+        return member(self.domains[level], keys) if table is None else table[keys]
+
+    @cached_property
+    def _domain_tables(self) -> tuple[np.ndarray | None, ...]:
+        out = []
+        for level, dom in enumerate(self.domains):
+            nu, nv = self.shape(level)
+            table = None
+            if nu * nv <= DENSE_TABLE_LIMIT:
+                table = np.zeros(nu * nv, dtype=bool)
+                table[dom] = True
+            out.append(table)
+        return tuple(out)
 
     # ---- refinement ------------------------------------------------------------------------------------
     def with_cells(self, additions: dict[int, np.ndarray]) -> "Hierarchy":

@@ -9,8 +9,8 @@ and so on.
 Evaluation uses a per-level extraction: on every leaf cell whose representation level is m, each THB function
 equals sum_k c^m_k B^m_k, the coefficients c^m of its level-m representation (truncation never touches the
 leaves below level m+1). The matrix C_m of these coefficients (level-m tensor B-splines x THB functions) is
-stored sparsely, only for the B-splines that reach such leaves; evaluating is then the sparse product of the
-level-m tensor collocation matrix (p+1)(q+1) entries per point) with C_m, with no loop over points or functions.
+stored sparsely, only for the B-splines that reach such leaves. Evaluation restricts it to the cells that hold
+points, one small dense matrix per cell (:mod:`thbcad.splines.evaluation`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import scipy.sparse as sp
 
 from ..errors import SpaceError
 from .bspline import KnotLevels, uniform_open_knots
+from .evaluation import basis_matrices
 from .hierarchy import Hierarchy, member
 
 
@@ -471,44 +472,19 @@ class THBSpace:
     def basis(self, uv: np.ndarray, orders: Sequence[tuple[int, int]] = ((0, 0),)) -> list[sp.csr_matrix]:
         """Values or partial derivatives d^(du+dv)/du^du dv^dv of all functions, one CSR matrix per order.
 
-        Points and the locating of their cells are shared between the orders; this is the fast path.
+        Points and the locating of their cells are shared between the orders; this is the fast path (per-cell
+        extraction, :mod:`thbcad.splines.evaluation`). Exact zeros are not stored.
         """
         uv = self._check_points(uv)
-        h = self.hierarchy
-        p, q = self.degree
-        nder_u = max(o[0] for o in orders)
-        nder_v = max(o[1] for o in orders)
-        if nder_u > p or nder_v > q or min(min(o) for o in orders) < 0:
+        orders = [tuple(int(d) for d in o) for o in orders]
+        if not orders or any(len(o) != 2 or min(o) < 0 or o[0] > self.degree[0] or o[1] > self.degree[1]
+                             for o in orders):
             raise SpaceError(f"derivative orders {list(orders)} must be between 0 and the degree {self.degree}")
-        n = uv.shape[0]
-        levels = h.point_levels(uv) if h.num_levels > 1 else np.zeros(n, dtype=np.int64)
-        nloc = (p + 1) * (q + 1)
-        rows = np.empty((n, nloc), dtype=np.int64)
-        vals = [np.empty((n, p + 1, q + 1)) for _ in orders]
-        ext = self._extraction
-        for level in np.unique(levels):
-            level = int(level)
-            sel = np.flatnonzero(levels == level) if h.num_levels > 1 else slice(None)
-            u, v = uv[sel, 0], uv[sel, 1]
-            a0, du_vals = h.u.basis(level, u, h.u.locate(level, u), nder_u)
-            b0, dv_vals = h.v.basis(level, v, h.v.locate(level, v), nder_v)
-            nfu = h.u.num_functions(level)
-            keys = (b0[:, None, None] + np.arange(q + 1)[None, None, :]) * nfu + (
-                a0[:, None, None] + np.arange(p + 1)[None, :, None]
-            )
-            rows[sel] = self._extraction_rows(level, keys.reshape(-1, nloc))
-            for k, (du, dv) in enumerate(orders):
-                vals[k][sel] = du_vals[du][:, :, None] * dv_vals[dv][:, None, :]
-        vals = [v.reshape(n, nloc) for v in vals]
-        extraction = ext.matrix
-        if extraction is _IDENTITY:
-            indptr = np.arange(0, n * nloc + 1, nloc)
-            return [sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, self.num_functions)) for v in vals]
-        indptr = np.arange(0, n * nloc + 1, nloc)
-        return [
-            sp.csr_matrix((v.ravel(), rows.ravel(), indptr), shape=(n, extraction.shape[0])) @ extraction
-            for v in vals
-        ]
+        return basis_matrices(self, uv, orders)
+
+    @property
+    def _extraction_is_identity(self) -> bool:
+        return self._extraction.matrix is _IDENTITY
 
     def _extraction_rows(self, level: int, keys: np.ndarray) -> np.ndarray:
         """Rows of the stacked extraction of level-l tensor B-splines given by their keys: a dense table when

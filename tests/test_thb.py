@@ -180,10 +180,10 @@ def test_against_dense_reference(space):
     np.testing.assert_allclose(ours, ref, atol=1e-12)
 
 
-def test_blocks_and_split_point_sets_give_the_same_matrices(monkeypatch):
-    """Evaluation runs on blocks of points and halves point sets whose cell matrices are too big: with tiny
-    limits (many blocks, several halvings, padding of cells of different widths) every order's matrix is the
-    one-pass result entry for entry, and the values match the independent dense reference."""
+def test_blocks_and_per_block_cell_matrices_give_the_same_matrices(monkeypatch):
+    """Evaluation runs on blocks of points and builds the cells' matrices per block when all of them are too
+    big: with tiny limits (many blocks, per-block matrices, padding of cells of different widths) every order's
+    matrix is the one-pass result entry for entry, and the values match the independent dense reference."""
     from thbcad.splines import evaluation
 
     space = refine_boundary(THBSpace((3, 2), (3, 4)))
@@ -193,7 +193,6 @@ def test_blocks_and_split_point_sets_give_the_same_matrices(monkeypatch):
     one_pass = space.basis(uv, orders)
     monkeypatch.setattr(evaluation, "BLOCK_POINTS", 7)
     monkeypatch.setattr(evaluation, "ENTRY_BUDGET", 2000)
-    monkeypatch.setattr(evaluation, "MIN_SPLIT", 16)
     split = space.basis(uv, orders)
     for a, b in zip(one_pass, split):
         assert a.nnz == b.nnz and (a != b).nnz == 0

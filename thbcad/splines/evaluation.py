@@ -14,13 +14,13 @@ function that does not vanish on the cell). Evaluation is then:
 5. drop the padding and the exact zeros: the CSR result.
 
 No loop over points, cells or functions runs in Python. Steps 2-5 run on blocks of BLOCK_POINTS points, whose
-temporaries stay in the processor's cache, writing into the preallocated CSR arrays; sets of points whose
-cells' matrices would exceed ENTRY_BUDGET entries are split in halves.
+temporaries stay in the processor's cache, writing into the preallocated CSR arrays. The D_c of all cells are
+built once when they fit ENTRY_BUDGET entries, otherwise for each block's cells.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -29,8 +29,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .thb import THBSpace
 
 BLOCK_POINTS = 1 << 14  # points per block of steps 2-5
-ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices D_c per set of points (128 MB)
-MIN_SPLIT = 1 << 12  # sets of points are not split below this size
+ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices D_c of all cells at most (128 MB)
 
 
 def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int, int]]) -> list[sp.csr_matrix]:
@@ -42,28 +41,29 @@ def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int
     h = space.hierarchy
     levels, span_u, span_v = h.point_cells(uv)  # step 1
     if space._extraction_is_identity:  # a single-level space: the tensor B-splines are the functions
-        columns = _extraction_rows(space, levels, span_u, span_v)
-        return _assemble(space, uv, orders, levels, span_u, span_v, None, columns)
+        return _assemble(space, uv, orders, levels, span_u, span_v, None, None)
     return _with_cell_matrices(space, uv, orders, levels, span_u, span_v)
 
 
 def _with_cell_matrices(space, uv, orders, levels, span_u, span_v) -> list[sp.csr_matrix]:
-    """The multi-level case: the cells' matrices D_c, then steps 2-5 (halving sets whose D_c are too big)."""
+    """The multi-level case: the cells' matrices D_c for all cells at once when they fit ENTRY_BUDGET, else
+    block by block (for the cells of each block only)."""
+    _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
+                                        return_inverse=True)
+    rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
+    width = _cell_widths(space, rows)
+    cells = None
+    if rows.size * int(width.max()) <= ENTRY_BUDGET:
+        cells = _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
+    return _assemble(space, uv, orders, levels, span_u, span_v, width[cell_of_point], cells)
+
+
+def _cell_ids(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray) -> np.ndarray:
+    """One integer per cell (level, span_u, span_v): the level's offset plus the cell's key."""
     h = space.hierarchy
     spans_u = np.array([h.u.num_spans(level) for level in range(h.num_levels)])
     spans_v = np.array([h.v.num_spans(level) for level in range(h.num_levels)])
-    cell_id = np.concatenate([[0], np.cumsum(spans_u * spans_v)])[levels] + span_v * spans_u[levels] + span_u
-    _, first, cell_of_point = np.unique(cell_id, return_index=True, return_inverse=True)
-    rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
-    n = uv.shape[0]
-    cells = _cell_matrices(space, rows, ENTRY_BUDGET if n > MIN_SPLIT else None)
-    if cells is None:
-        half = n // 2
-        parts = [_with_cell_matrices(space, uv[sl], orders, levels[sl], span_u[sl], span_v[sl])
-                 for sl in (slice(0, half), slice(half, n))]
-        return [sp.vstack(pair, format="csr") for pair in zip(*parts)]
-    matrix, columns, width = cells
-    return _assemble(space, uv, orders, levels, span_u, span_v, (cell_of_point, matrix, width), columns)
+    return np.concatenate([[0], np.cumsum(spans_u * spans_v)])[levels] + span_v * spans_u[levels] + span_u
 
 
 def _extraction_rows(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray) -> np.ndarray:
@@ -84,10 +84,26 @@ def _extraction_rows(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, 
     return rows
 
 
-def _cell_matrices(space: "THBSpace", rows: np.ndarray, budget: int | None):
-    """The D_c of the cells with these extraction rows, stacked ((cells * nloc) x wmax, zero-padded), the THB
-    function of every column (cells x wmax, increasing, 0 in the padding) and every cell's width w_c; None when
-    the stacked matrix would have more than ``budget`` entries."""
+def _cell_widths(space: "THBSpace", rows: np.ndarray) -> np.ndarray:
+    """Number w_c of THB functions that do not vanish on each cell: the union of its extraction rows' columns,
+    as the pattern of (cells x rows incidence) @ extraction (the coefficients are positive: no cancellation)."""
+    ncell, nloc = rows.shape
+    incidence = sp.csr_matrix((np.ones(rows.size), rows.ravel(), np.arange(0, rows.size + 1, nloc)),
+                              shape=(ncell, space._extraction.matrix.shape[0]))
+    return np.diff((incidence @ space._extraction.matrix).indptr)
+
+
+class _CellMatrices(NamedTuple):
+    """The D_c of a set of cells: ``matrix`` ((cells * nloc) x wmax, zero-padded), ``columns`` (cells x wmax:
+    the THB function of every column, increasing, 0 in the padding), and the cell row of every point."""
+
+    cell_of_point: np.ndarray
+    matrix: np.ndarray
+    columns: np.ndarray
+
+
+def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(matrix, columns) of :class:`_CellMatrices` for the cells with these extraction rows."""
     ncell, nloc = rows.shape
     sub = space._extraction.matrix[rows.ravel()]
     entry_row = np.repeat(np.arange(ncell * nloc), np.diff(sub.indptr))
@@ -95,14 +111,20 @@ def _cell_matrices(space: "THBSpace", rows: np.ndarray, budget: int | None):
     cell_function, position = np.unique((entry_row // nloc) * n_functions + sub.indices, return_inverse=True)
     owner = cell_function // n_functions
     width = np.bincount(owner, minlength=ncell)
-    if budget is not None and rows.size * int(width.max()) > budget:
-        return None
     column = np.arange(cell_function.size) - (np.cumsum(width) - width)[owner]
     matrix = np.zeros((ncell * nloc, int(width.max())))
     matrix[entry_row, column[position]] = sub.data
     columns = np.zeros((ncell, matrix.shape[1]), dtype=np.int32)
     columns[owner, column] = cell_function - owner * n_functions
-    return matrix, columns, width
+    return matrix, columns
+
+
+def _block_cells(space, levels, span_u, span_v) -> _CellMatrices:
+    """The D_c of the cells of one block of points."""
+    _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
+                                        return_inverse=True)
+    rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
+    return _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
 
 
 def _local_values(space: "THBSpace", uv, levels, span_u, span_v, orders) -> np.ndarray:
@@ -118,39 +140,46 @@ def _local_values(space: "THBSpace", uv, levels, span_u, span_v, orders) -> np.n
     return values.reshape(len(orders), n, (p + 1) * (q + 1))
 
 
-def _assemble(space, uv, orders, levels, span_u, span_v, cells, columns) -> list[sp.csr_matrix]:
-    """Steps 2-5 block by block into preallocated CSR arrays. ``cells`` is None for a single-level space
-    (``columns``: the functions of every point's local values) or (cell of every point, stacked D_c, widths)
-    with ``columns`` the functions of every cell's matrix columns."""
+def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> list[sp.csr_matrix]:
+    """Steps 2-5 block by block into preallocated CSR arrays (``point_width``: entries of every row before
+    the exact zeros go). ``cells``: the D_c of all cells, or None to build them per block; a single-level
+    space (``point_width`` None) needs none."""
     n = uv.shape[0]
     nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
-    point_width = np.full(n, nloc) if cells is None else cells[2][cells[0]]
-    indptr = np.concatenate([[0], np.cumsum(point_width)])
+    identity = point_width is None
+    indptr = np.arange(0, n * nloc + 1, nloc) if identity else np.concatenate([[0], np.cumsum(point_width)])
     data = [np.empty(indptr[-1]) for _ in orders]
     indices = [np.empty(indptr[-1], dtype=np.int32) for _ in orders]
     for start in range(0, n, BLOCK_POINTS):
         block = slice(start, min(start + BLOCK_POINTS, n))
         out = slice(indptr[block.start], indptr[block.stop])
         values = _local_values(space, uv[block], levels[block], span_u[block], span_v[block], orders)
-        if cells is None:
-            for k in range(len(orders)):
-                data[k][out] = values[k].ravel()
-                indices[k][out] = columns[block].ravel()
-            continue
-        cell_of_point, matrix, _ = cells
-        m = block.stop - block.start
-        local_columns = (cell_of_point[block, None] * nloc + np.arange(nloc)).astype(np.int32).ravel()
-        local_ptr = np.arange(0, m * nloc + 1, nloc, dtype=np.int32)
-        keep = np.flatnonzero(np.arange(matrix.shape[1])[None, :] < point_width[block, None])
-        np.take(columns[cell_of_point[block]], keep, out=indices[0][out])
-        for k in range(len(orders)):
-            tensor = sp.csr_matrix((values[k].ravel(), local_columns, local_ptr), shape=(m, matrix.shape[0]))
-            np.take(tensor @ matrix, keep, out=data[k][out])  # step 4
-            if k:
-                indices[k][out] = indices[0][out]
+        if identity:  # the tensor B-splines are the functions
+            indices[0][out] = _extraction_rows(space, levels[block], span_u[block], span_v[block]).ravel()
+            for k, order_values in enumerate(values):
+                data[k][out] = order_values.ravel()
+        else:
+            here = _block_cells(space, levels[block], span_u[block], span_v[block]) if cells is None else cells
+            cell_of_point = here.cell_of_point if cells is None else cells.cell_of_point[block]
+            _products(values, cell_of_point, here, point_width[block], indices[0][out], [d[out] for d in data])
+        for k in range(1, len(orders)):
+            indices[k][out] = indices[0][out]
     result = []
     for k in range(len(orders)):  # step 5: exact zeros are not stored
         matrix = sp.csr_matrix((data[k], indices[k], indptr.copy()), shape=(n, space.num_functions))
         matrix.eliminate_zeros()
         result.append(matrix)
     return result
+
+
+def _products(values, cell_of_point, cells: _CellMatrices, point_width, indices_out, data_out) -> None:
+    """Step 4 for one block: each order's local values times their cells' D_c, padding dropped, written to
+    ``data_out`` (one array per order); the function of every entry goes to ``indices_out``."""
+    m, nloc = values.shape[1:]
+    local_columns = (cell_of_point[:, None] * nloc + np.arange(nloc)).astype(np.int32).ravel()
+    local_ptr = np.arange(0, m * nloc + 1, nloc, dtype=np.int32)
+    keep = np.flatnonzero(np.arange(cells.matrix.shape[1])[None, :] < point_width[:, None])
+    np.take(cells.columns[cell_of_point], keep, out=indices_out)
+    for order_values, out in zip(values, data_out):
+        tensor = sp.csr_matrix((order_values.ravel(), local_columns, local_ptr), shape=(m, cells.matrix.shape[0]))
+        np.take(tensor @ cells.matrix, keep, out=out)

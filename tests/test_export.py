@@ -238,3 +238,7 @@ def test_coons_patch_quality(puzzle, synthetic):
     t = np.linspace(0, 1, 101)
     uv = np.column_stack([np.repeat(t, 101), np.tile(t, 101)])
     assert q["thb_min_det_j"] == pytest.approx(puzzle.det_jacobian(uv).min(), rel=1e-12)
+    J = puzzle.jacobian(uv)
+    sj = np.linalg.det(J) / (np.linalg.norm(J[:, :, 0], axis=1) * np.linalg.norm(J[:, :, 1], axis=1))
+    assert q["thb_mean_scaled_jacobian"] == pytest.approx(np.sign(sj.mean()) * sj.mean(), rel=1e-12)
+    assert q["coons_min_scaled_jacobian"] < q["coons_mean_scaled_jacobian"] < q["thb_mean_scaled_jacobian"]

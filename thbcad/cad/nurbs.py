@@ -618,7 +618,9 @@ def coons_patch_quality(spline: Any, samples: int = 101) -> dict:
 
     The scaled Jacobian det J / (|S_u| |S_v|) is taken with the orientation of each surface's own boundary
     loop (the sign of its mean det J), so a regular patch has positive values whichever way OCC orients it.
-    Returns min scaled Jacobian and det J of both, their fraction of non-positive samples, the Coons patch's
+    Returns min and mean scaled Jacobian and min det J of both, their fraction of non-positive samples (the
+    minimum is often at a corner, where both surfaces have the boundary curves' tangents and so the same value;
+    the mean tells them apart), the Coons patch's
     deviation from the map's boundary (relative), its pole grid shape, and the deviation of OCC's patch from
     the bilinearly blended Coons patch of the same curves (relative).
     """
@@ -657,9 +659,11 @@ def coons_patch_quality(spline: Any, samples: int = 101) -> dict:
     ref_dev = float(cKDTree(ref).query(s[:, :2])[0].max()) / scale
     return {
         "coons_min_scaled_jacobian": float((sign_c * sj_c).min()),
+        "coons_mean_scaled_jacobian": float((sign_c * sj_c).mean()),
         "coons_min_det_j": float((sign_c * det_c).min()),
         "coons_nonpositive_fraction": float(np.mean(sign_c * det_c <= 0)),
         "thb_min_scaled_jacobian": float((sign_t * sj_t).min()),
+        "thb_mean_scaled_jacobian": float((sign_t * sj_t).mean()),
         "thb_min_det_j": float((sign_t * det_t).min()),
         "thb_nonpositive_fraction": float(np.mean(sign_t * det_t <= 0)),
         "coons_boundary_deviation": bdev,

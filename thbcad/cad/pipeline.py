@@ -175,7 +175,8 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
     exact_boundary (the method kept the exact side curves), method, method_used, degree, levels, dofs,
     boundary_error, tolerance_met, regular,
     certified_regular, min_det_j, min_scaled_jacobian, coons_min_scaled_jacobian, coons_nonpositive_fraction,
-    frame (origin, x_axis, y_axis, normal), files, notes.
+    mean_scaled_jacobian and coons_mean_scaled_jacobian (on the Coons comparison's grid; the minima often agree,
+    both at a corner where the two surfaces share the boundary tangents), frame (origin, x_axis, y_axis, normal), files, notes.
     """
     t_all = time.perf_counter()
     rec: dict[str, Any] = {"index": int(index), "status": "failed", "reason": None, "error": None,
@@ -227,7 +228,9 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
             if not q.certified_regular:
                 why.append("not certified regular" + ("" if q.regular else " (det J <= 0 found)"))
             rec["reason"] = "; ".join(why)
-        rec["coons_min_scaled_jacobian"] = rec["coons_nonpositive_fraction"] = None
+        for key in ("coons_min_scaled_jacobian", "coons_nonpositive_fraction", "coons_mean_scaled_jacobian",
+                    "mean_scaled_jacobian"):
+            rec[key] = None
         if options.coons:
             t0 = time.perf_counter()
             try:
@@ -236,6 +239,8 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
                 cq = coons_patch_quality(result.spline)
                 rec["coons_min_scaled_jacobian"] = cq["coons_min_scaled_jacobian"]
                 rec["coons_nonpositive_fraction"] = cq["coons_nonpositive_fraction"]
+                rec["coons_mean_scaled_jacobian"] = cq["coons_mean_scaled_jacobian"]
+                rec["mean_scaled_jacobian"] = cq["thb_mean_scaled_jacobian"]
             except Exception as exc:  # the comparison must not cost the face its result
                 rec["notes"].append(f"Coons patch: {type(exc).__name__}: {exc}")
             timings["coons"] = time.perf_counter() - t0
@@ -435,7 +440,7 @@ def format_table(run: ConvertRun) -> str:
     """The stdout table: face, corners, method, DOFs, boundary error, certified, min scaled Jacobian of the map
     and of OCC's Coons patch, status; then the refused and failed faces with their reasons."""
     head = f"{'face':>5} {'corners':<13} {'method':<8} {'dofs':>6} {'bnd err':>9} {'certified':<9} " \
-           f"{'min SJ':>9} {'Coons SJ':>9}  status"
+           f"{'min SJ':>9} {'Coons SJ':>9} {'mean SJ':>9} {'Coons':>9}  status"
     lines = [head, "-" * len(head)]
     for r in run.records:
         if r["status"] in ("refused", "failed") and r.get("dofs") is None:
@@ -444,6 +449,7 @@ def format_table(run: ConvertRun) -> str:
         lines.append(f"{r['index']:>5} {str(r.get('corners', '-')):<13} {str(r.get('method_used') or '-'):<8} "
                      f"{r.get('dofs', 0) or 0:>6} {_g(r.get('boundary_error')):>9} {cert:<9} "
                      f"{_g(r.get('min_scaled_jacobian'), '.3f'):>9} {_g(r.get('coons_min_scaled_jacobian'), '.3f'):>9}"
+                     f" {_g(r.get('mean_scaled_jacobian'), '.3f'):>9} {_g(r.get('coons_mean_scaled_jacobian'), '.3f'):>9}"
                      f"  {r['status']}" + (f" ({r['reason']})" if r["status"] == "missed" else ""))
     others = [r for r in run.records if r["status"] in ("refused", "failed") and r.get("dofs") is None]
     for r in others:

@@ -206,11 +206,17 @@ def test_level0_matches_tensor_product_and_derivatives():
     space = THBSpace(degree=(3, 2), knots=(ku, kv))
     uv = np.random.default_rng(4).random((300, 2))
     uv[:4] = [[0, 0], [1, 1], [0.2, 0.6], [1, 0.3]]
-    for du, dv in ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)):
-        Bu = np.stack([BSpline(ku, np.eye(7)[i], 3)(uv[:, 0], nu=du) for i in range(7)], 1)
-        Bv = np.stack([BSpline(kv, np.eye(5)[i], 2)(uv[:, 1], nu=dv) for i in range(5)], 1)
-        ref = np.einsum("na,nb->nba", Bu, Bv).reshape(len(uv), -1)  # u fastest
-        np.testing.assert_allclose(space.evaluate(uv, du, dv).toarray(), ref, atol=1e-9)
+    # a small space and one of more than 128 functions (the extraction is assembled in groups of 128)
+    larger = THBSpace(degree=(3, 2), knots=(np.r_[0, 0, 0, np.linspace(0, 1, 15), 1, 1, 1],
+                                            np.r_[0, 0, np.linspace(0, 1, 12), 1, 1]))
+    for space in (space, larger):
+        ku, kv = space.knots
+        nu, nv = ku.size - 4, kv.size - 3
+        for du, dv in ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)):
+            Bu = np.stack([BSpline(ku, np.eye(nu)[i], 3)(uv[:, 0], nu=du) for i in range(nu)], 1)
+            Bv = np.stack([BSpline(kv, np.eye(nv)[i], 2)(uv[:, 1], nu=dv) for i in range(nv)], 1)
+            ref = np.einsum("na,nb->nba", Bu, Bv).reshape(len(uv), -1)  # u fastest
+            np.testing.assert_allclose(space.evaluate(uv, du, dv).toarray(), ref, atol=1e-9)
 
 
 def test_spline_derivatives_match_finite_differences():

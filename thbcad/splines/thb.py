@@ -224,9 +224,10 @@ class THBSpace:
                 if fid.size == 0 and hi >= f1:
                     break
         row_offsets = np.cumsum([0] + [r.size for r in rows])
-        if h.num_levels == 1 and len(parts[0]) == 1 and _is_identity(parts[0][0][1]):
+        matrix = _merge_blocks(parts, row_offsets, n_total)
+        if h.num_levels == 1 and _is_identity(matrix):
             return _Extraction(tuple(rows), row_offsets, _IDENTITY)
-        return _Extraction(tuple(rows), row_offsets, _merge_blocks(parts, row_offsets, n_total))
+        return _Extraction(tuple(rows), row_offsets, matrix)
 
     @property
     def extraction_nnz(self) -> int:

@@ -276,15 +276,27 @@ class _BoundaryFit:
         return scaled, np.sin(np.radians(np.clip(self.corner_angles, 0.0, 180.0)))
 
 
-def _initial_space(boundary, degree, elements, exact: bool):
-    from .methods.linear import curve_base_knots
+def _initial_space(boundary, degree, elements, exact: bool, kinks: bool = True):
+    """(level-0 THBSpace, exact curves usable, kink report): the uniform grid of ``elements``, with the knots of
+    exact side curves (Remark 1) and, with ``kinks``, C0 knot lines through the kinks inside sides
+    (:mod:`thbcad.methods.linear`, "Kinks inside sides")."""
+    from .methods.linear import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots
     from .splines.thb import THBSpace
 
+    found = boundary.kinks() if kinks else []
+    u_lines, v_lines, dropped = kink_lines(found)
+    report = {"enabled": bool(kinks), "found": [k.to_dict() for k in found], "u": u_lines.tolist(),
+              "v": v_lines.tolist(), "dropped": int(dropped), "max_lines": MAX_KINK_LINES}
     if exact and boundary.curves is not None:
-        knots = curve_base_knots(boundary.curves, degree, elements)
+        knots = curve_base_knots(boundary.curves, degree, elements, lines=(u_lines, v_lines))
         if knots is not None:
-            return THBSpace(degree=degree, knots=knots), True
-    return THBSpace(degree=degree, elements=elements), False
+            return THBSpace(degree=degree, knots=knots), True, report
+    if u_lines.size or v_lines.size:
+        knots = [level0_knots(d, ne, ln) for d, ne, ln in zip(degree, elements, (u_lines, v_lines))]
+        if all(k is not None for k in knots):
+            return THBSpace(degree=degree, knots=tuple(knots)), False, report
+        report.update(u=[], v=[], dropped=int(u_lines.size + v_lines.size + dropped))
+    return THBSpace(degree=degree, elements=elements), False, report
 
 
 def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functional, elements, box, exact,
@@ -293,20 +305,21 @@ def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functiona
     from .methods.linear import DEFAULT_LAMBDA, LinearProblem
 
     lam = DEFAULT_LAMBDA if lam is None else float(lam)
-    space, use_curves = _initial_space(boundary, degree, elements, exact)
+    space, use_curves, kink_report = _initial_space(boundary, degree, elements, exact, options.get("kinks", True))
     problem = LinearProblem(boundary.parameters, boundary.points, lam=lam, functional=functional,
                             curves=boundary.curves if use_curves else None)
     fit = _BoundaryFit(problem, boundary, box, neighbours)
     loop = refine_loop(fit, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)
     timings = {**problem.timings, **fit.timings}
-    return loop, lam, problem.exact_used, timings, {}
+    return loop, lam, problem.exact_used, timings, {"kink_lines": kink_report}
 
 
 def _nonlinear(boundary, **settings):
     """The nonlinear direct method (paper section 4): the linear result, then Gauss-Newton on the inner
     control points (:func:`thbcad.methods.nonlinear.optimize`; ``weights="auto"``: its documented schedule)."""
-    loop, lam, exact, timings, _ = _linear(boundary, **settings)
-    return _nonlinear_from(loop, lam, exact, timings, settings)
+    loop, lam, exact, timings, linear_details = _linear(boundary, **settings)
+    *out, details = _nonlinear_from(loop, lam, exact, timings, settings)
+    return (*out, {**linear_details, **details})
 
 
 def _nonlinear_from(loop, lam, exact, timings, settings):
@@ -382,6 +395,7 @@ def _auto(boundary, **settings):
     if not q.certified_regular:
         opts = {**settings["options"], "weights": "auto"}
         nonlinear = _nonlinear_from(linear[0], linear[1], linear[2], dict(linear[3]), {**settings, "options": opts})
+        nonlinear = (*nonlinear[:4], {**linear[4], **nonlinear[4]})
         q = judge("nonlinear", nonlinear)
         candidates.append((q, nonlinear))
     if not q.certified_regular:
@@ -397,7 +411,9 @@ def _auto(boundary, **settings):
     _, best = certified[0] if certified else min(candidates, key=lambda c: c[0].negative_jacobian_area_fraction)
     loop, lam, exact, timings, details = best
     chosen = attempts[[c[1] for c in candidates].index(best)]["method"]
-    return loop, lam, exact, timings, {**details, "attempts": attempts, "chosen_method": chosen}
+    # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
+    return loop, lam, exact, timings, {**details, "attempts": attempts, "chosen_method": chosen,
+                                       "kink_lines": linear[4]["kink_lines"]}
 
 
 #: name -> callable(boundary, **settings) -> (LoopResult, lambda used, exact boundary used, timings, details)
@@ -432,6 +448,7 @@ def parameterize(
     untangle: float | None = None,
     bem_elements: int | None = None,
     sample_tol: float | None = None,
+    kinks: bool = True,
 ) -> Result:
     """Parameterize a planar domain by a THB-spline map with adaptive boundary refinement.
 
@@ -467,6 +484,10 @@ def parameterize(
         sample_tol: CAD input: the relative sampling tolerance of the face's edges (``tolerance`` of
             :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose four sides are each
             one line or polynomial B-spline edge keeps them as exact curves (``details["cad_sides"]``).
+        kinks: linear, nonlinear and auto methods (their linear start): C0 knot lines (knots of multiplicity
+            p) through the kinks inside sides (:meth:`thbcad.Boundary.kinks`), so that the map can follow them;
+            ``details["kink_lines"]`` lists the kinks found and the u and v lines inserted. False: the plain
+            grid (the behaviour before kink lines).
 
     Returns:
         :class:`Result`.
@@ -502,7 +523,8 @@ def parameterize(
                                                                 None, {})
     if int(max_iter) < 0:
         raise ParameterizationError(f"max_iter must be non-negative, got {max_iter!r}")
-    options = {"weights": weights, "max_iter": int(max_iter), "untangle": untangle, "bem_elements": bem_elements}
+    options = {"weights": weights, "max_iter": int(max_iter), "untangle": untangle, "bem_elements": bem_elements,
+               "kinks": bool(kinks)}
     loop, lam_used, exact_used, timings, details = METHODS[name](
         boundary, degree=deg, tol=float(tol), max_levels=int(max_levels), max_iterations=int(max_iterations),
         lam=lam, functional=str(functional).lower(), elements=el, box=box, exact=exact, neighbours=neighbours,

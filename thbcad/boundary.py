@@ -23,12 +23,18 @@ import numpy as np
 
 from .errors import BoundaryError, FormatError
 
-__all__ = ["Boundary", "turning_angles"]
+__all__ = ["Boundary", "Kink", "turning_angles", "KINK_ANGLE_DEG"]
 
 #: Points closer than this fraction of the bounding-box diagonal count as repeated.
 REPEAT_TOLERANCE = 1e-12
 #: Interior angles above 180 degrees plus this many degrees count as reflex.
 REFLEX_TOLERANCE_DEG = 1e-6
+#: A sample inside a side counts as a kink (see :meth:`Boundary.kinks`) when the boundary turns there by more than
+#: this many degrees (interior angle below 135 or above 225 degrees). It lies above the largest per-sample
+#: turning of the smoothly curved test domains of :mod:`thbcad.domains` at their default sampling (42 degrees,
+#: distorted_puzzle_piece) and of CAD edges (sampled with at most 10 degrees a segment), and below the
+#: turning at the vertices of polygons with up to eight sides.
+KINK_ANGLE_DEG = 45.0
 #: Weight of the side-length imbalance against the summed turning (radians) in the automatic corner choice.
 BALANCE_WEIGHT = 4.0
 
@@ -87,6 +93,21 @@ def _signed_area(p: np.ndarray) -> float:
 
 def _ring_diagonal(p: np.ndarray) -> float:
     return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+
+
+@dataclass(frozen=True)
+class Kink:
+    """A kink inside side ``side`` of a :class:`Boundary`: at sample ``index``, side parameter ``t`` in (0, 1)
+    (running from corner ``side`` to corner ``side + 1``, see the module docstring), turning ``turning_deg``
+    degrees (positive: convex, a left turn of the CCW boundary; negative: reflex)."""
+
+    side: int
+    index: int
+    t: float
+    turning_deg: float
+
+    def to_dict(self) -> dict:
+        return {"side": self.side, "index": self.index, "t": self.t, "turning_deg": self.turning_deg}
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,6 +191,48 @@ class Boundary:
     def sides(self) -> list[np.ndarray]:
         """The four sides as (k, 2) point arrays, each including both end corners, in CCW order."""
         return [self.points[self.side_indices(k)] for k in range(4)]
+
+    def kinks(self, min_turn_deg: float = KINK_ANGLE_DEG) -> list["Kink"]:
+        """The kinks inside the four sides (not at the parameter corners), in boundary order.
+
+        With exact side curves: the interior knots of side curve k of multiplicity at least its degree (its C0
+        knots, which include the joints of the given curves) where the left and right tangents differ by more
+        than ``min_turn_deg`` (smooth joints and parametric-only C0 knots are no kinks); the kink's sample is the
+        one nearest to the curve point there (curves are sampled at every breakpoint), its parameter the knot
+        itself with the curve parameterization, else that sample's parameter. Without curves: every sample that
+        is not a corner where the polygon's turning angle (:func:`turning_angles`, scale 1) exceeds
+        ``min_turn_deg`` in absolute value.
+        """
+        limit = np.radians(float(min_turn_deg))
+        ids = self.side_ids
+        side_t = _side_t_from_parameters(self.parameters, ids)
+        corner = np.zeros(len(self), dtype=bool)
+        corner[self.corners] = True
+        out: list[Kink] = []
+        if self.curves is None:
+            turn = turning_angles(self.points, 1)
+            for i in np.flatnonzero((np.abs(turn) > limit) & ~corner):
+                out.append(Kink(int(ids[i]), int(i), float(side_t[i]), float(np.degrees(turn[i]))))
+            return out
+        for k, c in enumerate(self.curves):
+            lo, hi = c.domain
+            vals, counts = np.unique(np.asarray(c.knots, dtype=float), return_counts=True)
+            sel = (vals > lo) & (vals < hi) & (counts >= c.degree)
+            if not sel.any():
+                continue
+            knots = vals[sel]
+            d_out = c.evaluate(knots, nu=1)[:, :2]
+            d_in = c.evaluate(np.nextafter(knots, -np.inf), nu=1)[:, :2]
+            turn = _angle_between(d_in, d_out)
+            at = c.evaluate(knots)[:, :2]
+            idx = self.side_indices(k)[1:-1]
+            for x, a, point in zip(knots, turn, at):
+                if abs(a) <= limit or idx.size == 0:
+                    continue
+                i = int(idx[np.argmin(np.linalg.norm(self.points[idx] - point, axis=1))])
+                t = float(x - lo) / float(hi - lo) if self.parameterization == "curve" else float(side_t[i])
+                out.append(Kink(k, i, t, float(np.degrees(a))))
+        return sorted(out, key=lambda kk: kk.index)
 
     # ------------------------------------------------------------------------------------------ constructors
     @classmethod

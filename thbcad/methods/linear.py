@@ -29,6 +29,22 @@ Exact boundaries (the paper's Remark 1): when the four side curves are polynomia
 degree whose knots are knots of the space along the boundary, the boundary coefficients are fitted to the
 curves exactly (checked to round-off) and kept fixed; only the interior coefficients are unknowns, and lambda
 cancels out of their equations.
+
+Kinks inside sides (C0 knot lines): a C2 map cannot follow a corner of the boundary inside a side without
+det J -> 0 there. When the boundary has a kink inside a side (:meth:`thbcad.Boundary.kinks`: a turning above
+:data:`thbcad.boundary.KINK_ANGLE_DEG` at a sample, or a C0 knot / joint of the exact side curves where the
+tangent turns), the level-0 knot vector of the matching direction gets a knot of multiplicity equal to the
+degree at the kink's parameter (sides 0 and 2: u = t and u = 1 - t; sides 1 and 3: v = t and v = 1 - t), so
+that the map is only C0 along the whole line through it, as a Coons patch is along its curves' C0 knots.
+Dyadic refinement keeps these knots. Near-coincident values (:func:`kink_lines`, :func:`level0_knots`):
+
+- kinks whose square coordinates differ by at most :data:`KINK_MERGE_TOL` (the same line seen from opposite
+  sides, up to round-off) give one line; kinks farther apart give separate lines, however close, because a
+  kink off its knot line is not followed (the boundary parameters are never moved);
+- a knot of the uniform grid closer than :data:`KINK_SNAP` of a level-0 element to a line is dropped (the
+  line takes its place), so the grid adds no element narrower than that fraction next to a line;
+- at most :data:`MAX_KINK_LINES` lines per direction, the sharpest kinks first (a jagged polyline is left to
+  the refinement); the count left out is reported.
 """
 
 from __future__ import annotations
@@ -49,6 +65,8 @@ __all__ = [
     "LinearProblem",
     "boundary_weights",
     "curve_base_knots",
+    "kink_lines",
+    "level0_knots",
     "exact_boundary_coefficients",
     "solve_spd",
 ]
@@ -57,6 +75,12 @@ __all__ = [
 DEFAULT_LAMBDA = 1e-10
 #: An exact boundary fit is accepted when its residual is below this fraction of the diagonal.
 EXACT_TOLERANCE = 1e-11
+#: Kink lines whose square coordinates differ by at most this much are one line (see the module docstring).
+KINK_MERGE_TOL = 1e-9
+#: A uniform grid knot within this fraction of a level-0 element of a kink line is replaced by the line.
+KINK_SNAP = 0.25
+#: At most this many kink lines per direction (the sharpest kinks are kept).
+MAX_KINK_LINES = 16
 
 
 @dataclass(frozen=True)
@@ -159,24 +183,73 @@ def _merge_interior(*knot_sets: np.ndarray, cap: int) -> np.ndarray:
     return np.array([x for x in sorted(values) for _ in range(values[x])], dtype=float)
 
 
+def kink_lines(kinks, max_lines: int = MAX_KINK_LINES) -> tuple[np.ndarray, np.ndarray, int]:
+    """The C0 knot lines of kinks inside sides: (u values, v values, number of lines left out).
+
+    A kink on side 0 at side parameter t lies at u = t, on side 2 at u = 1 - t, on side 1 at v = t, on side 3
+    at v = 1 - t (sides 2 and 3 run backwards, :mod:`thbcad.boundary`). Values within :data:`KINK_MERGE_TOL`
+    are one line (at the smallest of them); beyond ``max_lines`` lines in a direction, the lines of the
+    sharpest kinks (largest absolute turning) are kept.
+    """
+    per_dir: list[list[tuple[float, float]]] = [[], []]
+    for k in kinks:
+        t = float(k.t)
+        if not 0.0 < t < 1.0:
+            continue
+        x = t if k.side in (0, 1) else 1.0 - t
+        per_dir[k.side % 2].append((x, abs(float(k.turning_deg))))
+    out, dropped = [], 0
+    for items in per_dir:
+        items.sort()
+        lines: list[list[float]] = []  # [value, sharpest turning]
+        for x, a in items:
+            if lines and x - lines[-1][0] <= KINK_MERGE_TOL:
+                lines[-1][1] = max(lines[-1][1], a)
+            else:
+                lines.append([x, a])
+        if len(lines) > max_lines:
+            dropped += len(lines) - max_lines
+            lines = sorted(sorted(lines, key=lambda la: -la[1])[:max_lines])
+        out.append(np.array([la[0] for la in lines], dtype=float))
+    return out[0], out[1], dropped
+
+
+def level0_knots(deg: int, elements: int, lines=(), extra=(), max_knots: int = 256) -> np.ndarray | None:
+    """One level-0 open knot vector: the uniform grid of ``elements`` elements, C0 lines (knots of
+    multiplicity ``deg``) at ``lines``, merged with the interior knot multisets ``extra`` (exact curves).
+
+    Uniform knots within :data:`KINK_SNAP` of an element from a line are dropped. None if the interior would
+    have more than ``max_knots`` knots.
+    """
+    lines = np.asarray(lines, dtype=float).ravel()
+    uniform = np.arange(1, elements) / elements
+    if lines.size and uniform.size:
+        near = np.abs(uniform[:, None] - lines[None, :]).min(axis=1) < KINK_SNAP / elements
+        uniform = uniform[~near]
+    interior = _merge_interior(*extra, uniform, np.repeat(lines, deg), cap=deg)
+    if interior.size > max_knots:
+        return None
+    return np.concatenate([np.zeros(deg + 1), interior, np.ones(deg + 1)])
+
+
 def curve_base_knots(curves, degree: tuple[int, int], elements: tuple[int, int],
-                     max_knots: int = 256) -> tuple[np.ndarray, np.ndarray] | None:
+                     max_knots: int = 256, lines=((), ())) -> tuple[np.ndarray, np.ndarray] | None:
     """Level-0 knot vectors that contain the knots of exact side curves (Remark 1), or None.
 
     The uniform grid of ``elements`` is merged with the interior knots of sides 0 and 2 (u) and 1 and 3 (v;
-    sides 2 and 3 run backwards), so that the tensor-product space at level 0 contains every side curve.
+    sides 2 and 3 run backwards), so that the tensor-product space at level 0 contains every side curve, and
+    with the C0 kink lines ``lines`` (u values, v values; see :func:`level0_knots`).
     None when the curves are rational, of another degree, or would need more than ``max_knots`` knots.
     """
     data = _side_knot_data(curves, degree)
     if data is None:
         return None
     out = []
-    for (ka, kb, deg), ne in zip(data, elements):
-        uniform = np.arange(1, ne) / ne
-        interior = _merge_interior(ka, kb, uniform, cap=deg)
-        if interior.size > max_knots:
+    for (ka, kb, deg), ne, ln in zip(data, elements, lines):
+        knots = level0_knots(deg, ne, ln, (ka, kb), max_knots)
+        if knots is None:
             return None
-        out.append(np.concatenate([np.zeros(deg + 1), interior, np.ones(deg + 1)]))
+        out.append(knots)
     return out[0], out[1]
 
 

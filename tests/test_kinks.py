@@ -1,0 +1,182 @@
+"""C0 knot lines through kinks inside sides (thbcad.methods.linear, "Kinks inside sides"; Boundary.kinks).
+
+A C2 map cannot follow a corner of the boundary inside a side without det J -> 0 there; a knot of multiplicity p
+at the kink's parameter makes the map C0 along the line through it. Figures measured on curvedL.xml (G+Smo's
+curved L, C0 along v = 0.5 of its patch: a reflex kink in side 0, a convex one in side 2) are in BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fixtures_path import gismo_file
+from thbcad import domains, parameterize
+from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink
+from thbcad.io.gismo_curves import BSplineCurve
+from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, kink_lines, level0_knots
+
+P3 = [0.0] * 4
+ONE3 = [1.0] * 4
+
+
+def _dense_det(spline, n: int = 201) -> np.ndarray:
+    """det J on a grid that also straddles the kink lines u = 1/3, 1/2, 2/3 from both sides (independent of the
+    certificate: plain evaluation of the map's Jacobian)."""
+    extra = np.array([x + s for x in (1 / 3, 0.5, 2 / 3) for s in (-1e-9, 1e-9)])
+    u = np.unique(np.concatenate([np.linspace(0, 1, n), extra]))
+    uu, vv = np.meshgrid(u, np.linspace(0, 1, n), indexing="ij")
+    jac = spline.jacobian(np.column_stack([uu.ravel(), vv.ravel()]))
+    return jac[:, 0, 0] * jac[:, 1, 1] - jac[:, 0, 1] * jac[:, 1, 0]
+
+
+def _polygon(vertices, per_unit: int = 32):
+    """Samples of a closed polygon, ``per_unit`` per unit length on every edge; (points, index of each vertex)."""
+    v = np.asarray(vertices, dtype=float)
+    pts, starts = [], []
+    for a, b in zip(v, np.roll(v, -1, axis=0)):
+        m = max(1, int(round(np.linalg.norm(b - a) * per_unit)))
+        starts.append(sum(len(p) for p in pts))
+        pts.append(a + (b - a) * (np.arange(m) / m)[:, None])
+    return np.vstack(pts), starts
+
+
+L_VERTICES = [(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)]  # (1, 1) is the reflex vertex
+
+
+# ---------------------------------------------------------------------------------------------- the knots
+def test_kink_lines_map_sides_to_square_coordinates_and_merge():
+    kinks = [Kink(0, 10, 0.3, -90.0), Kink(2, 50, 0.7, 90.0),  # u = 0.3 and 1 - 0.7: one line
+             Kink(0, 12, 0.3 + 1e-6, 50.0),                    # 1e-6 away: a line of its own
+             Kink(1, 30, 0.2, 60.0), Kink(3, 70, 0.2, 60.0)]   # v = 0.2 and v = 0.8
+    u, v, dropped = kink_lines(kinks)
+    assert u.tolist() == pytest.approx([0.3, 0.3 + 1e-6], abs=1e-15) and len(u) == 2
+    assert v.tolist() == pytest.approx([0.2, 0.8], abs=1e-15) and dropped == 0
+    assert 1e-6 > KINK_MERGE_TOL
+    # beyond max_lines, the sharpest kinks are kept
+    many = [Kink(0, i, (i + 1) / 21, 46.0 + i) for i in range(20)]
+    u, v, dropped = kink_lines(many, max_lines=16)
+    assert dropped == 4 and v.size == 0
+    assert u.tolist() == pytest.approx([(i + 1) / 21 for i in range(4, 20)])
+
+
+def test_level0_knots_snap_the_grid_and_keep_full_multiplicity():
+    assert KINK_SNAP == 0.25
+    # 0.3 is 0.05 < 0.25 / 4 from the grid knot 0.25, which it replaces
+    assert level0_knots(3, 4, [0.3]).tolist() == P3 + [0.3] * 3 + [0.5, 0.75] + ONE3
+    # 0.34 is 0.09 away: the grid keeps 0.25
+    assert level0_knots(3, 4, [0.34]).tolist() == P3 + [0.25] + [0.34] * 3 + [0.5, 0.75] + ONE3
+    # on a grid knot: multiplicity p, not p + 1
+    assert level0_knots(2, 4, [0.5]).tolist() == [0.0] * 3 + [0.25, 0.5, 0.5, 0.75] + [1.0] * 3
+    assert level0_knots(3, 4, []).tolist() == P3 + [0.25, 0.5, 0.75] + ONE3
+    assert level0_knots(3, 4, np.linspace(0.01, 0.99, 90), max_knots=256) is None
+
+
+# ---------------------------------------------------------------------------------------------- detection
+def test_polygon_kinks_follow_the_documented_threshold():
+    """A kink of turning just above KINK_ANGLE_DEG inside a side is found, one just below is not."""
+    for turn, found in ((KINK_ANGLE_DEG + 2.0, 1), (KINK_ANGLE_DEG - 2.0, 0)):
+        a = np.radians(turn)
+        apex = (1.0 + np.cos(a), np.sin(a))  # bottom side: (0,0) -> (1,0) -> apex turns left by `turn`
+        verts = [(0, 0), (1, 0), apex, (apex[0], 2.5), (0, 2.5)]
+        pts, starts = _polygon(verts)
+        b = Boundary.from_points(pts, corners=[starts[0], starts[2], starts[3], starts[4]])
+        k = b.kinks()
+        assert len(k) == found
+        if found:
+            assert k[0].side == 0 and k[0].index == starts[1] and k[0].turning_deg == pytest.approx(turn)
+            assert k[0].t == pytest.approx(1.0 / 2.0, abs=0.02)
+
+
+def test_curve_kinks_are_c0_knots_that_turn():
+    """Joints of given curves: a collinear joint inside a side is no kink; a 90-degree joint is one."""
+    line = lambda a, b: BSplineCurve(1, [0, 0, 1, 1], [a, b])  # noqa: E731
+    square = [line((0, 0), (1, 0)), line((1, 0), (2, 0)), line((2, 0), (2, 1)), line((2, 1), (0, 1)),
+              line((0, 1), (0, 0))]
+    b = Boundary.from_curves(square, samples_per_curve=16)
+    assert sorted(b.corner_points.tolist()) == [[0, 0], [0, 1], [2, 0], [2, 1]]
+    assert b.kinks() == []
+    ell = [line(L_VERTICES[i], L_VERTICES[(i + 1) % 6]) for i in range(6)]
+    b = Boundary.from_curves(ell, samples_per_curve=16)
+    inner = [v for v in L_VERTICES if list(v) not in b.corner_points.tolist()]
+    k = b.kinks()
+    assert sorted(b.points[[kk.index for kk in k]].tolist()) == sorted(map(list, inner))
+    assert all(abs(abs(kk.turning_deg) - 90.0) < 1e-9 for kk in k)
+
+
+def test_boundaries_without_kinks_get_no_extra_knots():
+    """Smooth domains (and polynomial exact curves without C0 knots): no kink, the same space and the same map
+    with kink lines on and off."""
+    for b in (domains.wiggly_rectangle(), domains.jigsaw_piece(), domains.distorted_puzzle_piece(),
+              Boundary.from_file(gismo_file("paper-era/deformedSquare.xml"))):
+        assert b.kinks() == []
+    b = domains.wiggly_rectangle()
+    on, off = parameterize(b, tol=1e-4), parameterize(b, tol=1e-4, kinks=False)
+    assert on.details["kink_lines"] == {**off.details["kink_lines"], "enabled": True}
+    assert on.details["kink_lines"]["u"] == [] and on.details["kink_lines"]["v"] == []
+    for a, c in zip(on.spline.space.knots, off.spline.space.knots):
+        assert a.tolist() == c.tolist() == P3 + [0.25, 0.5, 0.75] + ONE3
+    assert on.dofs == off.dofs and np.array_equal(on.spline.coefficients, off.spline.coefficients)
+
+
+# ---------------------------------------------------------------------------------------------- curvedL
+def test_curved_l_is_certified_with_its_kink_line():
+    b = Boundary.from_file(gismo_file("paper-era/curvedL.xml"))
+    r = parameterize(b, method="linear", tol=1e-5)
+    kl = r.details["kink_lines"]
+    print("curvedL kinks:", r.quality.certified_regular, r.quality.min_scaled_jacobian, r.dofs,
+          r.quality.boundary_error, r.seconds)
+    assert [(k["side"], k["t"]) for k in kl["found"]] == [(0, 0.5), (2, 0.5)]
+    assert [round(k["turning_deg"], 9) for k in kl["found"]] == [-90.0, 90.0]  # reflex, convex
+    assert kl["u"] == [0.5] and kl["v"] == [] and kl["dropped"] == 0
+    assert r.spline.space.knots[0].tolist() == P3 + [0.25] + [0.5] * 3 + [0.75] + ONE3
+    assert r.quality.certified_regular and r.quality.min_scaled_jacobian > 0.4
+    assert r.tolerance_met and r.quality.boundary_error <= 1e-5
+    assert _dense_det(r.spline).min() > 0
+    # the C0 line goes through both kinks
+    ends = r.spline.evaluate(np.array([[0.5, 0.0], [0.5, 1.0]]))
+    assert np.abs(ends - b.points[[128, 640]]).max() < 1e-5 * b.diagonal
+
+
+def test_curved_l_folds_without_kink_lines():
+    b = Boundary.from_file(gismo_file("paper-era/curvedL.xml"))
+    r = parameterize(b, method="linear", tol=1e-5, kinks=False)
+    print("curvedL no kinks:", r.quality.certified_regular, r.quality.min_scaled_jacobian, r.dofs, r.seconds)
+    assert r.details["kink_lines"] == {"enabled": False, "found": [], "u": [], "v": [], "dropped": 0,
+                                       "max_lines": 16}
+    assert not r.quality.certified_regular and r.report()["proven_singular_cells"] > 0
+    assert _dense_det(r.spline).min() <= 0
+
+
+# ---------------------------------------------------------------------------------------------- L polygons
+def test_l_polygon_with_the_reflex_vertex_inside_a_side():
+    """Corners (2,1), (1,2), (0,2), (2,0): side 0 runs (2,1) -> (1,1) -> (1,2) through the reflex vertex, side 2
+    (0,2) -> (0,0) -> (2,0) through the convex one, both at t = 1/2: one u line at 1/2."""
+    pts, vi = _polygon(L_VERTICES)
+    corners = [vi[2], vi[4], vi[5], vi[1]]
+    r = parameterize(pts, corners=corners, tol=1e-5)
+    kl = r.details["kink_lines"]
+    assert [(k["side"], k["index"]) for k in kl["found"]] == [(0, 32), (2, 160)]  # stored order starts at (2, 1)
+    assert kl["u"] == [0.5] and kl["v"] == []
+    assert r.spline.space.knots[0].tolist() == P3 + [0.25] + [0.5] * 3 + [0.75] + ONE3
+    assert r.spline.space.knots[1].tolist() == P3 + [0.25, 0.5, 0.75] + ONE3
+    assert r.quality.certified_regular and r.quality.min_scaled_jacobian > 0.5 and r.tolerance_met
+    assert _dense_det(r.spline).min() > 0
+    assert np.abs(r.spline.evaluate(np.array([[0.5, 0.0], [0.5, 1.0]])) - [[1, 1], [0, 0]]).max() < 1e-6
+    off = parameterize(pts, corners=corners, tol=1e-5, kinks=False)
+    assert not off.quality.certified_regular and _dense_det(off.spline).min() <= 0
+
+
+def test_l_polygon_with_two_kinks_in_one_side_auto():
+    """Corners (0,0), (2,0), (2,1), (0,2): side 2 runs (2,1) -> (1,1) -> (1,2) -> (0,2), kinks at t = 1/3 and
+    2/3, i.e. u = 2/3 and u = 1/3 (side 2 runs backwards). The linear map folds; auto's nonlinear step, which
+    starts from it, is certified on the same space."""
+    pts, vi = _polygon(L_VERTICES)
+    r = parameterize(pts, corners=[vi[0], vi[1], vi[2], vi[5]], method="auto", tol=1e-5)
+    kl = r.details["kink_lines"]
+    assert [(k["side"], round(k["t"], 12)) for k in kl["found"]] == [(2, round(1 / 3, 12)), (2, round(2 / 3, 12))]
+    assert kl["u"] == pytest.approx([1 / 3, 2 / 3], abs=1e-15) and kl["v"] == []
+    assert r.spline.space.knots[0].tolist() == pytest.approx(P3 + [0.25] + [1 / 3] * 3 + [0.5] + [2 / 3] * 3
+                                                             + [0.75] + ONE3, abs=1e-14)
+    assert r.details["chosen_method"] in ("linear", "nonlinear")
+    assert r.quality.certified_regular and r.tolerance_met and _dense_det(r.spline).min() > 0

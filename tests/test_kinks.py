@@ -180,3 +180,29 @@ def test_l_polygon_with_two_kinks_in_one_side_auto():
                                                              + [0.75] + ONE3, abs=1e-14)
     assert r.details["chosen_method"] in ("linear", "nonlinear")
     assert r.quality.certified_regular and r.tolerance_met and _dense_det(r.spline).min() > 0
+
+
+# ---------------------------------------------------------------------------------------------- a STEP face
+def test_as1_six_line_face_with_kinks_on_opposite_sides():
+    """gmsh's as1-tu-203.stp face 71, an L of six lines. With corners that put the outer vertex (-15, -20) and the
+    reflex vertex (-5, -10) in opposite sides, the linear map with kink lines is certified; without them it folds.
+    (The automatic corners put both inner vertices in one side; see the report of this change.)"""
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("build123d", reason="build123d (the CAD extra) is not installed")
+    path = Path(sys.prefix) / "share" / "doc" / "gmsh" / "examples" / "api" / "as1-tu-203.stp"
+    if not path.is_file():
+        pytest.skip(f"gmsh's example STEP file is absent ({path}); pip install gmsh")
+    corners = [(35, -10), (-5, 40), (-15, 40), (35, -20)]
+    r = parameterize(path, face=71, corners=corners, method="linear", tol=1e-5)
+    kl = r.details["kink_lines"]
+    found = sorted((k["side"], *np.round(r.boundary.points[k["index"]], 9).tolist()) for k in kl["found"])
+    # the face's frame stores the corners from (-15, 40): side 0 runs (-15, 40) -> (-15, -20) -> (35, -20)
+    assert r.boundary.corner_points.tolist() == [[-15, 40], [35, -20], [35, -10], [-5, 40]]
+    assert found == [(0, -15.0, -20.0), (2, -5.0, -10.0)]
+    # chord parameters: 60 of 110 along side 0 (u = 6/11), 40 of 90 along side 2 (u = 1 - 4/9 = 5/9)
+    assert kl["u"] == pytest.approx([6 / 11, 5 / 9], abs=1e-9) and kl["v"] == []
+    assert r.quality.certified_regular and r.tolerance_met and _dense_det(r.spline).min() > 0
+    off = parameterize(path, face=71, corners=corners, method="linear", tol=1e-5, kinks=False)
+    assert not off.quality.certified_regular

@@ -14,7 +14,7 @@ from fixtures_path import gismo_file
 from thbcad import domains, parameterize
 from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink
 from thbcad.io.gismo_curves import BSplineCurve
-from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, kink_lines, level0_knots
+from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, MAX_KINK_LINES, kink_lines, level0_knots
 
 P3 = [0.0] * 4
 ONE3 = [1.0] * 4
@@ -53,11 +53,14 @@ def test_kink_lines_map_sides_to_square_coordinates_and_merge():
     assert u.tolist() == pytest.approx([0.3, 0.3 + 1e-6], abs=1e-15) and len(u) == 2
     assert v.tolist() == pytest.approx([0.2, 0.8], abs=1e-15) and dropped == 0
     assert 1e-6 > KINK_MERGE_TOL
-    # beyond max_lines, the sharpest kinks are kept
-    many = [Kink(0, i, (i + 1) / 21, 46.0 + i) for i in range(20)]
-    u, v, dropped = kink_lines(many, max_lines=16)
-    assert dropped == 4 and v.size == 0
-    assert u.tolist() == pytest.approx([(i + 1) / 21 for i in range(4, 20)])
+    # more than max_lines lines in a direction: none there (a jagged boundary), the other direction keeps its own
+    many = [Kink(0, i, (i + 1) / 10, 60.0) for i in range(9)] + [Kink(1, 99, 0.5, 60.0)]
+    assert kink_lines(many, max_lines=9)[0].size == 9
+    u, v, dropped = kink_lines(many, max_lines=8)
+    assert u.size == 0 and v.tolist() == [0.5] and dropped == 9
+    assert MAX_KINK_LINES == 8
+    u, v, dropped = kink_lines(domains.coastline().kinks())
+    assert u.size == v.size == 0 and dropped > 2 * MAX_KINK_LINES
 
 
 def test_level0_knots_snap_the_grid_and_keep_full_multiplicity():
@@ -143,7 +146,7 @@ def test_curved_l_folds_without_kink_lines():
     r = parameterize(b, method="linear", tol=1e-5, kinks=False)
     print("curvedL no kinks:", r.quality.certified_regular, r.quality.min_scaled_jacobian, r.dofs, r.seconds)
     assert r.details["kink_lines"] == {"enabled": False, "found": [], "u": [], "v": [], "dropped": 0,
-                                       "max_lines": 16}
+                                       "max_lines": MAX_KINK_LINES}
     assert not r.quality.certified_regular and r.report()["proven_singular_cells"] > 0
     assert _dense_det(r.spline).min() <= 0
 

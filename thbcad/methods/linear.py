@@ -43,8 +43,10 @@ Dyadic refinement keeps these knots. Near-coincident values (:func:`kink_lines`,
   kink off its knot line is not followed (the boundary parameters are never moved);
 - a knot of the uniform grid closer than :data:`KINK_SNAP` of a level-0 element to a line is dropped (the
   line takes its place), so the grid adds no element narrower than that fraction next to a line;
-- at most :data:`MAX_KINK_LINES` lines per direction, the sharpest kinks first (a jagged polyline is left to
-  the refinement); the count left out is reported.
+- a direction with more than :data:`MAX_KINK_LINES` lines gets none: a jagged polyline is left to the
+  refinement (measured on the coastline domain, 121 kinks, tol 1e-4: the plain grid meets the tolerance with
+  1930 DOFs, lines through its 2 x 16 sharpest kinks stalled at 1.4e-4 with 5235); the count left out is
+  reported.
 """
 
 from __future__ import annotations
@@ -79,8 +81,8 @@ EXACT_TOLERANCE = 1e-11
 KINK_MERGE_TOL = 1e-9
 #: A uniform grid knot within this fraction of a level-0 element of a kink line is replaced by the line.
 KINK_SNAP = 0.25
-#: At most this many kink lines per direction (the sharpest kinks are kept).
-MAX_KINK_LINES = 16
+#: A direction with more kink lines than this gets none (a jagged boundary; see the module docstring).
+MAX_KINK_LINES = 8
 
 
 @dataclass(frozen=True)
@@ -188,29 +190,27 @@ def kink_lines(kinks, max_lines: int = MAX_KINK_LINES) -> tuple[np.ndarray, np.n
 
     A kink on side 0 at side parameter t lies at u = t, on side 2 at u = 1 - t, on side 1 at v = t, on side 3
     at v = 1 - t (sides 2 and 3 run backwards, :mod:`thbcad.boundary`). Values within :data:`KINK_MERGE_TOL`
-    are one line (at the smallest of them); beyond ``max_lines`` lines in a direction, the lines of the
-    sharpest kinks (largest absolute turning) are kept.
+    are one line (at the smallest of them); a direction with more than ``max_lines`` lines gets none (they
+    count as left out).
     """
-    per_dir: list[list[tuple[float, float]]] = [[], []]
+    per_dir: list[list[float]] = [[], []]
     for k in kinks:
         t = float(k.t)
         if not 0.0 < t < 1.0:
             continue
         x = t if k.side in (0, 1) else 1.0 - t
-        per_dir[k.side % 2].append((x, abs(float(k.turning_deg))))
+        per_dir[k.side % 2].append(x)
     out, dropped = [], 0
     for items in per_dir:
         items.sort()
-        lines: list[list[float]] = []  # [value, sharpest turning]
-        for x, a in items:
-            if lines and x - lines[-1][0] <= KINK_MERGE_TOL:
-                lines[-1][1] = max(lines[-1][1], a)
-            else:
-                lines.append([x, a])
+        lines: list[float] = []
+        for x in items:
+            if not lines or x - lines[-1] > KINK_MERGE_TOL:
+                lines.append(x)
         if len(lines) > max_lines:
-            dropped += len(lines) - max_lines
-            lines = sorted(sorted(lines, key=lambda la: -la[1])[:max_lines])
-        out.append(np.array([la[0] for la in lines], dtype=float))
+            dropped += len(lines)
+            lines = []
+        out.append(np.array(lines, dtype=float))
     return out[0], out[1], dropped
 
 

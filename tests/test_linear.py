@@ -170,8 +170,11 @@ def test_fixture_domains_report_honest_quality(name, corners):
         assert 0.005 < rep["negative_jacobian_area_fraction"] < 0.15
         assert rep["tolerance_met"]
     if name == "curvedL.xml":
-        # a reflex (270 degree) joint inside a side: a smooth map folds there and cannot follow the kink
-        assert not rep["regular"] and rep["proven_singular_cells"] > 0
+        # a reflex (270 degree) joint inside a side: with the default C0 knot line there (tests/test_kinks.py)
+        # the map follows the kink and is certified; a smooth map (kinks=False) folds at the joint
+        assert rep["certified_regular"] and rep["tolerance_met"]
+        smooth = parameterize(b, tol=1e-5, kinks=False).report()
+        assert not smooth["regular"] and smooth["proven_singular_cells"] > 0
 
 
 # ---------------------------------------------------------------------------------------------- invariance

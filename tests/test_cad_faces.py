@@ -206,9 +206,14 @@ def test_six_corners_maximal_quadrilateral():
     assert np.allclose(fb.points_3d[conc[0].index], [1, 1, 0])
     chosen = fb.points[fb.corners]
     assert not np.any(np.all(np.isclose(fb.points_3d[fb.corners], [1, 1, 0]), axis=1))  # not the reflex one
+    # the largest quadrilateral on 4 of the 5 convex corners (area 3) would put the reflex vertex and the
+    # fifth convex one in one side; the corners that put them on opposite sides leave out (0, 0): area 1.5
+    assert_same_point_set(corner_points_3d(fb), np.array([[2, 0, 0], [2, 1, 0], [1, 2, 0], [0, 2, 0.0]]), 1e-12)
     x, y = chosen[:, 0], chosen[:, 1]
-    quad = 0.5 * (x @ np.roll(y, -1) - np.roll(x, -1) @ y)
-    assert quad == pytest.approx(3.0, abs=1e-12)  # the largest quadrilateral on 4 of the 5 convex corners
+    assert 0.5 * (x @ np.roll(y, -1) - np.roll(x, -1) @ y) == pytest.approx(1.5, abs=1e-12)
+    sides = (np.searchsorted(fb.corners, [conc[0].index, int(np.argmin(np.linalg.norm(fb.points_3d, axis=1)))],
+                             side="right") - 1) % 4
+    assert abs(sides[0] - sides[1]) == 2
 
     hexa = face_boundary(hexagon())
     assert len([c for c in hexa.candidates if c.kind == "joint" and c.turning > 0]) == 6
@@ -449,7 +454,7 @@ def test_sampled_side_fallbacks():
     cases = {
         "rounded": (rounded_rectangle(), [None] * 4, "runs along 3 edges (Circle+Line+Circle)"),
         "arc": (arc, [True, True, None, True], "is a Circle edge, not a line or polynomial B-spline"),
-        "l_shape": (l_shape(), [True, True, None, True], "runs along 3 edges (Line+Line+Line)"),
+        "l_shape": (l_shape(), [True, None, True, None], "runs along 2 edges (Line+Line)"),
         "bezier5": (bezier_plate(5), [True, True, None, True], "degree-5 Bezier edge"),
     }
     for name, (face, pattern, reason) in cases.items():

@@ -24,10 +24,11 @@ need_c8 = pytest.mark.skipif(not COMPONENT8.is_file(), reason=f"gmsh's example S
 TOL = 1e-5
 
 # as1-tu-203: the discs (two half-circle B-spline edges, corners at fillet points on a smooth circle) need the
-# corner-aware boundary refinement of the linear method (a folded corner marks its cells); the 4 six-line faces
-# still fold with the linear method (measured; see the report of issue 6), listed here, not hidden.
+# corner-aware boundary refinement of the linear method (a folded corner marks its cells); the 4 six-line
+# L-shaped faces need C0 knot lines at their inner vertices (tests/test_kinks.py) and corners that put the
+# reflex vertex and the other inner vertex on opposite sides (thbcad.cad.faces.choose_corners).
 AS1_DISCS = {16, 17, 21, 23, 36, 38, 51, 53, 100, 102, 115, 117, 130, 132}
-AS1_LINEAR_FOLDED = {71, 72, 150, 151}
+AS1_SIX_LINES = {71, 72, 150, 151}
 
 
 def run_convert(model: Path, out: Path, *extra: str) -> dict:
@@ -63,13 +64,10 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
         assert r["files"] == sorted(f"face_{r['index']}{e}" for e in (".step", ".vtu", ".json", ".report.json"))
         assert all((out / f).is_file() for f in r["files"])
         assert r["coons_min_scaled_jacobian"] is not None
-    uncertified = {r["index"] for r in done if not r["certified_regular"]}
     assert {r["method_used"] for r in done} == {"linear"}
-    assert uncertified == AS1_LINEAR_FOLDED
-    for r in done:
-        assert (r["status"] == "ok") == r["certified_regular"]
-        if not r["certified_regular"]:
-            assert "not certified regular" in r["reason"]
+    assert all(r["status"] == "ok" and r["certified_regular"] for r in done)  # every one of the 58
+    for i in AS1_SIX_LINES:
+        assert recs[i]["edge_types"] == ["Line"] * 6 and recs[i]["min_scaled_jacobian"] > 0.5
     for i in AS1_DISCS:
         assert recs[i]["corners"] == "fillet" and recs[i]["edge_types"] == ["BSplineCurve", "BSplineCurve"]
         assert recs[i]["certified_regular"]

@@ -189,7 +189,7 @@ def test_l_polygon_with_two_kinks_in_one_side_auto():
 def test_as1_six_line_face_with_kinks_on_opposite_sides():
     """gmsh's as1-tu-203.stp face 71, an L of six lines. With corners that put the outer vertex (-15, -20) and the
     reflex vertex (-5, -10) in opposite sides, the linear map with kink lines is certified; without them it folds.
-    (The automatic corners put both inner vertices in one side; see the report of this change.)"""
+    (thbcad.cad.faces.choose_corners makes the same choice by itself; tests/test_convert.py.)"""
     import sys
     from pathlib import Path
 

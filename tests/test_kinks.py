@@ -12,7 +12,7 @@ import pytest
 
 from fixtures_path import gismo_file
 from thbcad import domains, parameterize
-from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink
+from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink, kink_penalties
 from thbcad.io.gismo_curves import BSplineCurve
 from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, MAX_KINK_LINES, kink_lines, level0_knots
 
@@ -209,3 +209,33 @@ def test_as1_six_line_face_with_kinks_on_opposite_sides():
     assert r.quality.certified_regular and r.tolerance_met and _dense_det(r.spline).min() > 0
     off = parameterize(path, face=71, corners=corners, method="linear", tol=1e-5, kinks=False)
     assert not off.quality.certified_regular
+
+
+# ------------------------------------------------------------------------------------------ corner choice
+def test_kink_penalties_count_crowded_sides_and_crossings():
+    """Exact counts on hand-made choices: kinks at 5 (reflex) and 15 (convex) on a ring of 40 points."""
+    kinks, reflex = np.array([5, 15]), np.array([True, False])
+    choices = np.array([
+        [0, 10, 20, 30],  # 5 in side 0, 15 in side 1: adjacent sides, the reflex u line crosses the v line
+        [0, 2, 10, 20],  # 5 in side 1, 15 in side 2: crossing
+        [0, 2, 3, 20],  # both in side 2, one reflex: crowded (and no crossing)
+        [0, 10, 12, 20],  # 5 in side 0, 15 in side 2: opposite sides, parallel lines
+        [5, 10, 20, 30],  # the reflex kink is a corner: nothing left to count with the other
+        [0, 20, 25, 30],  # both in side 0: crowded
+    ])
+    got = kink_penalties(choices, kinks, reflex)
+    assert got.tolist() == [[0, 1], [0, 1], [1, 0], [0, 0], [0, 0], [1, 0]]
+    assert kink_penalties(choices, kinks[:1], reflex[:1]).tolist() == [[0, 0]] * 6  # one kink: no penalty
+
+
+def test_l_polygon_automatic_corners_put_inner_vertices_on_opposite_sides():
+    """An L polygon with automatic corners: the reflex vertex and the fifth convex vertex end on opposite sides
+    (two parallel kink lines), and the linear map is certified with a good minimum scaled Jacobian (measured
+    0.71 with 63 DOFs; the crossing choice made before gave 1e-7 with 90)."""
+    ring = np.array([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], float)
+    pts = np.vstack([a + np.linspace(0, 1, 41)[:-1, None] * (b - a) for a, b in zip(ring, np.roll(ring, -1, 0))])
+    b = Boundary.from_points(pts)
+    sides = sorted(k.side for k in b.kinks())
+    assert len(sides) == 2 and sides[1] - sides[0] == 2
+    r = parameterize(b, method="linear", tol=1e-5)
+    assert r.quality.certified_regular and r.quality.min_scaled_jacobian > 0.5

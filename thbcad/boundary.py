@@ -643,7 +643,8 @@ def choose_corners(
     each sixteenth of the perimeter; reflex points are used only when fewer than four convex ones exist.
     ``candidates`` restricts the choice (e.g. curve joints); ``required`` points are always corners; ``exact``
     gives the exact turning angle at every point (from curve tangents) for the convexity test, instead of the
-    polygon's.
+    polygon's. Only the choices with the fewest crowded sides, then crossings, of the sharp turns
+    (|turning| >= KINK_ANGLE_DEG) compete (:func:`kink_penalties`).
     The result starts at the corner that starts the longest side (so it is invariant under similarity
     transforms and under reversing the input).
     """
@@ -695,11 +696,44 @@ def choose_corners(
     frac = np.diff(np.concatenate([s[combos], s[combos[:, :1]] + 1.0], axis=1), axis=1)
     imbalance = np.sum((frac - 0.25) ** 2, axis=1)
     total = np.round(turn[combos].sum(axis=1) - BALANCE_WEIGHT * imbalance, 9)
+    # the choices with the fewest crowded sides, then crossings (see kink_penalties) compete on the score
+    kinks = np.flatnonzero(np.abs(exact) >= np.radians(KINK_ANGLE_DEG))
+    penalty = kink_penalties(combos, kinks, exact[kinks] < 0) @ np.array([1 << 20, 1])  # lexicographic
+    total[penalty > penalty.min()] = -np.inf
     best = combos[int(np.argmax(total))]
     # start at the corner that starts the longest side (ties -> lowest index)
     lengths = np.round(np.diff(np.concatenate([s[best], [s[best[0]] + 1.0]])), 9)
     first = int(np.argmax(lengths))
     return np.roll(best, -first)
+
+
+def kink_penalties(corners: np.ndarray, kinks: np.ndarray, reflex: np.ndarray, max_kinks: int = 16) -> np.ndarray:
+    """(crowded sides, crossings) of every choice of four corners (rows of ``corners``, increasing indices).
+
+    ``kinks`` are the indices of sharp turns (convex or reflex, ``reflex`` says which), each of which the linear
+    method follows with a C0 knot line when it is not a corner (:meth:`Boundary.kinks`). A side is crowded when it
+    holds two or more of them, one reflex: the strip between their lines then has a reflex corner, where no
+    regular map exists. A crossing is a reflex kink on a side of one direction (sides 0 and 2 give u lines, 1
+    and 3 v lines) with a kink on a side of the other: their lines cross inside the square, which folded the
+    linear map on L-shaped faces where parallel lines did not. Points before the first corner belong to the last
+    side. All zeros with fewer than 2 or more than ``max_kinks`` kinks (no lines are inserted then).
+    """
+    corners = np.atleast_2d(corners)
+    out = np.zeros((corners.shape[0], 2), dtype=np.int64)
+    if not 2 <= len(kinks) <= max_kinks:
+        return out
+    kinks = np.asarray(kinks)
+    inner = ~np.any(corners[:, :, None] == kinks[None, None, :], axis=1)  # (choices, kinks): not a corner
+    side = (np.sum(corners[:, :, None] <= kinks[None, None, :], axis=1) - 1) % 4
+    onehot = (side[:, :, None] == np.arange(4)) & inner[:, :, None]  # (choices, kinks, sides)
+    counts = onehot.sum(axis=1)
+    has_reflex = (onehot & reflex[None, :, None]).any(axis=1)
+    out[:, 0] = np.sum((counts >= 2) & has_reflex, axis=1)
+    u_side = (side % 2 == 0) & inner
+    v_side = (side % 2 == 1) & inner
+    out[:, 1] = (np.sum(u_side & reflex, axis=1) * v_side.sum(axis=1)
+                 + np.sum(v_side & reflex, axis=1) * np.sum(u_side & ~reflex, axis=1))
+    return out
 
 
 def _side_parameters(pts: np.ndarray, corners: np.ndarray, kind: str) -> np.ndarray:

@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..boundary import KINK_ANGLE_DEG
+from ..boundary import KINK_ANGLE_DEG, kink_penalties
 from ..errors import BoundaryError, UnsupportedFaceError
 
 __all__ = [
@@ -567,16 +567,13 @@ def choose_corners(points: np.ndarray, candidates: Sequence[CornerCandidate], *,
     see :func:`face_boundary`).  Among all 4-subsets of the (at most ``max_pool`` strongest) pool we maximise
     ``S = sum(min(turning, 90 deg))``, the "sharpest corners" criterion with turns beyond a right angle counting
     as a right angle.  Among subsets within ``tie`` of the best S, those with the fewest crowded sides, then the
-    fewest crossings, win (:func:`_kink_penalty`, counted over the ``kinks``: sharp joints, convex or reflex,
-    that are not corners). The linear method follows each kink with a C0 knot line (see
-    :meth:`thbcad.Boundary.kinks`): two such lines in one side leave the strip between them with a reflex
-    corner, where no regular map exists, and a reflex kink's line crossing another folded the linear map on the
-    L-shaped faces of as1-tu-203 where parallel lines did not. Then the one whose quadrilateral (the four
-    corner points in boundary order) has the largest area.  So four sharp corners beat fillets, an L-shaped face
-    gets the corners that put its inner vertices on opposite sides, a six-cornered convex face the four spanning
-    the largest quadrilateral, and a
-    rounded rectangle gets its four fillet midpoints.  With fewer than 4 in the pool, 'flat' corners are added at
-    the arc-length midpoint of the longest stretch between chosen corners (a triangle gets one 180-degree
+    fewest crossings, win (:func:`thbcad.boundary.kink_penalties`, over the ``kinks``: sharp joints, convex or
+    reflex, that are not corners; the linear method follows each with a C0 knot line), and among those the one
+    whose quadrilateral (the four corner points in boundary order) has the largest area.  So four sharp corners
+    beat fillets, an L-shaped face gets the corners that put its inner vertices on opposite sides, a
+    six-cornered convex face the four spanning the largest quadrilateral, and a rounded rectangle its four
+    fillet midpoints.  With fewer than 4 in the pool, 'flat' corners are added at the arc-length midpoint of the
+    longest stretch between chosen corners (a triangle gets one 180-degree
     corner).
     """
     pool = [c for c in candidates if c.turning >= min_turn and c.kind != "flat"]
@@ -594,8 +591,9 @@ def choose_corners(points: np.ndarray, candidates: Sequence[CornerCandidate], *,
             score = w[subsets].sum(axis=1)
             area = _quad_areas(points, idx[subsets])
             ok = np.flatnonzero(score >= score.max() - tie)
-            penalty = [_kink_penalty(idx[subsets[k]], kinks) for k in ok]
-            ok = ok[[p == min(penalty) for p in penalty]]
+            penalty = kink_penalties(idx[subsets[ok]], np.array([k.index for k in kinks], dtype=np.int64),
+                                     np.array([k.turning < 0 for k in kinks], dtype=bool)) @ np.array([1 << 20, 1])
+            ok = ok[penalty == penalty.min()]
             best = ok[np.argmax(area[ok])]
             return [int(i) for i in idx[subsets[best]]]
         chosen = list(idx)
@@ -619,23 +617,6 @@ def choose_corners(points: np.ndarray, candidates: Sequence[CornerCandidate], *,
             j = next(i for i in range(n) if i not in chosen)
         chosen.append(j)
     return sorted(int(i) for i in chosen)
-
-
-def _kink_penalty(corners: np.ndarray, kinks: Sequence[CornerCandidate]) -> tuple[int, int]:
-    """(crowded sides, crossings) of a choice of corners (increasing indices): a side is crowded when it holds
-    two or more non-corner kinks, one of them reflex (turning < 0); a crossing is a reflex kink on a side of one
-    direction (sides 0, 2: a u knot line) with a kink on a side of the other (1, 3: a v line), whose knot lines
-    cross inside the square. Samples before the first corner belong to the last side."""
-    inner = [k for k in kinks if k.index not in set(corners.tolist())]
-    if len(inner) < 2:
-        return 0, 0
-    side = (np.searchsorted(corners, [k.index for k in inner], side="right") - 1) % 4
-    reflex = np.array([k.turning < 0 for k in inner])
-    counts = np.bincount(side, minlength=4)
-    crowded = int(np.sum((counts >= 2) & (np.bincount(side, weights=reflex, minlength=4) > 0)))
-    u_side = side % 2 == 0
-    crossings = int(np.sum(reflex & u_side) * np.sum(~u_side) + np.sum(reflex & ~u_side) * np.sum(u_side & ~reflex))
-    return crowded, crossings
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -67,6 +67,23 @@ def test_fold_exits_3(tmp_path):
     assert code == 3 and report["tolerance_met"] and not report["regular"]
 
 
+def test_kink_lines_and_no_kinks(tmp_path):
+    """curvedL: a kink inside two sides. By default the map follows it with a C0 knot line (exit 0, certified,
+    the line in the report); --no-kinks gives the smooth map, which folds there (exit 3)."""
+    src = gismo_file("paper-era/curvedL.xml")
+    reports = {}
+    for name, extra in (("kinks", []), ("smooth", ["--no-kinks"])):
+        rep = tmp_path / f"{name}.json"
+        code = main(["parameterize", str(src), "-o", str(tmp_path / f"{name}.thb.json"), "--report", str(rep),
+                     "--quiet", "--max-levels", "8", *extra])
+        reports[name] = (code, json.loads(rep.read_text()))
+    code, report = reports["kinks"]
+    assert code == 0 and report["certified_regular"]
+    assert report["kink_lines"]["u"] == [0.5] and report["kink_lines"]["enabled"]
+    code, report = reports["smooth"]
+    assert code == 3 and not report["certified_regular"] and not report["kink_lines"]["enabled"]
+
+
 @pytest.mark.parametrize("extra, message", [
     (["-o", "{tmp}/m.dat"], "cannot write"),
     (["-o", "{tmp}/m.json", "--corners", "1,2,3"], "four"),

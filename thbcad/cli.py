@@ -114,7 +114,7 @@ def cmd_convert(args) -> int:
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
                              sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
-                             exact=not args.no_exact, coons=not args.no_coons)
+                             exact=not args.no_exact, coons=not args.no_coons, kinks=not args.no_kinks)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
                   progress=not args.quiet)
     print(format_table(run))
@@ -205,10 +205,12 @@ def cmd_parameterize(args) -> int:
 
         bar = tqdm(desc=f"thbcad {args.method}", unit="iter", file=sys.stderr, leave=True, dynamic_ncols=True)
 
-        def callback(entry):
+        def show_progress(entry):
             bar.set_postfix_str(
                 f"levels={entry.levels} dofs={entry.dofs} boundary_error={entry.boundary_error:.2e}", refresh=False)
             bar.update(1)
+
+        callback = show_progress
     import warnings
 
     try:
@@ -220,7 +222,7 @@ def cmd_parameterize(args) -> int:
                 max_levels=args.max_levels if args.max_levels is not None else DEFAULT_MAX_LEVELS,
                 lam=args.lam, functional=args.functional, corners=corners, force=args.force, callback=callback,
                 face=args.face, weights=_parse_weights(args.weights), max_iter=args.max_iter,
-                untangle=args.untangle, bem_elements=args.bem_elements)
+                untangle=args.untangle, bem_elements=args.bem_elements, kinks=not args.no_kinks)
     finally:
         if bar is not None:
             bar.close()
@@ -283,6 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--report", default=None, metavar="REPORT.json", help="write the JSON report here")
     par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
+    par.add_argument("--no-kinks", action="store_true",
+                     help="no C0 knot lines at sharp kinks inside sides (by default the linear method follows each kink with one)")
     par.set_defaults(func=cmd_parameterize)
 
     demo = sub.add_parser("demo", help="the whole pipeline on a built-in build123d face; no input file")
@@ -295,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--faces", default="all", help="all (default), planar, largest, or indices N,M,...")
     con.add_argument("--format", default="step,vtu,json",
                      help="outputs per face: step,vtu,vtk,xdmf,msh,ply,obj,glb,json,xml (default step,vtu,json)")
-    con.add_argument("--method", default="auto", help="auto (default; linear until auto is available), linear, ...")
+    con.add_argument("--method", default="auto", choices=["linear", "nonlinear", "indirect", "auto"],
+                     help="auto (default: linear, then nonlinear, then indirect while the map folds), ...")
     con.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     con.add_argument("--tol", type=float, default=1e-5, help="boundary error tolerance (default 1e-5)")
     con.add_argument("--max-levels", type=int, default=12, help="most levels of the hierarchy (default 12)")
@@ -307,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "exactly")
     con.add_argument("--mesh-kind", choices=["quad", "triangle"], default="quad", help="mesh elements")
     con.add_argument("--no-coons", action="store_true", help="skip OCC's Coons patch comparison")
+    con.add_argument("--no-kinks", action="store_true",
+                     help="no C0 knot lines at sharp kinks inside sides (by default the linear method follows each kink with one)")
     con.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     con.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run the faces on a dask.distributed scheduler (pip install 'thbcad[dask]')")

@@ -55,8 +55,7 @@ def parse_formats(text: str | Sequence[str]) -> tuple[str, ...]:
 class ConvertOptions:
     """Settings of one convert run (all faces alike).
 
-    method: as :func:`thbcad.parameterize` ("auto" falls back to "linear" while "auto" is not available, and the
-    record says so); degree, tol, max_levels: ditto; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
+    method, degree, tol, max_levels, kinks: as :func:`thbcad.parameterize`; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
     mesh files; sample_tolerance: chord deviation of the boundary samples relative to the face size
     (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.faces.check_sample_tolerance`); exact: keep
     side curves exactly where all four sides are single line/B-spline edges
@@ -74,6 +73,7 @@ class ConvertOptions:
     sample_tolerance: float = 1e-3
     exact: bool = True
     coons: bool = True
+    kinks: bool = True
 
 
 @dataclass
@@ -133,19 +133,11 @@ def _f(x: Any) -> float | None:
     return None if x is None else float(x)
 
 
-def _run_method(boundary: Any, options: ConvertOptions) -> tuple[Any, list[str]]:
+def _run_method(boundary: Any, options: ConvertOptions) -> Any:
     from ..api import parameterize
 
-    notes = []
-    kwargs = dict(degree=options.degree, tol=options.tol, max_levels=options.max_levels)
-    try:
-        result = parameterize(boundary, method=options.method, **kwargs)
-    except ParameterizationError as exc:
-        if "not available" not in str(exc) or options.method == "linear":
-            raise
-        notes.append(f"method {options.method!r} is not available yet: used 'linear'")
-        result = parameterize(boundary, method="linear", **kwargs)
-    return result, notes
+    return parameterize(boundary, method=options.method, degree=options.degree, tol=options.tol,
+                        max_levels=options.max_levels, kinks=options.kinks)
 
 
 def _write_outputs(result: Any, index: int, options: ConvertOptions, report: dict) -> dict[str, bytes]:
@@ -205,7 +197,7 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
             boundary, sides = fb.boundary_and_sides((options.degree, options.degree) if options.exact else None)
             rec.update(sides=[sd.to_dict() for sd in sides] if options.exact else None,
                        exact_sides=[sd.exact for sd in sides] if options.exact else None)
-            result, notes = _run_method(boundary, options)
+            result = _run_method(boundary, options)
         except ThbcadError as exc:
             kind = "refused" if not isinstance(exc, ParameterizationError) else "failed"
             rec.update(status=kind, reason=str(exc), error=type(exc).__name__)
@@ -214,7 +206,6 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
             timings["method"] = time.perf_counter() - t0
         result.frame = fb.frame
         q = result.quality
-        rec["notes"] += notes
         rec.update(method_used=result.method, degree=list(result.degree), levels=result.levels, dofs=result.dofs,
                    exact_boundary=bool(result.exact_boundary),
                    boundary_error=_f(q.boundary_error), tolerance_met=bool(result.tolerance_met),

@@ -6,6 +6,10 @@ after 10 iterations (17,651 DOFs, 54 s, of which h 18 s for 606k points and fitt
 corner, so the floor is the BEM's own discretisation error next to the boundary (|h - f| about 1e-4 at 400
 panels, 3e-5 at 800: tests/test_bem.py), and 1e-5 is NOT reached. The puzzle pieces were not re-measured with
 the exact-curve BEM within this session's budget.
+
+planarDomainPuzzle1 (re-measured, default settings, load ~2): 15 iterations, stopped "stalled", 22,024 DOFs,
+12 levels, 160 s, boundary error 4.7e-6 but NOT certified (min scaled Jacobian -0.75); see
+test_puzzle_pieces_report_honestly for the diagnosis.
 """
 
 import numpy as np
@@ -91,7 +95,22 @@ def test_austria_reaches_the_paper_tolerance_certified():
 
 @pytest.mark.parametrize("name", ["paper-era/planarDomainPuzzle1.xml"])
 def test_puzzle_pieces_report_honestly(name):
-    """The puzzle pieces need more levels than this budget: the fit error falls, and nothing is claimed."""
+    """The puzzle pieces need more levels than this budget: the fit error falls, and nothing is claimed.
+
+    planarDomainPuzzle1 is NOT solved by the indirect method (measured, not a budget artefact). Diagnosis: the
+    fit tolerance is met at iteration 11 (17,763 DOFs) but 335 leaf cells fold, all in cells touching the sides
+    of [0,1]^2 where the knobs (bulbs behind a neck) and the peninsulas beside the sockets land: the whole bulb
+    boundary lies on one side, so h is exponentially close to that side's value inside the bulb, which maps into
+    a layer about 1e-3 thin (a sample 3.5e-3 deep in the bulb has 1 - u = 2e-5; depth grows like a power
+    0.5-0.7 of 1 - u). h is accurate there (400 vs 1,600 BEM panels: |dh| median 2e-6, det grad h >= 0.02 at
+    the folded points; 800 and 1,600 panels give the same stall) and every folded cell has 20-40 samples; the
+    fit is under-resolved: with the interior tolerance 2 e_BEM |J_s| allowing errors up to 2.5e-2 of the
+    diagonal in these layers the fit folds there, and (measured) a tolerance tied to the cell's image width
+    makes the error-driven loop stall at 22k DOFs (the cell on the side keeps an error of 9e-3 through levels
+    6-8), a clearance band of a quarter cell in parameter space still folds (279 cells), and refining the
+    uncertified cells with more patience grows them (1,541 -> 2,169 -> 3,873 cells at 17.8k -> 28k DOFs).
+    Resolving such layers with isotropic THB cells needs far more DOFs than this method reaches in minutes.
+    """
     b = Boundary.from_file(gismo_file(name))
     r = indirect(b, degree=3, tol=1e-5, max_iterations=4)
     errs = [h["fit_error"] for h in r.history]

@@ -11,6 +11,13 @@ For each face:
   and a dense 201 x 201 grid of det J and the scaled Jacobian det J / (|S_u| |S_v|);
 - OCC: the Coons patch of the map's four exact boundary curves (:func:`thbcad.cad.nurbs.coons_surface`,
   ``GeomFill_BSplineCurves`` with ``GeomFill_CoonsStyle``), judged on the same grid; time: building it;
+- build123d: ``Face.make_surface(outer wire)`` (``BRepOffsetAPI_MakeFilling``: a plate surface through the
+  wire, trimmed by it). Its untrimmed B-spline surface (``BRep_Tool.Surface_s``) is sampled on the same grid
+  over its (u, v) range and judged, in the face's plane frame, on the grid points whose image lies inside the
+  face: the trimmed face is what a CAD user gets (the surface's (u, v) box reaches past the face). Boundary
+  deviation (relative to :func:`thbcad.cad.faces.face_size`): of the trimmed face's edges (its pcurves on the
+  surface against the 3-D edges) and of the image of the (u, v) box's boundary against the face's boundary
+  (both ways), which says how far the surface is from a four-sided patch of the face; time: building it;
 - gmsh: the transfinite structured mesh of the same boundary samples and corners, n x n quads with
   n = ceil(sqrt(M)), M the number of quads of ``thbcad.mesh(linear map, kind="quad", per_cell=2)``;
   judged by the straight-sided quads' corner scaled Jacobian (as :mod:`benchmarks.peers.gmsh_mesh`).
@@ -58,16 +65,92 @@ def test_faces() -> dict:
     return {name: ns[name]() for name in FACE_MAKERS}
 
 
-def grid_stats(derivs) -> dict:
-    """regular / min / mean scaled Jacobian on the GRID x GRID grid, oriented by the mean det J."""
+def unit_grid() -> np.ndarray:
+    """The GRID x GRID uniform grid of the unit square, (GRID**2, 2)."""
     t = np.linspace(0.0, 1.0, GRID)
-    uv = np.column_stack([np.repeat(t, GRID), np.tile(t, GRID)])
-    su, sv = derivs(uv)
-    det = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
-    norm = np.linalg.norm(su[:, :2], axis=1) * np.linalg.norm(sv[:, :2], axis=1)
+    return np.column_stack([np.repeat(t, GRID), np.tile(t, GRID)])
+
+
+def grid_stats(derivs, keep: np.ndarray | None = None) -> dict:
+    """regular / min / mean scaled Jacobian (:func:`thbcad.cad.nurbs._sj` of the 2-D derivatives) on the
+    GRID x GRID grid, or on its points where ``keep`` is true, oriented by the mean det J there (as
+    :func:`thbcad.cad.nurbs.coons_patch_quality`)."""
+    from thbcad.cad.nurbs import _sj
+
+    su, sv = derivs(unit_grid())
+    det, sj = _sj(np.asarray(su)[:, :2], np.asarray(sv)[:, :2], np.array([0.0, 0.0, 1.0]))
+    if keep is not None:
+        det, sj = det[keep], sj[keep]
     sign = 1.0 if det.mean() >= 0 else -1.0
-    sj = np.where(norm > 0, sign * det / np.where(norm > 0, norm, 1.0), 0.0)
-    return {"regular": bool(np.all(sign * det > 0)), "min_sj": float(sj.min()), "mean_sj": float(sj.mean())}
+    return {"regular": bool(np.all(sign * det > 0)), "min_sj": float((sign * sj).min()),
+            "mean_sj": float((sign * sj).mean())}
+
+
+def _edge_deviation(ms_face, size: float, per_edge: int = 64) -> float:
+    """Largest distance, relative to ``size``, between each edge of a face and its pcurve mapped by the face's
+    surface (``per_edge`` parameters per edge): how far the trimmed face's boundary is from its edges."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
+
+    from thbcad.cad.faces import _sub_shapes
+
+    surf = BRepAdaptor_Surface(ms_face)
+    worst = 0.0
+    for edge in _sub_shapes(ms_face, "Edge"):
+        c3, c2 = BRepAdaptor_Curve(edge), BRepAdaptor_Curve2d(edge, ms_face)
+        for t in np.linspace(c3.FirstParameter(), c3.LastParameter(), per_edge):
+            uv = c2.Value(float(t))
+            worst = max(worst, surf.Value(uv.X(), uv.Y()).Distance(c3.Value(float(t))))
+    return worst / size
+
+
+def make_surface_stats(face, fb) -> dict:
+    """build123d's ``Face.make_surface`` fill of the face's outer wire, judged as the module docstring says;
+    ``fb``: the face's :class:`thbcad.cad.FaceBoundary` (plane frame, boundary polygon, size)."""
+    import build123d as bd
+    import shapely
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepTools import BRepTools
+    from OCP.gp import gp_Pnt, gp_Vec
+
+    from thbcad.cad.faces import as_face
+    from thbcad.cad.nurbs import surface_to_patch
+
+    wire = bd.Wire(BRepTools.OuterWire_s(as_face(face)))
+    t0 = time.perf_counter()
+    ms = bd.Face.make_surface(wire)
+    seconds = time.perf_counter() - t0
+    surf = BRep_Tool.Surface_s(ms.wrapped)
+    patch = surface_to_patch(surf)
+    (u0, u1), (v0, v1) = patch.u_range, patch.v_range
+
+    def box(uv):
+        return np.column_stack([u0 + (u1 - u0) * uv[:, 0], v0 + (v1 - v0) * uv[:, 1]])
+
+    uv = box(unit_grid())
+    s, su, sv = patch.derivatives(uv, ((0, 0), (1, 0), (0, 1)))
+    for k in np.linspace(0, len(uv) - 1, 5).astype(int):  # numpy evaluation against OCC's own D1
+        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        surf.D1(float(uv[k, 0]), float(uv[k, 1]), p, du, dv)
+        got = np.array([du.X(), du.Y(), du.Z(), dv.X(), dv.Y(), dv.Z()])
+        if not np.allclose(got, np.r_[su[k], sv[k]], rtol=1e-8, atol=1e-8 * fb.size):
+            raise RuntimeError("numpy evaluation of make_surface's surface disagrees with OCC's D1")
+    xy = fb.frame.to_2d(s)
+    poly = shapely.Polygon(fb.points)
+    inside = shapely.contains_xy(poly, xy[:, 0], xy[:, 1])
+    if not inside.any():
+        raise RuntimeError("no grid point of make_surface's surface lies inside the face")
+    derivs = lambda _uv: (fb.frame.vectors_to_2d(su), fb.frame.vectors_to_2d(sv))  # noqa: E731
+    g = grid_stats(derivs, inside)
+    whole = grid_stats(derivs)
+    bt, zero, one = np.linspace(0.0, 1.0, 401), np.zeros(401), np.ones(401)
+    loop = np.vstack([np.column_stack(c) for c in ((bt, zero), (one, bt), (bt[::-1], one), (zero, bt[::-1]))])
+    rim = fb.frame.to_2d(patch.evaluate(box(loop)))  # image of the (u, v) box's boundary, as a closed loop
+    rect_dev = max(float(shapely.distance(shapely.points(rim), poly.exterior).max()),
+                   float(shapely.distance(shapely.points(fb.points), shapely.LinearRing(rim)).max())) / fb.size
+    return {**g, "seconds": seconds, "inside_fraction": float(inside.mean()),
+            "untrimmed": {**whole}, "edge_deviation": _edge_deviation(ms.wrapped, fb.size),
+            "box_boundary_deviation": rect_dev, "out_of_plane": float(np.abs(fb.frame.offset(s)).max()) / fb.size,
+            "dofs": int(np.prod(patch.shape)), "degree": [int(d) for d in patch.degree]}
 
 
 def measure(name: str, face, methods: list[str]) -> dict:
@@ -79,7 +162,8 @@ def measure(name: str, face, methods: list[str]) -> dict:
     from benchmarks.peers.gmsh_mesh import gmsh_transfinite
 
     rec: dict = {"input": name}
-    boundary = face_boundary(face).to_boundary()
+    fb = face_boundary(face)
+    boundary = fb.to_boundary()
     rec["samples"] = int(len(boundary.points))
     linear_spline = None
     for m in methods:
@@ -113,6 +197,10 @@ def measure(name: str, face, methods: list[str]) -> dict:
                 rec["coons"] = {**grid_stats(cd), "dofs": int(np.prod(patch.shape)), "seconds": tc}
             except Exception as exc:  # noqa: BLE001 - recorded
                 rec["coons"] = {"error": f"{type(exc).__name__}: {exc}"}
+    try:
+        rec["make_surface"] = make_surface_stats(face, fb)
+    except Exception as exc:  # noqa: BLE001 - recorded
+        rec["make_surface"] = {"error": f"{type(exc).__name__}: {one_line(str(exc), 200)}"}
     if linear_spline is None:
         linear_spline = parameterize(face, method="linear").spline
     try:
@@ -176,14 +264,19 @@ def _cell(r: dict | None, keys=("min_sj", "mean_sj")) -> str:
         reg += " (cert)"
     if "inverted_fraction" in r:
         reg = "no inverted" if r["inverted_fraction"] == 0 else f"{100 * r['inverted_fraction']:.1f} % inv."
-    return f"{reg} / {r['min_sj']:.2f} / {r['mean_sj']:.2f} / {r['seconds']:.2f}"
+    out = f"{reg} / {r['min_sj']:.2f} / {r['mean_sj']:.2f} / {r['seconds']:.2f}"
+    if "box_boundary_deviation" in r:
+        out += f" / {r['box_boundary_deviation']:.2g}"
+    return out
 
 
 def markdown(res: dict) -> str:
     ms = res["methods"]
-    head = [f"thbcad {m}" for m in ms] + ["OCC Coons", "thbcad quad mesh", "gmsh transfinite"]
+    head = [f"thbcad {m}" for m in ms] + ["OCC Coons", "build123d make_surface", "thbcad quad mesh",
+                                          "gmsh transfinite"]
     lines = [f"CAD faces. Maps (thbcad, OCC Coons): regular on the {res['grid']} grid (`cert`: thbcad's "
-             "certificate) / min SJ / mean SJ / seconds. Meshes (thbcad `mesh(linear map, quad, per_cell=2)`, "
+             "certificate) / min SJ / mean SJ / seconds. make_surface: the same on the grid points inside the "
+             "face, then the deviation of its (u, v) box's boundary from the face's (relative). Meshes (thbcad `mesh(linear map, quad, per_cell=2)`, "
              "gmsh transfinite n x n of the same size): inverted quads / min SJ / mean SJ of the straight-sided "
              "quads / seconds.", "", "| face | samples | " + " | ".join(head) + " |", "|---|---|" + "---|" * len(head)]
     rows = res["rows"]
@@ -191,15 +284,15 @@ def markdown(res: dict) -> str:
         if "error" in r:
             lines.append(f"| {r['input']} | FAIL: {one_line(r['error'])} |" + " |" * len(head))
             continue
-        cells = [_cell(r.get(m)) for m in ms] + [_cell(r.get("coons")), _cell(r.get("thbcad_mesh")),
-                                                 _cell(r.get("gmsh"))]
+        cells = [_cell(r.get(m)) for m in ms] + [_cell(r.get("coons")), _cell(r.get("make_surface")),
+                                                 _cell(r.get("thbcad_mesh")), _cell(r.get("gmsh"))]
         lines.append(f"| {r['input']} | {r['samples']} | " + " | ".join(cells) + " |")
     summ = []
-    for key in ms + ["coons"]:
+    for key in ms + ["coons", "make_surface"]:
         ok = [r.get(key, {}) for r in rows]
         reg = sum(1 for x in ok if x.get("regular"))
         cert = sum(1 for x in ok if x.get("certified"))
-        summ.append(f"**{reg} / {len(rows)} regular**" + (f" ({cert} certified)" if key != "coons" else ""))
+        summ.append(f"**{reg} / {len(rows)} regular**" + (f" ({cert} certified)" if key in ms else ""))
     for key in ("thbcad_mesh", "gmsh"):
         ok = [r.get(key, {}) for r in rows]
         summ.append(f"**{sum(1 for x in ok if x.get('inverted_fraction') == 0)} / {len(rows)} without inverted quads**")

@@ -2,8 +2,9 @@
 
 For each simply connected fixture:
 
-- thbcad: the linear method's map (saved by the ``thbcad:linear`` run of :mod:`benchmarks.peers.parameterize`,
-  recomputed when absent), meshed by ``thbcad.mesh.mesh(spline, kind="quad", per_cell=2)``: M quads (with
+- thbcad: the auto method's map (what ``thbcad parameterize`` gives by default with ``--method auto``), else the
+  linear method's (as saved by the ``thbcad:auto`` / ``thbcad:linear`` runs of
+  :mod:`benchmarks.peers.parameterize`; the linear map recomputed when neither is there; the row says which), meshed by ``thbcad.mesh.mesh(spline, kind="quad", per_cell=2)``: M quads (with
   hanging nodes between leaves of different levels: the mesh is not conforming);
 - gmsh: the face bounded by the same boundary points (geo kernel: one interpolating ``Spline`` per side through
   that side's samples, the four corners of :class:`thbcad.Boundary`), ``setTransfiniteCurve`` with n x n
@@ -32,9 +33,10 @@ def thbcad_map(path: Path):
 
     from benchmarks.peers.parameterize import MAPS_DIR
 
-    saved = MAPS_DIR / f"{path.stem}.json"
-    if saved.exists():
-        return load(str(saved)), "saved linear map"
+    for method in ("auto", "linear"):  # the map a user gets by default, else the linear one
+        saved = MAPS_DIR / f"{path.stem}.{method}.json"
+        if saved.exists():
+            return load(str(saved)), f"saved {method} map"
     return parameterize(path, method="linear", force=True).spline, "recomputed linear map"
 
 
@@ -115,17 +117,18 @@ TOOLS = {"mesh:gmsh-vs-thbcad": compare}
 
 
 def markdown(results: dict) -> str:
-    lines = ["Quad meshes of the same size: thbcad `mesh(linear map, kind='quad', per_cell=2)` (hanging nodes) "
+    lines = ["Quad meshes of the same size: thbcad `mesh(map, kind='quad', per_cell=2)` (hanging nodes; the map: "
+             "auto's where the auto run saved one, else linear's, see the `map` column) "
              "against gmsh's transfinite structured mesh (n x n, conforming); min / mean scaled Jacobian of the "
              "straight-sided quads by one corner formula for both (inverted: a value <= 0); the last column is "
              "gmsh's own `getElementQualities(..., 'minSJ')`, a Bezier bound that drops below -1.", "",
-             "| input | thbcad elements | thbcad min SJ | thbcad mean SJ | thbcad inverted | gmsh elements | "
-             "gmsh min SJ | gmsh mean SJ | gmsh inverted | gmsh's own minSJ (min) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| input | thbcad map | thbcad elements | thbcad min SJ | thbcad mean SJ | thbcad inverted | "
+             "gmsh elements | gmsh min SJ | gmsh mean SJ | gmsh inverted | gmsh's own minSJ (min) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     better = [0, 0]
     for name, r in results.items():
         if not r.get("ok"):
-            lines.append(f"| {name} | FAIL: {one_line(r.get('error', '?'))} | | | | | | | | |")
+            lines.append(f"| {name} | FAIL: {one_line(r.get('error', '?'))} | | | | | | | | | |")
             continue
         t, g = r["thbcad"], r["gmsh"]
         if "error" in g:
@@ -134,7 +137,8 @@ def markdown(results: dict) -> str:
             gcells = (f"{g['elements']} | {g['min_sj']:.3f} | {g['mean_sj']:.3f} | "
                       f"{100 * g['inverted_fraction']:.1f} % | {g['gmsh_minSJ_min']:.3f}")
             better[0 if t["min_sj"] > g["min_sj"] else 1] += 1
-        lines.append(f"| {name} | {t['elements']} | {t['min_sj']:.3f} | {t['mean_sj']:.3f} | "
+        lines.append(f"| {name} | {t['map'].replace('saved ', '').replace(' map', '')} | {t['elements']} | "
+                     f"{t['min_sj']:.3f} | {t['mean_sj']:.3f} | "
                      f"{100 * t['inverted_fraction']:.1f} % | {gcells} |")
     lines.append(f"\nHigher minimum scaled Jacobian: thbcad on {better[0]} inputs, gmsh on {better[1]}.")
     return "\n".join(lines) + "\n"

@@ -72,9 +72,8 @@ def thbcad_tool(method: str):
         q.update(certified=bool(r.quality.certified_regular), thbcad_regular=bool(r.quality.regular),
                  thbcad_min_scaled_jacobian=float(r.quality.min_scaled_jacobian),
                  dofs=int(r.dofs), levels=int(r.levels), seconds=wall, stopped_by=r.stopped_by, note=note)
-        if method == "linear":
-            MAPS_DIR.mkdir(parents=True, exist_ok=True)
-            spline.save(str(MAPS_DIR / f"{path.stem}.json"))
+        MAPS_DIR.mkdir(parents=True, exist_ok=True)  # for the mesh comparison (benchmarks.peers.gmsh_mesh)
+        spline.save(str(MAPS_DIR / f"{path.stem}.{method}.json"))
         return q
 
     return run

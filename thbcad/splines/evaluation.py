@@ -10,8 +10,8 @@ function that does not vanish on the cell). Evaluation is then:
 2. evaluate the 1-D bases of each point's level for all points at once (Taylor tables, Horner's rule);
 3. form the outer products of the 1-D values, the (p+1)(q+1) local tensor values of each point;
 4. multiply each point's local values by its cell's D_c -- one sparse-times-dense product for all points, the
-   D_c stacked and padded with zero columns to the widest cell (the padding's products are exact zeros);
-5. drop the exact zeros, padding included, from the CSR arrays in place: the result.
+   D_c stacked and padded with zero columns to the widest cell;
+5. drop the padding and the exact zeros: the CSR result.
 
 No loop over points, cells or functions runs in Python. Steps 2-5 run on blocks of BLOCK_POINTS points, whose
 temporaries stay in the processor's cache, writing into the preallocated CSR arrays. The D_c of all cells are
@@ -53,10 +53,9 @@ def _with_cell_matrices(space, uv, orders, levels, span_u, span_v) -> list[sp.cs
     rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
     width = _cell_widths(space, rows)
     cells = None
-    wmax = int(width.max())
-    if rows.size * wmax <= ENTRY_BUDGET:
-        cells = _CellMatrices(cell_of_point, *_cell_matrices(space, rows, wmax))
-    return _assemble(space, uv, orders, levels, span_u, span_v, wmax, cells)
+    if rows.size * int(width.max()) <= ENTRY_BUDGET:
+        cells = _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
+    return _assemble(space, uv, orders, levels, span_u, span_v, width[cell_of_point], cells)
 
 
 def _cell_ids(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray) -> np.ndarray:
@@ -103,9 +102,8 @@ class _CellMatrices(NamedTuple):
     columns: np.ndarray
 
 
-def _cell_matrices(space: "THBSpace", rows: np.ndarray, wmax: int) -> tuple[np.ndarray, np.ndarray]:
-    """(matrix, columns) of :class:`_CellMatrices` for the cells with these extraction rows, padded to ``wmax``
-    columns (at least the widest of these cells)."""
+def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(matrix, columns) of :class:`_CellMatrices` for the cells with these extraction rows."""
     ncell, nloc = rows.shape
     sub = space._extraction.matrix[rows.ravel()]
     entry_row = np.repeat(np.arange(ncell * nloc), np.diff(sub.indptr))
@@ -114,19 +112,19 @@ def _cell_matrices(space: "THBSpace", rows: np.ndarray, wmax: int) -> tuple[np.n
     owner = cell_function // n_functions
     width = np.bincount(owner, minlength=ncell)
     column = np.arange(cell_function.size) - (np.cumsum(width) - width)[owner]
-    matrix = np.zeros((ncell * nloc, wmax))
+    matrix = np.zeros((ncell * nloc, int(width.max())))
     matrix[entry_row, column[position]] = sub.data
     columns = np.zeros((ncell, matrix.shape[1]), dtype=np.int32)
     columns[owner, column] = cell_function - owner * n_functions
     return matrix, columns
 
 
-def _block_cells(space, levels, span_u, span_v, wmax: int) -> _CellMatrices:
-    """The D_c of the cells of one block of points, padded to ``wmax`` columns."""
+def _block_cells(space, levels, span_u, span_v) -> _CellMatrices:
+    """The D_c of the cells of one block of points."""
     _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
                                         return_inverse=True)
     rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
-    return _CellMatrices(cell_of_point, *_cell_matrices(space, rows, wmax))
+    return _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
 
 
 def _local_values(space: "THBSpace", uv, levels, span_u, span_v, orders) -> np.ndarray:
@@ -142,49 +140,46 @@ def _local_values(space: "THBSpace", uv, levels, span_u, span_v, orders) -> np.n
     return values.reshape(len(orders), n, (p + 1) * (q + 1))
 
 
-def _assemble(space, uv, orders, levels, span_u, span_v, wmax: int | None, cells) -> list[sp.csr_matrix]:
-    """Steps 2-5 block by block into preallocated CSR arrays of ``wmax`` entries per row (the padding and the
-    exact zeros are removed at the end). ``cells``: the D_c of all cells, or None to build them per block; a
-    single-level space (``wmax`` None) needs none."""
+def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> list[sp.csr_matrix]:
+    """Steps 2-5 block by block into preallocated CSR arrays (``point_width``: entries of every row before
+    the exact zeros go). ``cells``: the D_c of all cells, or None to build them per block; a single-level
+    space (``point_width`` None) needs none."""
     n = uv.shape[0]
     nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
-    identity = wmax is None
-    width = nloc if identity else wmax
-    data = [np.empty(n * width) for _ in orders]
-    indices = [np.empty(n * width, dtype=np.int32) for _ in orders]
+    identity = point_width is None
+    indptr = np.arange(0, n * nloc + 1, nloc) if identity else np.concatenate([[0], np.cumsum(point_width)])
+    data = [np.empty(indptr[-1]) for _ in orders]
+    indices = [np.empty(indptr[-1], dtype=np.int32) for _ in orders]
     for start in range(0, n, BLOCK_POINTS):
         block = slice(start, min(start + BLOCK_POINTS, n))
-        out = slice(block.start * width, block.stop * width)
+        out = slice(indptr[block.start], indptr[block.stop])
         values = _local_values(space, uv[block], levels[block], span_u[block], span_v[block], orders)
         if identity:  # the tensor B-splines are the functions
             indices[0][out] = _extraction_rows(space, levels[block], span_u[block], span_v[block]).ravel()
             for k, order_values in enumerate(values):
                 data[k][out] = order_values.ravel()
         else:
-            if cells is None:
-                here = _block_cells(space, levels[block], span_u[block], span_v[block], wmax)
-                cell_of_point = here.cell_of_point
-            else:
-                here, cell_of_point = cells, cells.cell_of_point[block]
-            indices[0][out] = here.columns[cell_of_point].ravel()
-            for k, product in enumerate(_products(values, cell_of_point, here.matrix)):
-                data[k][out] = product.ravel()
+            here = _block_cells(space, levels[block], span_u[block], span_v[block]) if cells is None else cells
+            cell_of_point = here.cell_of_point if cells is None else cells.cell_of_point[block]
+            _products(values, cell_of_point, here, point_width[block], indices[0][out], [d[out] for d in data])
         for k in range(1, len(orders)):
             indices[k][out] = indices[0][out]
     result = []
-    for k in range(len(orders)):  # step 5: the padding (exact zeros, D_c's zero columns) and exact zeros go
-        matrix = sp.csr_matrix((data[k], indices[k], np.arange(0, n * width + 1, width)),
-                               shape=(n, space.num_functions))
+    for k in range(len(orders)):  # step 5: exact zeros are not stored
+        matrix = sp.csr_matrix((data[k], indices[k], indptr.copy()), shape=(n, space.num_functions))
         matrix.eliminate_zeros()
         result.append(matrix)
     return result
 
 
-def _products(values: np.ndarray, cell_of_point: np.ndarray, matrix: np.ndarray):
-    """Step 4 for one block: each order's local values times their cells' D_c (a generator of dense
-    (points x wmax) arrays), by one sparse-times-dense product per order."""
+def _products(values, cell_of_point, cells: _CellMatrices, point_width, indices_out, data_out) -> None:
+    """Step 4 for one block: each order's local values times their cells' D_c, padding dropped, written to
+    ``data_out`` (one array per order); the function of every entry goes to ``indices_out``."""
     m, nloc = values.shape[1:]
     local_columns = (cell_of_point[:, None] * nloc + np.arange(nloc)).astype(np.int32).ravel()
     local_ptr = np.arange(0, m * nloc + 1, nloc, dtype=np.int32)
-    for order_values in values:
-        yield sp.csr_matrix((order_values.ravel(), local_columns, local_ptr), shape=(m, matrix.shape[0])) @ matrix
+    keep = np.flatnonzero(np.arange(cells.matrix.shape[1])[None, :] < point_width[:, None])
+    np.take(cells.columns[cell_of_point], keep, out=indices_out)
+    for order_values, out in zip(values, data_out):
+        tensor = sp.csr_matrix((order_values.ravel(), local_columns, local_ptr), shape=(m, cells.matrix.shape[0]))
+        np.take(tensor @ cells.matrix, keep, out=out)

@@ -317,16 +317,17 @@ def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functiona
 def _nonlinear(boundary, **settings):
     """The nonlinear direct method (paper section 4): the linear result, then Gauss-Newton on the inner
     control points (:func:`thbcad.methods.nonlinear.optimize`; ``weights="auto"``: its documented schedule)."""
-    loop, lam, exact, timings, linear_details = _linear(boundary, **settings)
-    *out, details = _nonlinear_from(loop, lam, exact, timings, settings)
-    return (*out, {**linear_details, **details})
+    return _nonlinear_from(_linear(boundary, **settings), settings)
 
 
-def _nonlinear_from(loop, lam, exact, timings, settings):
+def _nonlinear_from(linear, settings):
+    """Gauss-Newton from a linear result (the 5-tuple of :data:`METHODS`); its details are kept."""
     from dataclasses import replace
 
     from .methods.nonlinear import optimize, optimize_auto
 
+    loop, lam, exact, linear_timings, linear_details = linear
+    timings = dict(linear_timings)
     opts = settings["options"]
     t0 = time.perf_counter()
     weights = opts.get("weights")
@@ -338,6 +339,7 @@ def _nonlinear_from(loop, lam, exact, timings, settings):
         tried = None
     timings["nonlinear"] = time.perf_counter() - t0
     details = {
+        **linear_details,
         "iterations": int(res.iterations),
         "nonlinear_stopped_by": res.stopped_by,
         "weights": dict(res.weights),
@@ -394,8 +396,7 @@ def _auto(boundary, **settings):
     candidates.append((q, linear))
     if not q.certified_regular:
         opts = {**settings["options"], "weights": "auto"}
-        nonlinear = _nonlinear_from(linear[0], linear[1], linear[2], dict(linear[3]), {**settings, "options": opts})
-        nonlinear = (*nonlinear[:4], {**linear[4], **nonlinear[4]})
+        nonlinear = _nonlinear_from(linear, {**settings, "options": opts})
         q = judge("nonlinear", nonlinear)
         candidates.append((q, nonlinear))
     if not q.certified_regular:

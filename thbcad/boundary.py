@@ -716,7 +716,8 @@ def kink_penalties(corners: np.ndarray, kinks: np.ndarray, reflex: np.ndarray, m
     regular map exists. A crossing is a reflex kink on a side of one direction (sides 0 and 2 give u lines, 1
     and 3 v lines) with a kink on a side of the other: their lines cross inside the square, which folded the
     linear map on L-shaped faces where parallel lines did not. Points before the first corner belong to the last
-    side. All zeros with fewer than 2 or more than ``max_kinks`` kinks (no lines are inserted then).
+    side. All zeros with fewer than 2 kinks, and with more than ``max_kinks``: a jagged boundary, where the
+    linear method leaves a direction with more than its MAX_KINK_LINES lines without any.
     """
     corners = np.atleast_2d(corners)
     out = np.zeros((corners.shape[0], 2), dtype=np.int64)

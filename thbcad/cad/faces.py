@@ -573,8 +573,7 @@ def choose_corners(points: np.ndarray, candidates: Sequence[CornerCandidate], *,
     beat fillets, an L-shaped face gets the corners that put its inner vertices on opposite sides, a
     six-cornered convex face the four spanning the largest quadrilateral, and a rounded rectangle its four
     fillet midpoints.  With fewer than 4 in the pool, 'flat' corners are added at the arc-length midpoint of the
-    longest stretch between chosen corners (a triangle gets one 180-degree
-    corner).
+    longest stretch between chosen corners (a triangle gets one 180-degree corner).
     """
     pool = [c for c in candidates if c.turning >= min_turn and c.kind != "flat"]
     pool.sort(key=lambda c: -c.turning)

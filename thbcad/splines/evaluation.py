@@ -48,14 +48,19 @@ def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int
 def _with_cell_matrices(space, uv, orders, levels, span_u, span_v) -> list[sp.csr_matrix]:
     """The multi-level case: the cells' matrices D_c for all cells at once when they fit ENTRY_BUDGET, else
     block by block (for the cells of each block only)."""
+    cell_of_point, rows = _cells_of(space, levels, span_u, span_v)
+    width = _cell_widths(space, rows)
+    if rows.size * int(width.max()) > ENTRY_BUDGET:
+        return _assemble(space, uv, orders, levels, span_u, span_v, width[cell_of_point], None)
+    cells = _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
+    return _assemble(space, uv, orders, levels, span_u, span_v, cells.width[cell_of_point], cells)
+
+
+def _cells_of(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray):
+    """(index of every point's cell among the distinct cells, the extraction rows of every distinct cell)."""
     _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
                                         return_inverse=True)
-    rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
-    width = _cell_widths(space, rows)
-    cells = None
-    if rows.size * int(width.max()) <= ENTRY_BUDGET:
-        cells = _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
-    return _assemble(space, uv, orders, levels, span_u, span_v, width[cell_of_point], cells)
+    return cell_of_point, _extraction_rows(space, levels[first], span_u[first], span_v[first])
 
 
 def _cell_ids(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray) -> np.ndarray:
@@ -86,7 +91,8 @@ def _extraction_rows(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, 
 
 def _cell_widths(space: "THBSpace", rows: np.ndarray) -> np.ndarray:
     """Number w_c of THB functions that do not vanish on each cell: the union of its extraction rows' columns,
-    as the pattern of (cells x rows incidence) @ extraction (the coefficients are positive: no cancellation)."""
+    as the pattern of (cells x rows incidence) @ extraction (the coefficients are positive: no cancellation).
+    Cheaper than :func:`_cell_matrices`; used to size the output before the matrices exist."""
     ncell, nloc = rows.shape
     incidence = sp.csr_matrix((np.ones(rows.size), rows.ravel(), np.arange(0, rows.size + 1, nloc)),
                               shape=(ncell, space._extraction.matrix.shape[0]))
@@ -95,15 +101,17 @@ def _cell_widths(space: "THBSpace", rows: np.ndarray) -> np.ndarray:
 
 class _CellMatrices(NamedTuple):
     """The D_c of a set of cells: ``matrix`` ((cells * nloc) x wmax, zero-padded), ``columns`` (cells x wmax:
-    the THB function of every column, increasing, 0 in the padding), and the cell row of every point."""
+    the THB function of every column, increasing, 0 in the padding), ``width`` (w_c of every cell), and the cell
+    row of every point."""
 
     cell_of_point: np.ndarray
     matrix: np.ndarray
     columns: np.ndarray
+    width: np.ndarray
 
 
-def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(matrix, columns) of :class:`_CellMatrices` for the cells with these extraction rows."""
+def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(matrix, columns, width) of :class:`_CellMatrices` for the cells with these extraction rows."""
     ncell, nloc = rows.shape
     sub = space._extraction.matrix[rows.ravel()]
     entry_row = np.repeat(np.arange(ncell * nloc), np.diff(sub.indptr))
@@ -116,14 +124,12 @@ def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.
     matrix[entry_row, column[position]] = sub.data
     columns = np.zeros((ncell, matrix.shape[1]), dtype=np.int32)
     columns[owner, column] = cell_function - owner * n_functions
-    return matrix, columns
+    return matrix, columns, width
 
 
 def _block_cells(space, levels, span_u, span_v) -> _CellMatrices:
     """The D_c of the cells of one block of points."""
-    _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
-                                        return_inverse=True)
-    rows = _extraction_rows(space, levels[first], span_u[first], span_v[first])
+    cell_of_point, rows = _cells_of(space, levels, span_u, span_v)
     return _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
 
 
@@ -142,8 +148,8 @@ def _local_values(space: "THBSpace", uv, levels, span_u, span_v, orders) -> np.n
 
 def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> list[sp.csr_matrix]:
     """Steps 2-5 block by block into preallocated CSR arrays (``point_width``: entries of every row before
-    the exact zeros go). ``cells``: the D_c of all cells, or None to build them per block; a single-level
-    space (``point_width`` None) needs none."""
+    the exact zeros go, which sizes them). ``cells``: the D_c of all cells, or None to build them per block; a
+    single-level space (``point_width`` None) needs none."""
     n = uv.shape[0]
     nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
     identity = point_width is None
@@ -161,7 +167,7 @@ def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> 
         else:
             here = _block_cells(space, levels[block], span_u[block], span_v[block]) if cells is None else cells
             cell_of_point = here.cell_of_point if cells is None else cells.cell_of_point[block]
-            _products(values, cell_of_point, here, point_width[block], indices[0][out], [d[out] for d in data])
+            _products(values, cell_of_point, here, indices[0][out], [d[out] for d in data])
         for k in range(1, len(orders)):
             indices[k][out] = indices[0][out]
     result = []
@@ -172,13 +178,14 @@ def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> 
     return result
 
 
-def _products(values, cell_of_point, cells: _CellMatrices, point_width, indices_out, data_out) -> None:
-    """Step 4 for one block: each order's local values times their cells' D_c, padding dropped, written to
-    ``data_out`` (one array per order); the function of every entry goes to ``indices_out``."""
+def _products(values, cell_of_point, cells: _CellMatrices, indices_out, data_out) -> None:
+    """Step 4 for one block: each order's local values times their cells' D_c, padding dropped (by the cells'
+    own widths), written to ``data_out`` (one array per order; a size that disagrees with the widths raises);
+    the function of every entry goes to ``indices_out``."""
     m, nloc = values.shape[1:]
     local_columns = (cell_of_point[:, None] * nloc + np.arange(nloc)).astype(np.int32).ravel()
     local_ptr = np.arange(0, m * nloc + 1, nloc, dtype=np.int32)
-    keep = np.flatnonzero(np.arange(cells.matrix.shape[1])[None, :] < point_width[:, None])
+    keep = np.flatnonzero(np.arange(cells.matrix.shape[1])[None, :] < cells.width[cell_of_point][:, None])
     np.take(cells.columns[cell_of_point], keep, out=indices_out)
     for order_values, out in zip(values, data_out):
         tensor = sp.csr_matrix((order_values.ravel(), local_columns, local_ptr), shape=(m, cells.matrix.shape[0]))

@@ -177,6 +177,9 @@ def cmd_demo(args) -> int:
     return EXIT_OK if run_demo(args.outdir)["ok"] else EXIT_MISSED
 
 
+NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the linear method follows each one)"
+
+
 def cmd_parameterize(args) -> int:
     import json
     import os
@@ -286,7 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
     par.add_argument("--no-kinks", action="store_true",
-                     help="no C0 knot lines at sharp kinks inside sides (by default the linear method follows each kink with one)")
+                     help=NO_KINKS_HELP)
     par.set_defaults(func=cmd_parameterize)
 
     demo = sub.add_parser("demo", help="the whole pipeline on a built-in build123d face; no input file")
@@ -313,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--mesh-kind", choices=["quad", "triangle"], default="quad", help="mesh elements")
     con.add_argument("--no-coons", action="store_true", help="skip OCC's Coons patch comparison")
     con.add_argument("--no-kinks", action="store_true",
-                     help="no C0 knot lines at sharp kinks inside sides (by default the linear method follows each kink with one)")
+                     help=NO_KINKS_HELP)
     con.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     con.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run the faces on a dask.distributed scheduler (pip install 'thbcad[dask]')")

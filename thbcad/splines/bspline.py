@@ -193,6 +193,16 @@ class KnotLevels:
         cells = np.searchsorted(self.breaks(level), u, side="right") - 1
         return np.minimum(cells, self.num_spans(level) - 1)
 
+    def _local_coordinates(
+        self, levels: np.ndarray, cells: np.ndarray, u: np.ndarray, num_levels: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row g of every point's span in :meth:`stacked_spans`, local coordinate t = (u - a) / h in the span
+        [a, a + h], the width h); point n lies in span ``cells[n]`` of level ``levels[n]``."""
+        offsets, _, left, width, _ = self.stacked_spans(num_levels)
+        g = offsets[levels] + cells
+        h = width[g]
+        return g, (u - left[g]) / h, h
+
     def basis_on_spans(
         self, levels: np.ndarray, cells: np.ndarray, u: np.ndarray, nder: int, num_levels: int
     ) -> np.ndarray:
@@ -204,11 +214,10 @@ class KnotLevels:
         sum_{m>=d} m!/(m-d)! c_m t^(m-d) / h^d.
         """
         p = self.degree
-        offsets, polynomials, left, width, _ = self.stacked_spans(num_levels)
-        g = offsets[levels] + cells
+        polynomials = self.stacked_spans(num_levels)[1]
+        g, t, h = self._local_coordinates(levels, cells, u, num_levels)
         coef = [polynomials[m][g] for m in range(p + 1)]  # per power m: (n, p+1 functions), contiguous
-        h = width[g]
-        t = (u - left[g])[:, None] / h[:, None]
+        t = t[:, None]
         out = np.empty((nder + 1, u.shape[0], p + 1))
         for d in range(nder + 1):
             acc = out[d]
@@ -219,6 +228,32 @@ class KnotLevels:
             if d:
                 acc /= (h ** d)[:, None]
         return out
+
+    def monomials_on_spans(
+        self, levels: np.ndarray, cells: np.ndarray, u: np.ndarray, nder: int, num_levels: int
+    ) -> np.ndarray:
+        """Derivatives (nder+1, n, p+1) with respect to u of the monomials t^m (m = 0..p) of the local
+        coordinate t = (u - a) / h of each point's span: d^d/du^d t^m = m!/(m-d)! t^(m-d) / h^d (0 for m < d).
+        With :meth:`taylor_on_spans`, sum_m C[r, m] t^m is the r-th B-spline that does not vanish there."""
+        p = self.degree
+        _, t, h = self._local_coordinates(levels, cells, u, num_levels)
+        powers = np.empty((u.shape[0], p + 1))
+        powers[:, 0] = 1.0
+        for m in range(1, p + 1):
+            np.multiply(powers[:, m - 1], t, out=powers[:, m])
+        out = np.zeros((nder + 1, u.shape[0], p + 1))
+        out[0] = powers
+        for d in range(1, nder + 1):
+            falling = np.array([_falling(m, d) for m in range(d, p + 1)])
+            np.multiply(powers[:, : p + 1 - d], falling, out=out[d][:, d:])
+            out[d][:, d:] /= (h ** d)[:, None]
+        return out
+
+    def taylor_on_spans(self, levels: np.ndarray, cells: np.ndarray, num_levels: int) -> np.ndarray:
+        """(n, p+1, p+1) Taylor coefficients C[n, r, m] of the p+1 B-splines r that do not vanish on span
+        ``cells[n]`` of level ``levels[n]``, in the powers t^m of the span's local coordinate."""
+        offsets, polynomials = self.stacked_spans(num_levels)[:2]
+        return polynomials[:, offsets[levels] + cells].transpose(1, 2, 0)
 
     def first_functions(self, levels: np.ndarray, cells: np.ndarray, num_levels: int) -> np.ndarray:
         """Index of the first of the p+1 B-splines that do not vanish on span ``cells[n]`` of ``levels[n]``."""

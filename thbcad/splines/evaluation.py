@@ -4,18 +4,22 @@ A point whose representation level is m (the finest level whose domain F_m holds
 THB function as sum_k c^m_k B^m_k, a combination of the (p+1)(q+1) level-m tensor B-splines that do not
 vanish on its level-m cell (the extraction of :mod:`thbcad.splines.thb`). For every cell that holds points,
 the extraction rows of those B-splines form a small dense matrix D_c ((p+1)(q+1) x w_c, one column per THB
-function that does not vanish on the cell). Evaluation is then:
+function that does not vanish on the cell). On the cell [a, a + h] x [b, b + k] the B-splines are polynomials
+in the local coordinates t = (u - a) / h, s = (v - b) / k, B_r(u) = sum_i C_ri t^i (the Taylor tables of
+:class:`~thbcad.splines.bspline.KnotLevels`), so every THB function on the cell is sum_ij G_c[ij] t^i s^j
+with the monomial coefficients G_c = (C^u (x) C^v)^T D_c. Evaluation is then:
 
 1. locate the points' cells (one binary search per direction at the finest level, integer shifts after that);
-2. evaluate the 1-D bases of each point's level for all points at once (Taylor tables, Horner's rule);
-3. form the outer products of the 1-D values, the (p+1)(q+1) local tensor values of each point;
-4. multiply each point's local values by its cell's D_c -- one sparse-times-dense product for all points, the
-   D_c stacked and padded with zero columns to the widest cell;
-5. drop the padding and the exact zeros: the CSR result.
+2. form each point's monomials t^i s^j, or their derivatives d^a/du^a d^b/dv^b (local coordinates only: no
+   table look-up per function);
+3. multiply each point's monomials by its cell's G_c -- one sparse-times-dense product for all points of a
+   block, the G_c stacked and padded with zero columns to the widest cell;
+4. drop the padding and the exact zeros: the CSR result.
 
-No loop over points, cells or functions runs in Python. Steps 2-5 run on blocks of BLOCK_POINTS points, whose
-temporaries stay in the processor's cache, writing into the preallocated CSR arrays. The D_c of all cells are
-built once when they fit ENTRY_BUDGET entries, otherwise for each block's cells.
+No loop over points, cells or functions runs in Python. Steps 2-4 run on blocks of BLOCK_POINTS points, whose
+temporaries stay in the processor's cache, writing into the preallocated CSR arrays. The G_c of all cells are
+built once when they fit ENTRY_BUDGET entries, otherwise for each block's cells. A single-level space needs no
+extraction: its functions are the tensor B-splines, evaluated by Horner's rule.
 """
 
 from __future__ import annotations
@@ -28,8 +32,8 @@ import scipy.sparse as sp
 if TYPE_CHECKING:  # pragma: no cover
     from .thb import THBSpace
 
-BLOCK_POINTS = 1 << 14  # points per block of steps 2-5
-ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices D_c of all cells at most (128 MB)
+BLOCK_POINTS = 1 << 12  # points per block of steps 2-4
+ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices G_c of all cells at most (128 MB)
 
 
 def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int, int]]) -> list[sp.csr_matrix]:
@@ -46,21 +50,22 @@ def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int
 
 
 def _with_cell_matrices(space, uv, orders, levels, span_u, span_v) -> list[sp.csr_matrix]:
-    """The multi-level case: the cells' matrices D_c for all cells at once when they fit ENTRY_BUDGET, else
+    """The multi-level case: the cells' matrices G_c for all cells at once when they fit ENTRY_BUDGET, else
     block by block (for the cells of each block only)."""
-    cell_of_point, rows = _cells_of(space, levels, span_u, span_v)
+    cell_of_point, cells = _cells_of(space, levels, span_u, span_v)
+    rows = _extraction_rows(space, *cells)
     width = _cell_widths(space, rows)
     if rows.size * int(width.max()) > ENTRY_BUDGET:
         return _assemble(space, uv, orders, levels, span_u, span_v, width[cell_of_point], None)
-    cells = _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
-    return _assemble(space, uv, orders, levels, span_u, span_v, cells.width[cell_of_point], cells)
+    matrices = _CellMatrices(cell_of_point, *_cell_matrices(space, rows, cells))
+    return _assemble(space, uv, orders, levels, span_u, span_v, matrices.width[cell_of_point], matrices)
 
 
 def _cells_of(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray):
-    """(index of every point's cell among the distinct cells, the extraction rows of every distinct cell)."""
+    """(index of every point's cell among the distinct cells, (level, u span, v span) of the distinct cells)."""
     _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
                                         return_inverse=True)
-    return cell_of_point, _extraction_rows(space, levels[first], span_u[first], span_v[first])
+    return cell_of_point, (levels[first], span_u[first], span_v[first])
 
 
 def _cell_ids(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray) -> np.ndarray:
@@ -100,7 +105,7 @@ def _cell_widths(space: "THBSpace", rows: np.ndarray) -> np.ndarray:
 
 
 class _CellMatrices(NamedTuple):
-    """The D_c of a set of cells: ``matrix`` ((cells * nloc) x wmax, zero-padded), ``columns`` (cells x wmax:
+    """The G_c of a set of cells: ``matrix`` ((cells * nloc) x wmax, zero-padded), ``columns`` (cells x wmax:
     the THB function of every column, increasing, 0 in the padding), ``width`` (w_c of every cell), and the cell
     row of every point."""
 
@@ -110,8 +115,9 @@ class _CellMatrices(NamedTuple):
     width: np.ndarray
 
 
-def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(matrix, columns, width) of :class:`_CellMatrices` for the cells with these extraction rows."""
+def _cell_matrices(space: "THBSpace", rows: np.ndarray, cells) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(matrix, columns, width) of :class:`_CellMatrices` for the cells (level, u span, v span) with these
+    extraction rows: D_c from the rows, then its monomial form G_c."""
     ncell, nloc = rows.shape
     sub = space._extraction.matrix[rows.ravel()]
     entry_row = np.repeat(np.arange(ncell * nloc), np.diff(sub.indptr))
@@ -120,35 +126,69 @@ def _cell_matrices(space: "THBSpace", rows: np.ndarray) -> tuple[np.ndarray, np.
     owner = cell_function // n_functions
     width = np.bincount(owner, minlength=ncell)
     column = np.arange(cell_function.size) - (np.cumsum(width) - width)[owner]
-    matrix = np.zeros((ncell * nloc, int(width.max())))
-    matrix[entry_row, column[position]] = sub.data
-    columns = np.zeros((ncell, matrix.shape[1]), dtype=np.int32)
+    extraction = np.zeros((ncell * nloc, int(width.max())))
+    extraction[entry_row, column[position]] = sub.data
+    columns = np.zeros((ncell, extraction.shape[1]), dtype=np.int32)
     columns[owner, column] = cell_function - owner * n_functions
-    return matrix, columns, width
+    return _monomial_form(space, extraction, cells), columns, width
+
+
+def _monomial_form(space: "THBSpace", extraction: np.ndarray, cells) -> np.ndarray:
+    """G_c[i (q+1) + j, :] = sum_rs C^u_ri C^v_sj D_c[r (q+1) + s, :] for every cell (level, u span, v span),
+    C the Taylor tables of the cell's spans: the coefficients of the functions in the monomials t^i s^j."""
+    levels, span_u, span_v = cells
+    h = space.hierarchy
+    p, q = space.degree
+    taylor_u = h.u.taylor_on_spans(levels, span_u, h.num_levels)  # (cells, r, i)
+    taylor_v = h.v.taylor_on_spans(levels, span_v, h.num_levels)  # (cells, s, j)
+    d = extraction.reshape(levels.size, p + 1, q + 1, -1)
+    g = np.matmul(taylor_u.transpose(0, 2, 1)[:, None], d.transpose(0, 2, 1, 3))  # (cells, s, i, w)
+    g = np.matmul(taylor_v.transpose(0, 2, 1)[:, None], g.transpose(0, 2, 1, 3))  # (cells, i, j, w)
+    return g.reshape(extraction.shape)
 
 
 def _block_cells(space, levels, span_u, span_v) -> _CellMatrices:
-    """The D_c of the cells of one block of points."""
-    cell_of_point, rows = _cells_of(space, levels, span_u, span_v)
-    return _CellMatrices(cell_of_point, *_cell_matrices(space, rows))
+    """The G_c of the cells of one block of points."""
+    cell_of_point, cells = _cells_of(space, levels, span_u, span_v)
+    return _CellMatrices(cell_of_point, *_cell_matrices(space, _extraction_rows(space, *cells), cells))
+
+
+def _outer(values_u: np.ndarray, values_v: np.ndarray, orders) -> np.ndarray:
+    """(orders, points, (p+1)(q+1)) products values_u[du][:, r] values_v[dv][:, s], index r * (q+1) + s."""
+    n, pu = values_u.shape[1:]
+    pv = values_v.shape[2]
+    out = np.empty((len(orders), n, pu, pv))
+    for k, (du, dv) in enumerate(orders):
+        np.multiply(values_u[du][:, :, None], values_v[dv][:, None, :], out=out[k])
+    return out.reshape(len(orders), n, pu * pv)
 
 
 def _local_values(space: "THBSpace", uv, levels, span_u, span_v, orders) -> np.ndarray:
-    """Steps 2-3: (orders, points, nloc) products of the 1-D bases of each point's level, index r * (q+1) + s."""
+    """Step 2 of a single-level space: products of the 1-D B-splines of each point's span."""
     h = space.hierarchy
-    p, q = space.degree
     values_u = h.u.basis_on_spans(levels, span_u, uv[:, 0], max(o[0] for o in orders), h.num_levels)
     values_v = h.v.basis_on_spans(levels, span_v, uv[:, 1], max(o[1] for o in orders), h.num_levels)
-    n = uv.shape[0]
-    values = np.empty((len(orders), n, p + 1, q + 1))
-    for k, (du, dv) in enumerate(orders):
-        np.multiply(values_u[du][:, :, None], values_v[dv][:, None, :], out=values[k])
-    return values.reshape(len(orders), n, (p + 1) * (q + 1))
+    return _outer(values_u, values_v, orders)
+
+
+def _local_monomials(space: "THBSpace", uv, levels, span_u, span_v, orders) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Step 2: per order (du, dv), the derivatives of the monomials t^i s^j of each point's cell that do not
+    vanish identically (i >= du, j >= dv): ((points, count) values, their local indices i * (q+1) + j)."""
+    h = space.hierarchy
+    p, q = space.degree
+    mono_u = h.u.monomials_on_spans(levels, span_u, uv[:, 0], max(o[0] for o in orders), h.num_levels)
+    mono_v = h.v.monomials_on_spans(levels, span_v, uv[:, 1], max(o[1] for o in orders), h.num_levels)
+    result = []
+    for du, dv in orders:
+        values = mono_u[du][:, du:, None] * mono_v[dv][:, None, dv:]
+        local = (np.arange(du, p + 1)[:, None] * (q + 1) + np.arange(dv, q + 1)[None, :]).ravel()
+        result.append((values.reshape(values.shape[0], -1), local))
+    return result
 
 
 def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> list[sp.csr_matrix]:
-    """Steps 2-5 block by block into preallocated CSR arrays (``point_width``: entries of every row before
-    the exact zeros go, which sizes them). ``cells``: the D_c of all cells, or None to build them per block; a
+    """Steps 2-4 block by block into preallocated CSR arrays (``point_width``: entries of every row before
+    the exact zeros go, which sizes them). ``cells``: the G_c of all cells, or None to build them per block; a
     single-level space (``point_width`` None) needs none."""
     n = uv.shape[0]
     nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
@@ -159,34 +199,37 @@ def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> 
     for start in range(0, n, BLOCK_POINTS):
         block = slice(start, min(start + BLOCK_POINTS, n))
         out = slice(indptr[block.start], indptr[block.stop])
-        values = _local_values(space, uv[block], levels[block], span_u[block], span_v[block], orders)
+        where = (uv[block], levels[block], span_u[block], span_v[block])
         if identity:  # the tensor B-splines are the functions
-            indices[0][out] = _extraction_rows(space, levels[block], span_u[block], span_v[block]).ravel()
-            for k, order_values in enumerate(values):
+            indices[0][out] = _extraction_rows(space, *where[1:]).ravel()
+            for k, order_values in enumerate(_local_values(space, *where, orders)):
                 data[k][out] = order_values.ravel()
         else:
-            here = _block_cells(space, levels[block], span_u[block], span_v[block]) if cells is None else cells
+            here = _block_cells(space, *where[1:]) if cells is None else cells
             cell_of_point = here.cell_of_point if cells is None else cells.cell_of_point[block]
-            _products(values, cell_of_point, here, indices[0][out], [d[out] for d in data])
+            _products(_local_monomials(space, *where, orders), cell_of_point, here, indices[0][out],
+                      [d[out] for d in data])
         for k in range(1, len(orders)):
             indices[k][out] = indices[0][out]
     result = []
-    for k in range(len(orders)):  # step 5: exact zeros are not stored
+    for k in range(len(orders)):  # step 4: exact zeros are not stored
         matrix = sp.csr_matrix((data[k], indices[k], indptr.copy()), shape=(n, space.num_functions))
-        matrix.eliminate_zeros()
+        if not data[k].all():
+            matrix.eliminate_zeros()
         result.append(matrix)
     return result
 
 
-def _products(values, cell_of_point, cells: _CellMatrices, indices_out, data_out) -> None:
-    """Step 4 for one block: each order's local values times their cells' D_c, padding dropped (by the cells'
-    own widths), written to ``data_out`` (one array per order; a size that disagrees with the widths raises);
-    the function of every entry goes to ``indices_out``."""
-    m, nloc = values.shape[1:]
-    local_columns = (cell_of_point[:, None] * nloc + np.arange(nloc)).astype(np.int32).ravel()
-    local_ptr = np.arange(0, m * nloc + 1, nloc, dtype=np.int32)
+def _products(monomials, cell_of_point, cells: _CellMatrices, indices_out, data_out) -> None:
+    """Step 3 for one block: each order's local monomials times their cells' G_c, padding dropped (by the
+    cells' own widths), written to ``data_out`` (one array per order; a size that disagrees with the widths
+    raises); the function of every entry goes to ``indices_out``."""
+    m = cell_of_point.size
+    nloc = cells.matrix.shape[0] // cells.width.size
     keep = np.flatnonzero(np.arange(cells.matrix.shape[1])[None, :] < cells.width[cell_of_point][:, None])
     np.take(cells.columns[cell_of_point], keep, out=indices_out)
-    for order_values, out in zip(values, data_out):
-        tensor = sp.csr_matrix((order_values.ravel(), local_columns, local_ptr), shape=(m, cells.matrix.shape[0]))
+    for (values, local), out in zip(monomials, data_out):
+        local_columns = (cell_of_point[:, None] * nloc + local).astype(np.int32).ravel()
+        local_ptr = np.arange(0, m * local.size + 1, local.size, dtype=np.int32)
+        tensor = sp.csr_matrix((values.ravel(), local_columns, local_ptr), shape=(m, cells.matrix.shape[0]))
         np.take(tensor @ cells.matrix, keep, out=out)

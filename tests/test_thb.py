@@ -181,23 +181,50 @@ def test_against_dense_reference(space):
 
 
 def test_blocks_and_per_block_cell_matrices_give_the_same_matrices(monkeypatch):
-    """Evaluation runs on blocks of points and builds the cells' matrices per block when all of them are too
-    big: with tiny limits (many blocks, per-block matrices, padding of cells of different widths) every order's
-    matrix is the one-pass result entry for entry, and the values match the independent dense reference."""
+    """Evaluation runs on blocks of points, builds the cells' matrices per block when all of them are too
+    big, and gives crowded cells dense products of their own on points sorted by cell: with tiny limits (many
+    blocks, per-block matrices, padding of cells of different widths; crowded cells from 2 points, runs of 3
+    points, so that runs split at block, cell and run bounds and uncrowded points follow) every order's matrix
+    has the one-pass result's pattern and its values to rounding (the dense products sum in another order),
+    and the values match the independent dense reference."""
     from thbcad.splines import evaluation
 
     space = refine_boundary(THBSpace((3, 2), (3, 4)))
     space = space.refine(space.finest_boundary_cells(sides=(0, 3)))
     uv = np.clip(sample_points(space, per_cell=3, seed=8), 0.0, 1.0 - 1e-12)
+    uv = np.vstack([uv, np.random.default_rng(9).random((40, 2)) * 0.3])  # a few crowded cells near 0
     orders = ((0, 0), (1, 0), (0, 1), (2, 1), (1, 2))
     one_pass = space.basis(uv, orders)
-    monkeypatch.setattr(evaluation, "BLOCK_POINTS", 7)
-    monkeypatch.setattr(evaluation, "ENTRY_BUDGET", 2000)
-    split = space.basis(uv, orders)
-    for a, b in zip(one_pass, split):
-        assert a.nnz == b.nnz and (a != b).nnz == 0
-        assert not np.any(b.data == 0.0)  # exact zeros (and the padding) are not stored
-    np.testing.assert_allclose(split[0].toarray(), dense_reference(space, uv), atol=1e-12)
+    cells = evaluation._cells_of(space, *space.hierarchy.point_cells(uv))[0]
+    assert np.bincount(cells).max() < evaluation.CROWDED_POINTS  # the defaults: no crowded cell here
+    for name, value in (("CROWDED_POINTS", 2), ("RUN_POINTS", 3), ("BLOCK_POINTS", 7), ("ENTRY_BUDGET", 2000)):
+        monkeypatch.setattr(evaluation, name, value)
+        split = space.basis(uv, orders)
+        for a, b in zip(one_pass, split):
+            assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+            np.testing.assert_allclose(b.data, a.data, rtol=0, atol=1e-14 * np.abs(a.data).max())
+            assert b.has_sorted_indices and not np.any(b.data == 0.0)  # exact zeros (and the padding) are not stored
+        np.testing.assert_allclose(split[0].toarray(), dense_reference(space, uv), atol=1e-12)
+
+
+def test_crowded_cells_keep_the_points_order():
+    """200 points, most in one cell: the dense per-cell products on the points sorted by cell give the rows
+    back in the points' order (against the points evaluated one by one, and against the dense reference)."""
+    from thbcad.splines import evaluation
+
+    space = refine_boundary(THBSpace((2, 3), (2, 2)))
+    rng = np.random.default_rng(5)
+    uv = np.vstack([rng.random((150, 2)) * 0.05 + 0.3, rng.random((50, 2))])[rng.permutation(200)]
+    cells = evaluation._cells_of(space, *space.hierarchy.point_cells(uv))[0]
+    assert np.bincount(cells).max() >= evaluation.CROWDED_POINTS > np.bincount(cells).min()
+    orders = ((0, 0), (1, 0), (0, 1), (1, 1))
+    together = space.basis(uv, orders)
+    for k, row in enumerate(uv[::17]):
+        alone = space.basis(row[None, :], orders)
+        for a, b in zip(together, alone):  # the same functions, the same values up to rounding
+            assert np.array_equal(a[17 * k].indices, b.indices)
+            np.testing.assert_allclose(a[17 * k].toarray(), b.toarray(), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(together[0].toarray(), dense_reference(space, uv), atol=1e-12)
 
 
 def test_level0_matches_tensor_product_and_derivatives():

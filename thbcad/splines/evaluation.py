@@ -13,12 +13,16 @@ with the monomial coefficients G_c = (C^u (x) C^v)^T D_c. Evaluation is then:
 2. form each point's monomials t^i s^j, or their derivatives d^a/du^a d^b/dv^b (local coordinates only: no
    table look-up per function);
 3. multiply each point's monomials by its cell's G_c -- one sparse-times-dense product for all points of a
-   block, the G_c stacked and padded with zero columns to the widest cell;
-4. drop the padding and the exact zeros: the CSR result.
+   block, the G_c stacked and padded with zero columns to the widest cell, and the padding dropped; the
+   points of crowded cells are sorted by cell instead, and each cell's points get one dense product (BLAS)
+   with its G_c, written straight into the CSR arrays, whose rows are put back in the points' order at the end;
+4. drop the exact zeros: the CSR result.
 
-No loop over points, cells or functions runs in Python. Steps 2-4 run on blocks of BLOCK_POINTS points, whose
-temporaries stay in the processor's cache, writing into the preallocated CSR arrays. The G_c of all cells are
-built once when they fit ENTRY_BUDGET entries, otherwise for each block's cells. A single-level space needs no
+No Python loop runs over points or functions; the one loop over cells runs over crowded cells only (each
+holds at least CROWDED_POINTS points, taken in runs of at most RUN_POINTS, so the loop is short beside the
+work). Steps 2-3 run on blocks of BLOCK_POINTS points, whose temporaries stay in the processor's cache,
+writing into the preallocated CSR arrays. The G_c of all cells are built once when they fit ENTRY_BUDGET
+entries, otherwise for each block's cells (and no cell counts as crowded). A single-level space needs no
 extraction: its functions are the tensor B-splines, evaluated by Horner's rule.
 """
 
@@ -34,6 +38,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 BLOCK_POINTS = 1 << 12  # points per block of steps 2-4
 ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices G_c of all cells at most (128 MB)
+CROWDED_POINTS = 64  # a cell holding this many points gets dense products of its own (BLAS)
+RUN_POINTS = 512  # rows of one dense product at most (OpenBLAS keeps products this small on one thread)
 
 
 def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int, int]]) -> list[sp.csr_matrix]:
@@ -43,22 +49,72 @@ def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int
     if uv.shape[0] == 0:
         return [sp.csr_matrix((0, space.num_functions)) for _ in orders]
     h = space.hierarchy
-    levels, span_u, span_v = h.point_cells(uv)  # step 1
+    points = (uv, *h.point_cells(uv))  # step 1: (uv, levels, span_u, span_v)
     if space._extraction_is_identity:  # a single-level space: the tensor B-splines are the functions
-        return _assemble(space, uv, orders, levels, span_u, span_v, None, None)
-    return _with_cell_matrices(space, uv, orders, levels, span_u, span_v)
+        nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
+        output = _Output(np.full(uv.shape[0], nloc), len(orders))
+        _assemble(space, points, orders, output, 0, None, None)
+        return output.matrices(space.num_functions)
+    return _with_cell_matrices(space, points, orders)
 
 
-def _with_cell_matrices(space, uv, orders, levels, span_u, span_v) -> list[sp.csr_matrix]:
-    """The multi-level case: the cells' matrices G_c for all cells at once when they fit ENTRY_BUDGET, else
-    block by block (for the cells of each block only)."""
-    cell_of_point, cells = _cells_of(space, levels, span_u, span_v)
+def _with_cell_matrices(space: "THBSpace", points, orders) -> list[sp.csr_matrix]:
+    """The multi-level case. The cells' matrices G_c are built for all cells at once when they fit
+    ENTRY_BUDGET, else block by block (for the cells of each block only). With all of them at hand, the points
+    of crowded cells (CROWDED_POINTS or more) go first, sorted by cell, and get one dense product per cell
+    (:func:`_dense_runs`); the others follow in their order (:func:`_assemble`); the rows are put back in the
+    points' order at the end."""
+    cell_of_point, cells = _cells_of(space, *points[1:])
     rows = _extraction_rows(space, *cells)
     width = _cell_widths(space, rows)
     if rows.size * int(width.max()) > ENTRY_BUDGET:
-        return _assemble(space, uv, orders, levels, span_u, span_v, width[cell_of_point], None)
-    matrices = _CellMatrices(cell_of_point, *_cell_matrices(space, rows, cells))
-    return _assemble(space, uv, orders, levels, span_u, span_v, matrices.width[cell_of_point], matrices)
+        output = _Output(width[cell_of_point], len(orders))
+        _assemble(space, points, orders, output, 0, None, None)
+        return output.matrices(space.num_functions)
+    matrices = _CellMatrices(*_cell_matrices(space, rows, cells))
+    counts = np.bincount(cell_of_point, minlength=width.size)
+    crowded = counts >= CROWDED_POINTS
+    order = None
+    if crowded.any():
+        order = np.argsort(np.where(crowded[cell_of_point], cell_of_point, width.size), kind="stable")
+        points = tuple(a[order] for a in points)
+        cell_of_point = cell_of_point[order]
+    head = int(counts[crowded].sum())
+    output = _Output(width[cell_of_point], len(orders))
+    _dense_runs(space, tuple(a[:head] for a in points), orders, output, matrices, cell_of_point[:head])
+    _assemble(space, tuple(a[head:] for a in points), orders, output, head, matrices, cell_of_point[head:])
+    if order is None:
+        return output.matrices(space.num_functions)
+    place = np.empty_like(order)
+    place[order] = np.arange(order.size)
+    return output.matrices(space.num_functions, place)
+
+
+class _Output:
+    """Preallocated CSR arrays of one matrix per order: rows of the given widths (entries before the exact
+    zeros go), one array of function indices for all orders."""
+
+    def __init__(self, widths: np.ndarray, count: int) -> None:
+        self.indptr = np.concatenate([[0], np.cumsum(widths)])
+        self.data = [np.empty(self.indptr[-1]) for _ in range(count)]
+        self.indices = np.empty(self.indptr[-1], dtype=np.int32)
+
+    def entries(self, start: int, stop: int) -> slice:
+        """The entries of rows start .. stop - 1."""
+        return slice(self.indptr[start], self.indptr[stop])
+
+    def matrices(self, num_functions: int, rows: np.ndarray | None = None) -> list[sp.csr_matrix]:
+        """Step 4: the CSR matrices, their rows taken in the order ``rows`` if given, exact zeros not stored."""
+        result = []
+        for k, data in enumerate(self.data):
+            indices = self.indices if rows is not None or k == len(self.data) - 1 else self.indices.copy()
+            matrix = sp.csr_matrix((data, indices, self.indptr.copy()), shape=(self.indptr.size - 1, num_functions))
+            if rows is not None:
+                matrix = matrix[rows]
+            if not matrix.data.all():
+                matrix.eliminate_zeros()
+            result.append(matrix)
+        return result
 
 
 def _cells_of(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray):
@@ -106,10 +162,8 @@ def _cell_widths(space: "THBSpace", rows: np.ndarray) -> np.ndarray:
 
 class _CellMatrices(NamedTuple):
     """The G_c of a set of cells: ``matrix`` ((cells * nloc) x wmax, zero-padded), ``columns`` (cells x wmax:
-    the THB function of every column, increasing, 0 in the padding), ``width`` (w_c of every cell), and the cell
-    row of every point."""
+    the THB function of every column, increasing, 0 in the padding) and ``width`` (w_c of every cell)."""
 
-    cell_of_point: np.ndarray
     matrix: np.ndarray
     columns: np.ndarray
     width: np.ndarray
@@ -147,10 +201,10 @@ def _monomial_form(space: "THBSpace", extraction: np.ndarray, cells) -> np.ndarr
     return g.reshape(extraction.shape)
 
 
-def _block_cells(space, levels, span_u, span_v) -> _CellMatrices:
-    """The G_c of the cells of one block of points."""
+def _block_cells(space, levels, span_u, span_v) -> tuple[np.ndarray, _CellMatrices]:
+    """(the cell of every point, the G_c of the cells) of one block of points."""
     cell_of_point, cells = _cells_of(space, levels, span_u, span_v)
-    return _CellMatrices(cell_of_point, *_cell_matrices(space, _extraction_rows(space, *cells), cells))
+    return cell_of_point, _CellMatrices(*_cell_matrices(space, _extraction_rows(space, *cells), cells))
 
 
 def _outer(values_u: np.ndarray, values_v: np.ndarray, orders) -> np.ndarray:
@@ -186,38 +240,45 @@ def _local_monomials(space: "THBSpace", uv, levels, span_u, span_v, orders) -> l
     return result
 
 
-def _assemble(space, uv, orders, levels, span_u, span_v, point_width, cells) -> list[sp.csr_matrix]:
-    """Steps 2-4 block by block into preallocated CSR arrays (``point_width``: entries of every row before
-    the exact zeros go, which sizes them). ``cells``: the G_c of all cells, or None to build them per block; a
-    single-level space (``point_width`` None) needs none."""
-    n = uv.shape[0]
-    nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
-    identity = point_width is None
-    indptr = np.arange(0, n * nloc + 1, nloc) if identity else np.concatenate([[0], np.cumsum(point_width)])
-    data = [np.empty(indptr[-1]) for _ in orders]
-    indices = [np.empty(indptr[-1], dtype=np.int32) for _ in orders]
-    for start in range(0, n, BLOCK_POINTS):
-        block = slice(start, min(start + BLOCK_POINTS, n))
-        out = slice(indptr[block.start], indptr[block.stop])
-        where = (uv[block], levels[block], span_u[block], span_v[block])
-        if identity:  # the tensor B-splines are the functions
-            indices[0][out] = _extraction_rows(space, *where[1:]).ravel()
+def _assemble(space, points, orders, output: _Output, start: int, cells, cell_of_point) -> None:
+    """Steps 2-3 block by block for the points (uv, levels, span_u, span_v), rows start, start + 1, ... of
+    ``output``. ``cells``: the G_c of all cells (and ``cell_of_point``), or None to build them per block; a
+    single-level space needs none."""
+    n = points[0].shape[0]
+    for first in range(0, n, BLOCK_POINTS):
+        block = slice(first, min(first + BLOCK_POINTS, n))
+        where = tuple(a[block] for a in points)
+        out = output.entries(start + block.start, start + block.stop)
+        if space._extraction_is_identity:  # the tensor B-splines are the functions
+            output.indices[out] = _extraction_rows(space, *where[1:]).ravel()
             for k, order_values in enumerate(_local_values(space, *where, orders)):
-                data[k][out] = order_values.ravel()
+                output.data[k][out] = order_values.ravel()
         else:
-            here = _block_cells(space, *where[1:]) if cells is None else cells
-            cell_of_point = here.cell_of_point if cells is None else cells.cell_of_point[block]
-            _products(_local_monomials(space, *where, orders), cell_of_point, here, indices[0][out],
-                      [d[out] for d in data])
-        for k in range(1, len(orders)):
-            indices[k][out] = indices[0][out]
-    result = []
-    for k in range(len(orders)):  # step 4: exact zeros are not stored
-        matrix = sp.csr_matrix((data[k], indices[k], indptr.copy()), shape=(n, space.num_functions))
-        if not data[k].all():
-            matrix.eliminate_zeros()
-        result.append(matrix)
-    return result
+            here, matrices = _block_cells(space, *where[1:]) if cells is None else (cell_of_point[block], cells)
+            _products(_local_monomials(space, *where, orders), here, matrices, output.indices[out],
+                      [d[out] for d in output.data])
+
+
+def _dense_runs(space, points, orders, output: _Output, cells: _CellMatrices, cell_of_point) -> None:
+    """Step 3 for points sorted by cell, rows 0, 1, ... of ``output``: each run of at most RUN_POINTS points
+    of one cell times the cell's G_c by one dense product (BLAS), straight into the CSR arrays."""
+    ncell, wmax = cells.columns.shape
+    nloc = cells.matrix.shape[0] // ncell
+    by_cell = cells.matrix.reshape(ncell, nloc, wmax)
+    n = points[0].shape[0]
+    for first in range(0, n, BLOCK_POINTS):
+        stop = min(first + BLOCK_POINTS, n)
+        monomials = _local_monomials(space, *(a[first:stop] for a in points), orders)
+        here = cell_of_point[first:stop]
+        cell_starts = np.flatnonzero(np.diff(here)) + 1
+        starts = np.unique(np.concatenate([cell_starts, np.arange(0, stop - first, RUN_POINTS)]))
+        for a, b in zip(starts, np.append(starts[1:], stop - first)):
+            cell = here[a]
+            w = cells.width[cell]
+            out = output.entries(first + a, first + b)
+            output.indices[out].reshape(b - a, w)[:] = cells.columns[cell, :w]
+            for (values, local), data in zip(monomials, output.data):
+                np.matmul(values[a:b], by_cell[cell, local, :w], out=data[out].reshape(b - a, w))
 
 
 def _products(monomials, cell_of_point, cells: _CellMatrices, indices_out, data_out) -> None:

@@ -195,9 +195,12 @@ def test_blocks_and_per_block_cell_matrices_give_the_same_matrices(monkeypatch):
     uv = np.vstack([uv, np.random.default_rng(9).random((40, 2)) * 0.3])  # a few crowded cells near 0
     orders = ((0, 0), (1, 0), (0, 1), (2, 1), (1, 2))
     one_pass = space.basis(uv, orders)
-    cells = evaluation._cells_of(space, *space.hierarchy.point_cells(uv))[0]
-    assert np.bincount(cells).max() < evaluation.CROWDED_POINTS  # the defaults: no crowded cell here
-    for name, value in (("CROWDED_POINTS", 2), ("RUN_POINTS", 3), ("BLOCK_POINTS", 7), ("ENTRY_BUDGET", 2000)):
+    cell_of_point, cells = evaluation._cells_of(space, *space.hierarchy.point_cells(uv))
+    assert np.bincount(cell_of_point).max() < evaluation.CROWDED_POINTS  # the defaults: no crowded cell here
+    widest = evaluation._cell_widths(space, evaluation._extraction_rows(space, *cells)).max()
+    three_points = 3 * 12 * widest  # multiply-adds of a run of three points
+    for name, value in (("CROWDED_POINTS", 2), ("RUN_PRODUCTS", three_points), ("BLOCK_POINTS", 7),
+                        ("ENTRY_BUDGET", 2000)):
         monkeypatch.setattr(evaluation, name, value)
         split = space.basis(uv, orders)
         for a, b in zip(one_pass, split):

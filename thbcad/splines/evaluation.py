@@ -19,8 +19,8 @@ with the monomial coefficients G_c = (C^u (x) C^v)^T D_c. Evaluation is then:
 4. drop the exact zeros: the CSR result.
 
 No Python loop runs over points or functions; the one loop over cells runs over crowded cells only (each
-holds at least CROWDED_POINTS points, taken in runs of at most RUN_POINTS, so the loop is short beside the
-work). Steps 2-3 run on blocks of BLOCK_POINTS points, whose temporaries stay in the processor's cache,
+holds at least CROWDED_POINTS points, taken in runs of at most RUN_PRODUCTS multiply-adds, so the loop is
+short beside the work). Steps 2-3 run on blocks of BLOCK_POINTS points, whose temporaries stay in the processor's cache,
 writing into the preallocated CSR arrays. The G_c of all cells are built once when they fit ENTRY_BUDGET
 entries, otherwise for each block's cells (and no cell counts as crowded). A single-level space needs no
 extraction: its functions are the tensor B-splines, evaluated by Horner's rule.
@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
 BLOCK_POINTS = 1 << 12  # points per block of steps 2-4
 ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices G_c of all cells at most (128 MB)
 CROWDED_POINTS = 64  # a cell holding this many points gets dense products of its own (BLAS)
-RUN_POINTS = 512  # rows of one dense product at most (OpenBLAS keeps products this small on one thread)
+RUN_PRODUCTS = 1 << 18  # multiply-adds of one dense product at most (OpenBLAS runs these on one thread)
 
 
 def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int, int]]) -> list[sp.csr_matrix]:
@@ -76,7 +76,8 @@ def _with_cell_matrices(space: "THBSpace", points, orders) -> list[sp.csr_matrix
     crowded = counts >= CROWDED_POINTS
     order = None
     if crowded.any():
-        order = np.argsort(np.where(crowded[cell_of_point], cell_of_point, width.size), kind="stable")
+        key = np.where(crowded[cell_of_point], cell_of_point, width.size).astype(np.min_scalar_type(width.size))
+        order = np.argsort(key, kind="stable")  # a radix sort for keys of 16 bits or fewer
         points = tuple(a[order] for a in points)
         cell_of_point = cell_of_point[order]
     head = int(counts[crowded].sum())
@@ -260,18 +261,19 @@ def _assemble(space, points, orders, output: _Output, start: int, cells, cell_of
 
 
 def _dense_runs(space, points, orders, output: _Output, cells: _CellMatrices, cell_of_point) -> None:
-    """Step 3 for points sorted by cell, rows 0, 1, ... of ``output``: each run of at most RUN_POINTS points
-    of one cell times the cell's G_c by one dense product (BLAS), straight into the CSR arrays."""
+    """Step 3 for points sorted by cell, rows 0, 1, ... of ``output``: each run of points of one cell (at most
+    RUN_PRODUCTS multiply-adds) times the cell's G_c by one dense product (BLAS), straight into the CSR arrays."""
     ncell, wmax = cells.columns.shape
     nloc = cells.matrix.shape[0] // ncell
     by_cell = cells.matrix.reshape(ncell, nloc, wmax)
+    run = max(1, RUN_PRODUCTS // (nloc * wmax))
     n = points[0].shape[0]
     for first in range(0, n, BLOCK_POINTS):
         stop = min(first + BLOCK_POINTS, n)
         monomials = _local_monomials(space, *(a[first:stop] for a in points), orders)
         here = cell_of_point[first:stop]
         cell_starts = np.flatnonzero(np.diff(here)) + 1
-        starts = np.unique(np.concatenate([cell_starts, np.arange(0, stop - first, RUN_POINTS)]))
+        starts = np.unique(np.concatenate([cell_starts, np.arange(0, stop - first, run)]))
         for a, b in zip(starts, np.append(starts[1:], stop - first)):
             cell = here[a]
             w = cells.width[cell]

@@ -469,3 +469,21 @@ def test_gismo_curves_and_planar_domains_round_trip(tmp_path, name):
     with pytest.raises(FormatError, match="cannot write"):
         write_gismo(object(), tmp_path / "bad.xml")
     assert not (tmp_path / "bad.xml").exists()
+
+
+@pytest.mark.parametrize("count", [5, 5000])
+def test_cells_of_points_counted_or_sorted(count):
+    """The points' distinct cells, found by counting (many points, few cells) or by sorting (few points): every
+    point's cell gives back its (level, span_u, span_v), and the cells are numbered in the order of their ids
+    (as np.unique numbers them)."""
+    from thbcad.splines import evaluation
+
+    space = refine_boundary(refine_boundary(THBSpace((2, 2), (3, 3))))
+    uv = np.random.default_rng(count).random((count, 2))
+    located = space.hierarchy.point_cells(uv)
+    ids = evaluation._cell_ids(space, *located)
+    assert (ids.max() < 4 * ids.size) == (count == 5000)  # one case per branch
+    cell_of_point, cells = evaluation._cells_of(space, *located)
+    for mine, theirs in zip(cells, located):
+        np.testing.assert_array_equal(mine[cell_of_point], theirs)
+    np.testing.assert_array_equal(cell_of_point, np.unique(ids, return_inverse=True)[1])

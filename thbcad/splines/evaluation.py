@@ -119,9 +119,16 @@ class _Output:
 
 
 def _cells_of(space: "THBSpace", levels: np.ndarray, span_u: np.ndarray, span_v: np.ndarray):
-    """(index of every point's cell among the distinct cells, (level, u span, v span) of the distinct cells)."""
-    _, first, cell_of_point = np.unique(_cell_ids(space, levels, span_u, span_v), return_index=True,
-                                        return_inverse=True)
+    """(index of every point's cell among the distinct cells, in the order of the cells' ids, and (level,
+    u span, v span) of the distinct cells)."""
+    ids = _cell_ids(space, levels, span_u, span_v)
+    if ids.max() < 4 * ids.size:  # few cells in all: count them instead of sorting the points
+        present = np.bincount(ids) > 0
+        cell_of_point = (np.cumsum(present) - 1)[ids]
+        first = np.empty(int(present.sum()), dtype=np.int64)
+        first[cell_of_point] = np.arange(ids.size)  # a point of every cell (any one: they share the cell)
+    else:
+        _, first, cell_of_point = np.unique(ids, return_index=True, return_inverse=True)
     return cell_of_point, (levels[first], span_u[first], span_v[first])
 
 

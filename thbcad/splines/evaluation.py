@@ -105,9 +105,11 @@ class _Output:
         return slice(self.indptr[start], self.indptr[stop])
 
     def matrices(self, num_functions: int, rows: np.ndarray | None = None) -> list[sp.csr_matrix]:
-        """Step 4: the CSR matrices, their rows taken in the order ``rows`` if given, exact zeros not stored."""
+        """Step 4: the CSR matrices, their rows taken in the order ``rows`` if given, exact zeros not stored.
+        Each order's array is let go once its matrix is made (the output is spent)."""
         result = []
-        for k, data in enumerate(self.data):
+        for k in range(len(self.data)):
+            data, self.data[k] = self.data[k], None
             indices = self.indices if rows is not None or k == len(self.data) - 1 else self.indices.copy()
             matrix = sp.csr_matrix((data, indices, self.indptr.copy()), shape=(self.indptr.size - 1, num_functions))
             if rows is not None:

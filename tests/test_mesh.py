@@ -50,8 +50,8 @@ def test_quad_hanging_nodes_stated(puzzle):
 @pytest.mark.parametrize("name", ["puzzle", "indiana"])
 def test_triangles_conforming(name, request):
     spline = request.getfixturevalue(name)
-    m = mesh(spline, "triangle", per_cell=2)
-    quad = mesh(spline, "quad", per_cell=2)
+    m = mesh(spline, "triangle", per_cell=2, refine_inverted=False)
+    quad = mesh(spline, "quad", per_cell=2, refine_inverted=False)
     assert m.num_points == quad.num_points  # the same sample points
     edges, counts = _edges(m.cells)
     assert counts.max() == 2  # no edge in three triangles
@@ -66,6 +66,37 @@ def test_triangles_conforming(name, request):
     area = 0.5 * ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
                   - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0]))
     assert np.all(area > 0) and area.sum() == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["quad", "triangle"])
+def test_inverted_elements_of_a_regular_map_refined_away(indiana, kind):
+    """Indiana's map is certified regular, but 2 x 2 straight elements per leaf invert where it bends sharply
+    (measured: 4 quads, 2 triangles); their leaves get a finer k until none is inverted, the others keep k = 2."""
+    coarse = mesh(indiana, kind, per_cell=2, refine_inverted=False)
+    fine = mesh(indiana, kind, per_cell=2)
+    bad_leaves = np.unique(coarse.cell_data["leaf"][coarse.cell_data["element_quality"] <= 0]).astype(int)
+    assert bad_leaves.size > 0 and np.all(fine.cell_data["element_quality"] > 0)
+    per_leaf = np.bincount(fine.cell_data["leaf"].astype(int), minlength=indiana.space.num_leaf_cells)
+    if kind == "quad":
+        assert np.all(per_leaf[bad_leaves] >= 16)  # k doubled at least once: 4 x 4 or more quads
+        assert np.count_nonzero(per_leaf != 4) < 0.1 * per_leaf.size
+
+
+def test_folded_map_keeps_its_inverted_elements():
+    """No k straightens a fold: elements where the map itself folds are not refined, the mesh grows by at most
+    MAX_REFINE_GROWTH, and the inverted elements are still there to be seen."""
+    from thbcad.mesh import MAX_REFINE_GROWTH
+
+    space = THBSpace(degree=(2, 2), elements=(3, 3))
+    c = THBSpline.fit_identity(space).coefficients.copy()
+    centre = np.argmin(np.linalg.norm(c - 0.5, axis=1))
+    c[centre] = [1.4, 1.4]  # pulls an interior control point over the corner: a fold
+    folded = THBSpline(space, c)
+    coarse = mesh(folded, "quad", per_cell=2, refine_inverted=False)
+    fine = mesh(folded, "quad", per_cell=2)
+    assert np.any(coarse.cell_data["min_scaled_jacobian"] <= 0)  # the map folds
+    assert np.any(fine.cell_data["element_quality"] <= 0)
+    assert coarse.num_cells <= fine.num_cells <= MAX_REFINE_GROWTH * coarse.num_cells
 
 
 def test_fields(puzzle):

@@ -1,7 +1,9 @@
 """Quad and triangle meshes of a THB map with quality fields (issue 6, "Meshes out").
 
 Every leaf cell of the map is sampled on a uniform (k + 1) x (k + 1) grid of parameter points (k per cell,
-fixed or chosen from a target edge length in the image); points shared by neighbouring cells are merged.
+fixed or chosen from a target edge length in the image); points shared by neighbouring cells are merged. A leaf
+where a straight-sided element comes out inverted although the map is regular at it gets twice the k, and the
+mesh is made again (a few rounds, within a bound on its growth; see :func:`mesh`).
 
 - ``kind="quad"``: k x k quads per leaf cell. Where neighbouring leaves have different sizes (or different k)
   the finer side has *hanging nodes* on the coarser cell's edges: the mesh is then not conforming, and
@@ -204,8 +206,12 @@ def _hanging_nodes(uv: np.ndarray, quads: np.ndarray) -> bool:
     return bool(np.any(hits > 0))
 
 
+MAX_REFINE_ROUNDS = 6  # times a leaf's k is doubled at most to straighten out inverted elements
+MAX_REFINE_GROWTH = 8  # ... while the mesh grows to at most this many times its elements
+
+
 def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float | None = None,
-         frame: Any = None) -> Mesh:
+         frame: Any = None, refine_inverted: bool = True) -> Mesh:
     """Mesh a planar THB map (see the module docstring).
 
     Args:
@@ -215,6 +221,11 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
         per_cell: k, sub-elements per leaf cell and direction.
         target_edge: if given, k per leaf from this image edge length (overrides ``per_cell``).
         frame: placement in 3-D (None: z = 0; a PlaneFrame, an affine callable or (origin, x_dir, y_dir)).
+        refine_inverted: where a straight-sided element comes out inverted (element quality <= 0) although
+            the map's scaled Jacobian is positive at its vertices and centroid, double k of its leaf and mesh
+            again: at most MAX_REFINE_ROUNDS times, k <= 256, and while the mesh stays within
+            MAX_REFINE_GROWTH times its elements. On a regular map the straight elements converge to the
+            map's own Jacobian; at a fold of the map no k helps, and those elements are left as they are.
     """
     if kind not in ("quad", "triangle"):
         raise ThbcadError(f"mesh kind must be 'quad' or 'triangle'; got {kind!r}")
@@ -225,33 +236,23 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
     space = spline.space
     bounds = space.cell_bounds(space.leaf_cells())
     ks = _cells_per_leaf(spline, bounds, per_cell, target_edge)
-    uv_all, quads, leaf = _leaf_grids(bounds, ks)
-    # merge points shared by neighbouring leaves (exact dyadic/rational coordinates up to round-off)
-    key = np.round(uv_all * 2.0**40).astype(np.int64)
-    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    uv = uv_all[first]
-    quads = inverse.ravel()[quads]
-    if kind == "quad":
-        cells, cell_leaf = quads, leaf
-        conforming = not _hanging_nodes(uv, quads)
-    else:
-        from scipy.spatial import Delaunay
-
-        tri = Delaunay(uv).simplices
-        p = uv[tri]
-        area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
-            p[:, 2, 0] - p[:, 0, 0])
-        keep = np.abs(area2) > 1e-14 * np.abs(area2).max()
-        tri, area2 = tri[keep], area2[keep]
-        tri[area2 < 0] = tri[area2 < 0][:, [0, 2, 1]]
-        cells = tri
-        cell_leaf = space.locate(uv[tri].mean(axis=1))
-        conforming = True
-    xy = spline.evaluate(uv)
-    det, sj = _map_quality(spline, uv)
-    centroid = uv[cells].mean(axis=1)
-    _, sj_c = _map_quality(spline, centroid)
-    min_sj = np.minimum(sj[cells].min(axis=1), sj_c)
+    budget = MAX_REFINE_GROWTH * int((ks.astype(np.int64) ** 2).sum())  # elements per leaf ~ k^2
+    for round_ in range(MAX_REFINE_ROUNDS + 1):
+        uv, cells, cell_leaf, conforming = _elements(space, bounds, ks, kind)
+        xy = spline.evaluate(uv)
+        quality = _element_quality(xy, cells)
+        det, sj = _map_quality(spline, uv)
+        _, sj_c = _map_quality(spline, uv[cells].mean(axis=1))
+        min_sj = np.minimum(sj[cells].min(axis=1), sj_c)
+        # straight elements inverted where the map is not: a finer k helps there, never at a fold of the map
+        leaves = np.unique(cell_leaf[(quality <= 0) & (min_sj > 0)])
+        leaves = leaves[ks[leaves] < 256]
+        grown = ks.copy()
+        grown[leaves] = np.minimum(2 * ks[leaves], 256)
+        if (not refine_inverted or leaves.size == 0 or round_ == MAX_REFINE_ROUNDS
+                or int((grown.astype(np.int64) ** 2).sum()) > budget):
+            break
+        ks = grown
     from .cad.nurbs import make_frame
 
     points = make_frame(frame)(xy)
@@ -261,7 +262,28 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
         cells=np.ascontiguousarray(cells, dtype=np.int64),
         kind=kind,
         point_data={"det_J": det, "scaled_jacobian": sj, "uv": uv.copy()},
-        cell_data={"min_scaled_jacobian": min_sj, "element_quality": _element_quality(xy, cells),
-                   "leaf": cell_leaf.astype(float)},
+        cell_data={"min_scaled_jacobian": min_sj, "element_quality": quality, "leaf": cell_leaf.astype(float)},
         conforming=conforming,
     )
+
+
+def _elements(space: Any, bounds: np.ndarray, ks: np.ndarray, kind: str):
+    """(uv of the merged sample points, elements, leaf of every element, conforming) for k = ``ks`` per leaf."""
+    uv_all, quads, leaf = _leaf_grids(bounds, ks)
+    # merge points shared by neighbouring leaves (exact dyadic/rational coordinates up to round-off)
+    key = np.round(uv_all * 2.0**40).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    uv = uv_all[first]
+    quads = inverse.ravel()[quads]
+    if kind == "quad":
+        return uv, quads, leaf, not _hanging_nodes(uv, quads)
+    from scipy.spatial import Delaunay
+
+    tri = Delaunay(uv).simplices
+    p = uv[tri]
+    area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
+        p[:, 2, 0] - p[:, 0, 0])
+    keep = np.abs(area2) > 1e-14 * np.abs(area2).max()
+    tri, area2 = tri[keep], area2[keep]
+    tri[area2 < 0] = tri[area2 < 0][:, [0, 2, 1]]
+    return uv, tri, space.locate(uv[tri].mean(axis=1)), True

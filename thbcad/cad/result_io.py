@@ -57,12 +57,13 @@ def result_to_step(result: Any, path: str | os.PathLike, frame: Any = None, sing
 
 
 def result_to_mesh(result: Any, kind: str = "quad", per_cell: int = 4, target_edge: float | None = None,
-                   frame: Any = None) -> Any:
-    """:class:`thbcad.mesh.Mesh` of the map in 3-D (placed by the result's frame unless ``frame`` is given)."""
+                   frame: Any = None, refine_inverted: bool = True) -> Any:
+    """:class:`thbcad.mesh.Mesh` of the map in 3-D (placed by the result's frame unless ``frame`` is given;
+    ``refine_inverted``: see :func:`thbcad.mesh.mesh`)."""
     from ..mesh import mesh
 
     return mesh(result.spline, kind=kind, per_cell=per_cell, target_edge=target_edge,
-                frame=frame_of(result, frame))
+                frame=frame_of(result, frame), refine_inverted=refine_inverted)
 
 
 def result_to_faces(result: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6) -> list:

@@ -12,7 +12,7 @@ import pytest
 
 from fixtures_path import gismo_file
 from thbcad import domains, parameterize
-from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink, kink_penalties
+from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink, kink_penalties, turning_angles
 from thbcad.io.gismo_curves import BSplineCurve
 from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, MAX_KINK_LINES, kink_lines, level0_knots
 
@@ -77,8 +77,10 @@ def test_level0_knots_snap_the_grid_and_keep_full_multiplicity():
 
 # ---------------------------------------------------------------------------------------------- detection
 def test_polygon_kinks_follow_the_documented_threshold():
-    """A kink of turning just above KINK_ANGLE_DEG inside a side is found, one just below is not."""
-    for turn, found in ((KINK_ANGLE_DEG + 2.0, 1), (KINK_ANGLE_DEG - 2.0, 0)):
+    """A kink of turning just above KINK_ANGLE_DEG inside a side is found, one just below is not, and one of
+    exactly KINK_ANGLE_DEG is (as the corner choosers count it, |turning| >= KINK_ANGLE_DEG)."""
+    assert np.degrees(turning_angles(np.array([(0, 0), (1, 0), (2, 1.0)]))[1]) == KINK_ANGLE_DEG
+    for turn, found in ((KINK_ANGLE_DEG + 2.0, 1), (KINK_ANGLE_DEG - 2.0, 0), (KINK_ANGLE_DEG, 1)):
         a = np.radians(turn)
         apex = (1.0 + np.cos(a), np.sin(a))  # bottom side: (0,0) -> (1,0) -> apex turns left by `turn`
         verts = [(0, 0), (1, 0), apex, (apex[0], 2.5), (0, 2.5)]

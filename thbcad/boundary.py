@@ -196,12 +196,12 @@ class Boundary:
         """The kinks inside the four sides (not at the parameter corners), in boundary order.
 
         With exact side curves: the interior knots of side curve k of multiplicity at least its degree (its C0
-        knots, which include the joints of the given curves) where the left and right tangents differ by more
-        than ``min_turn_deg`` (smooth joints and parametric-only C0 knots are no kinks); the kink's sample is the
+        knots, which include the joints of the given curves) where the left and right tangents differ by at
+        least ``min_turn_deg`` (smooth joints and parametric-only C0 knots are no kinks); the kink's sample is the
         one nearest to the curve point there (curves are sampled at every breakpoint), its parameter the knot
         itself with the curve parameterization, else that sample's parameter. Without curves: every sample that
-        is not a corner where the polygon's turning angle (:func:`turning_angles`, scale 1) exceeds
-        ``min_turn_deg`` in absolute value.
+        is not a corner where the polygon's turning angle (:func:`turning_angles`, scale 1) is at least
+        ``min_turn_deg`` in absolute value (the corner choosers' rule for a kink, :func:`kink_penalties`).
         """
         limit = np.radians(float(min_turn_deg))
         ids = self.side_ids
@@ -211,7 +211,7 @@ class Boundary:
         out: list[Kink] = []
         if self.curves is None:
             turn = turning_angles(self.points, 1)
-            for i in np.flatnonzero((np.abs(turn) > limit) & ~corner):
+            for i in np.flatnonzero((np.abs(turn) >= limit) & ~corner):
                 out.append(Kink(int(ids[i]), int(i), float(side_t[i]), float(np.degrees(turn[i]))))
             return out
         for k, c in enumerate(self.curves):
@@ -227,7 +227,7 @@ class Boundary:
             at = c.evaluate(knots)[:, :2]
             idx = self.side_indices(k)[1:-1]
             for x, a, point in zip(knots, turn, at):
-                if abs(a) <= limit or idx.size == 0:
+                if abs(a) < limit or idx.size == 0:
                     continue
                 i = int(idx[np.argmin(np.linalg.norm(self.points[idx] - point, axis=1))])
                 t = float(x - lo) / float(hi - lo) if self.parameterization == "curve" else float(side_t[i])

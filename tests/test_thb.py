@@ -182,9 +182,10 @@ def test_against_dense_reference(space):
 
 def test_blocks_and_per_block_cell_matrices_give_the_same_matrices(monkeypatch):
     """Evaluation runs on blocks of points, builds the cells' matrices per block when all of them are too
-    big, and gives crowded cells dense products of their own on points sorted by cell: with tiny limits (many
-    blocks, per-block matrices, padding of cells of different widths; crowded cells from 2 points, runs of 3
-    points, so that runs split at block, cell and run bounds and uncrowded points follow) every order's matrix
+    big, and gives runs of points of one cell dense products of their own (crowded cells' points sorted by
+    cell): with tiny limits (crowded cells from 2 points, runs of at most 3 points, so that runs split at
+    block, cell and run bounds and uncrowded points follow; then dense products for every block, blocks of 7
+    points, per-block matrices, and at last the padded product only) every order's matrix
     has the one-pass result's pattern and its values to rounding (the dense products sum in another order),
     and the values match the independent dense reference."""
     from thbcad.splines import evaluation
@@ -199,8 +200,8 @@ def test_blocks_and_per_block_cell_matrices_give_the_same_matrices(monkeypatch):
     assert np.bincount(cell_of_point).max() < evaluation.CROWDED_POINTS  # the defaults: no crowded cell here
     widest = evaluation._cell_widths(space, evaluation._extraction_rows(space, *cells)).max()
     three_points = 3 * 12 * widest  # multiply-adds of a run of three points
-    for name, value in (("CROWDED_POINTS", 2), ("RUN_PRODUCTS", three_points), ("BLOCK_POINTS", 7),
-                        ("ENTRY_BUDGET", 2000)):
+    for name, value in (("CROWDED_POINTS", 2), ("RUN_PRODUCTS", three_points), ("RUN_LENGTH", 1),
+                        ("BLOCK_POINTS", 7), ("ENTRY_BUDGET", 2000), ("RUN_LENGTH", 10**9)):
         monkeypatch.setattr(evaluation, name, value)
         split = space.basis(uv, orders)
         for a, b in zip(one_pass, split):

@@ -12,18 +12,19 @@ with the monomial coefficients G_c = (C^u (x) C^v)^T D_c. Evaluation is then:
 1. locate the points' cells (one binary search per direction at the finest level, integer shifts after that);
 2. form each point's monomials t^i s^j, or their derivatives d^a/du^a d^b/dv^b (local coordinates only: no
    table look-up per function);
-3. multiply each point's monomials by its cell's G_c -- one sparse-times-dense product for all points of a
-   block, the G_c stacked and padded with zero columns to the widest cell, and the padding dropped; the
-   points of crowded cells are sorted by cell instead, and each cell's points get one dense product (BLAS)
-   with its G_c, written straight into the CSR arrays, whose rows are put back in the points' order at the end;
+3. multiply each point's monomials by its cell's G_c: where the points come in runs of one cell, one dense
+   product (BLAS) per run, written straight into the CSR arrays; elsewhere one sparse-times-dense product for
+   all points of a block, the G_c stacked and padded with zero columns to the widest cell, and the padding
+   dropped. The points of crowded cells are sorted by cell first, so that they come in runs, and the rows
+   are put back in the points' order at the end;
 4. drop the exact zeros: the CSR result.
 
-No Python loop runs over points or functions; the one loop over cells runs over crowded cells only (each
-holds at least CROWDED_POINTS points, taken in runs of at most RUN_PRODUCTS multiply-adds, so the loop is
-short beside the work). Steps 2-3 run on blocks of BLOCK_POINTS points, whose temporaries stay in the processor's cache,
-writing into the preallocated CSR arrays. The G_c of all cells are built once when they fit ENTRY_BUDGET
-entries, otherwise for each block's cells (and no cell counts as crowded). A single-level space needs no
-extraction: its functions are the tensor B-splines, evaluated by Horner's rule.
+No Python loop runs over points or functions; the one loop over cells runs over runs of RUN_LENGTH points
+or more on average (so it is short beside the work). Steps 2-3 run on blocks of BLOCK_POINTS points, whose
+temporaries stay in the processor's cache, writing into the preallocated CSR arrays. The G_c of all cells are
+built once when they fit ENTRY_BUDGET entries, otherwise for each block's cells (and no cell counts as
+crowded). A single-level space needs no extraction: its functions are the tensor B-splines, evaluated by
+Horner's rule.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ if TYPE_CHECKING:  # pragma: no cover
 BLOCK_POINTS = 1 << 12  # points per block of steps 2-4
 ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices G_c of all cells at most (128 MB)
 CROWDED_POINTS = 64  # a cell holding this many points gets dense products of its own (BLAS)
+RUN_LENGTH = 8  # a block whose points come in runs of one cell this long on average gets dense products
 RUN_PRODUCTS = 1 << 18  # multiply-adds of one dense product at most (OpenBLAS runs these on one thread)
 
 
@@ -53,7 +55,7 @@ def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int
     if space._extraction_is_identity:  # a single-level space: the tensor B-splines are the functions
         nloc = (space.degree[0] + 1) * (space.degree[1] + 1)
         output = _Output(np.full(uv.shape[0], nloc), len(orders))
-        _assemble(space, points, orders, output, 0, None, None)
+        _assemble(space, points, orders, output, None, None)
         return output.matrices(space.num_functions)
     return _with_cell_matrices(space, points, orders)
 
@@ -61,15 +63,15 @@ def basis_matrices(space: "THBSpace", uv: np.ndarray, orders: Sequence[tuple[int
 def _with_cell_matrices(space: "THBSpace", points, orders) -> list[sp.csr_matrix]:
     """The multi-level case. The cells' matrices G_c are built for all cells at once when they fit
     ENTRY_BUDGET, else block by block (for the cells of each block only). With all of them at hand, the points
-    of crowded cells (CROWDED_POINTS or more) go first, sorted by cell, and get one dense product per cell
-    (:func:`_dense_runs`); the others follow in their order (:func:`_assemble`); the rows are put back in the
-    points' order at the end."""
+    of crowded cells (CROWDED_POINTS or more) go first, sorted by cell, so that they come in long runs of one
+    cell (dense products, :func:`_run_products`); the others follow in their order; the rows are put back in
+    the points' order at the end."""
     cell_of_point, cells = _cells_of(space, *points[1:])
     rows = _extraction_rows(space, *cells)
     width = _cell_widths(space, rows)
     if rows.size * int(width.max()) > ENTRY_BUDGET:
         output = _Output(width[cell_of_point], len(orders))
-        _assemble(space, points, orders, output, 0, None, None)
+        _assemble(space, points, orders, output, None, None)
         return output.matrices(space.num_functions)
     matrices = _CellMatrices(*_cell_matrices(space, rows, cells))
     counts = np.bincount(cell_of_point, minlength=width.size)
@@ -80,10 +82,8 @@ def _with_cell_matrices(space: "THBSpace", points, orders) -> list[sp.csr_matrix
         order = np.argsort(key, kind="stable")  # a radix sort for keys of 16 bits or fewer
         points = tuple(a[order] for a in points)
         cell_of_point = cell_of_point[order]
-    head = int(counts[crowded].sum())
     output = _Output(width[cell_of_point], len(orders))
-    _dense_runs(space, tuple(a[:head] for a in points), orders, output, matrices, cell_of_point[:head])
-    _assemble(space, tuple(a[head:] for a in points), orders, output, head, matrices, cell_of_point[head:])
+    _assemble(space, points, orders, output, matrices, cell_of_point)
     if order is None:
         return output.matrices(space.num_functions)
     place = np.empty_like(order)
@@ -250,46 +250,47 @@ def _local_monomials(space: "THBSpace", uv, levels, span_u, span_v, orders) -> l
     return result
 
 
-def _assemble(space, points, orders, output: _Output, start: int, cells, cell_of_point) -> None:
-    """Steps 2-3 block by block for the points (uv, levels, span_u, span_v), rows start, start + 1, ... of
-    ``output``. ``cells``: the G_c of all cells (and ``cell_of_point``), or None to build them per block; a
-    single-level space needs none."""
+def _assemble(space, points, orders, output: _Output, cells, cell_of_point) -> None:
+    """Steps 2-3 block by block for the points (uv, levels, span_u, span_v) into ``output``. ``cells``: the
+    G_c of all cells (and ``cell_of_point``), or None to build them per block; a single-level space needs
+    none. A block whose points come in runs of one cell (RUN_LENGTH points on average or more: points sorted
+    by cell, quadrature points of each cell in turn) gets one dense product per run, the others the padded
+    sparse product."""
     n = points[0].shape[0]
     for first in range(0, n, BLOCK_POINTS):
         block = slice(first, min(first + BLOCK_POINTS, n))
         where = tuple(a[block] for a in points)
-        out = output.entries(start + block.start, start + block.stop)
+        out = output.entries(block.start, block.stop)
         if space._extraction_is_identity:  # the tensor B-splines are the functions
             output.indices[out] = _extraction_rows(space, *where[1:]).ravel()
             for k, order_values in enumerate(_local_values(space, *where, orders)):
                 output.data[k][out] = order_values.ravel()
+            continue
+        here, matrices = _block_cells(space, *where[1:]) if cells is None else (cell_of_point[block], cells)
+        monomials = _local_monomials(space, *where, orders)
+        run_starts = np.flatnonzero(np.diff(here)) + 1
+        if (run_starts.size + 1) * RUN_LENGTH <= here.size:
+            _run_products(monomials, here, matrices, run_starts, output, block.start)
         else:
-            here, matrices = _block_cells(space, *where[1:]) if cells is None else (cell_of_point[block], cells)
-            _products(_local_monomials(space, *where, orders), here, matrices, output.indices[out],
-                      [d[out] for d in output.data])
+            _products(monomials, here, matrices, output.indices[out], [d[out] for d in output.data])
 
 
-def _dense_runs(space, points, orders, output: _Output, cells: _CellMatrices, cell_of_point) -> None:
-    """Step 3 for points sorted by cell, rows 0, 1, ... of ``output``: each run of points of one cell (at most
-    RUN_PRODUCTS multiply-adds) times the cell's G_c by one dense product (BLAS), straight into the CSR arrays."""
+def _run_products(monomials, cell_of_point, cells: _CellMatrices, run_starts, output: _Output, row: int) -> None:
+    """Step 3 for one block of points that come in runs of one cell (starting at ``run_starts``), rows row,
+    row + 1, ... of ``output``: each run (split to at most RUN_PRODUCTS multiply-adds) times its cell's G_c by
+    one dense product (BLAS), straight into the CSR arrays."""
     ncell, wmax = cells.columns.shape
     nloc = cells.matrix.shape[0] // ncell
     by_cell = cells.matrix.reshape(ncell, nloc, wmax)
-    run = max(1, RUN_PRODUCTS // (nloc * wmax))
-    n = points[0].shape[0]
-    for first in range(0, n, BLOCK_POINTS):
-        stop = min(first + BLOCK_POINTS, n)
-        monomials = _local_monomials(space, *(a[first:stop] for a in points), orders)
-        here = cell_of_point[first:stop]
-        cell_starts = np.flatnonzero(np.diff(here)) + 1
-        starts = np.unique(np.concatenate([cell_starts, np.arange(0, stop - first, run)]))
-        for a, b in zip(starts, np.append(starts[1:], stop - first)):
-            cell = here[a]
-            w = cells.width[cell]
-            out = output.entries(first + a, first + b)
-            output.indices[out].reshape(b - a, w)[:] = cells.columns[cell, :w]
-            for (values, local), data in zip(monomials, output.data):
-                np.matmul(values[a:b], by_cell[cell, local, :w], out=data[out].reshape(b - a, w))
+    m = cell_of_point.size
+    starts = np.unique(np.concatenate([run_starts, np.arange(0, m, max(1, RUN_PRODUCTS // (nloc * wmax)))]))
+    for a, b in zip(starts, np.append(starts[1:], m)):
+        cell = cell_of_point[a]
+        w = cells.width[cell]
+        out = output.entries(row + a, row + b)
+        output.indices[out].reshape(b - a, w)[:] = cells.columns[cell, :w]
+        for (values, local), data in zip(monomials, output.data):
+            np.matmul(values[a:b], by_cell[cell, local, :w], out=data[out].reshape(b - a, w))
 
 
 def _products(monomials, cell_of_point, cells: _CellMatrices, indices_out, data_out) -> None:

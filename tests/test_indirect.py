@@ -7,9 +7,9 @@ corner, so the floor is the BEM's own discretisation error next to the boundary 
 panels, 3e-5 at 800: tests/test_bem.py), and 1e-5 is NOT reached. The puzzle pieces were not re-measured with
 the exact-curve BEM within this session's budget.
 
-planarDomainPuzzle1 (re-measured, default settings, load ~2): 15 iterations, stopped "stalled", 22,024 DOFs,
-12 levels, 160 s, boundary error 4.7e-6 but NOT certified (min scaled Jacobian -0.75); see
-test_puzzle_pieces_report_honestly for the diagnosis.
+planarDomainPuzzle1 (re-measured 2026-12-12, default settings, load ~1): 15 iterations, stopped "stalled",
+22,024 DOFs, 12 levels, 132 s, boundary error 4.7e-6 but NOT certified (min scaled Jacobian -0.75); see
+test_puzzle_pieces_report_honestly for the diagnosis and what was tried.
 """
 
 import numpy as np
@@ -18,8 +18,8 @@ import pytest
 from fixtures_path import gismo_file
 from thbcad.boundary import Boundary
 from thbcad.errors import BoundaryError
-from thbcad.methods.indirect import expand_neighbourhood, indirect
-from thbcad.splines.thb import THBSpace
+from thbcad.methods.indirect import cells_within, expand_neighbourhood, indirect, tangential_matrix
+from thbcad.splines.thb import THBSpace, THBSpline
 
 
 def _affine_square(matrix, offset, n=32):
@@ -63,6 +63,42 @@ def test_neighbourhood_expansion_adds_functions():
     assert s.refine(cells).num_functions > s.num_functions
 
 
+def test_cells_within_finds_the_leaves_of_coarser_cells():
+    """Leaves lying in region cells of coarser levels, against a comparison of their parameter boxes."""
+    s = THBSpace(degree=(3, 3), elements=(4, 4)).refine([[0, 1, 1], [0, 2, 1], [0, 1, 2]])
+    s = s.refine([[1, 2, 2], [1, 3, 3], [1, 4, 2]])
+    region = np.array([[0, 1, 1], [1, 4, 2], [0, 3, 3]])
+    got = cells_within(s, region)
+    leaves = s.leaf_cells()
+    b = s.cell_bounds(leaves)
+    inside = np.zeros(len(leaves), bool)
+    for r in s.cell_bounds(region):
+        inside |= (b[:, 0] >= r[0]) & (b[:, 1] <= r[1]) & (b[:, 2] >= r[2]) & (b[:, 3] <= r[3])
+    assert np.array_equal(got, np.flatnonzero(inside))
+    # (0,1,1): two level-1 leaves and two level-1 cells split into 4 each; (1,4,2): 4 level-2 leaves; (0,3,3): itself
+    assert got.size == 2 + 8 + 4 + 1
+
+
+def test_tangential_matrix_integrates_the_second_derivative_along_the_side():
+    """c^T K_t c on cells next to the side u = 1 is int |s_vv|^2 there (8-point Gauss reference); next to v = 0
+    it is int |s_uu|^2."""
+    s = THBSpace(degree=(3, 3), elements=(4, 4))
+    c = np.random.default_rng(3).normal(size=(s.num_functions, 2))
+    spline = THBSpline(s, c)
+    leaves = s.leaf_cells()
+    x, w = np.polynomial.legendre.leggauss(8)
+    x, w = (x + 1) / 2, w / 2
+    for cells, order in ((np.flatnonzero((leaves[:, 1] == 3) & np.isin(leaves[:, 2], [1, 2])), (0, 2)),
+                         (np.flatnonzero((leaves[:, 2] == 0) & np.isin(leaves[:, 1], [1, 2])), (2, 0))):
+        ref = 0.0
+        for b in s.cell_bounds(leaves[cells]):
+            U, V = np.meshgrid(b[0] + (b[1] - b[0]) * x, b[2] + (b[3] - b[2]) * x, indexing="ij")
+            d = spline.derivatives(np.column_stack([U.ravel(), V.ravel()]), (order,))[0]
+            ref += float((np.outer(w, w).ravel()[:, None] * d ** 2).sum()) * (b[1] - b[0]) * (b[3] - b[2])
+        k = tangential_matrix(s, cells)
+        assert np.trace(c.T @ (k @ c)) == pytest.approx(ref, rel=1e-10)
+
+
 def test_hole_is_refused():
     with pytest.raises(BoundaryError, match="hole"):
         indirect(gismo_file("paper-era/austria1_pdomain.xml"))
@@ -93,32 +129,52 @@ def test_austria_reaches_the_paper_tolerance_certified():
           f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")
 
 
-@pytest.mark.parametrize("name", ["paper-era/planarDomainPuzzle1.xml"])
-def test_puzzle_pieces_report_honestly(name):
-    """The puzzle pieces need more levels than this budget: the fit error falls, and nothing is claimed.
-
-    planarDomainPuzzle1 is NOT solved by the indirect method (measured, not a budget artefact). Diagnosis: the
-    fit tolerance is met at iteration 11 (17,763 DOFs) but 335 leaf cells fold, all in cells touching the sides
-    of [0,1]^2 where the knobs (bulbs behind a neck) and the peninsulas beside the sockets land: the whole bulb
-    boundary lies on one side, so h is exponentially close to that side's value inside the bulb, which maps into
-    a layer about 1e-3 thin (a sample 3.5e-3 deep in the bulb has 1 - u = 2e-5; depth grows like a power
-    0.5-0.7 of 1 - u). h is accurate there (400 vs 1,600 BEM panels: |dh| median 2e-6, det grad h >= 0.02 at
-    the folded points; 800 and 1,600 panels give the same stall) and every folded cell has 20-40 samples; the
-    fit is under-resolved: with the interior tolerance 2 e_BEM |J_s| allowing errors up to 2.5e-2 of the
-    diagonal in these layers the fit folds there, and (measured) a tolerance tied to the cell's image width
-    makes the error-driven loop stall at 22k DOFs (the cell on the side keeps an error of 9e-3 through levels
-    6-8), a clearance band of a quarter cell in parameter space still folds (279 cells), and refining the
-    uncertified cells with more patience grows them (1,541 -> 2,169 -> 3,873 cells at 17.8k -> 28k DOFs).
-    Resolving such layers with isotropic THB cells needs far more DOFs than this method reaches in minutes.
-    """
-    b = Boundary.from_file(gismo_file(name))
-    r = indirect(b, degree=3, tol=1e-5, max_iterations=4)
+def test_puzzle_piece_stopped_early_reports_honestly():
+    """planarDomainPuzzle1 stopped after 4 iterations: the fit error falls, and nothing is claimed."""
+    r = indirect(Boundary.from_file(gismo_file("paper-era/planarDomainPuzzle1.xml")), degree=3, tol=1e-5,
+                 max_iterations=4)
     errs = [h["fit_error"] for h in r.history]
     assert errs[-1] < errs[0]
     assert not r.tolerance_met and r.stopped_by == "max_iterations"
     assert r.certified == r.quality.certified_regular
     if not r.quality.regular:
         assert not r.ok
+
+
+def test_puzzle1_certified_with_tangential_smoothing():
+    """planarDomainPuzzle1 (the paper's Figure 7/10 piece): certified regular within 1e-5, once the cells the
+    certificate cannot certify get the tangential smoothing term (they were folded without it).
+
+    Diagnosis (measured 2026-12-12 on the fit of iteration 12, the first to meet the fit tolerance: 17,787 DOFs,
+    11 levels): without the smoothing 335 leaf cells are uncertified (334 proven folded, det J <= 0 on 8.2e-5 of
+    the parameter square, min scaled Jacobian -0.87), of levels 5-10, all within 7 cells of a side of [0,1]^2
+    (56 touch it; 241 on u = 1), where the knob bulbs land: h maps each bulb into a layer about 1e-3 thin, the
+    inverse is steep across it (|J_s| about 60) and under-resolved, not fed bad data (at the 10,084 samples of
+    the folded cells |J_s| |h_400 - h_1600| is 3e-5 median, 3e-3 max, the fit errors 5e-4 median, 1.3e-2 max,
+    inside the interior tolerance 2 e_BEM |J_s|). At the worst fold (u = 0.99952, v = 0.672, det J = -77)
+    s_u = (-19, 55) points into the bulb while s_v swings along v between (0.07, -0.89) and (2.6, -3.4): the
+    error across the layer changes along the side faster than the tangential speed |s_v| ~ 1. Smoothing
+    d^2 s / dt^2 along the side in those cells removes exactly that. Without it the loop stalls (15
+    iterations, 22,024 DOFs, min scaled Jacobian -0.75, 132 s).
+
+    Tried and dropped (measured, none certified): samples at chosen parameters by damped Newton on h for every
+    cell short of samples (16,038 DOFs, 202 uncertified, 343 s: h at 11.7M points); after the fit, the
+    untangling Gauss-Newton of thbcad.methods.nonlinear over the inner coefficients (untangling term alone: 60
+    iterations, min det J stays -73; the auto schedule's s = 1, e = 0.001, untangle 100: 40 iterations, 468 s,
+    interior error 3.8e-2); a local thin-plate refit (586 to 1,482 uncertified); the smoothing as a final stage
+    on the stalled map (4 cells left); the smoothing with the loop's old patience 3 (stalls with 14 cells).
+    Earlier sessions: 800/1,600 BEM panels, a tolerance tied to the cell's image width, a parameter-space
+    clearance band, refining the uncertified cells for longer.
+    """
+    r = indirect(Boundary.from_file(gismo_file("paper-era/planarDomainPuzzle1.xml")), degree=3, tol=1e-5)
+    assert r.ok and r.tolerance_met and r.certified and r.stopped_by == "tolerance"
+    assert r.quality.boundary_error <= 1e-5 and r.quality.min_scaled_jacobian > 0
+    smoothed = [h["smoothed_cells"] for h in r.history]
+    assert smoothed[0] == 0 and smoothed[-1] > 0  # the term is off until a fit meets the tolerance folded
+    print(f"planarDomainPuzzle1 indirect: {r.iterations} iterations, {r.spline.space.num_functions} DOFs, "
+          f"{r.spline.space.num_levels} levels, boundary error {r.quality.boundary_error:.3g}, min scaled "
+          f"Jacobian {r.quality.min_scaled_jacobian:.3g}, smoothed cells {smoothed[-1]}, "
+          f"{r.timings['total']:.0f} s")
 
 
 def test_jigsaw_boundary_piece_certified_at_the_tolerance():

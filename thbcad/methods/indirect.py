@@ -20,6 +20,20 @@
    cannot certify (the harmonic map is univalent: a fold is a fit not fine enough there), with the neighbours a THB
    function of the next level needs, and the fit is repeated: the shared loop
    :func:`~thbcad.methods.adaptive.refine_loop`.
+5. Beyond the paper, tangential smoothing where the certificate fails: the first time a fit meets both
+   tolerances but is not certified, the uncertified cells with SMOOTHING_RINGS rings of cells around them join
+   a smoothing region, and from then on the inner fit adds
+
+       mu int_region |d^2 s / dt^2|^2,   t = u near the sides v = 0, 1 and t = v near u = 0, 1,
+
+   (mu = TANGENTIAL_WEIGHT; the fit is repeated on the same space, and the region grows with every later
+   failure). Why: on the puzzle pieces h squeezes a knob bulb, whose boundary lies on one side, into a layer
+   about 1e-3 thin; the inverse is steep across the layer, its fit error there (allowed by the interior
+   tolerance) changes along the side faster than the tangential speed |s_t|, and s_t turns past the normal
+   derivative: the map folds (planarDomainPuzzle1: 335 cells at 17.8k DOFs, min scaled Jacobian -0.87).
+   Smoothing along the side only leaves the steep profile across the layer alone. It is never active on a fit
+   that is certified when it meets the tolerance, and ``history`` reports ``smoothed_cells`` (leaf cells under
+   the term) and ``smoothing_refits`` per iteration.
 
 Sampling: every leaf cell of the current space gets at least (p + 1)(q + 1) + ``extra`` samples (so A has full
 rank and lambda can be tiny) and at most twice that many (so the system grows like the space). Candidates for
@@ -42,6 +56,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..boundary import Boundary
 from ..errors import BoundaryError, ParameterizationError
@@ -51,7 +66,8 @@ from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
 from .functionals import functional_matrix
 from .linear import Normalisation, solve_spd
 
-__all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood"]
+__all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood", "cells_within",
+           "tangential_matrix"]
 
 #: Interior fit tolerance as a multiple of the (boundary) tolerance (see IndirectProblem).
 INTERIOR_FACTOR = 10.0
@@ -62,6 +78,15 @@ DEFAULT_LAMBDA = 1e-12
 #: the boundary pairs fix the map anyway. 1e-6 let the interior fit of puzzle4 degrade and stall at 2e-4;
 #: 1e-3 left Austria's map folded; 1e-4 solves both, jigsaw01 too (measured).
 BOUNDARY_CLEARANCE = 1e-4
+#: Tangential smoothing (step 5 of the module docstring): its weight relative to the mean squared fit residual
+#: (planarDomainPuzzle1: 1e-8 certified, 3e-9 stalled with 25 cells left), the rings of cells around an
+#: uncertified cell it covers, and the refits per solve on the same space.
+TANGENTIAL_WEIGHT = 1e-8
+SMOOTHING_RINGS = 6
+SMOOTHING_PASSES = 2
+#: Patience of the adaptive loop (refine_loop's; 3 stopped planarDomainPuzzle1 two iterations before the
+#: certificate held, measured).
+PATIENCE = 8
 
 
 def _side_uv(side: int, t: np.ndarray) -> np.ndarray:
@@ -106,6 +131,44 @@ def expand_neighbourhood(space: THBSpace, cells: np.ndarray, rings: int | None =
     return np.unique(allc, axis=0)
 
 
+def cells_within(space: THBSpace, region: np.ndarray) -> np.ndarray:
+    """Indices (into ``space.leaf_cells()``) of the leaf cells lying in a cell of ``region`` ((m, 3) cells
+    (level, i, j) of this space or of a coarser one it was refined from: a leaf (l, i, j) lies in (k, a, b) when
+    k <= l and (i >> (l - k), j >> (l - k)) = (a, b))."""
+    leaves = space.leaf_cells()
+    region = np.asarray(region, dtype=np.int64).reshape(-1, 3)
+    hit = np.zeros(leaves.shape[0], dtype=bool)
+    for k in np.unique(region[:, 0]):
+        codes = region[region[:, 0] == k, 1] * (1 << 31) + region[region[:, 0] == k, 2]
+        deep = leaves[:, 0] >= k
+        sh = leaves[deep, 0] - k
+        anc = (leaves[deep, 1] >> sh) * (1 << 31) + (leaves[deep, 2] >> sh)
+        hit[np.flatnonzero(deep)[np.isin(anc, codes)]] = True
+    return np.flatnonzero(hit)
+
+
+def tangential_matrix(space: THBSpace, cells: np.ndarray) -> sp.csr_matrix:
+    """K_t with c^T K_t c = int over the leaf cells ``cells`` (indices) of |d^2 s / dt^2|^2, t the parameter
+    along the side of [0,1]^2 nearest to the point (u on the sides v = 0, 1; v on u = 0, 1); tensor Gauss rule
+    with (p + 1) x (q + 1) nodes per cell (exact)."""
+    p, q = space.degree
+    b = space.cell_bounds(space.leaf_cells()[np.asarray(cells, dtype=np.int64)])
+    if b.shape[0] == 0:
+        return sp.csr_matrix((space.num_functions, space.num_functions))
+    xu, wu = np.polynomial.legendre.leggauss(p + 1)
+    xv, wv = np.polynomial.legendre.leggauss(q + 1)
+    XU, XV = np.meshgrid((xu + 1) / 2, (xv + 1) / 2, indexing="ij")
+    W = np.outer(wu / 2, wv / 2).ravel()
+    du, dv = b[:, 1] - b[:, 0], b[:, 3] - b[:, 2]
+    u = (b[:, :1] + du[:, None] * XU.ravel()[None, :]).ravel()
+    v = (b[:, 2:3] + dv[:, None] * XV.ravel()[None, :]).ravel()
+    w = ((du * dv)[:, None] * W[None, :]).ravel()
+    along_u = np.minimum(v, 1.0 - v) <= np.minimum(u, 1.0 - u)
+    buu, bvv = space.basis(np.column_stack([u, v]), ((2, 0), (0, 2)))
+    bt = sp.diags(np.where(along_u, 1.0, 0.0)) @ buu + sp.diags(np.where(along_u, 0.0, 1.0)) @ bvv
+    return (bt.T @ sp.diags(w) @ bt).tocsr()
+
+
 def _rank_within(groups: np.ndarray) -> np.ndarray:
     """For every entry, how many earlier entries share its group (0, 1, 2, ... in the original order)."""
     order = np.argsort(groups, kind="stable")
@@ -138,6 +201,8 @@ class IndirectProblem:
             2 bem_error |J_s|). Interior pairs carry the BEM's discretisation error of h (largest near the
             boundary: :func:`bem_boundary_error` measures it), amplified by the map's Jacobian, which no fit can
             remove; what the interior needs is a regular map, accurate to what h is known.
+        smoothing: mu of the tangential smoothing term (step 5 of the module docstring; 0 turns it off).
+        tol: the tolerance, which :meth:`solve` needs to know when a fit has met it (None: no smoothing).
     """
 
     hmap: HarmonicMap
@@ -150,6 +215,8 @@ class IndirectProblem:
     interior_factor: float = INTERIOR_FACTOR
     bem_error: float = 0.0
     seed: int = 0
+    smoothing: float = TANGENTIAL_WEIGHT
+    tol: float | None = None
     timings: dict = field(default_factory=lambda: {"sampling": 0.0, "h": 0.0, "fitting": 0.0, "marking": 0.0})
     stats: list = field(default_factory=list)
 
@@ -165,6 +232,10 @@ class IndirectProblem:
         self.h_evaluations = 0
         self._last: THBSpline | None = None
         self._fit_uv = self._fit_xy = None
+        self.region = np.zeros((0, 3), dtype=np.int64)
+        self._smoothed = 0
+        self._refits = 0
+        self._cert: tuple[THBSpline, Any] | None = None
 
     # -------------------------------------------------------------------------------------- sampling
     def _inside(self, x: np.ndarray) -> np.ndarray:
@@ -251,8 +322,15 @@ class IndirectProblem:
             ni = max(uv.shape[0], 1)
             ai = a[:, inner]
             rhs = xy - a[:, bnd] @ coef[bnd]
-            mi = ((ai.T @ ai) / ni + self.lam * k[inner][:, inner]).tocsc()
-            coef[inner] = solve_spd(mi, np.asarray(ai.T @ rhs) / ni - self.lam * (k[inner][:, bnd] @ coef[bnd]))
+            kk = self.lam * k
+            self._smoothed = 0
+            if self.region.shape[0] and self.smoothing > 0:
+                smoothed = cells_within(space, self.region)
+                kk = kk + self.smoothing * tangential_matrix(space, smoothed)
+                self._smoothed = int(smoothed.size)
+            kk = kk.tocsr()
+            mi = ((ai.T @ ai) / ni + kk[inner][:, inner]).tocsc()
+            coef[inner] = solve_spd(mi, np.asarray(ai.T @ rhs) / ni - kk[inner][:, bnd] @ coef[bnd])
         self._fit_uv = np.vstack([uv, self.boundary_uv])
         self._fit_xy = np.vstack([xy, self.boundary_xy])
         self._n_interior = uv.shape[0]
@@ -283,8 +361,41 @@ class IndirectProblem:
                 short = np.flatnonzero(counts < need)
             spline = self._fit(space, uv, xy)
         self._short_cells = int(short.size)
+        spline = self._smooth_folds(space, spline, uv, xy)
         self._last = spline
         return spline
+
+    def _smooth_folds(self, space: THBSpace, spline: THBSpline, uv: np.ndarray, xy: np.ndarray) -> THBSpline:
+        """Once the fit meets the tolerance (``self.tol``), the cells the certificate cannot certify that lie
+        outside the smoothing region join it with SMOOTHING_RINGS rings of cells and the fit is repeated on the
+        same space (at most SMOOTHING_PASSES times): step 5 of the module docstring."""
+        from ..quality import certify_regularity
+
+        self._refits = 0
+        if self.tol is None or self.smoothing <= 0:
+            return spline
+        for _ in range(SMOOTHING_PASSES):
+            if max(float(e.max(initial=0.0)) for e in self._scaled_errors(spline, self.tol)) > self.tol:
+                break
+            cert = certify_regularity(spline)
+            self._cert = (spline, cert)
+            if cert.certified_regular:
+                break
+            outside = np.setdiff1d(cells_within(space, cert.cells), cells_within(space, self.region))
+            if outside.size == 0:
+                break
+            self.region = np.unique(np.vstack([self.region, expand_neighbourhood(space, cert.cells,
+                                                                                 SMOOTHING_RINGS)]), axis=0)
+            spline = self._fit(space, uv, xy)
+            self._refits += 1
+        return spline
+
+    def _scaled_errors(self, spline: THBSpline, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """Fit errors at the interior and the boundary samples of the last fit in units of their tolerance
+        (boundary: tol; interior: the interior tolerance, rescaled to tol)."""
+        e = self.errors(spline)
+        ni = self._n_interior
+        return e[:ni] * (tol / self.interior_tolerance(tol, spline, self._fit_uv[:ni])), e[ni:]
 
     def errors(self, spline: THBSpline) -> np.ndarray:
         """|s(h(x_j)) - x_j| at the samples of the last fit (normalised units = relative to the diagonal)."""
@@ -305,11 +416,9 @@ class IndirectProblem:
         ``theta`` times the largest error mark (bulk criterion)."""
         t0 = time.perf_counter()
         space = spline.space
-        e = self.errors(spline)
         ni = self._n_interior
-        ei, eb = e[:ni], e[ni:]
         # errors in units of their tolerance: boundary against tol, interior against the interior tolerance
-        ei = ei * (tol / self.interior_tolerance(tol, spline, self._fit_uv[:ni]))
+        ei, eb = self._scaled_errors(spline, tol)
         scaled = np.concatenate([ei, eb])
         thr = max(tol, self.theta * float(scaled.max()))
         interior = self._fit_uv[:ni][ei > thr]
@@ -321,16 +430,20 @@ class IndirectProblem:
         self.stats.append({"interior_error": float(ei.max()) if ni else 0.0,
                            "boundary_error": float(eb.max()) if eb.size else 0.0,
                            "interior_samples": int(ni), "boundary_samples": int(eb.size),
-                           "short_cells": self._short_cells})
+                           "short_cells": self._short_cells, "smoothed_cells": self._smoothed,
+                           "smoothing_refits": self._refits})
         worst = float(scaled.max())
         if worst <= tol:
             # accurate enough: the harmonic map is univalent, so a fold left here is a fit not yet fine enough
             # where it folds; refine the uncertified cells (with their neighbourhoods) and go on
             from ..quality import certify_regularity
 
-            cert = certify_regularity(spline)
+            cached = self._cert is not None and self._cert[0] is spline
+            cert = self._cert[1] if cached else certify_regularity(spline)
             if not cert.certified_regular:
                 allc = expand_neighbourhood(space, cert.cells)
+                self.region = np.unique(np.vstack([self.region, expand_neighbourhood(space, cert.cells,
+                                                                                     SMOOTHING_RINGS)]), axis=0)
                 worst = 2.0 * tol
         self.timings["marking"] += time.perf_counter() - t0
         return worst, allc
@@ -401,6 +514,7 @@ def indirect(
     lam: float = DEFAULT_LAMBDA,
     max_iterations: int = 25,
     curve_samples: int = 1024,
+    patience: int = PATIENCE,
     callback=None,
 ) -> IndirectResult:
     """Planar parameterization by the indirect method (paper section 5.4): s ~ h^{-1}, h harmonic (BEM).
@@ -416,6 +530,8 @@ def indirect(
         lam: weight of Q_u (tiny; the sampling makes the system regular without it).
         max_iterations: at most this many adaptive fits.
         curve_samples: samples per side of exact side curves used for the BEM and as boundary pairs.
+        patience: stop ("stalled") after this many iterations without a 1 % lower error (see refine_loop; the
+            iterations that refine uncertified cells report 2 tol, so they count as not improving).
         callback: called with every :class:`~thbcad.methods.adaptive.Iteration`.
 
     Raises:
@@ -457,10 +573,11 @@ def indirect(
     sb = hmap.bem.space_f
     u = (sb.a[:, None] + sb.h[:, None] * (np.arange(16) / 16)[None, :]).ravel()
     bem_ring = hmap.boundary(u)[0]
-    prob = IndirectProblem(hmap, bem_ring, buv, bxy, lam=lam, bem_error=bem_boundary_error(hmap))
+    prob = IndirectProblem(hmap, bem_ring, buv, bxy, lam=lam, bem_error=bem_boundary_error(hmap), tol=tol)
     space = THBSpace(degree=(p, q), elements=ne)
     prob.seed_grid(4 * ((p + 1) * (q + 1) + prob.extra) * ne[0] * ne[1])
-    loop = refine_loop(prob, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)
+    loop = refine_loop(prob, space, tol, max_levels=max_levels, max_iterations=max_iterations, patience=patience,
+                       callback=callback)
     t2 = time.perf_counter()
     spline = THBSpline(loop.spline.space, norm.backward(loop.spline.coefficients))
     from ..quality import assess

@@ -149,8 +149,8 @@ def cells_within(space: THBSpace, region: np.ndarray) -> np.ndarray:
 
 def tangential_matrix(space: THBSpace, cells: np.ndarray) -> sp.csr_matrix:
     """K_t with c^T K_t c = int over the leaf cells ``cells`` (indices) of |d^2 s / dt^2|^2, t the parameter
-    along the side of [0,1]^2 nearest to the point (u on the sides v = 0, 1; v on u = 0, 1); tensor Gauss rule
-    with (p + 1) x (q + 1) nodes per cell (exact)."""
+    along the side of [0,1]^2 nearest to the point (u on the sides v = 0, 1; v on u = 0, 1), chosen per node of
+    a tensor Gauss rule with (p + 1) x (q + 1) nodes per cell (exact on a cell with one nearest side)."""
     p, q = space.degree
     b = space.cell_bounds(space.leaf_cells()[np.asarray(cells, dtype=np.int64)])
     if b.shape[0] == 0:
@@ -236,6 +236,7 @@ class IndirectProblem:
         self._smoothed = 0
         self._refits = 0
         self._cert: tuple[THBSpline, Any] | None = None
+        self._space_cache: tuple | None = None
 
     # -------------------------------------------------------------------------------------- sampling
     def _inside(self, x: np.ndarray) -> np.ndarray:
@@ -308,15 +309,21 @@ class IndirectProblem:
         The BEM's error in h, largest near the boundary, then never pulls the boundary; both fits add
         lambda Q_u (normalised by the number of their samples)."""
         t0 = time.perf_counter()
-        k = functional_matrix(space, "uniformity").tocsr()
-        on_boundary = np.zeros(space.num_functions, dtype=bool)
-        on_boundary[space.boundary_functions()] = True
-        bnd, inner = np.flatnonzero(on_boundary), np.flatnonzero(~on_boundary)
-        ab = space.evaluate(self.boundary_uv).tocsc()
-        nb = ab.shape[0]
-        mb = ((ab.T @ ab) / nb + self.lam * k).tocsc()
+        if self._space_cache is None or self._space_cache[0] is not space:
+            # Q_u and the boundary coefficients depend on the space alone: computed once per space (solve fits
+            # twice when it tops up samples, and the tangential smoothing refits)
+            k = functional_matrix(space, "uniformity").tocsr()
+            on_boundary = np.zeros(space.num_functions, dtype=bool)
+            on_boundary[space.boundary_functions()] = True
+            bnd, inner = np.flatnonzero(on_boundary), np.flatnonzero(~on_boundary)
+            ab = space.evaluate(self.boundary_uv).tocsc()
+            nb = ab.shape[0]
+            mb = ((ab.T @ ab) / nb + self.lam * k).tocsc()
+            boundary_coef = solve_spd(mb, np.asarray(ab.T @ self.boundary_xy) / nb)[bnd]
+            self._space_cache = (space, k, bnd, inner, boundary_coef)
+        _, k, bnd, inner, boundary_coef = self._space_cache
         coef = np.zeros((space.num_functions, 2))
-        coef[bnd] = solve_spd(mb, np.asarray(ab.T @ self.boundary_xy) / nb)[bnd]
+        coef[bnd] = boundary_coef
         if inner.size:
             a = space.evaluate(uv).tocsc()
             ni = max(uv.shape[0], 1)

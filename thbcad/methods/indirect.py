@@ -236,6 +236,7 @@ class IndirectProblem:
         self._smoothed = 0
         self._refits = 0
         self._cert: tuple[THBSpline, Any] | None = None
+        self._errors_cache: tuple[THBSpline, float, tuple[np.ndarray, np.ndarray]] | None = None
         self._space_cache: tuple | None = None
 
     # -------------------------------------------------------------------------------------- sampling
@@ -399,10 +400,16 @@ class IndirectProblem:
 
     def _scaled_errors(self, spline: THBSpline, tol: float) -> tuple[np.ndarray, np.ndarray]:
         """Fit errors at the interior and the boundary samples of the last fit in units of their tolerance
-        (boundary: tol; interior: the interior tolerance, rescaled to tol)."""
+        (boundary: tol; interior: the interior tolerance, rescaled to tol). Computed once per fit and tol:
+        :meth:`solve` (for the smoothing) and :meth:`mark` both ask for the final fit's."""
+        cached = self._errors_cache
+        if cached is not None and cached[0] is spline and cached[1] == tol:
+            return cached[2]
         e = self.errors(spline)
         ni = self._n_interior
-        return e[:ni] * (tol / self.interior_tolerance(tol, spline, self._fit_uv[:ni])), e[ni:]
+        scaled = (e[:ni] * (tol / self.interior_tolerance(tol, spline, self._fit_uv[:ni])), e[ni:])
+        self._errors_cache = (spline, tol, scaled)
+        return scaled
 
     def errors(self, spline: THBSpline) -> np.ndarray:
         """|s(h(x_j)) - x_j| at the samples of the last fit (normalised units = relative to the diagonal)."""

@@ -69,19 +69,16 @@ def _with_cell_matrices(space: "THBSpace", points, orders) -> list[sp.csr_matrix
     cell_of_point, cells = _cells_of(space, *points[1:])
     rows = _extraction_rows(space, *cells)
     width = _cell_widths(space, rows)
-    if rows.size * int(width.max()) > ENTRY_BUDGET:
-        output = _Output(width[cell_of_point], len(orders))
-        _assemble(space, points, orders, output, None, None)
-        return output.matrices(space.num_functions)
-    matrices = _CellMatrices(*_cell_matrices(space, rows, cells))
-    counts = np.bincount(cell_of_point, minlength=width.size)
-    crowded = counts >= CROWDED_POINTS
-    order = None
-    if crowded.any():
-        key = np.where(crowded[cell_of_point], cell_of_point, width.size).astype(np.min_scalar_type(width.size))
-        order = np.argsort(key, kind="stable")  # a radix sort for keys of 16 bits or fewer
-        points = tuple(a[order] for a in points)
-        cell_of_point = cell_of_point[order]
+    matrices, order = None, None
+    if rows.size * int(width.max()) <= ENTRY_BUDGET:
+        matrices = _CellMatrices(*_cell_matrices(space, rows, cells))
+        counts = np.bincount(cell_of_point, minlength=width.size)
+        crowded = counts >= CROWDED_POINTS
+        if crowded.any():
+            key = np.where(crowded[cell_of_point], cell_of_point, width.size).astype(np.min_scalar_type(width.size))
+            order = np.argsort(key, kind="stable")  # a radix sort for keys of 16 bits or fewer
+            points = tuple(a[order] for a in points)
+            cell_of_point = cell_of_point[order]
     output = _Output(width[cell_of_point], len(orders))
     _assemble(space, points, orders, output, matrices, cell_of_point)
     if order is None:
@@ -252,8 +249,8 @@ def _local_monomials(space: "THBSpace", uv, levels, span_u, span_v, orders) -> l
 
 def _assemble(space, points, orders, output: _Output, cells, cell_of_point) -> None:
     """Steps 2-3 block by block for the points (uv, levels, span_u, span_v) into ``output``. ``cells``: the
-    G_c of all cells (and ``cell_of_point``), or None to build them per block; a single-level space needs
-    none. A block whose points come in runs of one cell (RUN_LENGTH points on average or more: points sorted
+    G_c of all cells (``cell_of_point`` indexes them), or None to build them per block; a single-level space
+    needs none. A block whose points come in runs of one cell (RUN_LENGTH points on average or more: points sorted
     by cell, quadrature points of each cell in turn) gets one dense product per run, the others the padded
     sparse product."""
     n = points[0].shape[0]

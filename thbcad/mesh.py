@@ -37,6 +37,9 @@ __all__ = ["Mesh", "mesh", "MESHIO_FORMATS", "TRIMESH_FORMATS"]
 
 MESHIO_FORMATS = {".vtu": "vtu", ".vtk": "vtk", ".xdmf": "xdmf", ".msh": "gmsh"}
 TRIMESH_FORMATS = {".ply": "ply", ".obj": "obj", ".glb": "glb"}
+MAX_K = 256  # sub-elements per leaf and direction at most
+MAX_REFINE_ROUNDS = 6  # times a leaf's k is doubled at most to straighten out inverted elements
+MAX_REFINE_GROWTH = 8  # ... while the mesh grows to at most this many times its elements
 
 
 @dataclass
@@ -120,7 +123,7 @@ class Mesh:
 
 def _cells_per_leaf(spline: Any, bounds: np.ndarray, per_cell: int, target_edge: float | None) -> np.ndarray:
     """k per leaf: ``per_cell``, or ceil(longest image side / target_edge) with sides measured as polylines of
-    8 segments (an underestimate of the arc length by at most the chord error), clipped to 1..256."""
+    8 segments (an underestimate of the arc length by at most the chord error), clipped to 1..MAX_K."""
     n = bounds.shape[0]
     if target_edge is None:
         return np.full(n, int(per_cell), dtype=np.int64)
@@ -139,7 +142,7 @@ def _cells_per_leaf(spline: Any, bounds: np.ndarray, per_cell: int, target_edge:
         xy = spline.evaluate(np.column_stack([uu.ravel(), vv.ravel()])).reshape(n, t.size, -1)
         lengths.append(np.linalg.norm(np.diff(xy, axis=1), axis=2).sum(axis=1))
     longest = np.max(lengths, axis=0)
-    return np.clip(np.ceil(longest / target_edge).astype(np.int64), 1, 256)
+    return np.clip(np.ceil(longest / target_edge).astype(np.int64), 1, MAX_K)
 
 
 def _leaf_grids(bounds: np.ndarray, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -183,13 +186,16 @@ def _element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return q * (2.0 / np.sqrt(3.0)) if m == 3 else q
 
 
-def _map_quality(spline: Any, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    su, sv = spline.derivatives(uv, ((1, 0), (0, 1)))
+def _map_fields(spline: Any, uv: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(image points, det J and scaled Jacobian at the points, per element the minimum scaled Jacobian over its
+    vertices and centroid), from one evaluation of the map and its first derivatives at points and centroids."""
+    n = uv.shape[0]
+    s, su, sv = spline.derivatives(np.vstack([uv, uv[cells].mean(axis=1)]), ((0, 0), (1, 0), (0, 1)))
     det = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
     norm = np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)
     sj = np.zeros_like(det)
     np.divide(det, norm, out=sj, where=norm > 0)
-    return det, sj
+    return s[:n], det[:n], sj[:n], np.minimum(sj[:n][cells].min(axis=1), sj[n:])
 
 
 def _hanging_nodes(uv: np.ndarray, quads: np.ndarray) -> bool:
@@ -206,10 +212,6 @@ def _hanging_nodes(uv: np.ndarray, quads: np.ndarray) -> bool:
     return bool(np.any(hits > 0))
 
 
-MAX_REFINE_ROUNDS = 6  # times a leaf's k is doubled at most to straighten out inverted elements
-MAX_REFINE_GROWTH = 8  # ... while the mesh grows to at most this many times its elements
-
-
 def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float | None = None,
          frame: Any = None, refine_inverted: bool = True) -> Mesh:
     """Mesh a planar THB map (see the module docstring).
@@ -223,7 +225,7 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
         frame: placement in 3-D (None: z = 0; a PlaneFrame, an affine callable or (origin, x_dir, y_dir)).
         refine_inverted: where a straight-sided element comes out inverted (element quality <= 0) although
             the map's scaled Jacobian is positive at its vertices and centroid, double k of its leaf and mesh
-            again: at most MAX_REFINE_ROUNDS times, k <= 256, and while the mesh stays within
+            again: at most MAX_REFINE_ROUNDS times, k <= MAX_K, and while the mesh stays within
             MAX_REFINE_GROWTH times its elements. On a regular map the straight elements converge to the
             map's own Jacobian; at a fold of the map no k helps, and those elements are left as they are.
     """
@@ -238,21 +240,19 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
     ks = _cells_per_leaf(spline, bounds, per_cell, target_edge)
     budget = MAX_REFINE_GROWTH * int((ks.astype(np.int64) ** 2).sum())  # elements per leaf ~ k^2
     for round_ in range(MAX_REFINE_ROUNDS + 1):
-        uv, cells, cell_leaf, conforming = _elements(space, bounds, ks, kind)
-        xy = spline.evaluate(uv)
+        uv, cells, cell_leaf = _elements(space, bounds, ks, kind)
+        xy, det, sj, min_sj = _map_fields(spline, uv, cells)
         quality = _element_quality(xy, cells)
-        det, sj = _map_quality(spline, uv)
-        _, sj_c = _map_quality(spline, uv[cells].mean(axis=1))
-        min_sj = np.minimum(sj[cells].min(axis=1), sj_c)
         # straight elements inverted where the map is not: a finer k helps there, never at a fold of the map
         leaves = np.unique(cell_leaf[(quality <= 0) & (min_sj > 0)])
-        leaves = leaves[ks[leaves] < 256]
+        leaves = leaves[ks[leaves] < MAX_K]
         grown = ks.copy()
-        grown[leaves] = np.minimum(2 * ks[leaves], 256)
+        grown[leaves] = np.minimum(2 * ks[leaves], MAX_K)
         if (not refine_inverted or leaves.size == 0 or round_ == MAX_REFINE_ROUNDS
                 or int((grown.astype(np.int64) ** 2).sum()) > budget):
             break
         ks = grown
+    conforming = kind == "triangle" or not _hanging_nodes(uv, cells)
     from .cad.nurbs import make_frame
 
     points = make_frame(frame)(xy)
@@ -268,7 +268,7 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
 
 
 def _elements(space: Any, bounds: np.ndarray, ks: np.ndarray, kind: str):
-    """(uv of the merged sample points, elements, leaf of every element, conforming) for k = ``ks`` per leaf."""
+    """(uv of the merged sample points, elements, leaf of every element) for k = ``ks`` per leaf."""
     uv_all, quads, leaf = _leaf_grids(bounds, ks)
     # merge points shared by neighbouring leaves (exact dyadic/rational coordinates up to round-off)
     key = np.round(uv_all * 2.0**40).astype(np.int64)
@@ -276,7 +276,7 @@ def _elements(space: Any, bounds: np.ndarray, ks: np.ndarray, kind: str):
     uv = uv_all[first]
     quads = inverse.ravel()[quads]
     if kind == "quad":
-        return uv, quads, leaf, not _hanging_nodes(uv, quads)
+        return uv, quads, leaf
     from scipy.spatial import Delaunay
 
     tri = Delaunay(uv).simplices
@@ -286,4 +286,4 @@ def _elements(space: Any, bounds: np.ndarray, ks: np.ndarray, kind: str):
     keep = np.abs(area2) > 1e-14 * np.abs(area2).max()
     tri, area2 = tri[keep], area2[keep]
     tri[area2 < 0] = tri[area2 < 0][:, [0, 2, 1]]
-    return uv, tri, space.locate(uv[tri].mean(axis=1)), True
+    return uv, tri, space.locate(uv[tri].mean(axis=1))

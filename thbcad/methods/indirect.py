@@ -392,11 +392,15 @@ class IndirectProblem:
             outside = np.setdiff1d(cells_within(space, cert.cells), cells_within(space, self.region))
             if outside.size == 0:
                 break
-            self.region = np.unique(np.vstack([self.region, expand_neighbourhood(space, cert.cells,
-                                                                                 SMOOTHING_RINGS)]), axis=0)
+            self._grow_region(space, cert.cells)
             spline = self._fit(space, uv, xy)
             self._refits += 1
         return spline
+
+    def _grow_region(self, space: THBSpace, cells: np.ndarray) -> None:
+        """The smoothing region takes in these (uncertified) cells with SMOOTHING_RINGS rings around them."""
+        self.region = np.unique(np.vstack([self.region, expand_neighbourhood(space, cells, SMOOTHING_RINGS)]),
+                                axis=0)
 
     def _scaled_errors(self, spline: THBSpline, tol: float) -> tuple[np.ndarray, np.ndarray]:
         """Fit errors at the interior and the boundary samples of the last fit in units of their tolerance
@@ -456,8 +460,7 @@ class IndirectProblem:
             cert = self._cert[1] if cached else certify_regularity(spline)
             if not cert.certified_regular:
                 allc = expand_neighbourhood(space, cert.cells)
-                self.region = np.unique(np.vstack([self.region, expand_neighbourhood(space, cert.cells,
-                                                                                     SMOOTHING_RINGS)]), axis=0)
+                self._grow_region(space, cert.cells)
                 worst = 2.0 * tol
         self.timings["marking"] += time.perf_counter() - t0
         return worst, allc

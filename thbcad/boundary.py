@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import BoundaryError, FormatError
 
-__all__ = ["Boundary", "Kink", "turning_angles", "KINK_ANGLE_DEG"]
+__all__ = ["Boundary", "Kink", "turning_angles", "is_kink", "KINK_ANGLE_DEG"]
 
 #: Points closer than this fraction of the bounding-box diagonal count as repeated.
 REPEAT_TOLERANCE = 1e-12
@@ -39,6 +39,12 @@ KINK_ANGLE_DEG = 45.0
 BALANCE_WEIGHT = 4.0
 
 _PARAMETERIZATIONS = ("chord", "centripetal", "curve")
+
+
+def is_kink(turning: float | np.ndarray, min_turn_deg: float = KINK_ANGLE_DEG) -> bool | np.ndarray:
+    """Whether a turning angle (radians, scalar or array) is a kink: |turning| >= ``min_turn_deg`` degrees. The
+    one rule of :meth:`Boundary.kinks`, :func:`choose_corners` and the CAD corner choice."""
+    return np.abs(turning) >= np.radians(float(min_turn_deg))
 
 
 def turning_angles(points: np.ndarray, scale: int = 1) -> np.ndarray:
@@ -203,7 +209,6 @@ class Boundary:
         is not a corner where the polygon's turning angle (:func:`turning_angles`, scale 1) is at least
         ``min_turn_deg`` in absolute value (the corner choosers' rule for a kink, :func:`kink_penalties`).
         """
-        limit = np.radians(float(min_turn_deg))
         ids = self.side_ids
         side_t = _side_t_from_parameters(self.parameters, ids)
         corner = np.zeros(len(self), dtype=bool)
@@ -211,7 +216,7 @@ class Boundary:
         out: list[Kink] = []
         if self.curves is None:
             turn = turning_angles(self.points, 1)
-            for i in np.flatnonzero((np.abs(turn) >= limit) & ~corner):
+            for i in np.flatnonzero(is_kink(turn, min_turn_deg) & ~corner):
                 out.append(Kink(int(ids[i]), int(i), float(side_t[i]), float(np.degrees(turn[i]))))
             return out
         for k, c in enumerate(self.curves):
@@ -227,7 +232,7 @@ class Boundary:
             at = c.evaluate(knots)[:, :2]
             idx = self.side_indices(k)[1:-1]
             for x, a, point in zip(knots, turn, at):
-                if abs(a) < limit or idx.size == 0:
+                if not is_kink(a, min_turn_deg) or idx.size == 0:
                     continue
                 i = int(idx[np.argmin(np.linalg.norm(self.points[idx] - point, axis=1))])
                 t = float(x - lo) / float(hi - lo) if self.parameterization == "curve" else float(side_t[i])
@@ -697,7 +702,7 @@ def choose_corners(
     imbalance = np.sum((frac - 0.25) ** 2, axis=1)
     total = np.round(turn[combos].sum(axis=1) - BALANCE_WEIGHT * imbalance, 9)
     # the choices with the fewest crowded sides, then crossings (see kink_penalties) compete on the score
-    kinks = np.flatnonzero(np.abs(exact) >= np.radians(KINK_ANGLE_DEG))
+    kinks = np.flatnonzero(is_kink(exact))
     penalty = kink_penalties(combos, kinks, exact[kinks] < 0) @ np.array([1 << 20, 1])  # lexicographic
     total[penalty > penalty.min()] = -np.inf
     best = combos[int(np.argmax(total))]

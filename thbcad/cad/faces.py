@@ -32,7 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..boundary import KINK_ANGLE_DEG, kink_penalties
+from ..boundary import is_kink, kink_penalties
 from ..errors import BoundaryError, UnsupportedFaceError
 
 __all__ = [
@@ -1010,7 +1010,7 @@ def face_boundary(face: Any, corners: Sequence[Any] | None = None, tolerance: fl
     cands.extend(fillets)
 
     if corners is None:
-        kinks = [c for c in cands if c.kind in ("joint", "kink") and abs(c.turning) >= math.radians(KINK_ANGLE_DEG)]
+        kinks = [c for c in cands if c.kind in ("joint", "kink") and is_kink(c.turning)]
         chosen = choose_corners(xy, sharp if len(sharp) >= 4 else sharp + fillets, min_turn=min_turn, kinks=kinks)
         kinds = set()
         for i in chosen:

@@ -21,10 +21,10 @@ import numpy as np
 
 from thbcad import ThbcadError, parameterize, plot
 from thbcad.cad import face_boundary, faces_of, is_planar
-from thbcad.cad.nurbs import to_step
+from thbcad.cad.surfaces import to_step
 from thbcad.demo import best_method, quick
 from thbcad.iga import IGAProblem
-from thbcad.mesh import mesh
+from thbcad.export.mesh import mesh
 
 
 def make_bracket(length: float = 60.0, height: float = 40.0, thickness: float = 8.0, width: float = 30.0,

@@ -37,7 +37,7 @@ def main(out: str = "cad_face_out", method: str = "auto", tol: float = 1e-5, qui
     import build123d as bd
 
     import thbcad
-    from thbcad.cad.nurbs import coons_patch_quality
+    from thbcad.cad.surfaces import coons_patch_quality
 
     part = build_part()
     top = part.faces().sort_by(bd.Axis.Z)[-1]  # the planar top face (z = 8)

@@ -383,7 +383,7 @@ def test_constant_data_is_reproduced_at_near_points():
 
 # ------------------------------------------------------------------------------------- exact side curves
 def _square_curves(A, c):
-    from thbcad.io.gismo_curves import BSplineCurve
+    from thbcad.geometry.curves import BSplineCurve
 
     P = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], float) @ np.asarray(A).T + c
     return [BSplineCurve(1, [0, 0, 1, 1], P[k:k + 2]) for k in range(4)]

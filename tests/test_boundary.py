@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from thbcad.boundary import Boundary, turning_angles
 from thbcad.errors import BoundaryError, FormatError
-from thbcad.io.gismo_curves import BSplineCurve, read_curves
+from thbcad.geometry.curves import BSplineCurve
+from thbcad.io.gismo_curves import read_curves
 
 from fixtures_path import gismo_file as fixture  # noqa: E402
 

@@ -84,8 +84,8 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
 @need_as1
 def test_as1_step_patches_reproduce_map(as1_run):
     """Re-import face_<i>.step: every B-spline patch equals the THB map placed by the face frame to 1e-9."""
-    from thbcad.cad.faces import PlaneFrame
-    from thbcad.cad.nurbs import surface_to_patch
+    from thbcad.geometry.frame import PlaneFrame
+    from thbcad.cad.surfaces import surface_to_patch
     from thbcad.cad.step_io import read_faces
     from thbcad.io.json_format import load
     from OCP.BRep import BRep_Tool
@@ -112,7 +112,7 @@ def test_as1_step_patches_reproduce_map(as1_run):
 @need_as1
 def test_as1_meshes_carry_fields(as1_run):
     meshio = pytest.importorskip("meshio")
-    from thbcad.cad.faces import PlaneFrame
+    from thbcad.geometry.frame import PlaneFrame
 
     out, summary = as1_run
     r = next(r for r in summary["faces"] if r["status"] == "ok")

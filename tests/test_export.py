@@ -1,5 +1,5 @@
 """Exact B-spline patch export of THB maps, single-patch fit, boundary curves, OCC surfaces, STEP round trip, and
-OCC's Coons patch (thbcad.cad.nurbs)."""
+OCC's Coons patch (thbcad.export.patches, thbcad.cad.surfaces)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from thbcad import THBSpace, THBSpline, ThbcadError
-from thbcad.cad import nurbs
+from thbcad.cad import surfaces
+from thbcad.export import patches as export_patches
+from thbcad.geometry.frame import make_frame
+from thbcad.geometry.square import edge_points
 
 
 HAS_OCP = importlib.util.find_spec("build123d") is not None
@@ -50,7 +53,7 @@ def _locate_patch(patches, uv):
 @pytest.mark.parametrize("grid_level", [0, 1])
 def test_patches_reproduce_map(name, grid_level, request):
     spline = request.getfixturevalue(name)
-    patches = nurbs.to_bspline_patches(spline, grid_level=grid_level)
+    patches = export_patches.to_bspline_patches(spline, grid_level=grid_level)
     area = sum((p.u_range[1] - p.u_range[0]) * (p.v_range[1] - p.v_range[0]) for p in patches)
     assert area == pytest.approx(1.0, abs=1e-14)
     uv = np.random.default_rng(11).uniform(size=(4000, 2))
@@ -78,7 +81,7 @@ def test_patches_reproduce_map(name, grid_level, request):
 def test_patch_levels_are_finest_inside(puzzle):
     """Each patch's level is the finest representation level of the leaves inside its rectangle."""
     space = puzzle.space
-    patches = nurbs.to_bspline_patches(puzzle)
+    patches = export_patches.to_bspline_patches(puzzle)
     b = space.cell_bounds(space.leaf_cells())
     rep = space.hierarchy.leaves[3]
     mid_u, mid_v = (b[:, 0] + b[:, 1]) / 2, (b[:, 2] + b[:, 3]) / 2
@@ -95,7 +98,7 @@ def test_merge_rectangles_counts():
                        [0, 0, 1, 1],
                        [2, 2, 2, 2],
                        [0, 1, 0, 1]])
-    rects = nurbs.merge_rectangles(labels)
+    rects = export_patches.merge_rectangles(labels)
     cover = np.full(labels.shape, -1)
     for i0, i1, j0, j1, lab in rects:
         assert np.all(cover[i0:i1, j0:j1] == -1)
@@ -104,25 +107,25 @@ def test_merge_rectangles_counts():
     assert np.array_equal(cover, labels)
     # rows i = 0, 1 give two 2 x 2 blocks, row i = 2 one 1 x 4 block, row i = 3 four single cells
     assert len(rects) == 7
-    assert len(nurbs.merge_rectangles(np.zeros((5, 3), dtype=int))) == 1
+    assert len(export_patches.merge_rectangles(np.zeros((5, 3), dtype=int))) == 1
 
 
 def test_boundary_curves_exact(synthetic, puzzle):
     for spline in (synthetic, puzzle):
-        curves = nurbs.boundary_curves(spline)
+        curves = export_patches.boundary_curves(spline)
         t = np.random.default_rng(2).uniform(size=300)
         for c in curves:
-            uv = nurbs._side_uv(c.side, t)
+            uv = edge_points(c.side, t)
             assert np.abs(c.evaluate(t) - spline.evaluate(uv)).max() <= 1e-12 * _scale(spline)
         # the bilinear Coons patch of the curves interpolates them
         for side in range(4):
-            uv = nurbs._side_uv(side, t)
-            ref = nurbs.coons_patch_numpy(curves, uv)
+            uv = edge_points(side, t)
+            ref = export_patches.coons_patch_numpy(curves, uv)
             assert np.abs(ref - spline.evaluate(uv)).max() <= 1e-12 * _scale(spline)
 
 
 def test_single_patch_fit(puzzle):
-    coarse = nurbs.fit_single_patch(puzzle, tol=1e-2)
+    coarse = export_patches.fit_single_patch(puzzle, tol=1e-2)
     assert coarse.relative <= 1e-2 and not coarse.exact
     assert coarse.level < puzzle.space.num_levels - 1
     # the reported deviation is a maximum over a dense grid: random points do not exceed it by much
@@ -130,7 +133,7 @@ def test_single_patch_fit(puzzle):
     indep = np.linalg.norm(coarse.patch.evaluate(uv) - puzzle.evaluate(uv), axis=1).max()
     assert indep <= 1.2 * max(coarse.deviation, coarse.boundary_deviation)
     assert indep >= 0.2 * coarse.deviation  # and it is not a gross overestimate either
-    exact = nurbs.fit_single_patch(puzzle, tol=1e-13)
+    exact = export_patches.fit_single_patch(puzzle, tol=1e-13)
     assert exact.exact and exact.relative <= 1e-12
     assert np.abs(exact.patch.evaluate(uv) - puzzle.evaluate(uv)).max() <= 1e-12 * _scale(puzzle)
     # the finest level of a 4 x 4 cubic space at level 3: 32 + 3 control points per direction
@@ -139,8 +142,8 @@ def test_single_patch_fit(puzzle):
 
 def test_frame_must_be_affine():
     with pytest.raises(ThbcadError, match="affine"):
-        nurbs.make_frame(lambda xy: np.column_stack([xy[:, 0] ** 2, xy[:, 1], 0 * xy[:, 0]]))
-    f = nurbs.make_frame(([1.0, 2.0, 3.0], [0.0, 0.6, 0.8], [1.0, 0.0, 0.0]))
+        make_frame(lambda xy: np.column_stack([xy[:, 0] ** 2, xy[:, 1], 0 * xy[:, 0]]))
+    f = make_frame(([1.0, 2.0, 3.0], [0.0, 0.6, 0.8], [1.0, 0.0, 0.0]))
     assert np.allclose(f(np.array([[2.0, 1.0]])), [[2.0, 3.2, 4.6]])
 
 
@@ -159,9 +162,9 @@ def test_step_round_trip(name, request, tmp_path):
     from OCP.BRep import BRep_Tool
 
     spline = request.getfixturevalue(name)
-    patches = nurbs.to_bspline_patches(spline)
+    patches = export_patches.to_bspline_patches(spline)
     path = tmp_path / f"{name}.step"
-    nurbs.to_step(spline, path, frame=FRAME)
+    surfaces.to_step(spline, path, frame=FRAME)
     assert path.exists() and not list(tmp_path.glob(".tmp-*"))
     shape = import_step(str(path))
     faces = shape.faces()
@@ -173,7 +176,7 @@ def test_step_round_trip(name, request, tmp_path):
     worst = 0.0
     for f in faces:
         surf = BRep_Tool.Surface_s(f.wrapped)
-        back = nurbs.surface_to_patch(surf)  # poles and knots read back through OCC
+        back = surfaces.surface_to_patch(surf)  # poles and knots read back through OCC
         seen.append((back.u_range, back.v_range))
         uv = np.column_stack([rng.uniform(*back.u_range, 200), rng.uniform(*back.v_range, 200)])
         ref = _frame_3d(spline.evaluate(uv))
@@ -190,7 +193,7 @@ def test_shell_is_sewn(puzzle):
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_WIRE
     from OCP.TopExp import TopExp_Explorer
 
-    shell = nurbs.to_shell(puzzle)
+    shell = surfaces.to_shell(puzzle)
     assert len(shell.faces()) == 5
     assert BRepCheck_Analyzer(shell.wrapped).IsValid()
     # the free boundary of the sewn shell is one closed wire: the outline of the face
@@ -215,11 +218,11 @@ def test_single_patch_step(puzzle, tmp_path):
     from OCP.BRep import BRep_Tool
 
     path = tmp_path / "single.step"
-    nurbs.to_step(puzzle, path, single_patch=True, tol=1e-2)
+    surfaces.to_step(puzzle, path, single_patch=True, tol=1e-2)
     faces = import_step(str(path)).faces()
     assert len(faces) == 1
-    back = nurbs.surface_to_patch(BRep_Tool.Surface_s(faces[0].wrapped))
-    fit = nurbs.fit_single_patch(puzzle, tol=1e-2)
+    back = surfaces.surface_to_patch(BRep_Tool.Surface_s(faces[0].wrapped))
+    fit = export_patches.fit_single_patch(puzzle, tol=1e-2)
     assert back.shape == fit.patch.shape
     uv = np.random.default_rng(4).uniform(size=(500, 2))
     assert np.abs(back.evaluate(uv)[:, :2] - fit.patch.evaluate(uv)).max() <= 1e-12 * _scale(puzzle)
@@ -227,7 +230,7 @@ def test_single_patch_step(puzzle, tmp_path):
 
 @needs_ocp
 def test_coons_patch_quality(puzzle, synthetic):
-    q = nurbs.coons_patch_quality(puzzle)
+    q = surfaces.coons_patch_quality(puzzle)
     # OCC's Coons patch interpolates the exact boundary curves
     assert q["coons_boundary_deviation"] <= 1e-9
     # the puzzle piece: the THB map is regular, the Coons patch of the same boundary folds (measured:

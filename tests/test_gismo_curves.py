@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from thbcad.errors import FormatError
-from thbcad.io.gismo_curves import BSplineCurve, chain_loop, join_curves, read_curves
+from thbcad.geometry.curves import BSplineCurve, chain_loop, join_curves
+from thbcad.io.gismo_curves import read_curves
 
 from fixtures_path import GISMO as FIXTURES  # noqa: E402
 from fixtures_path import gismo_file as fixture  # noqa: E402

@@ -13,7 +13,7 @@ import pytest
 from fixtures_path import gismo_file
 from thbcad import domains, parameterize
 from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink, kink_penalties, turning_angles
-from thbcad.io.gismo_curves import BSplineCurve
+from thbcad.geometry.curves import BSplineCurve
 from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, MAX_KINK_LINES, kink_lines, level0_knots
 
 P3 = [0.0] * 4

@@ -1,4 +1,4 @@
-"""Quad and triangle meshes of THB maps with quality fields, and their files (thbcad.mesh)."""
+"""Quad and triangle meshes of THB maps with quality fields, and their files (thbcad.export.mesh)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from thbcad import THBSpace, THBSpline, ThbcadError
-from thbcad.mesh import mesh
+from thbcad.export.mesh import mesh
 
 
 HAS_MESHIO = importlib.util.find_spec("meshio") is not None
@@ -85,7 +85,7 @@ def test_inverted_elements_of_a_regular_map_refined_away(indiana, kind):
 def test_folded_map_keeps_its_inverted_elements():
     """No k straightens a fold: elements where the map itself folds are not refined, the mesh grows by at most
     MAX_REFINE_GROWTH, and the inverted elements are still there to be seen."""
-    from thbcad.mesh import MAX_REFINE_GROWTH
+    from thbcad.export.mesh import MAX_REFINE_GROWTH
 
     space = THBSpace(degree=(2, 2), elements=(3, 3))
     c = THBSpline.fit_identity(space).coefficients.copy()

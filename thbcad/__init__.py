@@ -28,7 +28,7 @@ _LAZY = {
     "quality": "thbcad.quality",
     "domains": "thbcad.domains",
     "iga": "thbcad.iga",
-    "mesh": "thbcad.mesh",
+    "mesh": "thbcad.export.mesh",
     "plot": "thbcad.plot",
     "cad": "thbcad.cad",
     "parameterize": "thbcad.api",

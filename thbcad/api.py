@@ -160,9 +160,9 @@ class Result:
 
     def to_mesh(self, kind: str = "quad", per_cell: int = 4, target_edge: float | None = None,
                 refine_inverted: bool = True) -> Any:
-        """:class:`thbcad.mesh.Mesh` of the map (det_J, scaled_jacobian, uv), in the original plane; leaves
+        """:class:`thbcad.export.mesh.Mesh` of the map (det_J, scaled_jacobian, uv), in the original plane; leaves
         with inverted straight elements where the map is regular get finer elements unless
-        ``refine_inverted`` is False (:func:`thbcad.mesh.mesh`)."""
+        ``refine_inverted`` is False (:func:`thbcad.export.mesh.mesh`)."""
         from .cad.result_io import result_to_mesh
 
         return result_to_mesh(self, kind=kind, per_cell=per_cell, target_edge=target_edge,

@@ -22,6 +22,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .errors import BoundaryError, FormatError
+from .geometry.square import side_parameter, side_points
+from .geometry.polygon import angle_between, box_diagonal, signed_area, turning_angles
 
 __all__ = ["Boundary", "Kink", "turning_angles", "is_kink", "KINK_ANGLE_DEG"]
 
@@ -47,23 +49,6 @@ def is_kink(turning: float | np.ndarray, min_turn_deg: float = KINK_ANGLE_DEG) -
     return np.abs(turning) >= np.radians(float(min_turn_deg))
 
 
-def turning_angles(points: np.ndarray, scale: int = 1) -> np.ndarray:
-    """Signed turning angle (radians, positive = left turn) at every point of a closed ring.
-
-    The angle between the chords p[i-k] -> p[i] and p[i] -> p[i+k], k = ``scale``: k = 1 gives the exact
-    exterior angle of a polygon; k > 1 measures turning on a scale of a few points, which makes a kink of a
-    densely sampled curve stand out against noise. The interior angle is pi minus the turning angle.
-    """
-    p = np.asarray(points, dtype=float)
-    return _angle_between(p - np.roll(p, scale, axis=0), np.roll(p, -scale, axis=0) - p)
-
-
-def _angle_between(d_in: np.ndarray, d_out: np.ndarray) -> np.ndarray:
-    """Signed angle (radians) from direction d_in to d_out, rows of (m, 2) arrays."""
-    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
-    return np.arctan2(cross, np.einsum("ij,ij->i", d_in, d_out))
-
-
 def _curve_turning(chained, curve_of: np.ndarray, param_of: np.ndarray, raw: np.ndarray) -> np.ndarray:
     """Exact turning angle at every sample of a chain of curves: the angle between the left and the right
     tangent (zero inside a smooth piece; the kink angle at joints and C0 knots). Where a tangent vanishes
@@ -82,23 +67,12 @@ def _curve_turning(chained, curve_of: np.ndarray, param_of: np.ndarray, raw: np.
         if at_start.any():
             left[at_start] = prev.evaluate([prev.domain[1]], nu=1)[0, :2]
         d_in[sel] = left
-    turn = _angle_between(d_in, d_out)
+    turn = angle_between(d_in, d_out)
     scale = np.abs(raw).max() or 1.0
     tiny = (np.linalg.norm(d_in, axis=1) <= 1e-12 * scale) | (np.linalg.norm(d_out, axis=1) <= 1e-12 * scale)
     if tiny.any():
         turn[tiny] = turning_angles(raw, 1)[tiny]
     return turn
-
-
-def _signed_area(p: np.ndarray) -> float:
-    """Shoelace formula, centred for round-off robustness."""
-    q = p - p.mean(axis=0)
-    x, y = q[:, 0], q[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
-def _ring_diagonal(p: np.ndarray) -> float:
-    return float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
 
 
 @dataclass(frozen=True)
@@ -129,7 +103,7 @@ class Boundary:
         corner_angles: (4,) interior angles at the corners in degrees (below 180 means convex).
         corners_automatic: True when the corners were chosen by :meth:`choose_corners`, not given.
         diagonal: diagonal of the bounding box of ``points`` (the paper's reference length).
-        curves: four exact side curves (:class:`~thbcad.io.gismo_curves.BSplineCurve`, CCW, domain [0, 1])
+        curves: four exact side curves (:class:`~thbcad.geometry.curves.BSplineCurve`, CCW, domain [0, 1])
             when the boundary was built from B-spline curves, else ``None``.
         source_indices: (n,) index of every stored point in the caller's original sequence (the points given
             to :meth:`from_points`, or the samples of the chained curves for :meth:`from_curves`).
@@ -210,7 +184,7 @@ class Boundary:
         ``min_turn_deg`` in absolute value (the corner choosers' rule for a kink, :func:`kink_penalties`).
         """
         ids = self.side_ids
-        side_t = _side_t_from_parameters(self.parameters, ids)
+        side_t = side_parameter(self.parameters, ids)
         corner = np.zeros(len(self), dtype=bool)
         corner[self.corners] = True
         out: list[Kink] = []
@@ -228,7 +202,7 @@ class Boundary:
             knots = vals[sel]
             d_out = c.evaluate(knots, nu=1)[:, :2]
             d_in = c.evaluate(np.nextafter(knots, -np.inf), nu=1)[:, :2]
-            turn = _angle_between(d_in, d_out)
+            turn = angle_between(d_in, d_out)
             at = c.evaluate(knots)[:, :2]
             idx = self.side_indices(k)[1:-1]
             for x, a, point in zip(knots, turn, at):
@@ -326,7 +300,7 @@ class Boundary:
     ) -> "Boundary":
         """A boundary from B-spline/NURBS curves forming one closed loop (any order or direction).
 
-        The curves are chained (:func:`~thbcad.io.gismo_curves.chain_loop`) and sampled with every knot span
+        The curves are chained (:func:`~thbcad.geometry.curves.chain_loop`) and sampled with every knot span
         covered and every breakpoint a sample. Corners:
 
         - ``None``: four curves -> their joints; one closed curve -> automatic; two or three curves -> the
@@ -341,7 +315,7 @@ class Boundary:
         Raises:
             BoundaryError: as :meth:`from_points`; with joint corners a reflex joint names its angle.
         """
-        from .io.gismo_curves import BSplineCurve, chain_loop
+        from .geometry.curves import BSplineCurve, chain_loop
 
         if parameterization not in _PARAMETERIZATIONS:
             raise BoundaryError(
@@ -354,9 +328,9 @@ class Boundary:
             chained, notes = chain_loop(curves)
         except FormatError as exc:
             raise BoundaryError(str(exc)) from None
-        from .io.gismo_curves import _sample_parameters
+        from .geometry.curves import sample_parameters
 
-        pieces_t = [_sample_parameters(c, samples_per_curve) for c in chained]
+        pieces_t = [sample_parameters(c, samples_per_curve) for c in chained]
         raw = np.vstack([c.evaluate(t)[:, :2] for c, t in zip(chained, pieces_t)])
         curve_of = np.concatenate([np.full(len(t), i) for i, t in enumerate(pieces_t)])
         param_of = np.concatenate(pieces_t)
@@ -472,7 +446,7 @@ class Boundary:
         curves = None if self.curves is None else [c.transformed(m, off) for c in self.curves]
         corners = self.corners.copy()
         src = self.source_indices.copy()
-        side_t = _side_t_from_parameters(self.parameters, self.side_ids) if self.parameterization == "curve" else None
+        side_t = side_parameter(self.parameters, self.side_ids) if self.parameterization == "curve" else None
         if det < 0:
             n = len(pts)
             pts = pts[::-1]
@@ -539,7 +513,7 @@ def _prepare(points) -> tuple[np.ndarray, np.ndarray, bool, list[str], np.ndarra
     n0 = raw.shape[0]
     if n0 == 0:
         raise BoundaryError("no points: a boundary needs at least four distinct points")
-    diag = _ring_diagonal(raw)
+    diag = box_diagonal(raw)
     tol = REPEAT_TOLERANCE * diag
     step = np.linalg.norm(np.diff(raw, axis=0), axis=1)
     keep = np.concatenate([[True], step > tol])
@@ -561,7 +535,7 @@ def _prepare(points) -> tuple[np.ndarray, np.ndarray, bool, list[str], np.ndarra
     if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-13 * diag * np.sqrt(len(pts)):
         raise BoundaryError("the boundary has zero area: all points lie on one line")
     _check_simple(pts)
-    area = _signed_area(pts)
+    area = signed_area(pts)
     if abs(area) <= 1e-14 * diag * diag:
         raise BoundaryError("the boundary has zero area (a back-and-forth path)")
     reversed_ = area < 0
@@ -758,17 +732,6 @@ def _side_parameters(pts: np.ndarray, corners: np.ndarray, kind: str) -> np.ndar
     return t
 
 
-def _uv_from_side_t(side: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """(t,0), (1,t), (1-t,1), (0,1-t) for sides 0..3."""
-    u = np.choose(side, [t, np.ones_like(t), 1.0 - t, np.zeros_like(t)])
-    v = np.choose(side, [np.zeros_like(t), t, np.ones_like(t), 1.0 - t])
-    return np.column_stack([u, v])
-
-
-def _side_t_from_parameters(uv: np.ndarray, side: np.ndarray) -> np.ndarray:
-    return np.choose(side, [uv[:, 0], uv[:, 1], 1.0 - uv[:, 0], 1.0 - uv[:, 1]])
-
-
 def _assemble(
     pts: np.ndarray,
     corners: np.ndarray,
@@ -797,12 +760,12 @@ def _assemble(
         if parameterization == "curve":
             raise BoundaryError("parameterization 'curve' needs exact curves; use 'chord' or 'centripetal'")
         side_t = _side_parameters(pts, corners, parameterization)
-    params = _uv_from_side_t(side, np.asarray(side_t, dtype=float))
+    params = side_points(side, np.asarray(side_t, dtype=float))
     params[corners] = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     if curves is not None:
         t_in = np.array([curves[k - 1].evaluate([curves[k - 1].domain[1]], nu=1)[0] for k in range(4)])
         t_out = np.array([curves[k].evaluate([curves[k].domain[0]], nu=1)[0] for k in range(4)])
-        angles = 180.0 - np.degrees(_angle_between(t_in, t_out))
+        angles = 180.0 - np.degrees(angle_between(t_in, t_out))
     else:
         angles = 180.0 - np.degrees(turning_angles(pts, 1)[corners])
     if check_reflex:
@@ -827,7 +790,7 @@ def _assemble(
         parameters=params,
         corner_angles=angles,
         corners_automatic=bool(automatic),
-        diagonal=_ring_diagonal(pts),
+        diagonal=box_diagonal(pts),
         source_indices=src,
         parameterization=parameterization,
         curves=curves,
@@ -841,7 +804,7 @@ def _side_curves(oriented, curve_of: np.ndarray, param_of: np.ndarray, corners: 
     ``curve_of`` / ``param_of`` give the curve and its parameter of every stored point (rotated so that the
     first corner is point 0). Returns (four curves, side parameter of every point) or (None, reason).
     """
-    from .io.gismo_curves import join_curves, piece_breaks
+    from .geometry.curves import join_curves, piece_breaks
 
     m = len(oriented)
     n = len(curve_of)

@@ -4,8 +4,8 @@
    rectangle, placed in a tilted plane so that the 3-D placement is exercised);
 2. sample its outer wire and choose the four corners (:func:`thbcad.cad.face_boundary`);
 3. parameterize it (:func:`thbcad.parameterize`, method "auto" when it is available, otherwise "linear");
-4. write ``demo.step`` (exact B-spline patches, :func:`thbcad.cad.nurbs.to_step`), ``demo.vtu`` (triangle
-   mesh with det_J / scaled_jacobian, :func:`thbcad.mesh.mesh`), ``demo.png`` (:func:`thbcad.plot.overview`),
+4. write ``demo.step`` (exact B-spline patches, :func:`thbcad.cad.surfaces.to_step`), ``demo.vtu`` (triangle
+   mesh with det_J / scaled_jacobian, :func:`thbcad.export.mesh.mesh`), ``demo.png`` (:func:`thbcad.plot.overview`),
    ``demo.json`` (the map) and ``report.json`` (the parameterization report of ``shared/DESIGN.md``);
 5. print a short summary.
 
@@ -79,10 +79,10 @@ def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAI
     t0 = time.perf_counter()
     from .api import parameterize
     from .cad import face_boundary
-    from .cad.nurbs import to_step
+    from .cad.surfaces import to_step
     from .domains import face as make_face
     from .io.atomic import write_text
-    from .mesh import mesh
+    from .export.mesh import mesh
     from .plot import overview
 
     out = Path(outdir)

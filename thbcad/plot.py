@@ -10,7 +10,7 @@ The figures of Falini, Speh & Juttler (2015) show four kinds of picture, each av
 - :func:`jacobian`: det J = det [s_u, s_v] or the scaled Jacobian det J / (|s_u| |s_v|) as colour on the domain;
 - :func:`field`: a scalar field (an IGA solution, a THB function) as colour on the domain (Figs. 3, 12).
 
-Colour pictures are drawn with ``tripcolor`` on the conforming triangle mesh of :func:`thbcad.mesh.mesh`
+Colour pictures are drawn with ``tripcolor`` on the conforming triangle mesh of :func:`thbcad.export.mesh.mesh`
 (per-leaf sample grids), so finely refined boundary cells are resolved. Every picture has equal axes, a colour
 bar labelled with the field's name and a title; :func:`title` builds the title from the case, the method and
 the key figures (DOFs, boundary error, min scaled Jacobian). :func:`save` writes a PNG.
@@ -225,7 +225,7 @@ def parameter_lines(spline: Any, ax: Any = None, title_text: str | None = None, 
 def _triangulation(spline: Any, per_cell: int | None):
     from matplotlib.tri import Triangulation
 
-    from .mesh import mesh
+    from .export.mesh import mesh
 
     n = spline.space.num_leaf_cells
     k = per_cell or (6 if n < 300 else (4 if n < 1500 else 2))

@@ -9,7 +9,7 @@ For each face:
 
 - thbcad: ``thbcad.parameterize(face, method=m)`` for each method asked for (default: linear), certificate
   and a dense 201 x 201 grid of det J and the scaled Jacobian det J / (|S_u| |S_v|);
-- OCC: the Coons patch of the map's four exact boundary curves (:func:`thbcad.cad.nurbs.coons_surface`,
+- OCC: the Coons patch of the map's four exact boundary curves (:func:`thbcad.cad.surfaces.coons_surface`,
   ``GeomFill_BSplineCurves`` with ``GeomFill_CoonsStyle``), judged on the same grid; time: building it;
 - build123d: ``Face.make_surface(outer wire)`` (``BRepOffsetAPI_MakeFilling``: a plate surface through the
   wire, trimmed by it). Its untrimmed B-spline surface (``BRep_Tool.Surface_s``) is sampled on the same grid
@@ -72,10 +72,10 @@ def unit_grid() -> np.ndarray:
 
 
 def grid_stats(derivs, keep: np.ndarray | None = None) -> dict:
-    """regular / min / mean scaled Jacobian (:func:`thbcad.cad.nurbs._sj` of the 2-D derivatives) on the
+    """regular / min / mean scaled Jacobian (:func:`thbcad.cad.surfaces._sj` of the 2-D derivatives) on the
     GRID x GRID grid, or on its points where ``keep`` is true, oriented by the mean det J there (as
-    :func:`thbcad.cad.nurbs.coons_patch_quality`)."""
-    from thbcad.cad.nurbs import _sj
+    :func:`thbcad.cad.surfaces.coons_patch_quality`)."""
+    from thbcad.cad.surfaces import _sj
 
     su, sv = derivs(unit_grid())
     det, sj = _sj(np.asarray(su)[:, :2], np.asarray(sv)[:, :2], np.array([0.0, 0.0, 1.0]))
@@ -113,7 +113,7 @@ def make_surface_stats(face, fb) -> dict:
     from OCP.gp import gp_Pnt, gp_Vec
 
     from thbcad.cad.faces import as_face
-    from thbcad.cad.nurbs import surface_to_patch
+    from thbcad.cad.surfaces import surface_to_patch
 
     wire = bd.Wire(BRepTools.OuterWire_s(as_face(face)))
     t0 = time.perf_counter()
@@ -156,8 +156,8 @@ def make_surface_stats(face, fb) -> dict:
 def measure(name: str, face, methods: list[str]) -> dict:
     from thbcad import parameterize
     from thbcad.cad import face_boundary
-    from thbcad.cad.nurbs import coons_surface, surface_to_patch
-    from thbcad.mesh import mesh
+    from thbcad.cad.surfaces import coons_surface, surface_to_patch
+    from thbcad.export.mesh import mesh
 
     from benchmarks.peers.gmsh_mesh import gmsh_transfinite
 

@@ -4,7 +4,7 @@ For each simply connected fixture:
 
 - thbcad: the auto method's map (what ``thbcad parameterize`` gives by default with ``--method auto``), else the
   linear method's (as saved by the ``thbcad:auto`` / ``thbcad:linear`` runs of
-  :mod:`benchmarks.peers.parameterize`; the linear map recomputed when neither is there; the row says which), meshed by ``thbcad.mesh.mesh(spline, kind="quad", per_cell=2)``: M quads (with
+  :mod:`benchmarks.peers.parameterize`; the linear map recomputed when neither is there; the row says which), meshed by ``thbcad.export.mesh.mesh(spline, kind="quad", per_cell=2)``: M quads (with
   hanging nodes between leaves of different levels: the mesh is not conforming);
 - gmsh: the face bounded by the same boundary points (geo kernel: one interpolating ``Spline`` per side through
   that side's samples, the four corners of :class:`thbcad.Boundary`), ``setTransfiniteCurve`` with n x n
@@ -43,7 +43,7 @@ def thbcad_map(path: Path):
 def gmsh_transfinite(boundary, n: int) -> dict:
     import gmsh
 
-    from thbcad.mesh import _element_quality
+    from thbcad.export.mesh import _element_quality
 
     pts = np.asarray(boundary.points, dtype=float)
     corners = [int(c) for c in boundary.corners]
@@ -91,7 +91,7 @@ def gmsh_transfinite(boundary, n: int) -> dict:
 
 
 def compare(path: Path) -> dict:
-    from thbcad.mesh import mesh
+    from thbcad.export.mesh import mesh
 
     from benchmarks.peers.surfaces import load_sides
 

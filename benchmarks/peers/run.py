@@ -44,7 +44,7 @@ def _subprocess_json(args: list[str], timeout: float) -> dict:
 
 
 def main(out_dir: Path = RESULTS, quick: bool = False, budget: float = 600.0) -> dict:
-    from benchmarks.peers import gmsh_mesh, parameterize, thb_eval
+    from benchmarks.peers import parameterize
 
     t_start = time.perf_counter()
     res: dict = {"machine": machine(), "versions": versions()}

@@ -61,7 +61,7 @@ def tensor_sides(loop):
 
 
 def basis_matrices(knots: np.ndarray, degree: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from thbcad.cad.nurbs import collocation
+    from thbcad.export.patches import collocation
 
     b = collocation(np.asarray(knots, dtype=float), int(degree), np.asarray(x, dtype=float), 1)
     return b[0], b[1]

@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 
 _LAZY = {
-    "PlaneFrame": "thbcad.cad.faces",
+    "PlaneFrame": "thbcad.geometry.frame",
     "FaceBoundary": "thbcad.cad.faces",
     "CornerCandidate": "thbcad.cad.faces",
     "EdgeInfo": "thbcad.cad.faces",

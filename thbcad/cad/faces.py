@@ -34,6 +34,7 @@ import numpy as np
 
 from ..boundary import is_kink, kink_penalties
 from ..errors import BoundaryError, UnsupportedFaceError
+from ..geometry.frame import PlaneFrame
 
 __all__ = [
     "PlaneFrame",
@@ -241,53 +242,6 @@ def is_planar(face: Any, rel_tol: float = DEFAULT_PLANAR_TOLERANCE) -> bool:
     Works for degree-1 B-spline planes from STEP files as well as ``Geom_Plane``.
     """
     return _planarity(as_face(face), rel_tol) is not None
-
-
-@dataclass(frozen=True)
-class PlaneFrame:
-    """Orthonormal frame of a plane: ``X = origin + x * x_axis + y * y_axis`` (``normal = x_axis x y_axis``)."""
-
-    origin: np.ndarray
-    x_axis: np.ndarray
-    y_axis: np.ndarray
-    normal: np.ndarray
-
-    def to_3d(self, xy: Any) -> np.ndarray:
-        """3-D points of frame coordinates ``xy`` ((n, 2) -> (n, 3), or (2,) -> (3,))."""
-        xy = np.asarray(xy, dtype=float)
-        return self.origin + xy[..., :1] * self.x_axis + xy[..., 1:2] * self.y_axis
-
-    def to_2d(self, xyz: Any) -> np.ndarray:
-        """Frame coordinates of 3-D points (orthogonal projection onto the plane): (n, 3) -> (n, 2)."""
-        d = np.asarray(xyz, dtype=float) - self.origin
-        return np.stack([d @ self.x_axis, d @ self.y_axis], axis=-1)
-
-    def offset(self, xyz: Any) -> np.ndarray:
-        """Signed distance of 3-D points from the plane, along ``normal``."""
-        return (np.asarray(xyz, dtype=float) - self.origin) @ self.normal
-
-    def vectors_to_2d(self, vec: Any) -> np.ndarray:
-        """Frame components of 3-D vectors (directions: no origin shift)."""
-        v = np.asarray(vec, dtype=float)
-        return np.stack([v @ self.x_axis, v @ self.y_axis], axis=-1)
-
-    def flipped(self) -> "PlaneFrame":
-        """The same plane seen from the other side (y and normal negated): mirrors 2-D coordinates in x."""
-        return PlaneFrame(self.origin, self.x_axis, -self.y_axis, -self.normal)
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """4x4 homogeneous matrix taking local (x, y, z, 1) to global coordinates."""
-        m = np.eye(4)
-        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = self.x_axis, self.y_axis, self.normal, self.origin
-        return m
-
-    def to_gp_ax3(self) -> Any:
-        """The frame as an OCP ``gp_Ax3`` (for placing exported geometry in the plane)."""
-        from OCP.gp import gp_Ax3, gp_Dir, gp_Pnt
-
-        return gp_Ax3(gp_Pnt(*map(float, self.origin)), gp_Dir(*map(float, self.normal)),
-                      gp_Dir(*map(float, self.x_axis)))
 
 
 def _surface_normal(face: Any) -> np.ndarray | None:
@@ -770,7 +724,7 @@ class SideCurve:
     """Side ``side`` of a :class:`FaceBoundary` (corner k to corner k + 1) and whether it is kept exactly.
 
     edges: outer-wire edges (walk order) it runs along; curve_type: their types joined by '+'; curve: the exact
-    side curve (:class:`thbcad.io.gismo_curves.BSplineCurve` in frame coordinates, domain [0, 1], walk
+    side curve (:class:`thbcad.geometry.curves.BSplineCurve` in frame coordinates, domain [0, 1], walk
     direction) or None; reason: why it is not exact; u_start, u_end: edge parameters of its ends (exact sides).
     """
 
@@ -821,7 +775,7 @@ def _edge_bspline(edge: Any, u_start: float, u_end: float, frame: PlaneFrame, de
     from OCP.BRepAdaptor import BRepAdaptor_Curve
     from OCP.GeomAbs import GeomAbs_BezierCurve, GeomAbs_BSplineCurve, GeomAbs_Line
 
-    from ..io.gismo_curves import BSplineCurve
+    from ..geometry.curves import BSplineCurve
 
     adaptor = BRepAdaptor_Curve(edge)
     kind = adaptor.GetType()
@@ -867,7 +821,7 @@ def _edge_bspline(edge: Any, u_start: float, u_end: float, frame: PlaneFrame, de
 def _snap_corners(curves: list) -> tuple[list, float]:
     """Move the end control points of four clamped side curves to the mean of the two curve ends at each corner
     (end of side k, start of side k + 1); returns (curves, largest gap)."""
-    from ..io.gismo_curves import BSplineCurve
+    from ..geometry.curves import BSplineCurve
 
     ctrl = [np.array(c.control_points[:, :2]) for c in curves]
     gap = 0.0

@@ -10,7 +10,7 @@ The flow (issue 6, "The commands"):
    nor a shared folder).
 2. :func:`process_face` (never raises): BREP bytes -> face -> :func:`thbcad.cad.face_boundary` (refusals:
    holes, non-planar, bad samples) -> :func:`thbcad.parameterize` -> Coons-patch comparison
-   (:func:`thbcad.cad.nurbs.coons_patch_quality`) -> output files written in a private temporary folder and
+   (:func:`thbcad.cad.surfaces.coons_patch_quality`) -> output files written in a private temporary folder and
    returned as bytes. It returns a :class:`FaceOutcome`: a deterministic ``record`` (what goes into
    ``summary.json``), the run-dependent ``timings`` (OCP sampling, method, Coons patch, export, peak memory of
    the worker) and the files.
@@ -225,7 +225,7 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
         if options.coons:
             t0 = time.perf_counter()
             try:
-                from .nurbs import coons_patch_quality
+                from .surfaces import coons_patch_quality
 
                 cq = coons_patch_quality(result.spline)
                 rec["coons_min_scaled_jacobian"] = cq["coons_min_scaled_jacobian"]
@@ -311,8 +311,8 @@ def _serial(jobs: list, progress: Callable) -> Iterable[FaceOutcome]:
 
 
 #: imported once by the fork server (missing ones are skipped by multiprocessing)
-_PRELOAD = ("thbcad.cad.pipeline", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.nurbs", "thbcad.cad.result_io",
-            "thbcad.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
+_PRELOAD = ("thbcad.cad.pipeline", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.surfaces", "thbcad.cad.result_io",
+            "thbcad.export.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
             "trimesh")
 
 

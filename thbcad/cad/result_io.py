@@ -3,11 +3,11 @@
 One dispatcher, :func:`write_result`, serves ``Result.to_step``/``Result.to_mesh``, ``thbcad parameterize -o``
 and ``thbcad convert``:
 
-- ``.step``/``.stp``: the exact B-spline patches of the map (:func:`thbcad.cad.nurbs.to_step`, merged maximal
+- ``.step``/``.stp``: the exact B-spline patches of the map (:func:`thbcad.cad.surfaces.to_step`, merged maximal
   rectangles, sewn into one shell), placed by the result's plane frame, so a face read from a CAD model goes
   back into its original 3-D plane (the frame is affine with orthonormal axes: control points map exactly);
-- ``.vtu``/``.vtk``/``.xdmf``/``.msh`` (meshio) and ``.ply``/``.obj``/``.glb`` (trimesh): :func:`thbcad.mesh.mesh`
-  of the map with ``det_J``, ``scaled_jacobian``, ``uv`` (see :mod:`thbcad.mesh`), placed by the same frame;
+- ``.vtu``/``.vtk``/``.xdmf``/``.msh`` (meshio) and ``.ply``/``.obj``/``.glb`` (trimesh): :func:`thbcad.export.mesh.mesh`
+  of the map with ``det_J``, ``scaled_jacobian``, ``uv`` (see :mod:`thbcad.export.mesh`), placed by the same frame;
 - ``.json``/``.xml``: :meth:`thbcad.Result.save` (lossless THB JSON, G+Smo ``THBSpline2``), in the 2-D frame.
 
 build123d/OCP/meshio are imported only by the writers that need them.
@@ -51,16 +51,16 @@ def frame_of(result: Any, frame: Any = None) -> Any:
 def result_to_step(result: Any, path: str | os.PathLike, frame: Any = None, single_patch: bool = False,
                    tol: float = 1e-6) -> str:
     """Exact patches (or one patch fitted to ``tol``, ``single_patch=True``) as a STEP shell; returns the path."""
-    from .nurbs import to_step
+    from .surfaces import to_step
 
     return to_step(result.spline, path, frame=frame_of(result, frame), single_patch=single_patch, tol=tol)
 
 
 def result_to_mesh(result: Any, kind: str = "quad", per_cell: int = 4, target_edge: float | None = None,
                    frame: Any = None, refine_inverted: bool = True) -> Any:
-    """:class:`thbcad.mesh.Mesh` of the map in 3-D (placed by the result's frame unless ``frame`` is given;
-    ``refine_inverted``: see :func:`thbcad.mesh.mesh`)."""
-    from ..mesh import mesh
+    """:class:`thbcad.export.mesh.Mesh` of the map in 3-D (placed by the result's frame unless ``frame`` is given;
+    ``refine_inverted``: see :func:`thbcad.export.mesh.mesh`)."""
+    from ..export.mesh import mesh
 
     return mesh(result.spline, kind=kind, per_cell=per_cell, target_edge=target_edge,
                 frame=frame_of(result, frame), refine_inverted=refine_inverted)
@@ -68,7 +68,7 @@ def result_to_mesh(result: Any, kind: str = "quad", per_cell: int = 4, target_ed
 
 def result_to_faces(result: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6) -> list:
     """build123d Faces of the exact patches (or one fitted patch), placed in the result's plane."""
-    from .nurbs import to_faces
+    from .surfaces import to_faces
 
     return to_faces(result.spline, frame=frame_of(result, frame), single_patch=single_patch, tol=tol)
 

@@ -119,7 +119,7 @@ def _numbers(values) -> str:
 
 
 def _curve_element(curve, index: int) -> ET.Element:
-    """``<Geometry type="BSpline">`` (or ``Nurbs``) of a :class:`~thbcad.io.gismo_curves.BSplineCurve`."""
+    """``<Geometry type="BSpline">`` (or ``Nurbs``) of a :class:`~thbcad.geometry.curves.BSplineCurve`."""
     rational = curve.weights is not None
     geom = ET.Element("Geometry", type="Nurbs" if rational else "BSpline", id=str(index))
     basis = ET.SubElement(geom, "Basis", type="NurbsBasis" if rational else "BSplineBasis")
@@ -137,9 +137,9 @@ def _curve_element(curve, index: int) -> ET.Element:
 def write_gismo(obj, path: str | os.PathLike) -> None:
     """Write G+Smo XML (atomically): a THB spline (``THBSpline2``), a THB space (``THBSplineBasis2``), a
     B-spline/NURBS curve (``BSpline``/``Nurbs``), or a sequence of curves forming a closed loop (a
-    ``PlanarDomain`` with one ``CurveLoop``; a :class:`~thbcad.io.gismo_curves.CurveSet` writes all its loops).
+    ``PlanarDomain`` with one ``CurveLoop``; a :class:`~thbcad.geometry.curves.CurveSet` writes all its loops).
     """
-    from .gismo_curves import BSplineCurve, CurveSet
+    from ..geometry.curves import BSplineCurve, CurveSet
 
     root = ET.Element("xml")
     if isinstance(obj, BSplineCurve):
@@ -170,7 +170,7 @@ def read_gismo(path: str | os.PathLike):
     """Read a G+Smo XML file: a :class:`THBSpline`, a :class:`THBSpace`, or boundary curves.
 
     THB content wins; otherwise the file's B-spline/NURBS curves, planar domains or patches are returned as a
-    :class:`thbcad.io.gismo_curves.CurveSet`.
+    :class:`thbcad.geometry.curves.CurveSet`.
     """
     root = parse_file(path)
     if root.find(".//Geometry[@type='THBSpline2']") is not None or root.find(

@@ -17,7 +17,7 @@ Point data: ``det_J`` (det of the planar Jacobian [s_u, s_v]), ``scaled_jacobian
 ``element_quality`` (the straight-sided element's own scaled Jacobian: minimum over its corners of
 cross(e1, e2) / (|e1| |e2|), times 2 / sqrt(3) for triangles so that an equilateral triangle has 1) and ``leaf``
 (index into ``space.leaf_cells()``). Coordinates are 3-D: z = 0, or placed by an affine frame (see
-:func:`thbcad.cad.nurbs.make_frame`); the fields are those of the planar map, which a rigid placement keeps.
+:func:`thbcad.geometry.frame.make_frame`); the fields are those of the planar map, which a rigid placement keeps.
 
 Files: meshio for VTU, VTK, XDMF (XML data) and Gmsh MSH 4.1 (binary) with all fields; trimesh for PLY (with the point
 fields), OBJ and GLB (geometry only). Every file is written atomically.
@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ThbcadError
+from ..errors import ThbcadError
 
 __all__ = ["Mesh", "mesh", "MESHIO_FORMATS", "TRIMESH_FORMATS"]
 
@@ -97,7 +97,7 @@ class Mesh:
     def write(self, path: str | os.PathLike) -> str:
         """Write by extension: .vtu .vtk .xdmf .msh (meshio, with fields), .ply (trimesh, point fields), .obj .glb
         (trimesh, geometry). Atomic: a temporary file beside the target, renamed on success."""
-        from .io.atomic import atomic_path
+        from ..io.atomic import atomic_path
 
         target = os.fspath(path)
         ext = os.path.splitext(target)[1].lower()
@@ -253,7 +253,7 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
             break
         ks = grown
     conforming = kind == "triangle" or not _hanging_nodes(uv, cells)
-    from .cad.nurbs import make_frame
+    from ..geometry.frame import make_frame
 
     points = make_frame(frame)(xy)
     return Mesh(

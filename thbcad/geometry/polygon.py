@@ -1,0 +1,72 @@
+"""Closed polygons (rings) in the plane: area, size, turning angles.
+
+A ring is an (n, 2) array of vertices without a repeated closing vertex. The bounding-box diagonal is the
+paper's reference length (Falini, Speh, Juttler 2015, section 6): every relative error and tolerance in
+thbcad is divided by it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import BoundaryError
+
+__all__ = ["signed_area", "box_diagonal", "turning_angles", "angle_between"]
+
+
+def signed_area(ring: np.ndarray) -> float:
+    """Signed area by the shoelace formula (positive for counter-clockwise rings), centred first for
+    round-off.
+
+    >>> signed_area(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]))
+    2.0
+    """
+    q = np.asarray(ring, dtype=float)
+    q = q - q.mean(axis=0)
+    x, y = q[:, 0], q[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def box_diagonal(points: np.ndarray, box: str = "axis") -> float:
+    """Diagonal of the bounding box of ``points``: ``"axis"`` the axis-aligned box (the paper's measure),
+    ``"oriented"`` the minimum-area rotated rectangle (shapely), which does not change when the input turns.
+
+    >>> box_diagonal(np.array([[0.0, 0.0], [3.0, 4.0]]))
+    5.0
+    """
+    points = np.asarray(points, dtype=float)
+    size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    if box == "axis":
+        return size
+    if box == "oriented":
+        import shapely
+
+        # centre and normalise first: GEOS loses digits on far-off or huge coordinates
+        if not np.isfinite(size) or size == 0.0:
+            return size
+        local = (points - points.mean(axis=0)) / size
+        rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(local))
+        xy = np.asarray(rect.exterior.coords) if rect.geom_type == "Polygon" else np.asarray(rect.coords)
+        if xy.shape[0] < 2:
+            return 0.0
+        return size * float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
+    raise BoundaryError(f"box must be 'axis' or 'oriented', not {box!r}.")
+
+
+def angle_between(d_in: np.ndarray, d_out: np.ndarray) -> np.ndarray:
+    """Signed angle (radians, in (-pi, pi]) that turns direction ``d_in`` into ``d_out``, row by row: positive
+    for a left (counter-clockwise) turn."""
+    cross = d_in[..., 0] * d_out[..., 1] - d_in[..., 1] * d_out[..., 0]
+    dot = np.sum(d_in * d_out, axis=-1)
+    return np.arctan2(cross, dot)
+
+
+def turning_angles(points: np.ndarray, scale: int = 1) -> np.ndarray:
+    """Signed turning angle (radians, positive = left turn) at every vertex of a closed ring.
+
+    The angle between the chords p[i-k] -> p[i] and p[i] -> p[i+k], k = ``scale``: k = 1 gives the exact
+    exterior angle of a polygon; k > 1 measures turning on a scale of a few points, which makes a kink of a
+    densely sampled curve stand out against noise. The interior angle is pi minus the turning angle.
+    """
+    p = np.asarray(points, dtype=float)
+    return angle_between(p - np.roll(p, scale, axis=0), np.roll(p, -scale, axis=0) - p)

@@ -1,0 +1,82 @@
+"""The parameter domain [0, 1]^2: its corners and its four sides, in the one orientation every module uses.
+
+Corner k is ``CORNERS[k]``: (0,0), (1,0), (1,1), (0,1). Side k runs counter-clockwise from corner k to corner
+k + 1, with side parameter t in [0, 1]:
+
+====  ===========  ==========  ==========================
+side  points       fixed       along (increasing t)
+====  ===========  ==========  ==========================
+0     (t, 0)       v = 0       u increases
+1     (1, t)       u = 1       v increases
+2     (1 - t, 1)   v = 1       u decreases
+3     (0, 1 - t)   u = 0       v decreases
+====  ===========  ==========  ==========================
+
+:func:`side_points` and :func:`side_parameter` use that counter-clockwise parameter (a boundary's samples
+follow it); :func:`edge_points` runs every side in the direction of increasing u or v (the direction of a
+tensor-product patch's boundary curve).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "edge_points", "along_axis", "fixed_value", "grid"]
+
+#: The corners (0,0), (1,0), (1,1), (0,1) of the unit square, in a Boundary's corner order.
+CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+#: The side indices, counter-clockwise from the side v = 0.
+SIDES = (0, 1, 2, 3)
+
+
+def along_axis(side: int) -> int:
+    """The coordinate that varies along side ``side``: 0 (u) for sides 0 and 2, 1 (v) for sides 1 and 3."""
+    return 0 if side in (0, 2) else 1
+
+
+def fixed_value(side: int) -> float:
+    """The value of the coordinate that is constant on side ``side``: 0 for sides 0 and 3, 1 for sides 1, 2."""
+    return 0.0 if side in (0, 3) else 1.0
+
+
+def side_points(side: int | np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Points (n, 2) of side ``side`` (an int, or one side per parameter) at counter-clockwise parameters t.
+
+    >>> side_points(2, np.array([0.0, 0.25])).tolist()
+    [[1.0, 1.0], [0.75, 1.0]]
+    """
+    t = np.asarray(t, dtype=float)
+    side = np.broadcast_to(np.asarray(side), t.shape)
+    zero, one = np.zeros_like(t), np.ones_like(t)
+    u = np.choose(side, [t, one, 1.0 - t, zero])
+    v = np.choose(side, [zero, t, one, 1.0 - t])
+    return np.column_stack([u, v])
+
+
+def side_parameter(uv: np.ndarray, side: int | np.ndarray) -> np.ndarray:
+    """The counter-clockwise parameter t of points ``uv`` (n, 2) on side(s) ``side``: the inverse of
+    :func:`side_points`."""
+    uv = np.asarray(uv, dtype=float)
+    side = np.broadcast_to(np.asarray(side), uv.shape[:1])
+    return np.choose(side, [uv[:, 0], uv[:, 1], 1.0 - uv[:, 0], 1.0 - uv[:, 1]])
+
+
+def edge_points(side: int, s: np.ndarray) -> np.ndarray:
+    """Points (n, 2) of side ``side`` at the coordinate s of increasing u (sides 0, 2) or v (sides 1, 3).
+
+    >>> edge_points(2, np.array([0.25])).tolist()
+    [[0.25, 1.0]]
+    """
+    s = np.asarray(s, dtype=float).ravel()
+    fixed = np.full(s.size, fixed_value(side))
+    return np.column_stack([s, fixed]) if along_axis(side) == 0 else np.column_stack([fixed, s])
+
+
+def grid(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Tensor grid points (len(u) * len(v), 2) of the coordinates u and v, u index slowest.
+
+    >>> grid(np.array([0.0, 1.0]), np.array([0.5])).tolist()
+    [[0.0, 0.5], [1.0, 0.5]]
+    """
+    uu, vv = np.meshgrid(np.asarray(u, dtype=float), np.asarray(v, dtype=float), indexing="ij")
+    return np.column_stack([uu.ravel(), vv.ravel()])

@@ -19,7 +19,7 @@ import numpy as np
 
 
 def main(method: str = "linear", workers: str = "1,2", faces: str = "all", tol: float = 1e-5) -> list[dict]:
-    from thbcad.cad.pipeline import ConvertOptions, convert
+    from thbcad.convert import ConvertOptions, convert
 
     model = Path(sys.prefix) / "share" / "doc" / "gmsh" / "examples" / "api" / "as1-tu-203.stp"
     if not model.is_file():

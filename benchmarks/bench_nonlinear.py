@@ -23,7 +23,7 @@ import numpy as np
 from thbcad import THBSpace, THBSpline, quality
 import scipy.sparse as sp
 
-from thbcad.methods.linear import solve_spd
+from thbcad.methods.linalg import solve_spd
 from thbcad.methods.nonlinear import _certified, optimize
 from thbcad.methods.residuals import Residuals
 

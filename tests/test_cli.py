@@ -38,7 +38,7 @@ def test_written_files_have_the_usual_permissions(tmp_path):
     import os
     import stat
 
-    from thbcad.io.atomic import write_text
+    from thbcad.atomic import write_text
 
     write_text(tmp_path / "a.json", "{}")
     mask = os.umask(0)

@@ -87,7 +87,7 @@ def test_as1_step_patches_reproduce_map(as1_run):
     from thbcad.geometry.frame import PlaneFrame
     from thbcad.cad.surfaces import surface_to_patch
     from thbcad.cad.step_io import read_faces
-    from thbcad.io.json_format import load
+    from thbcad.splines.json_format import load
     from OCP.BRep import BRep_Tool
 
     out, summary = as1_run
@@ -351,7 +351,7 @@ def test_convert_bad_sample_tol_exits_2(mixed_brep, tmp_path, capsys, bad):
     err = capsys.readouterr().err
     assert f"--sample-tol {bad}: give a number from 1e-07 to 0.1" in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists()
-    from thbcad.cad.pipeline import ConvertOptions, convert
+    from thbcad.convert import ConvertOptions, convert
 
     value = bad if bad == "abc" else float(bad)
     with pytest.raises(thbcad.errors.BoundaryError, match="sample_tolerance"):

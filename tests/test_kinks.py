@@ -14,7 +14,7 @@ from fixtures_path import gismo_file
 from thbcad import domains, parameterize
 from thbcad.boundary import KINK_ANGLE_DEG, Boundary, Kink, kink_penalties, turning_angles
 from thbcad.geometry.curves import BSplineCurve
-from thbcad.methods.linear import KINK_MERGE_TOL, KINK_SNAP, MAX_KINK_LINES, kink_lines, level0_knots
+from thbcad.splines.knots import KINK_MERGE_TOL, KINK_SNAP, MAX_KINK_LINES, kink_lines, level0_knots
 
 P3 = [0.0] * 4
 ONE3 = [1.0] * 4

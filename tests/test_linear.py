@@ -9,7 +9,8 @@ import pytest
 from thbcad import Boundary, ParameterizationError, THBSpace, domains, parameterize, read_gismo
 from thbcad.methods.adaptive import mark_boundary_cells, tensor_product_dofs
 from thbcad.methods.functionals import functional_matrix, functional_matrix_reference
-from thbcad.methods.linear import boundary_weights, curve_base_knots
+from thbcad.methods.linear import boundary_weights
+from thbcad.splines.knots import curve_base_knots
 from thbcad.splines.quadrature import gauss_rule
 
 from fixtures_path import gismo_file

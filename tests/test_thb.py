@@ -391,7 +391,7 @@ def test_json_and_gismo_round_trips(tmp_path):
     assert np.array_equal(again.coefficients, spline.coefficients)
     space_only = refine_boundary(THBSpace((2, 3), (3, 2)))
     space_only_path = tmp_path / "space.json"
-    from thbcad.io.json_format import save
+    from thbcad.splines.json_format import save
 
     save(space_only, space_only_path)
     assert load(space_only_path) == space_only

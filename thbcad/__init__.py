@@ -21,7 +21,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "THBSpace": "thbcad.splines.thb",
     "THBSpline": "thbcad.splines.thb",
-    "load": "thbcad.io.json_format",
+    "load": "thbcad.splines.json_format",
     "read_gismo": "thbcad.io.gismo",
     "write_gismo": "thbcad.io.gismo",
     "Boundary": "thbcad.boundary",

@@ -137,7 +137,7 @@ class Result:
         check_output_path(path)
         ext = os.path.splitext(os.fspath(path))[1].lower()
         if ext == ".json":
-            from .io.json_format import save
+            from .splines.json_format import save
 
             save(self.spline, path)
         else:
@@ -145,16 +145,16 @@ class Result:
 
             write_gismo(self.spline, path)
 
-    # --- CAD out (issue 6): delegates to thbcad.cad.result_io; the result's frame places it in 3-D ---------
+    # --- CAD out (issue 6): delegates to thbcad.outputs; the result's frame places it in 3-D ---------
     def to_faces(self, single_patch: bool = False, tol: float = 1e-6) -> list:
         """build123d Faces of the exact B-spline patches (or one fitted patch), in the face's original plane."""
-        from .cad.result_io import result_to_faces
+        from .outputs import result_to_faces
 
         return result_to_faces(self, single_patch=single_patch, tol=tol)
 
     def to_step(self, path: str | os.PathLike, single_patch: bool = False, tol: float = 1e-6) -> str:
         """Write the exact patches (sewn shell) or one fitted patch to a STEP file, in the original plane."""
-        from .cad.result_io import result_to_step
+        from .outputs import result_to_step
 
         return result_to_step(self, path, single_patch=single_patch, tol=tol)
 
@@ -163,7 +163,7 @@ class Result:
         """:class:`thbcad.export.mesh.Mesh` of the map (det_J, scaled_jacobian, uv), in the original plane; leaves
         with inverted straight elements where the map is regular get finer elements unless
         ``refine_inverted`` is False (:func:`thbcad.export.mesh.mesh`)."""
-        from .cad.result_io import result_to_mesh
+        from .outputs import result_to_mesh
 
         return result_to_mesh(self, kind=kind, per_cell=per_cell, target_edge=target_edge,
                               refine_inverted=refine_inverted)
@@ -284,7 +284,7 @@ def _initial_space(boundary, degree, elements, exact: bool, kinks: bool = True):
     """(level-0 THBSpace, exact curves usable, kink report): the uniform grid of ``elements``, with the knots of
     exact side curves (Remark 1) and, with ``kinks``, C0 knot lines through the kinks inside sides
     (:mod:`thbcad.methods.linear`, "Kinks inside sides")."""
-    from .methods.linear import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots
+    from .splines.knots import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots
     from .splines.thb import THBSpace
 
     found = boundary.kinks() if kinks else []

@@ -98,11 +98,11 @@ def _info_cad(path: str) -> int:
 
 
 def cmd_convert(args) -> int:
-    """``thbcad convert MODEL -o OUTDIR``: every selected face (thbcad.cad.pipeline); exit 0 once the run
+    """``thbcad convert MODEL -o OUTDIR``: every selected face (thbcad.convert); exit 0 once the run
     completed, whatever single faces did; 2 for unreadable input or bad options."""
     import os
 
-    from .cad.pipeline import ConvertOptions, convert, format_table, parse_formats
+    from .convert import ConvertOptions, convert, format_table, parse_formats
     from .errors import FormatError
 
     if not os.path.exists(args.input):
@@ -126,7 +126,7 @@ def _read_any(path: str):
 
     lower = path.lower()
     if lower.endswith(".json"):
-        from .io.json_format import load
+        from .splines.json_format import load
 
         return load(path)
     if lower.endswith(".xml"):
@@ -185,7 +185,7 @@ def cmd_parameterize(args) -> int:
     import os
 
     from .api import DEFAULT_MAX_LEVELS, parameterize
-    from .cad.result_io import check_output, write_result
+    from .outputs import check_output, write_result
     from .errors import FormatError, ParameterizationError
 
     for out in args.output:  # refuse before computing anything
@@ -233,7 +233,7 @@ def cmd_parameterize(args) -> int:
         write_result(result, out)
     report = result.report()
     if args.report is not None:
-        from .io.atomic import write_text
+        from .atomic import write_text
 
         write_text(args.report, json.dumps(report, indent=2))
     if not args.quiet:

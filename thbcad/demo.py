@@ -81,7 +81,7 @@ def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAI
     from .cad import face_boundary
     from .cad.surfaces import to_step
     from .domains import face as make_face
-    from .io.atomic import write_text
+    from .atomic import write_text
     from .export.mesh import mesh
     from .plot import overview
 

@@ -682,7 +682,7 @@ class FaceBoundary:
         sides could be exact and why the others cannot; with ``degree=None`` the samples alone and no sides.
         """
         from ..boundary import Boundary
-        from ..methods.linear import curve_base_knots
+        from ..splines.knots import MAX_BASE_KNOTS, curve_base_knots
 
         sides = () if degree is None else self.side_curves(degree)
         notes = []
@@ -690,8 +690,8 @@ class FaceBoundary:
             curves, gap = _snap_corners([s.curve for s in sides])
             deg = tuple(int(d) for d in np.broadcast_to(np.atleast_1d(degree), (2,)))
             if curve_base_knots(curves, deg, (1, 1)) is None:
-                sides = tuple(replace(s, curve=None, reason="has knots the space cannot take (over 256 knots "
-                                      "across opposite sides)") for s in sides)
+                sides = tuple(replace(s, curve=None, reason="has knots the space cannot take (over "
+                                      f"{MAX_BASE_KNOTS} knots across opposite sides)") for s in sides)
             elif gap <= CORNER_SNAP_TOLERANCE * self.size:
                 per = int(max(64, max(np.diff(np.append(self.corners, len(self.points))))))
                 b = Boundary.from_curves(curves, samples_per_curve=per, corners="joints",

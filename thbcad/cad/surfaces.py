@@ -149,7 +149,7 @@ def to_step(spline: Any, path: str | os.PathLike, frame: Any = None, single_patc
     """Write the sewn shell (exact patches, or one fitted patch) to a STEP file atomically; returns the path."""
     from build123d import export_step
 
-    from ..io.atomic import atomic_path
+    from ..atomic import atomic_path
 
     shell = to_shell(spline, frame, single_patch, tol, grid_level)
     with atomic_path(path) as tmp:

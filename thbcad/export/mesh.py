@@ -97,7 +97,7 @@ class Mesh:
     def write(self, path: str | os.PathLike) -> str:
         """Write by extension: .vtu .vtk .xdmf .msh (meshio, with fields), .ply (trimesh, point fields), .obj .glb
         (trimesh, geometry). Atomic: a temporary file beside the target, renamed on success."""
-        from ..io.atomic import atomic_path
+        from ..atomic import atomic_path
 
         target = os.fspath(path)
         ext = os.path.splitext(target)[1].lower()

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import FormatError, SpaceError
 from ..splines.thb import THBSpace, THBSpline
-from .atomic import write_text
+from ..atomic import write_text
 from .gismo_xml import parse_coefs, parse_file, parse_knot_vector, parse_numbers
 
 

@@ -64,7 +64,7 @@ from ..splines.thb import THBSpace, THBSpline
 from .adaptive import mark_boundary_cells, refine_loop
 from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
 from .functionals import functional_matrix
-from .linear import Normalisation, solve_spd
+from .linalg import Normalisation, solve_spd
 
 __all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood", "cells_within",
            "tangential_matrix"]

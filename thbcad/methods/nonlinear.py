@@ -55,7 +55,7 @@ import scipy.sparse as sp
 from .. import quality
 from ..errors import ParameterizationError
 from ..splines import THBSpline
-from .linear import solve_spd
+from .linalg import solve_spd
 from .residuals import TERMS, Residuals
 
 __all__ = ["NonlinearResult", "AutoResult", "AUTO_SCHEDULE", "PAPER_WEIGHTS", "optimize", "optimize_auto"]

@@ -15,6 +15,8 @@ points, one small dense matrix per cell (:mod:`thbcad.splines.evaluation`).
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Iterable, Sequence
@@ -22,10 +24,15 @@ from typing import Iterable, Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from ..atomic import write_text
 from ..errors import SpaceError
 from .bspline import KnotLevels, uniform_open_knots
 from .evaluation import basis_matrices
 from .hierarchy import Hierarchy, member
+
+
+#: ``format`` and ``version`` of thbcad's lossless JSON documents.
+JSON_FORMAT, JSON_VERSION = "thbcad-thb", 1
 
 
 @dataclass(frozen=True)
@@ -540,6 +547,23 @@ class THBSpace:
         values.eliminate_zeros()
         return np.flatnonzero(np.abs(values).max(axis=0).toarray().ravel() > 1e-13)
 
+    def to_document(self) -> dict:
+        """The space as a JSON-ready document: bidegree, level-0 knot vectors, and the cell keys
+        ``j * nu_l + i`` of every domain F_l, l >= 1 (:mod:`thbcad.splines.json_format`)."""
+        return {
+            "format": JSON_FORMAT,
+            "version": JSON_VERSION,
+            "space": {
+                "degree": list(self.degree),
+                "knots": [self.knots[0].tolist(), self.knots[1].tolist()],
+                "domains": [d.tolist() for d in self.hierarchy.domains[1:]],
+            },
+        }
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the space in the lossless JSON format to ``path``, atomically."""
+        write_text(path, json.dumps(self.to_document()))
+
 
 class THBSpline:
     """A THB-spline map s(u, v) = sum_j c_j tau_j(u, v) with coefficients in R^d (equation (1) of the paper).
@@ -632,12 +656,13 @@ class THBSpline:
         coef = np.column_stack([solve(A.T @ uv[:, k]) for k in range(2)])
         return cls(space, coef)
 
-    def save(self, path) -> None:
-        """Write the lossless JSON format (see :mod:`thbcad.io.json_format`)."""
-        from ..io.json_format import save
+    def to_document(self) -> dict:
+        """The spline as a JSON-ready document of thbcad's lossless format (:mod:`thbcad.splines.json_format`)."""
+        return {**self.space.to_document(), "coefficients": self.coefficients.tolist()}
 
-        save(self, path)
-
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the lossless JSON format (:mod:`thbcad.splines.json_format`) to ``path``, atomically."""
+        write_text(path, json.dumps(self.to_document()))
 
 
 def _is_identity(block: sp.csr_matrix) -> bool:

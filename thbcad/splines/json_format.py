@@ -3,6 +3,7 @@
 A document holds the bidegree, the level-0 knot vectors, the cells of every domain F_l (their keys
 ``j * nu_l + i``, see :mod:`thbcad.splines.hierarchy`) and, for a spline, the coefficients. Floats are written
 with Python's shortest round-trip representation, so reading a file back gives bit-identical arrays.
+:meth:`THBSpace.to_document` and :meth:`THBSpline.to_document` write it; :func:`load` reads it.
 """
 
 from __future__ import annotations
@@ -13,27 +14,15 @@ import os
 import numpy as np
 
 from ..errors import FormatError, ThbcadError
-from ..splines.bspline import KnotLevels
-from ..splines.hierarchy import Hierarchy
-from ..splines.thb import THBSpace, THBSpline
-from .atomic import write_text
+from .bspline import KnotLevels
+from .hierarchy import Hierarchy
+from .thb import JSON_FORMAT, THBSpace, THBSpline
 
-FORMAT = "thbcad-thb"
-VERSION = 1
-
-
-def space_to_dict(space: THBSpace) -> dict:
-    """The JSON-ready description of a THB space."""
-    h = space.hierarchy
-    return {
-        "degree": list(space.degree),
-        "knots": [space.knots[0].tolist(), space.knots[1].tolist()],
-        "domains": [d.tolist() for d in h.domains[1:]],
-    }
+__all__ = ["save", "load", "space_from_dict"]
 
 
 def space_from_dict(data: dict) -> THBSpace:
-    """Rebuild a space written by :func:`space_to_dict`."""
+    """Rebuild a space from the ``"space"`` entry of a document (:meth:`THBSpace.to_document`)."""
     try:
         p, q = (int(d) for d in data["degree"])
         ku, kv = (np.asarray(k, dtype=float) for k in data["knots"])
@@ -51,11 +40,7 @@ def space_from_dict(data: dict) -> THBSpace:
 
 def save(obj: THBSpline | THBSpace, path: str | os.PathLike) -> None:
     """Write a THB spline or space to ``path`` (atomically)."""
-    space = obj.space if isinstance(obj, THBSpline) else obj
-    doc = {"format": FORMAT, "version": VERSION, "space": space_to_dict(space)}
-    if isinstance(obj, THBSpline):
-        doc["coefficients"] = obj.coefficients.tolist()
-    write_text(path, json.dumps(doc))
+    obj.save(path)
 
 
 def load(path: str | os.PathLike) -> THBSpline | THBSpace:
@@ -67,8 +52,8 @@ def load(path: str | os.PathLike) -> THBSpline | THBSpace:
         raise FormatError(f"{path}: no such file") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise FormatError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise FormatError(f"{path}: not a thbcad THB file (expected \"format\": \"{FORMAT}\")")
+    if not isinstance(doc, dict) or doc.get("format") != JSON_FORMAT:
+        raise FormatError(f"{path}: not a thbcad THB file (expected \"format\": \"{JSON_FORMAT}\")")
     try:
         space = space_from_dict(doc["space"])
         if "coefficients" in doc:

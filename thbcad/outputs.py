@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from ..errors import FormatError
+from .errors import FormatError
 
 __all__ = ["STEP_TYPES", "MESH_TYPES", "SPLINE_TYPES", "OUTPUT_TYPES", "check_output", "write_result",
            "result_to_step", "result_to_mesh", "result_to_faces", "frame_of"]
@@ -51,7 +51,7 @@ def frame_of(result: Any, frame: Any = None) -> Any:
 def result_to_step(result: Any, path: str | os.PathLike, frame: Any = None, single_patch: bool = False,
                    tol: float = 1e-6) -> str:
     """Exact patches (or one patch fitted to ``tol``, ``single_patch=True``) as a STEP shell; returns the path."""
-    from .surfaces import to_step
+    from .cad.surfaces import to_step
 
     return to_step(result.spline, path, frame=frame_of(result, frame), single_patch=single_patch, tol=tol)
 
@@ -60,7 +60,7 @@ def result_to_mesh(result: Any, kind: str = "quad", per_cell: int = 4, target_ed
                    frame: Any = None, refine_inverted: bool = True) -> Any:
     """:class:`thbcad.export.mesh.Mesh` of the map in 3-D (placed by the result's frame unless ``frame`` is given;
     ``refine_inverted``: see :func:`thbcad.export.mesh.mesh`)."""
-    from ..export.mesh import mesh
+    from .export.mesh import mesh
 
     return mesh(result.spline, kind=kind, per_cell=per_cell, target_edge=target_edge,
                 frame=frame_of(result, frame), refine_inverted=refine_inverted)
@@ -68,7 +68,7 @@ def result_to_mesh(result: Any, kind: str = "quad", per_cell: int = 4, target_ed
 
 def result_to_faces(result: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6) -> list:
     """build123d Faces of the exact patches (or one fitted patch), placed in the result's plane."""
-    from .surfaces import to_faces
+    from .cad.surfaces import to_faces
 
     return to_faces(result.spline, frame=frame_of(result, frame), single_patch=single_patch, tol=tol)
 

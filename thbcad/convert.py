@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from ..errors import FormatError, ParameterizationError, ThbcadError, UnsupportedFaceError
+from .errors import FormatError, ParameterizationError, ThbcadError, UnsupportedFaceError
 
 __all__ = ["ConvertOptions", "FaceOutcome", "ConvertRun", "FORMATS", "parse_formats", "prepare_faces",
            "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes"]
@@ -105,7 +105,7 @@ def face_from_bytes(data: bytes) -> Any:
     from OCP.BinTools import BinTools
     from OCP.TopoDS import TopoDS_Shape
 
-    from .faces import as_face
+    from .cad.faces import as_face
 
     shape = TopoDS_Shape()
     BinTools.Read_s(shape, io.BytesIO(data))
@@ -115,8 +115,8 @@ def face_from_bytes(data: bytes) -> Any:
 def prepare_faces(source: str | os.PathLike | Any, select: Any = "all") -> tuple[int, list[tuple[int, bytes]]]:
     """Read the model (a STEP/BREP path or a shape) and serialize the selected faces: (faces in the model,
     [(index, BREP bytes), ...]). Raises :class:`FormatError` for unreadable input or a bad selection."""
-    from .faces import faces_of
-    from .step_io import read_faces, read_shape
+    from .cad.faces import faces_of
+    from .cad.step_io import read_faces, read_shape
 
     shape = read_shape(source) if isinstance(source, (str, os.PathLike)) else source
     total = len(faces_of(shape))
@@ -134,15 +134,15 @@ def _f(x: Any) -> float | None:
 
 
 def _run_method(boundary: Any, options: ConvertOptions) -> Any:
-    from ..api import parameterize
+    from .api import parameterize
 
     return parameterize(boundary, method=options.method, degree=options.degree, tol=options.tol,
                         max_levels=options.max_levels, kinks=options.kinks)
 
 
 def _write_outputs(result: Any, index: int, options: ConvertOptions, report: dict) -> dict[str, bytes]:
-    from ..io.atomic import write_text
-    from .result_io import write_result
+    from .atomic import write_text
+    from .outputs import write_result
 
     files = {}
     with tempfile.TemporaryDirectory(prefix="thbcad-face-") as tmp:
@@ -176,7 +176,7 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
     timings: dict[str, float] = {}
     files: dict[str, bytes] = {}
     try:
-        from .faces import face_boundary
+        from .cad.faces import face_boundary
 
         t0 = time.perf_counter()
         try:
@@ -225,7 +225,7 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
         if options.coons:
             t0 = time.perf_counter()
             try:
-                from .surfaces import coons_patch_quality
+                from .cad.surfaces import coons_patch_quality
 
                 cq = coons_patch_quality(result.spline)
                 rec["coons_min_scaled_jacobian"] = cq["coons_min_scaled_jacobian"]
@@ -311,7 +311,7 @@ def _serial(jobs: list, progress: Callable) -> Iterable[FaceOutcome]:
 
 
 #: imported once by the fork server (missing ones are skipped by multiprocessing)
-_PRELOAD = ("thbcad.cad.pipeline", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.surfaces", "thbcad.cad.result_io",
+_PRELOAD = ("thbcad.convert", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.surfaces", "thbcad.outputs",
             "thbcad.export.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
             "trimesh")
 
@@ -352,7 +352,7 @@ def _dask(jobs: list, scheduler: Any, progress: Callable) -> Iterable[FaceOutcom
 
 
 def _write_files(outdir: Path, outcome: FaceOutcome) -> None:
-    from ..io.atomic import atomic_path
+    from .atomic import atomic_path
 
     for name, blob in outcome.files.items():
         with atomic_path(outdir / name) as tmp:
@@ -376,7 +376,7 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
         FormatError: unreadable model or bad selection. BoundaryError: a sample tolerance outside
         :data:`thbcad.cad.faces.SAMPLE_TOLERANCE_RANGE`. Single faces never raise (their records say why).
     """
-    from .faces import check_sample_tolerance
+    from .cad.faces import check_sample_tolerance
 
     options = options or ConvertOptions()
     check_sample_tolerance(options.sample_tolerance, "sample_tolerance")
@@ -416,7 +416,7 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
                      None if scheduler is None else str(getattr(getattr(scheduler, "scheduler", None), "address",
                                                                  scheduler)),
                      time.perf_counter() - t0, read_seconds)
-    from ..io.atomic import write_text
+    from .atomic import write_text
 
     write_text(out / "summary.json", json.dumps(run.summary(), indent=2))
     write_text(out / "timings.json", json.dumps(run.timing_report(), indent=2))

@@ -7,13 +7,12 @@ to (0,0), (1,0), (1,1), (0,1). A regular map cannot have a reflex angle at a par
 after Gravesen et al. 2014), so corners are checked for convexity, and chosen among convex points when chosen
 automatically.
 
-Parameters of the point on side k at side parameter t in [0, 1]:
-side 0: (t, 0); side 1: (1, t); side 2: (1 - t, 1); side 3: (0, 1 - t).
+The point on side k at side parameter t in [0, 1] gets the parameter ``thbcad.geometry.square.side_points(k, t)``:
+(t, 0), (1, t), (1 - t, 1), (0, 1 - t).
 """
 
 from __future__ import annotations
 
-import itertools
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -21,73 +20,18 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .errors import BoundaryError, FormatError
-from .geometry.square import side_parameter, side_points
-from .geometry.polygon import angle_between, box_diagonal, signed_area, turning_angles
+from ..errors import BoundaryError, FormatError
+from ..geometry.polygon import angle_between, box_diagonal, turning_angles
+from ..geometry.square import side_parameter, side_points
+from ..io.points import read_points
+from .checks import prepare_ring
+from .corners import REFLEX_TOLERANCE_DEG, check_user_corners, choose_corners, order_corners
+from .kinks import KINK_ANGLE_DEG, Kink, curve_turning, is_kink
 
-__all__ = ["Boundary", "Kink", "turning_angles", "is_kink", "KINK_ANGLE_DEG"]
+__all__ = ["Boundary"]
 
-#: Points closer than this fraction of the bounding-box diagonal count as repeated.
-REPEAT_TOLERANCE = 1e-12
-#: Interior angles above 180 degrees plus this many degrees count as reflex.
-REFLEX_TOLERANCE_DEG = 1e-6
-#: A sample inside a side counts as a kink (see :meth:`Boundary.kinks`) when the boundary turns there by more than
-#: this many degrees (interior angle below 135 or above 225 degrees). It lies above the largest per-sample
-#: turning of the smoothly curved test domains of :mod:`thbcad.domains` at their default sampling (42 degrees,
-#: distorted_puzzle_piece) and of CAD edges (sampled with at most 10 degrees a segment), and below the
-#: turning at the vertices of polygons with up to eight sides.
-KINK_ANGLE_DEG = 45.0
-#: Weight of the side-length imbalance against the summed turning (radians) in the automatic corner choice.
-BALANCE_WEIGHT = 4.0
 
 _PARAMETERIZATIONS = ("chord", "centripetal", "curve")
-
-
-def is_kink(turning: float | np.ndarray, min_turn_deg: float = KINK_ANGLE_DEG) -> bool | np.ndarray:
-    """Whether a turning angle (radians, scalar or array) is a kink: |turning| >= ``min_turn_deg`` degrees. The
-    one rule of :meth:`Boundary.kinks`, :func:`choose_corners` and the CAD corner choice."""
-    return np.abs(turning) >= np.radians(float(min_turn_deg))
-
-
-def _curve_turning(chained, curve_of: np.ndarray, param_of: np.ndarray, raw: np.ndarray) -> np.ndarray:
-    """Exact turning angle at every sample of a chain of curves: the angle between the left and the right
-    tangent (zero inside a smooth piece; the kink angle at joints and C0 knots). Where a tangent vanishes
-    (coincident control points) the polygon's turning angle is used."""
-    m = len(chained)
-    d_in = np.empty_like(raw)
-    d_out = np.empty_like(raw)
-    for i, c in enumerate(chained):
-        sel = np.flatnonzero(curve_of == i)
-        t = param_of[sel]
-        lo, hi = c.domain
-        d_out[sel] = c.evaluate(t, nu=1)[:, :2]
-        left = c.evaluate(np.nextafter(t, -np.inf), nu=1)[:, :2]
-        prev = chained[(i - 1) % m]
-        at_start = t <= lo
-        if at_start.any():
-            left[at_start] = prev.evaluate([prev.domain[1]], nu=1)[0, :2]
-        d_in[sel] = left
-    turn = angle_between(d_in, d_out)
-    scale = np.abs(raw).max() or 1.0
-    tiny = (np.linalg.norm(d_in, axis=1) <= 1e-12 * scale) | (np.linalg.norm(d_out, axis=1) <= 1e-12 * scale)
-    if tiny.any():
-        turn[tiny] = turning_angles(raw, 1)[tiny]
-    return turn
-
-
-@dataclass(frozen=True)
-class Kink:
-    """A kink inside side ``side`` of a :class:`Boundary`: at sample ``index``, side parameter ``t`` in (0, 1)
-    (running from corner ``side`` to corner ``side + 1``, see the module docstring), turning ``turning_deg``
-    degrees (positive: convex, a left turn of the CCW boundary; negative: reflex)."""
-
-    side: int
-    index: int
-    t: float
-    turning_deg: float
-
-    def to_dict(self) -> dict:
-        return {"side": self.side, "index": self.index, "t": self.t, "turning_deg": self.turning_deg}
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,12 +193,12 @@ class Boundary:
             )
         if isinstance(corners, str) and corners == "auto":
             corners = None
-        pts, src, reversed_, notes, to_stored = _prepare(points)
+        pts, src, reversed_, notes, to_stored = prepare_ring(points)
         n_raw = to_stored.size
         if corners is not None:
-            user = _check_user_corners(corners, n_raw)
+            user = check_user_corners(corners, n_raw)
             stored = to_stored[user]
-            corner_idx = _order_corners(stored, len(pts), reversed_)
+            corner_idx = order_corners(stored, len(pts), reversed_)
             automatic = False
         else:
             corner_idx = choose_corners(pts)
@@ -315,7 +259,7 @@ class Boundary:
         Raises:
             BoundaryError: as :meth:`from_points`; with joint corners a reflex joint names its angle.
         """
-        from .geometry.curves import BSplineCurve, chain_loop
+        from ..geometry.curves import BSplineCurve, chain_loop
 
         if parameterization not in _PARAMETERIZATIONS:
             raise BoundaryError(
@@ -328,7 +272,7 @@ class Boundary:
             chained, notes = chain_loop(curves)
         except FormatError as exc:
             raise BoundaryError(str(exc)) from None
-        from .geometry.curves import sample_parameters
+        from ..geometry.curves import sample_parameters
 
         pieces_t = [sample_parameters(c, samples_per_curve) for c in chained]
         raw = np.vstack([c.evaluate(t)[:, :2] for c, t in zip(chained, pieces_t)])
@@ -337,10 +281,10 @@ class Boundary:
         joints = np.concatenate([[0], np.cumsum([len(t) for t in pieces_t])[:-1]])
         notes = list(notes)
 
-        pts, src, reversed_, more, to_stored = _prepare(raw)
+        pts, src, reversed_, more, to_stored = prepare_ring(raw)
         notes += more
         n_raw = raw.shape[0]
-        raw_turn = _curve_turning(chained, curve_of, param_of, raw)
+        raw_turn = curve_turning(chained, curve_of, param_of, raw)
         exact = -raw_turn[src] if reversed_ else raw_turn[src]
         m = len(chained)
         automatic = True
@@ -355,12 +299,12 @@ class Boundary:
         if mode == "joints":
             if m != 4:
                 raise BoundaryError(f"corners='joints' needs exactly four curves, the loop has {m}")
-            corner_idx = _order_corners(to_stored[joints], len(pts), reversed_)
+            corner_idx = order_corners(to_stored[joints], len(pts), reversed_)
             automatic = False
             notes.append("corners at the four curve joints")
         elif mode == "given":
-            user = _check_user_corners(corners, n_raw)
-            corner_idx = _order_corners(to_stored[user], len(pts), reversed_)
+            user = check_user_corners(corners, n_raw)
+            corner_idx = order_corners(to_stored[user], len(pts), reversed_)
             automatic = False
         elif mode == "among_joints" and m > 4:
             corner_idx = choose_corners(pts, candidates=np.unique(to_stored[joints]), exact=exact)
@@ -419,7 +363,7 @@ class Boundary:
             pts = read_points(path)
             return cls.from_points(pts, corners=corners, parameterization=parameterization or "chord", force=force)
         if ext == ".xml":
-            from .io.gismo_curves import read_curves
+            from ..io.gismo_curves import read_curves
 
             cs = read_curves(path)
             if cs.num_loops > 1:
@@ -464,256 +408,6 @@ class Boundary:
     def choose_corners(points: np.ndarray, **kwargs) -> np.ndarray:
         """Automatic corners of a CCW ring; see the module function :func:`choose_corners`."""
         return choose_corners(points, **kwargs)
-
-
-# ============================================================================================== helpers
-def read_points(path: str | os.PathLike) -> np.ndarray:
-    """Points of a ``.csv``/``.txt`` file: ``x,y`` or ``x y`` a line; ``#`` starts a comment."""
-    rows = []
-    try:
-        with open(path, encoding="utf-8") as fh:
-            lines = fh.readlines()
-    except FileNotFoundError:
-        raise FormatError(f"{path}: no such file") from None
-    for lineno, line in enumerate(lines, 1):
-        text = line.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
-        if not text:
-            continue
-        if len(text) != 2:
-            raise FormatError(f"{path}, line {lineno}: expected two coordinates 'x,y' or 'x y', got {len(text)} fields")
-        try:
-            rows.append([float(text[0]), float(text[1])])
-        except ValueError:
-            raise FormatError(f"{path}, line {lineno}: non-numeric coordinate in {line.strip()!r}") from None
-    if not rows:
-        raise BoundaryError(f"{path}: no points in the file")
-    return np.array(rows)
-
-
-def _prepare(points) -> tuple[np.ndarray, np.ndarray, bool, list[str], np.ndarray]:
-    """Validate a ring and bring it to CCW without repeats.
-
-    Returns (stored points (n, 2) CCW, source index of each stored point, whether the input was reversed,
-    notes, stored index of every raw point (a dropped repeat maps to the point it repeats)).
-    """
-    try:
-        raw = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise BoundaryError("the points are not numbers: give an (n, 2) array of x, y coordinates") from None
-    if raw.ndim != 2 or raw.shape[1] != 2:
-        raise BoundaryError(f"points of shape {raw.shape}: give an (n, 2) array of x, y coordinates")
-    bad = ~np.all(np.isfinite(raw), axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise BoundaryError(
-            f"{int(bad.sum())} point(s) have NaN or infinite coordinates (first at index {i}: {raw[i].tolist()}); "
-            "remove or fix them"
-        )
-    notes: list[str] = []
-    n0 = raw.shape[0]
-    if n0 == 0:
-        raise BoundaryError("no points: a boundary needs at least four distinct points")
-    diag = box_diagonal(raw)
-    tol = REPEAT_TOLERANCE * diag
-    step = np.linalg.norm(np.diff(raw, axis=0), axis=1)
-    keep = np.concatenate([[True], step > tol])
-    idx = np.flatnonzero(keep)
-    run = np.cumsum(keep) - 1  # raw index -> position in idx
-    # repeated closing point(s)
-    while idx.size > 1 and np.linalg.norm(raw[idx[-1]] - raw[idx[0]]) <= tol:
-        idx = idx[:-1]
-    run = np.where(run >= idx.size, 0, run)
-    if idx.size < n0:
-        notes.append(f"dropped {n0 - idx.size} repeated point(s)")
-    pts = raw[idx]
-    if np.unique(pts, axis=0).shape[0] < 4 or pts.shape[0] < 4:
-        raise BoundaryError(
-            f"fewer than four distinct points ({np.unique(pts, axis=0).shape[0]} distinct of {n0}); a boundary "
-            "with four corners needs at least four"
-        )
-    centred = pts - pts.mean(axis=0)
-    if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-13 * diag * np.sqrt(len(pts)):
-        raise BoundaryError("the boundary has zero area: all points lie on one line")
-    _check_simple(pts)
-    area = signed_area(pts)
-    if abs(area) <= 1e-14 * diag * diag:
-        raise BoundaryError("the boundary has zero area (a back-and-forth path)")
-    reversed_ = area < 0
-    if reversed_:
-        pts = pts[::-1]
-        idx = idx[::-1]
-        run = (idx.size - 1) - run
-        notes.append("clockwise input reversed to counter-clockwise")
-    return pts, idx, reversed_, notes, run
-
-
-def _check_simple(pts: np.ndarray) -> None:
-    """Raise BoundaryError with the location if the ring crosses or touches itself (shapely, O(n log n))."""
-    import shapely
-
-    ring = shapely.LinearRing(pts)
-    if shapely.is_simple(ring):
-        return
-    reason = shapely.is_valid_reason(shapely.Polygon(pts))
-    where = ""
-    if "[" in reason:
-        where = " at (" + reason[reason.index("[") + 1 : reason.rindex("]")].replace(" ", ", ") + ")"
-    raise BoundaryError(
-        f"the boundary is self-intersecting{where} ({reason}); a domain boundary must be a simple closed curve"
-    )
-
-
-def _check_user_corners(corners, n_raw: int) -> np.ndarray:
-    try:
-        c = np.asarray(corners)
-        if c.dtype.kind == "f" and np.all(np.isfinite(c)) and np.all(c == np.round(c)):
-            c = c.astype(int)
-    except Exception:
-        c = None
-    if c is None or c.shape != (4,) or c.dtype.kind not in "iu":
-        raise BoundaryError(f"corners must be four integer indices, got {corners!r}")
-    c = c.astype(int)
-    if np.any(c < 0) or np.any(c >= n_raw):
-        bad = c[(c < 0) | (c >= n_raw)].tolist()
-        raise BoundaryError(f"corner indices {bad} out of range: there are {n_raw} points (indices 0..{n_raw - 1})")
-    if np.unique(c).size < 4:
-        raise BoundaryError(f"corner indices {c.tolist()} are repeated: give four different points")
-    return c
-
-
-def _order_corners(stored: np.ndarray, n: int, reversed_: bool) -> np.ndarray:
-    """Check cyclic order of corners (in the caller's direction) and return them CCW, corner 0 first."""
-    stored = np.asarray(stored, dtype=int)
-    if np.unique(stored).size < 4:
-        raise BoundaryError(
-            f"corner indices fall on repeated points (stored indices {stored.tolist()}): give four different points"
-        )
-    # caller's traversal direction: for reversed input the stored order is the reverse of the caller's.
-    caller = (n - 1 - stored) if reversed_ else stored
-    rel = (caller - caller[0]) % n
-    if not np.all(np.diff(rel) > 0):
-        raise BoundaryError(
-            f"corner indices out of order: they must follow the boundary in cyclic order "
-            f"(going to (0,0), (1,0), (1,1), (0,1)); got positions {caller.tolist()}"
-        )
-    if reversed_:
-        stored = stored[[0, 3, 2, 1]]
-    return stored
-
-
-def _scale(n: int) -> int:
-    """Points per turning-angle chord: about 1/256 of the ring (so that the turning of a smooth curve does
-    not depend on how densely it is sampled), one for small polygons."""
-    return int(max(1, min(n // 40, round(n / 256))))
-
-
-def choose_corners(
-    points: np.ndarray,
-    candidates: np.ndarray | None = None,
-    required: np.ndarray | None = None,
-    max_candidates: int = 16,
-    exact: np.ndarray | None = None,
-) -> np.ndarray:
-    """Four corner indices of a CCW ring: sharp convex turns first, balanced sides for smooth boundaries.
-
-    Every choice of four points is scored by  sum of turning angles (radians, on a scale of a few points)
-    - BALANCE_WEIGHT * sum_k (L_k / L - 1/4)^2  (L_k side arc lengths, L the perimeter). Candidates are the
-    strongest local maxima of the turning among convex points plus, for balance, the most convex point near
-    each sixteenth of the perimeter; reflex points are used only when fewer than four convex ones exist.
-    ``candidates`` restricts the choice (e.g. curve joints); ``required`` points are always corners; ``exact``
-    gives the exact turning angle at every point (from curve tangents) for the convexity test, instead of the
-    polygon's. Only the choices with the fewest crowded sides, then crossings, of the sharp turns
-    (|turning| >= KINK_ANGLE_DEG) compete (:func:`kink_penalties`).
-    The result starts at the corner that starts the longest side (so it is invariant under similarity
-    transforms and under reversing the input).
-    """
-    p = np.asarray(points, dtype=float)
-    n = p.shape[0]
-    k = _scale(n)
-    # Every comparison uses values rounded to 1e-9 (radians, fractions of the perimeter), so that ties (regular
-    # polygons) are broken by index and round-off of a rotated or scaled copy cannot change the choice.
-    turn = np.round(turning_angles(p, k), 9)
-    exact = turning_angles(p, 1) if exact is None else np.asarray(exact, dtype=float)
-    seg = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    s = s[:-1] / s[-1]  # arc-length position as a fraction of the perimeter
-    required = np.array([], dtype=int) if required is None else np.unique(np.asarray(required, dtype=int))
-    if required.size > 4:
-        raise BoundaryError(f"{required.size} required corners; at most four")
-    convex = exact >= -np.radians(REFLEX_TOLERANCE_DEG)
-    if candidates is not None:
-        cand = np.unique(np.asarray(candidates, dtype=int))
-        pool = cand[convex[cand]] if np.count_nonzero(convex[cand]) >= 4 else cand
-        if pool.size > 2 * max_candidates:
-            pool = pool[np.argsort(-turn[pool], kind="stable")[: 2 * max_candidates]]
-    else:
-        allowed = convex if np.count_nonzero(convex) >= 4 else np.ones(n, dtype=bool)
-        # local maxima of the turning on the scale's window
-        from scipy.ndimage import maximum_filter1d
-
-        peak = allowed & (turn >= maximum_filter1d(turn, 2 * k + 1, mode="wrap")) & (turn > 0)
-        peaks = np.flatnonzero(peak)
-        peaks = peaks[np.argsort(-turn[peaks], kind="stable")[:max_candidates]]
-        # balance candidates: the most convex allowed point near each sixteenth of the perimeter
-        anchor = s[peaks[0]] if peaks.size else 0.0
-        targets = (anchor + np.arange(16) / 16) % 1.0
-        dist = np.round(np.abs(((s[None, :] - targets[:, None]) + 0.5) % 1.0 - 0.5), 9)
-        score = np.where((dist <= 1 / 32 - 1e-9) & allowed[None, :], turn[None, :], -np.inf)
-        best = np.argmax(score, axis=1)
-        has = np.isfinite(score[np.arange(16), best])
-        near = np.argmin(np.where(allowed[None, :], dist, np.inf), axis=1)
-        balance = np.where(has, best, near)
-        pool = np.unique(np.concatenate([peaks, balance]))
-    pool = np.unique(np.concatenate([pool, required]))
-    if pool.size < 4:
-        extra = np.setdiff1d(np.arange(n), pool)
-        pool = np.unique(np.concatenate([pool, extra[np.argsort(-turn[extra], kind="stable")][: 4 - pool.size]]))
-    combos = np.array(list(itertools.combinations(pool.tolist(), 4)), dtype=int)
-    if required.size:
-        combos = combos[np.all(np.any(combos[:, :, None] == required[None, None, :], axis=1), axis=1)]
-    # combos are sorted increasingly (pool sorted) -> cyclic CCW order
-    frac = np.diff(np.concatenate([s[combos], s[combos[:, :1]] + 1.0], axis=1), axis=1)
-    imbalance = np.sum((frac - 0.25) ** 2, axis=1)
-    total = np.round(turn[combos].sum(axis=1) - BALANCE_WEIGHT * imbalance, 9)
-    # the choices with the fewest crowded sides, then crossings (see kink_penalties) compete on the score
-    kinks = np.flatnonzero(is_kink(exact))
-    penalty = kink_penalties(combos, kinks, exact[kinks] < 0) @ np.array([1 << 20, 1])  # lexicographic
-    total[penalty > penalty.min()] = -np.inf
-    best = combos[int(np.argmax(total))]
-    # start at the corner that starts the longest side (ties -> lowest index)
-    lengths = np.round(np.diff(np.concatenate([s[best], [s[best[0]] + 1.0]])), 9)
-    first = int(np.argmax(lengths))
-    return np.roll(best, -first)
-
-
-def kink_penalties(corners: np.ndarray, kinks: np.ndarray, reflex: np.ndarray, max_kinks: int = 16) -> np.ndarray:
-    """(crowded sides, crossings) of every choice of four corners (rows of ``corners``, increasing indices).
-
-    ``kinks`` are the indices of sharp turns (convex or reflex, ``reflex`` says which), each of which the linear
-    method follows with a C0 knot line when it is not a corner (:meth:`Boundary.kinks`). A side is crowded when it
-    holds two or more of them, one reflex: the strip between their lines then has a reflex corner, where no
-    regular map exists. A crossing is a reflex kink on a side of one direction (sides 0 and 2 give u lines, 1
-    and 3 v lines) with a kink on a side of the other: their lines cross inside the square, which folded the
-    linear map on L-shaped faces where parallel lines did not. Points before the first corner belong to the last
-    side. All zeros with fewer than 2 kinks, and with more than ``max_kinks``: a jagged boundary, where the
-    linear method leaves a direction with more than its MAX_KINK_LINES lines without any.
-    """
-    corners = np.atleast_2d(corners)
-    out = np.zeros((corners.shape[0], 2), dtype=np.int64)
-    if not 2 <= len(kinks) <= max_kinks:
-        return out
-    kinks = np.asarray(kinks)
-    inner = ~np.any(corners[:, :, None] == kinks[None, None, :], axis=1)  # (choices, kinks): not a corner
-    side = (np.sum(corners[:, :, None] <= kinks[None, None, :], axis=1) - 1) % 4
-    onehot = (side[:, :, None] == np.arange(4)) & inner[:, :, None]  # (choices, kinks, sides)
-    counts = onehot.sum(axis=1)
-    has_reflex = (onehot & reflex[None, :, None]).any(axis=1)
-    out[:, 0] = np.sum((counts >= 2) & has_reflex, axis=1)
-    u_side = (side % 2 == 0) & inner
-    v_side = (side % 2 == 1) & inner
-    out[:, 1] = (np.sum(u_side & reflex, axis=1) * v_side.sum(axis=1)
-                 + np.sum(v_side & reflex, axis=1) * np.sum(u_side & ~reflex, axis=1))
-    return out
 
 
 def _side_parameters(pts: np.ndarray, corners: np.ndarray, kind: str) -> np.ndarray:
@@ -804,7 +498,7 @@ def _side_curves(oriented, curve_of: np.ndarray, param_of: np.ndarray, corners: 
     ``curve_of`` / ``param_of`` give the curve and its parameter of every stored point (rotated so that the
     first corner is point 0). Returns (four curves, side parameter of every point) or (None, reason).
     """
-    from .geometry.curves import join_curves, piece_breaks
+    from ..geometry.curves import join_curves, piece_breaks
 
     m = len(oriented)
     n = len(curve_of)

@@ -1,0 +1,34 @@
+"""Point files: one ``x,y`` or ``x y`` point a line, ``#`` comments (``.csv``, ``.txt``)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import BoundaryError, FormatError
+
+__all__ = ["read_points"]
+
+
+def read_points(path: str | os.PathLike) -> np.ndarray:
+    """Points of a ``.csv``/``.txt`` file: ``x,y`` or ``x y`` a line; ``#`` starts a comment."""
+    rows = []
+    try:
+        with open(path, encoding="utf-8") as fh:
+            lines = fh.readlines()
+    except FileNotFoundError:
+        raise FormatError(f"{path}: no such file") from None
+    for lineno, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
+        if not text:
+            continue
+        if len(text) != 2:
+            raise FormatError(f"{path}, line {lineno}: expected two coordinates 'x,y' or 'x y', got {len(text)} fields")
+        try:
+            rows.append([float(text[0]), float(text[1])])
+        except ValueError:
+            raise FormatError(f"{path}, line {lineno}: non-numeric coordinate in {line.strip()!r}") from None
+    if not rows:
+        raise BoundaryError(f"{path}: no points in the file")
+    return np.array(rows)

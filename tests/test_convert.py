@@ -46,6 +46,7 @@ def as1_run(tmp_path_factory):
     return out, run_convert(AS1, out, "--workers", "2", "--format", "step,vtu,json", "--method", "linear")
 
 
+@pytest.mark.slow
 @need_as1
 def test_as1_every_face_accounted_for(as1_run, capsys):
     out, summary = as1_run
@@ -81,6 +82,7 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
     assert timings["workers"] == 2 and len(timings["peak_rss_mb_per_worker"]) <= 2
 
 
+@pytest.mark.slow
 @need_as1
 def test_as1_step_patches_reproduce_map(as1_run):
     """Re-import face_<i>.step: every B-spline patch equals the THB map placed by the face frame to 1e-9."""
@@ -109,6 +111,7 @@ def test_as1_step_patches_reproduce_map(as1_run):
     assert checked >= 8
 
 
+@pytest.mark.slow
 @need_as1
 def test_as1_meshes_carry_fields(as1_run):
     meshio = pytest.importorskip("meshio")
@@ -124,6 +127,7 @@ def test_as1_meshes_carry_fields(as1_run):
     assert np.abs(frame.offset(m.points)).max() < 1e-9 * np.ptp(m.points, axis=0).max()  # in the face's plane
 
 
+@pytest.mark.slow
 @need_c8
 def test_component8_serial_pool_dask_identical(tmp_path):
     s1 = run_convert(COMPONENT8, tmp_path / "w1", "--format", "step,ply")  # default method: auto

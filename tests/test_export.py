@@ -49,7 +49,7 @@ def _locate_patch(patches, uv):
     return out
 
 
-@pytest.mark.parametrize("name", ["synthetic", "puzzle", "indiana"])
+@pytest.mark.parametrize("name", ["synthetic", "puzzle", pytest.param("indiana", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("grid_level", [0, 1])
 def test_patches_reproduce_map(name, grid_level, request):
     spline = request.getfixturevalue(name)
@@ -124,6 +124,7 @@ def test_boundary_curves_exact(synthetic, puzzle):
             assert np.abs(ref - spline.evaluate(uv)).max() <= 1e-12 * _scale(spline)
 
 
+@pytest.mark.slow
 def test_single_patch_fit(puzzle):
     coarse = export_patches.fit_single_patch(puzzle, tol=1e-2)
     assert coarse.relative <= 1e-2 and not coarse.exact
@@ -156,7 +157,7 @@ def _frame_3d(xy):
 
 
 @needs_ocp
-@pytest.mark.parametrize("name", ["puzzle", "indiana"])
+@pytest.mark.parametrize("name", ["puzzle", pytest.param("indiana", marks=pytest.mark.slow)])
 def test_step_round_trip(name, request, tmp_path):
     from build123d import import_step
     from OCP.BRep import BRep_Tool

@@ -114,6 +114,7 @@ def test_reflex_corner_is_refused_with_its_angle():
         indirect(forced)
 
 
+@pytest.mark.slow
 def test_austria_reaches_the_paper_tolerance_certified():
     """AustriaSmooth (one closed curve, automatic corners), bidegree 3, tolerance 1e-5 as in the paper (which
     needed 8 adaptive iterations): the boundary error meets it and the map is certified regular."""
@@ -129,6 +130,7 @@ def test_austria_reaches_the_paper_tolerance_certified():
           f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")
 
 
+@pytest.mark.slow
 def test_puzzle_piece_stopped_early_reports_honestly():
     """planarDomainPuzzle1 stopped after 4 iterations: the fit error falls, and nothing is claimed."""
     r = indirect(Boundary.from_file(gismo_file("paper-era/planarDomainPuzzle1.xml")), degree=3, tol=1e-5,
@@ -141,6 +143,7 @@ def test_puzzle_piece_stopped_early_reports_honestly():
         assert not r.ok
 
 
+@pytest.mark.slow
 def test_puzzle1_certified_with_tangential_smoothing():
     """planarDomainPuzzle1 (the paper's Figure 7/10 piece): certified regular within 1e-5, once the cells the
     certificate cannot certify get the tangential smoothing term (they were folded without it).
@@ -177,6 +180,7 @@ def test_puzzle1_certified_with_tangential_smoothing():
           f"{r.timings['total']:.0f} s")
 
 
+@pytest.mark.slow
 def test_jigsaw_boundary_piece_certified_at_the_tolerance():
     """jigsaw01 (the paper's Figure 2 piece, where the linear method folds): tolerance 1e-5 met and certified
     regular; the uncertified cells left once the errors are met are refined until the certificate holds."""
@@ -187,6 +191,7 @@ def test_jigsaw_boundary_piece_certified_at_the_tolerance():
           f"boundary error {r.quality.boundary_error:.3g}, min scaled Jacobian {r.quality.min_scaled_jacobian:.3g}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["barrier-era/male_bdry.xml", "barrier-era/puzzle4_bdry.xml"])
 def test_barrier_era_boundaries_certified(name):
     """Boundaries G+Smo's barrier method was made for: certified regular within 1e-5 (table in BENCHMARKS.md)."""

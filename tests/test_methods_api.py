@@ -14,6 +14,7 @@ def jigsaw():
     return domains.jigsaw_piece()
 
 
+@pytest.mark.slow
 def test_nonlinear_moves_only_inner_coefficients_and_lowers_the_functional(jigsaw):
     linear = parameterize(jigsaw, tol=1e-4, max_levels=6)
     assert not linear.quality.certified_regular  # the linear method folds on the jigsaw piece

@@ -211,6 +211,7 @@ def _linear_result(name: str) -> THBSpline:
     return thbcad.parameterize(gismo_file(f"paper-era/{name}.xml"), method="linear", degree=3).spline
 
 
+@pytest.mark.slow
 def test_linear_result_planar_domain_puzzle1_certified_with_untangling():
     """Measured: 10.2% folded area -> certified regular after 13 iterations (untangle 100, delta 0.3)."""
     s = _linear_result("planarDomainPuzzle1")
@@ -225,6 +226,7 @@ def test_linear_result_planar_domain_puzzle1_certified_with_untangling():
     print(f"\nplanarDomainPuzzle1: certified after {run.iterations} iterations, msj {after.min_scaled_jacobian:.4f}")
 
 
+@pytest.mark.slow
 def test_linear_result_jigsaw01_certified_with_untangling():
     """Measured: 15.7% folded area -> certified regular after 41 iterations (untangle 100, delta 0.1)."""
     s = _linear_result("jigsaw01")
@@ -240,6 +242,7 @@ def austria_linear() -> THBSpline:
     return _linear_result("AustriaSmooth")
 
 
+@pytest.mark.slow
 def test_linear_result_austria_folded_area_drops(austria_linear):
     """With the untangling term (beyond the paper): 4.7% -> 0.0002% folded area in 25 iterations."""
     s = austria_linear
@@ -269,6 +272,7 @@ def test_undamped_gauss_newton_reproduces_gismo_thb_puzzle_piece():
     assert run.certified_regular
 
 
+@pytest.mark.slow
 def test_austria_paper_weights_alone_raise_folded_area(austria_linear):
     """The paper's Austria claim with the paper's weights alone is not reproduced; this records what happens.
 

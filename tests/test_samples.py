@@ -38,6 +38,7 @@ def quick(monkeypatch):
     monkeypatch.setenv("THBCAD_QUICK", "1")
 
 
+@pytest.mark.slow
 def test_fig6_table1_dofs(tmp_path):
     rows = load("fig6_table1").main(outdir=tmp_path)
     assert [r["bspline_dofs"] for r in rows] == [49, 121, 361, 1225]
@@ -55,6 +56,7 @@ def test_fig5_basis(tmp_path):
     assert_picture(tmp_path / "fig5_thb_basis.png")
 
 
+@pytest.mark.slow
 def test_fig1_indiana(tmp_path):
     gismo_file("paper-era/indiana_thb.xml")
     r = load("fig1_indiana").main(outdir=tmp_path)
@@ -64,6 +66,7 @@ def test_fig1_indiana(tmp_path):
 
 @pytest.mark.parametrize("name, fixture", [("fig2_jigsaw_methods", "jigsaw01.xml"),
                                            ("fig11_austria", "AustriaSmooth.xml")])
+@pytest.mark.slow
 def test_method_figures(tmp_path, name, fixture):
     gismo_file(f"paper-era/{fixture}")
     results = load(name).main(outdir=tmp_path)
@@ -71,6 +74,7 @@ def test_method_figures(tmp_path, name, fixture):
     assert_picture(tmp_path / f"{name}.png")
 
 
+@pytest.mark.slow
 def test_fig10_puzzle(tmp_path):
     gismo_file("paper-era/planarDomainPuzzle1.xml")
     load("fig10_puzzle_indirect").main(outdir=tmp_path)
@@ -78,6 +82,7 @@ def test_fig10_puzzle(tmp_path):
     assert_picture(tmp_path / "gismo_thbPuzzlePiece.png")
 
 
+@pytest.mark.slow
 def test_fig3_heat(tmp_path):
     gismo_file("paper-era/thbPuzzlePiece.xml")
     res = load("fig3_heat_puzzle").main(outdir=tmp_path)
@@ -87,6 +92,7 @@ def test_fig3_heat(tmp_path):
     assert_picture(tmp_path / "fig3_heat_puzzle.png")
 
 
+@pytest.mark.slow
 def test_fig12_linz_projection_and_heat(tmp_path):
     gismo_file("paper-era/AustriaSmooth.xml")
     mod = load("fig12_heat_linz")
@@ -100,6 +106,7 @@ def test_fig12_linz_projection_and_heat(tmp_path):
     assert_picture(tmp_path / "fig12_heat_linz.png")
 
 
+@pytest.mark.slow
 def test_bracket(tmp_path):
     results = load("bracket_heat").main(outdir=tmp_path)
     assert sum(r.quality.certified_regular for r in results.values()) >= 6  # the rectangular faces
@@ -113,6 +120,7 @@ def test_bracket(tmp_path):
     assert_picture(tmp_path / "bracket_heat.png")
 
 
+@pytest.mark.slow
 def test_run_demo(tmp_path, capsys):
     from thbcad.demo import run_demo
 

@@ -48,7 +48,7 @@ def main() -> None:
         for rep in range(args.reps):
             tracemalloc.start()
             t0 = time.perf_counter()
-            bem = LaplaceBEM.from_functions(ellipse, lambda u: exact(ellipse(u)), elements=n, degree=2)
+            bem = LaplaceBEM.from_functions(ellipse, lambda u: exact(ellipse(u)), elements=n, degree=2).solve()
             t1 = time.perf_counter()
             h = bem.evaluate(Y)
             t2 = time.perf_counter()

@@ -13,7 +13,7 @@ from hypothesis import given, settings, strategies as st
 
 from thbcad.errors import BoundaryError, SpaceError
 from thbcad.methods.bem import LaplaceBEM, gauss_rule01, harmonic_map, log_gauss_rule
-from thbcad.methods.periodic_spline import PeriodicSpline, PeriodicSplineSpace, fit_periodic
+from thbcad.methods.bem.periodic_spline import PeriodicSpline, PeriodicSplineSpace, fit_periodic
 
 TWO_PI = 2 * np.pi
 X0 = np.array([1.6, 0.9])  # singularity of the log solution, outside every test domain
@@ -84,9 +84,13 @@ def _rates(errors):
     return np.log2(e[:-1] / e[1:])
 
 
-def _solve(curve, corners, n, degree=2, **kw):
+def _problem(curve, corners, n, degree=2, **kw):
     return LaplaceBEM.from_functions(curve, lambda u: solutions(curve(u))[0], corners=corners,
                                      elements=n, degree=degree, **kw)
+
+
+def _solve(curve, corners, n, degree=2, **kw):
+    return _problem(curve, corners, n, degree, **kw).solve()
 
 
 # ------------------------------------------------------------------------------------------ quadrature
@@ -110,18 +114,18 @@ def test_singular_single_layer_on_circle():
     """Known integral: int_{|x|=r} log|x - y| ds_x = 2 pi r log r for |y| = r, so each row of A
     (the B-splines sum to 1) equals -r log r with r the internally scaled radius."""
     for p in (1, 2, 3):
-        bem = _solve(disk, (), 32, degree=p)
+        bem = _problem(disk, (), 32, degree=p)
         A, _ = bem.assemble()
-        r = bem._scale  # unit circle scaled by the bounding-box diagonal
+        r = bem.scale  # unit circle scaled by the bounding-box diagonal
         # the spline circle is not exact: compare with the error of its length
         err = np.max(np.abs(A.sum(axis=1) - (-r * np.log(r))))
         assert err < {1: 2e-3, 2: 2e-6, 3: 1e-6}[p], (p, err)
     # convergence with refinement shows the singular rule is not the limiting factor
     errs = []
     for n in (16, 32, 64):
-        bem = _solve(disk, (), n, degree=3)
+        bem = _problem(disk, (), n, degree=3)
         A, _ = bem.assemble()
-        r = bem._scale
+        r = bem.scale
         errs.append(np.max(np.abs(A.sum(axis=1) + r * np.log(r))))
     assert np.all(_rates(errs) > 3.5), errs
 
@@ -129,7 +133,7 @@ def test_singular_single_layer_on_circle():
 @pytest.mark.parametrize("flux_space", ["discontinuous", "C0"])
 def test_double_layer_and_corner_alpha(flux_space):
     """alpha(v) + int dG/dn ds = 0 at every collocation point (Gauss); alpha = 1/4 at square corners."""
-    bem = _solve(square, DOMAINS["square"][1], 24, flux_space=flux_space)
+    bem = _problem(square, DOMAINS["square"][1], 24, flux_space=flux_space)
     _, D = bem.assemble()
     np.testing.assert_allclose(D.sum(axis=1) + bem.alpha, 0.0, atol=1e-10)
     np.testing.assert_allclose(bem.corner_angles, np.pi / 2, atol=1e-12)
@@ -219,7 +223,7 @@ def test_near_boundary_points(name):
         assert err < bound, (name, delta, err, bound)
         assert err < {"ellipse": 1e-5, "square": 2e-5, "star": 3e-4}[name]
     # and the graded rule matters: the plain Gauss rule would be far off at 1e-4
-    plain = LaplaceBEM(bem.boundary, bem.dirichlet, near_factor=0.0)
+    plain = LaplaceBEM(bem.boundary, bem.dirichlet, near_factor=0.0).solve()
     Y = x - 1e-4 * nrm
     assert np.max(np.abs(plain.evaluate(Y) - solutions(Y)[0])) > 1e-3
 
@@ -357,8 +361,8 @@ def test_product_rule_matches_graded_rule_near_the_boundary(name):
         x = geo(u)
         return np.stack([x[:, 0] ** 2 - x[:, 1] ** 2, np.exp(x[:, 0]) * np.cos(x[:, 1])], axis=1)
 
-    fast = LaplaceBEM.from_functions(geo, data, elements=96, degree=3)
-    slow = LaplaceBEM.from_functions(geo, data, elements=96, degree=3, near_method="graded")
+    fast = LaplaceBEM.from_functions(geo, data, elements=96, degree=3).solve()
+    slow = LaplaceBEM.from_functions(geo, data, elements=96, degree=3, near_method="graded").solve()
     u = np.random.default_rng(3).random(300)
     x, d = fast.boundary(u), fast.boundary(u, 1)
     n = np.c_[d[:, 1], -d[:, 0]] / np.linalg.norm(d, axis=1)[:, None]
@@ -373,7 +377,7 @@ def test_product_rule_matches_graded_rule_near_the_boundary(name):
 def test_constant_data_is_reproduced_at_near_points():
     """f = 1: the double layer's exact constant -1 (interior) and flux 0 give h = 1 to round-off, also at
     points 1e-10 from the boundary (the product rule's 2 pi i branch correction between panel and chord)."""
-    bem = LaplaceBEM.from_functions(star, lambda u: np.ones((u.size, 1)), elements=64, degree=2)
+    bem = LaplaceBEM.from_functions(star, lambda u: np.ones((u.size, 1)), elements=64, degree=2).solve()
     u = np.random.default_rng(4).random(2000)
     x, d = bem.boundary(u), bem.boundary(u, 1)
     n = np.c_[d[:, 1], -d[:, 0]] / np.linalg.norm(d, axis=1)[:, None]

@@ -17,7 +17,16 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.interpolate import BSpline
 
-from ..errors import SpaceError
+from ...errors import SpaceError
+
+__all__ = ["PeriodicSplineSpace", "PeriodicSpline", "eval_poly", "fit_periodic", "AT_BREAK"]
+
+#: Local parameters t below this are the start of their panel (a breakpoint) for one-sided limits.
+AT_BREAK = 1e-12
+#: A normal-matrix diagonal entry below this times the largest one: a B-spline without samples in its support.
+EMPTY_SUPPORT = 1e-12
+#: An LU pivot below this times the largest one: the fit's normal matrix is singular.
+SINGULAR_PIVOT = 1e-11
 
 
 class PeriodicSplineSpace:
@@ -28,6 +37,8 @@ class PeriodicSplineSpace:
     breaks : (E,) strictly increasing, ``breaks[-1] < breaks[0] + 1``; the period is ``[breaks[0], breaks[0] + 1)``.
     degree : polynomial degree p >= 1.
     multiplicities : (E,) ints in 1..p+1 (default 1 everywhere: C^{p-1}).
+    corners : parameters of the boundary's corners, when they are not just the breakpoints of multiplicity
+        >= p (see :meth:`corner_parameters`).
 
     Attributes
     ----------
@@ -35,9 +46,12 @@ class PeriodicSplineSpace:
     a, h : (E,) start and length of each panel (knot span).
     idx : (E, p+1) indices of the B-splines that do not vanish on each panel.
     coef : (E, p+1, p+1) ``N_idx[e, i](a[e] + t h[e]) = sum_m coef[e, i, m] t**m``.
+    extended_knots : the knots of one period with p knots before it and p + 1 after it; the ext function j
+        (knots ``extended_knots[j .. j+p+1]``) is global function j.
     """
 
-    def __init__(self, breaks: np.ndarray, degree: int, multiplicities: np.ndarray | None = None) -> None:
+    def __init__(self, breaks: np.ndarray, degree: int, multiplicities: np.ndarray | None = None,
+                 corners: np.ndarray | None = None) -> None:
         breaks = np.asarray(breaks, dtype=float).ravel()
         p = int(degree)
         if p < 1:
@@ -51,6 +65,7 @@ class PeriodicSplineSpace:
         self.breaks = breaks
         self.multiplicities = mult
         self.b0 = float(breaks[0])
+        self.corners = None if corners is None else np.asarray(corners, float)
         knots = np.repeat(breaks, mult)  # one period, with multiplicity
         n = knots.size
         if n < p + 1:
@@ -61,8 +76,7 @@ class PeriodicSplineSpace:
         reps = p // n + 2
         wide = np.concatenate([knots + s for s in range(-reps, reps + 1)])
         start = reps * n
-        self._ext = wide[start - p: start + n + p + 1]
-        self._ext_offset = p  # ext index of knots[0]
+        self.extended_knots = wide[start - p: start + n + p + 1]  # knots[0] is extended_knots[p]
         ends = np.append(breaks[1:], breaks[0] + 1.0)
         self.a = breaks.copy()
         self.h = ends - breaks
@@ -70,19 +84,28 @@ class PeriodicSplineSpace:
         self.num_panels = E
         # ext span index s with T_s <= u < T_{s+1} at the panel midpoints
         mid = self.a + 0.5 * self.h
-        s = np.searchsorted(self._ext, mid, side="right") - 1
+        s = np.searchsorted(self.extended_knots, mid, side="right") - 1
         ext_cols = s[:, None] + np.arange(-p, 1)[None, :]  # (E, p+1) ext basis indices
         self.idx = np.mod(ext_cols, n)
         # local polynomials from values at p+1 Chebyshev points per panel
         tn = 0.5 - 0.5 * np.cos(np.pi * (np.arange(p + 1) + 0.5) / (p + 1))
         u = (self.a[:, None] + tn[None, :] * self.h[:, None]).ravel()
-        D = BSpline.design_matrix(u, self._ext, p).toarray().reshape(E, p + 1, -1)
+        D = BSpline.design_matrix(u, self.extended_knots, p).toarray().reshape(E, p + 1, -1)
         vals = np.take_along_axis(D, np.broadcast_to(ext_cols[:, None, :], (E, p + 1, p + 1)), axis=2)
         V = np.vander(tn, p + 1, increasing=True)  # (points, powers)
         # vals[e, point, i] = sum_m coef[e, i, m] V[point, m]
         self.coef = np.linalg.solve(V[None], vals).transpose(0, 2, 1)  # (E, i, m)
 
     # ------------------------------------------------------------------ helpers
+    def corner_parameters(self) -> np.ndarray:
+        """The corners given to the constructor, else the breakpoints of multiplicity >= p (for p = 1 every
+        breakpoint is C0, so corners must be given explicitly)."""
+        if self.corners is not None:
+            return self.corners
+        if self.degree == 1:
+            return np.zeros(0)
+        return self.breaks[self.multiplicities >= self.degree]
+
     def wrap(self, u: np.ndarray) -> np.ndarray:
         """Reduce parameters into the period [b0, b0 + 1)."""
         w = self.b0 + np.mod(np.asarray(u, float) - self.b0, 1.0)
@@ -97,7 +120,7 @@ class PeriodicSplineSpace:
     def greville(self) -> np.ndarray:
         """Greville abscissae (mean of the p inner knots of each B-spline), wrapped into the period."""
         p, n = self.degree, self.num_functions
-        T = self._ext
+        T = self.extended_knots
         j = np.arange(n)  # ext function j (knots T[j .. j+p+1]) is global function j mod n = j
         g = np.stack([T[j + 1 + r] for r in range(p)], axis=1).mean(axis=1)
         return self.wrap(g)
@@ -167,7 +190,7 @@ class PeriodicSpline:
         """Left and right limits of the der-th derivative at parameters u that are breakpoints."""
         e, t = self.space.locate(np.asarray(u, float).ravel())
         right = eval_poly(self.poly[e], t, self.space.h[e], der)
-        at_break = t < 1e-12
+        at_break = t < AT_BREAK
         el = np.where(at_break, (e - 1) % self.space.num_panels, e)
         tl = np.where(at_break, 1.0, t)
         left = eval_poly(self.poly[el], tl, self.space.h[el], der)
@@ -197,7 +220,7 @@ def fit_periodic(space: PeriodicSplineSpace, u: np.ndarray, values: np.ndarray,
     N = (Mf.T @ Mf).tocsc()
     rhs = Mf.T @ Y
     diag = N.diagonal()
-    if diag.size and np.min(diag) <= 1e-12 * np.max(diag):
+    if diag.size and np.min(diag) <= EMPTY_SUPPORT * np.max(diag):
         raise SpaceError("boundary spline fit is singular: some B-spline has no samples in its support; "
                          "use fewer elements or more boundary points")
     msg = ("boundary spline fit is singular: too few samples for the number of elements (each B-spline needs "
@@ -209,7 +232,7 @@ def fit_periodic(space: PeriodicSplineSpace, u: np.ndarray, values: np.ndarray,
     except (RuntimeError, spla.MatrixRankWarning) as exc:
         raise SpaceError(msg) from exc
     piv = np.abs(lu.U.diagonal())
-    if piv.min() <= 1e-11 * piv.max():
+    if piv.min() <= SINGULAR_PIVOT * piv.max():
         raise SpaceError(msg)
     sol = np.asarray(lu.solve(np.asarray(rhs))).reshape(-1, Y.shape[1])
     c[free] = sol

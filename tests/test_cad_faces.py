@@ -1,4 +1,4 @@
-"""Faces in (issue 6): thbcad.cad on faces built with build123d (and CadQuery when installed) and on gmsh's STEP files."""
+"""thbcad.cad on faces built with build123d (and CadQuery when installed) and on gmsh's STEP files."""
 
 from __future__ import annotations
 

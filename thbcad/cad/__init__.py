@@ -4,7 +4,12 @@ This package is the only part of thbcad that imports OCP (and, only when handed 
 on build123d or CadQuery objects through duck typing: it never imports ``cadquery`` or ``build123d`` itself).
 All OCP imports happen inside the functions, so ``import thbcad.cad`` is cheap.
 
-Main entry points (see :mod:`thbcad.cad.faces` and :mod:`thbcad.cad.step_io`):
+Modules, lowest first: :mod:`.occ` (OCP helpers: faces of CAD objects, sub-shapes, type names, area, size,
+plane frame), :mod:`.sampling` (adaptive samples of the outer wire), :mod:`.corners` (corner candidates and
+the choice of four), :mod:`.sides` (exact side curves of CAD edges), :mod:`.faces` (:class:`FaceBoundary`),
+:mod:`.step_io` (models: reading, selecting, describing), :mod:`.surfaces` (THB maps out as OCC surfaces).
+
+Main entry points:
 
 - :func:`face_boundary` -- one planar, simply connected face -> :class:`FaceBoundary` (2-D samples of the outer
   wire in the face's plane frame, four parameter corners, corner candidates, per-point edge index);
@@ -21,16 +26,21 @@ import importlib
 _LAZY = {
     "PlaneFrame": "thbcad.geometry.frame",
     "FaceBoundary": "thbcad.cad.faces",
-    "CornerCandidate": "thbcad.cad.faces",
+    "CornerCandidate": "thbcad.cad.corners",
     "EdgeInfo": "thbcad.cad.faces",
     "FaceFailure": "thbcad.cad.faces",
-    "as_face": "thbcad.cad.faces",
-    "faces_of": "thbcad.cad.faces",
-    "is_planar": "thbcad.cad.faces",
-    "plane_frame": "thbcad.cad.faces",
+    "SideCurve": "thbcad.cad.sides",
+    "as_face": "thbcad.cad.occ",
+    "faces_of": "thbcad.cad.occ",
+    "is_cad_object": "thbcad.cad.occ",
+    "is_planar": "thbcad.cad.occ",
+    "plane_frame": "thbcad.cad.occ",
     "face_boundary": "thbcad.cad.faces",
-    "count_holes": "thbcad.cad.faces",
-    "face_area": "thbcad.cad.faces",
+    "count_holes": "thbcad.cad.occ",
+    "face_area": "thbcad.cad.occ",
+    "face_size": "thbcad.cad.occ",
+    "choose_face_corners": "thbcad.cad.corners",
+    "check_sample_tolerance": "thbcad.cad.sampling",
     "FaceRef": "thbcad.cad.step_io",
     "read_shape": "thbcad.cad.step_io",
     "read_faces": "thbcad.cad.step_io",

@@ -13,24 +13,16 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import FormatError, ThbcadError, UnsupportedFaceError
-from .faces import (
-    DEFAULT_PLANAR_TOLERANCE,
-    FaceBoundary,
-    FaceFailure,
-    _planarity,
-    _sub_shapes,
-    check_sample_tolerance,
-    count_holes,
-    curve_type_name,
-    face_area,
-    face_boundary,
-    faces_of,
-    surface_type_name,
-)
+from .corners import DEFAULT_MIN_CORNER_DEG, count_sharp_corners
+from .faces import FaceBoundary, FaceFailure, face_boundary
+from .occ import (DEFAULT_PLANAR_TOLERANCE, count_holes, curve_type_name, face_area, faces_of, planarity,
+                  sub_shapes, surface_type_name)
+from .sampling import check_sample_tolerance
 
 __all__ = ["FaceRef", "read_shape", "read_faces", "face_boundaries", "describe_faces", "STEP_SUFFIXES",
            "BREP_SUFFIXES"]
 
+#: File suffixes read as STEP (``STEPControl_Reader``) and as BREP (``BRepTools.Read_s``).
 STEP_SUFFIXES = (".step", ".stp")
 BREP_SUFFIXES = (".brep", ".brp")
 
@@ -101,7 +93,7 @@ def _select(faces: list, select: Any, planar_tolerance: float) -> list[int]:
     if isinstance(select, str):
         key = select.strip().lower()
         if key == "planar":
-            return [i for i, f in enumerate(faces) if _planarity(f, planar_tolerance) is not None]
+            return [i for i, f in enumerate(faces) if planarity(f, planar_tolerance) is not None]
         if key == "largest":
             if not faces:
                 return []
@@ -152,47 +144,8 @@ def face_boundaries(source: str | Path | Any, select: Any = None, **kwargs: Any)
     return out
 
 
-def _joint_corners(face: Any, min_turn_deg: float) -> int:
-    """Number of sharp corners on the outer wire: joints and B-spline kinks where the 3-D unit tangent turns by
-    at least ``min_turn_deg`` (a cheap count without sampling, valid for non-planar faces too)."""
-    import math
-
-    import numpy as np
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepAdaptor import BRepAdaptor_Curve
-    from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
-    from OCP.TopAbs import TopAbs_REVERSED
-
-    from .faces import _angle_between, _bspline_knots_and_kinks, _evaluate
-
-    wire = BRepTools.OuterWire_s(face)
-    if wire.IsNull():
-        return 0
-    explorer = BRepTools_WireExplorer(wire, face)
-    ends = []  # (start tangent, end tangent) in walk orientation
-    kinks = 0
-    tol = math.radians(min_turn_deg)
-    while explorer.More():
-        edge = explorer.Current()
-        explorer.Next()
-        if BRep_Tool.Degenerated_s(edge):
-            continue
-        adaptor = BRepAdaptor_Curve(edge)
-        u0, u1 = adaptor.FirstParameter(), adaptor.LastParameter()
-        _, d = _evaluate(adaptor, np.array([u0, u1]))
-        if edge.Orientation() == TopAbs_REVERSED:
-            d = -d[::-1]
-        ends.append(d)
-        kinks += len(_bspline_knots_and_kinks(adaptor, u0, u1, tol)[1])
-    if not ends:
-        return 0
-    t_in = np.array([ends[e - 1][1] for e in range(len(ends))])
-    t_out = np.array([e[0] for e in ends])
-    return int((_angle_between(t_in, t_out) >= tol).sum()) + kinks
-
-
 def describe_faces(source: str | Path | Any, *, planar_tolerance: float = DEFAULT_PLANAR_TOLERANCE,
-                   min_corner_deg: float = 20.0) -> list[dict]:
+                   min_corner_deg: float = DEFAULT_MIN_CORNER_DEG) -> list[dict]:
     """One dict per face for ``thbcad info``: index, surface (type), planar, holes, edges (outer wire),
     edges_total, edge_types (counts over all the face's edges), corners (sharp corners of the outer wire,
     turning >= ``min_corner_deg``), area, and ``ok`` (planar and hole-free, i.e. a patch candidate)."""
@@ -203,14 +156,14 @@ def describe_faces(source: str | Path | Any, *, planar_tolerance: float = DEFAUL
     for i, face in enumerate(faces):
         row: dict[str, Any] = {"index": i}
         try:
-            edges = _sub_shapes(face, "Edge")
-            outer = _sub_shapes(BRepTools.OuterWire_s(face), "Edge")
-            planar = _planarity(face, planar_tolerance) is not None
+            edges = sub_shapes(face, "Edge")
+            outer = sub_shapes(BRepTools.OuterWire_s(face), "Edge")
+            planar = planarity(face, planar_tolerance) is not None
             holes = count_holes(face)
             row.update(
                 surface=surface_type_name(face), planar=planar, holes=holes, edges=len(outer),
                 edges_total=len(edges), edge_types=dict(Counter(curve_type_name(e) for e in edges)),
-                corners=_joint_corners(face, min_corner_deg), area=face_area(face), ok=planar and holes == 0,
+                corners=count_sharp_corners(face, min_corner_deg), area=face_area(face), ok=planar and holes == 0,
             )
         except Exception as exc:  # describe must list every face, even a broken one
             row.update(ok=False, error=f"{type(exc).__name__}: {exc}")

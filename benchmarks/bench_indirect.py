@@ -26,7 +26,7 @@ def main() -> None:
     total = time.perf_counter() - t0
     for h in r.history:
         print(f"it {h['iteration']:2d} dofs {h['dofs']:6d} levels {h['levels']:2d} cells {h['leaf_cells']:6d} "
-              f"fit {h['fit_error']:.2e} (interior {h['interior_error']:.2e}, boundary {h['boundary_error']:.2e}) "
+              f"fit {h['fit_error']:.2e} (interior {h['interior_fit_error']:.2e}, boundary {h['boundary_fit_error']:.2e}) "
               f"samples {h['interior_samples']:7d} {h['seconds']:.2f} s")
     t = r.timings
     print(f"stopped_by={r.stopped_by} tolerance_met={r.tolerance_met} certified={r.certified} "

@@ -120,7 +120,7 @@ def test_austria_reaches_the_paper_tolerance_certified():
     needed 8 adaptive iterations): the boundary error meets it and the map is certified regular."""
     b = Boundary.from_file(gismo_file("paper-era/AustriaSmooth.xml"))
     r = indirect(b, degree=3, tol=1e-5)
-    errs = [h["boundary_error"] for h in r.history]
+    errs = [h["boundary_fit_error"] for h in r.history]
     assert r.tolerance_met and r.stopped_by == "tolerance" and r.ok
     assert r.certified and r.quality.certified_regular
     assert r.quality.boundary_error <= 1e-5

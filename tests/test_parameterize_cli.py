@@ -44,7 +44,7 @@ def test_success_writes_outputs_and_report(wiggly_csv, tmp_path):
     uv = np.random.default_rng(0).random((50, 2))
     assert np.allclose(a.evaluate(uv), b.evaluate(uv), rtol=0, atol=1e-12)
     assert a.space.num_functions == report["dofs"]
-    assert "levels=" in res.stderr and "boundary_error=" in res.stderr  # the progress line
+    assert "levels=" in res.stderr and "fit_error=" in res.stderr  # the progress line
 
 
 def test_missed_tolerance_exits_3_and_still_writes(wiggly_csv, tmp_path, capsys):

@@ -1,34 +1,31 @@
 """``thbcad.parameterize``: from a boundary to a THB-spline map with its quality report.
 
-One call runs a method of Falini, Speh, Juttler (2015) inside the shared adaptive loop
-(:mod:`thbcad.methods.adaptive`) and returns a :class:`Result`. Methods are dispatched by name through
-:data:`METHODS`: "linear" (section 3), "nonlinear" (section 4), "indirect" (section 5) and "auto" (each in
-turn until the map is certified regular).
+One call runs a method of Falini, Speh, Juttler (2015) by name (:data:`thbcad.methods.registry.METHODS`:
+"linear", section 3; "nonlinear", section 4; "indirect", section 5; "auto", each in turn until the map is
+certified regular) and returns a :class:`Result`. Settings come in typed groups
+(:class:`~thbcad.methods.options.FitOptions`, :class:`~thbcad.methods.options.NonlinearOptions`,
+:class:`~thbcad.methods.options.IndirectOptions`, :class:`InputOptions`) or as keywords.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from dataclasses import dataclass, field, fields, replace
+from types import MappingProxyType
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .errors import FormatError, ParameterizationError
-from .methods.adaptive import Iteration, mark_boundary_cells, refine_loop, tensor_product_dofs
+from .methods.adaptive import Iteration, tensor_product_dofs
+from .methods.options import DEFAULT_MAX_LEVELS, FitOptions, IndirectOptions, MethodSettings, NonlinearOptions
+from .methods.registry import METHODS
 
-__all__ = ["Result", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS", "OUTPUT_TYPES"]
-
-DEFAULT_MAX_LEVELS = 12
-#: The parameter corners (0,0), (1,0), (1,1), (0,1) of the unit square, in the Boundary's corner order.
-SQUARE_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-DEFAULT_MAX_ITERATIONS = 25
-#: Output file endings :meth:`Result.save` writes.
-OUTPUT_TYPES = (".json", ".xml")
+__all__ = ["Result", "InputOptions", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Result:
     """A parameterization and what is known about it.
 
@@ -47,7 +44,7 @@ class Result:
 
     spline: Any
     quality: Any
-    history: list[Iteration]
+    history: tuple[Iteration, ...]
     boundary: Any
     method: str
     degree: tuple[int, int]
@@ -59,12 +56,17 @@ class Result:
     seconds: float
     box: str = "axis"
     exact_boundary: bool = False
-    timings: dict = field(default_factory=dict)
+    timings: Mapping[str, float] = field(default_factory=dict)
     #: plane frame of a CAD face (``thbcad.cad.PlaneFrame``: 2-D map -> 3-D plane), None for 2-D input
     frame: Any = None
     #: method-specific report entries (nonlinear: Gauss-Newton iterations, functional before/after; indirect:
     #: fit error, BEM unknowns; auto: the attempts made)
-    details: dict = field(default_factory=dict)
+    details: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "history", tuple(self.history))
+        object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
+        object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
 
     @property
     def levels(self) -> int:
@@ -145,7 +147,7 @@ class Result:
 
             write_gismo(self.spline, path)
 
-    # --- CAD out (issue 6): delegates to thbcad.outputs; the result's frame places it in 3-D ---------
+    # --- CAD out: the result's frame places it in 3-D ------------------------------------------------
     def to_faces(self, single_patch: bool = False, tol: float = 1e-6) -> list:
         """build123d Faces of the exact B-spline patches (or one fitted patch), in the face's original plane."""
         from .outputs import result_to_faces
@@ -171,11 +173,13 @@ class Result:
 
 def check_output_path(path: str | os.PathLike) -> None:
     """Raise :class:`FormatError` for an output ending :meth:`Result.save` cannot write."""
+    from .outputs import SPLINE_TYPES
+
     ext = os.path.splitext(os.fspath(path))[1].lower()
-    if ext not in OUTPUT_TYPES:
+    if ext not in SPLINE_TYPES:
         raise FormatError(
             f"{os.fspath(path)}: cannot write {ext or 'files without an ending'!r} yet; use "
-            + " or ".join(OUTPUT_TYPES)
+            + " or ".join(SPLINE_TYPES)
         )
 
 
@@ -226,236 +230,64 @@ def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
     return boundary, fb.frame, ({} if degree is None else {"cad_sides": [s.to_dict() for s in sides]})
 
 
-class _BoundaryFit:
-    """The adaptive-loop adapter of a boundary-fitting method: error and marking over the input samples."""
+@dataclass(frozen=True)
+class InputOptions:
+    """How the input becomes a :class:`~thbcad.boundary.Boundary`.
 
-    def __init__(self, problem, boundary, box: str, neighbours: int | None):
-        from .quality import _box_diagonal
+    Attributes:
+        corners: four indices of the points going to (0,0), (1,0), (1,1), (0,1), or None/"auto"; for CAD input
+            as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
+        face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files).
+        force: accept a reflex corner with a warning instead of an error.
+        sample_tol: CAD input: relative chord tolerance of the edge samples (default 1e-3).
+    """
 
-        self.problem = problem
-        self.parameters = np.asarray(boundary.parameters, dtype=float)
-        self.points = np.asarray(boundary.points, dtype=float)
-        self.reference = _box_diagonal(self.points, box)
-        self.corner_angles = np.asarray(boundary.corner_angles, dtype=float)
-        self.neighbours = neighbours
-        self.timings = {"marking": 0.0}
-
-    def solve(self, space):
-        return self.problem.solve(space)
-
-    def mark(self, spline, tol: float):
-        """Boundary error over the samples and the boundary cells to refine.
-
-        det J at a parameter corner is fixed by the three boundary coefficients there, so only a finer boundary
-        fit recovers the corner's angle (rounded corners, circles split at four points). A corner where the map
-        folds (scaled Jacobian <= 0) marks its cells and keeps the error reported to the loop at 2 ``tol`` at
-        least, so the loop goes on (or stalls) rather than stop there; a corner that is only much flatter than
-        the input (below half the sine of its interior angle) joins the refinement whenever the samples ask
-        for one.
-        """
-        t0 = time.perf_counter()
-        err = np.linalg.norm(spline.evaluate(self.parameters) - self.points, axis=1) / self.reference
-        worst = float(err.max())
-        cells = mark_boundary_cells(spline.space, self.parameters, err, tol, self.neighbours) if worst > tol \
-            else np.empty((0, 3), dtype=np.int64)
-        scaled, expected = self._corner_scaled_jacobians(spline)
-        folded = scaled <= 0.0
-        flat = folded | ((scaled < 0.5 * expected) & (worst > tol))
-        if flat.any():
-            corner_cells = mark_boundary_cells(spline.space, SQUARE_CORNERS, flat.astype(float), 0.5,
-                                               self.neighbours)
-            cells = np.unique(np.vstack([cells, corner_cells]), axis=0)
-        if folded.any():
-            worst = max(worst, 2.0 * tol)
-        self.timings["marking"] += time.perf_counter() - t0
-        return worst, cells
-
-    def _corner_scaled_jacobians(self, spline) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled Jacobians of the map at the four parameter corners, and the sines of the input's angles."""
-        jac = spline.jacobian(SQUARE_CORNERS)
-        su, sv = jac[:, :, 0], jac[:, :, 1]
-        det = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
-        norms = np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)
-        scaled = np.divide(det, norms, out=np.zeros(4), where=norms > 0)
-        return scaled, np.sin(np.radians(np.clip(self.corner_angles, 0.0, 180.0)))
+    corners: Sequence[int] | str | None = None
+    face: int | None = None
+    force: bool = False
+    sample_tol: float | None = None
 
 
-def _initial_space(boundary, degree, elements, exact: bool, kinks: bool = True):
-    """(level-0 THBSpace, exact curves usable, kink report): the uniform grid of ``elements``, with the knots of
-    exact side curves (Remark 1) and, with ``kinks``, C0 knot lines through the kinks inside sides
-    (:mod:`thbcad.methods.linear`, "Kinks inside sides")."""
-    from .splines.knots import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots
-    from .splines.thb import THBSpace
-
-    found = boundary.kinks() if kinks else []
-    u_lines, v_lines, dropped = kink_lines(found)
-    report = {"enabled": bool(kinks), "found": [k.to_dict() for k in found], "u": u_lines.tolist(),
-              "v": v_lines.tolist(), "dropped": int(dropped), "max_lines": MAX_KINK_LINES}
-    if exact and boundary.curves is not None:
-        knots = curve_base_knots(boundary.curves, degree, elements, lines=(u_lines, v_lines))
-        if knots is not None:
-            return THBSpace(degree=degree, knots=knots), True, report
-    if u_lines.size or v_lines.size:
-        knots = [level0_knots(d, ne, ln) for d, ne, ln in zip(degree, elements, (u_lines, v_lines))]
-        if all(k is not None for k in knots):
-            return THBSpace(degree=degree, knots=tuple(knots)), False, report
-        report.update(u=[], v=[], dropped=int(u_lines.size + v_lines.size + dropped))
-    return THBSpace(degree=degree, elements=elements), False, report
-
-
-def _linear(boundary, *, degree, tol, max_levels, max_iterations, lam, functional, elements, box, exact,
-            neighbours, callback, options):
-    """The linear direct method (paper section 3) in the shared adaptive loop."""
-    from .methods.linear import DEFAULT_LAMBDA, LinearProblem
-
-    lam = DEFAULT_LAMBDA if lam is None else float(lam)
-    space, use_curves, kink_report = _initial_space(boundary, degree, elements, exact, options.get("kinks", True))
-    problem = LinearProblem(boundary.parameters, boundary.points, lam=lam, functional=functional,
-                            curves=boundary.curves if use_curves else None)
-    fit = _BoundaryFit(problem, boundary, box, neighbours)
-    loop = refine_loop(fit, space, tol, max_levels=max_levels, max_iterations=max_iterations, callback=callback)
-    timings = {**problem.timings, **fit.timings}
-    return loop, lam, problem.exact_used, timings, {"kink_lines": kink_report}
-
-
-def _nonlinear(boundary, **settings):
-    """The nonlinear direct method (paper section 4): the linear result, then Gauss-Newton on the inner
-    control points (:func:`thbcad.methods.nonlinear.optimize`; ``weights="auto"``: its documented schedule)."""
-    return _nonlinear_from(_linear(boundary, **settings), settings)
-
-
-def _nonlinear_from(linear, settings):
-    """Gauss-Newton from a linear result (the 5-tuple of :data:`METHODS`); its details are kept."""
-    from dataclasses import replace
-
-    from .methods.nonlinear import optimize, optimize_auto
-
-    loop, lam, exact, linear_timings, linear_details = linear
-    timings = dict(linear_timings)
-    opts = settings["options"]
-    t0 = time.perf_counter()
-    weights = opts.get("weights")
-    if isinstance(weights, str) and weights.lower() == "auto":
-        auto = optimize_auto(loop.spline, max_iter=opts["max_iter"], stop_at_first=True)
-        res, tried = auto.best, auto.tried
-    else:
-        res = optimize(loop.spline, weights=weights, max_iter=opts["max_iter"], untangle=opts.get("untangle"))
-        tried = None
-    timings["nonlinear"] = time.perf_counter() - t0
-    details = {
-        **linear_details,
-        "iterations": int(res.iterations),
-        "nonlinear_stopped_by": res.stopped_by,
-        "weights": dict(res.weights),
-        "untangle": res.untangle,
-        "functional_before": float(res.functional_before),
-        "functional_after": float(res.functional_after),
-        "terms_before": {k: float(v) for k, v in res.terms_before.items()},
-        "terms_after": {k: float(v) for k, v in res.terms_after.items()},
-    }
-    if tried is not None:
-        details["tried"] = tried
-    return replace(loop, spline=res.spline), lam, exact, timings, details
-
-
-def _indirect(boundary, *, degree, tol, max_levels, max_iterations, lam, functional, elements, box, exact,
-              neighbours, callback, options):
-    """The indirect method (paper section 5): BEM harmonic map, THB fit of its inverse, interior refinement."""
-    from .methods.adaptive import Iteration, LoopResult
-    from .methods.indirect import indirect
-
-    kwargs = dict(degree=degree, tol=tol, max_levels=max_levels, elements=elements[0],
-                  max_iterations=max_iterations, bem_elements=options.get("bem_elements"), callback=callback)
-    if lam is not None:
-        kwargs["lam"] = float(lam)
-    res = indirect(boundary, **kwargs)
-    fields = Iteration.__dataclass_fields__
-    history = [Iteration(**{k: (h["fit_error"] if k == "boundary_error" else h[k]) for k in fields})
-               for h in res.history]
-    loop = LoopResult(spline=res.spline, history=history, stopped_by=res.stopped_by,
-                      tolerance_met=res.tolerance_met, error=res.fit_error)
-    details = {"fit_error": float(res.fit_error), "bem_unknowns": int(res.bem_unknowns),
-               "fit_history": res.history}
-    return loop, kwargs.get("lam", float("nan")), False, dict(res.timings), details
-
-
-def _auto(boundary, **settings):
-    """Linear, then nonlinear (the ``auto`` weight schedule) if the map is not certified regular, then indirect
-    if it still is not; keeps the first certified result, else the one folding on the least parameter area."""
-    from .quality import assess
-
-    attempts = []
-
-    def judge(name, out):
-        q = assess(out[0].spline, boundary.parameters, boundary.points, box=settings["box"])
-        attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
-                         "boundary_error": q.boundary_error, "min_scaled_jacobian": q.min_scaled_jacobian,
-                         "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
-                         "dofs": int(out[0].spline.space.num_functions)})
-        return q
-
-    candidates = []
-    linear = _linear(boundary, **settings)
-    q = judge("linear", linear)
-    candidates.append((q, linear))
-    if not q.certified_regular:
-        opts = {**settings["options"], "weights": "auto"}
-        nonlinear = _nonlinear_from(linear, {**settings, "options": opts})
-        q = judge("nonlinear", nonlinear)
-        candidates.append((q, nonlinear))
-    if not q.certified_regular:
-        try:
-            indirect = _indirect(boundary, **settings)
-        except ParameterizationError as exc:
-            attempts.append({"method": "indirect", "error": str(exc)})
-        else:
-            q = judge("indirect", indirect)
-            candidates.append((q, indirect))
-    certified = [c for c in candidates if c[0].certified_regular and c[0].boundary_error <= settings["tol"]]
-    certified = certified or [c for c in candidates if c[0].certified_regular]
-    _, best = certified[0] if certified else min(candidates, key=lambda c: c[0].negative_jacobian_area_fraction)
-    loop, lam, exact, timings, details = best
-    chosen = attempts[[c[1] for c in candidates].index(best)]["method"]
-    # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
-    return loop, lam, exact, timings, {**details, "attempts": attempts, "chosen_method": chosen,
-                                       "kink_lines": linear[4]["kink_lines"]}
-
-
-#: name -> callable(boundary, **settings) -> (LoopResult, lambda used, exact boundary used, timings, details)
-METHODS: dict[str, Callable] = {
-    "linear": _linear,
-    "nonlinear": _nonlinear,
-    "indirect": _indirect,
-    "auto": _auto,
+#: keyword -> the option group it belongs to (the keywords of :func:`parameterize`)
+_GROUPS: dict[str, type] = {
+    **{f.name: FitOptions for f in fields(FitOptions)},
+    **{f.name: NonlinearOptions for f in fields(NonlinearOptions)},
+    **{f.name: IndirectOptions for f in fields(IndirectOptions)},
+    **{f.name: InputOptions for f in fields(InputOptions)},
 }
 
 
+def _option_groups(keywords: dict[str, Any], given: dict[type, Any]) -> dict[type, Any]:
+    """The four option groups: those ``given`` (or the defaults), updated by the loose ``keywords``."""
+    unknown = sorted(set(keywords) - set(_GROUPS))
+    if unknown:
+        raise ParameterizationError(
+            f"unknown setting(s) {', '.join(unknown)}; parameterize takes {', '.join(sorted(_GROUPS))}")
+    out = {}
+    for group in (FitOptions, NonlinearOptions, IndirectOptions, InputOptions):
+        base = given.get(group) or group()
+        if not isinstance(base, group):
+            raise ParameterizationError(f"expected a {group.__name__}, got {type(base).__name__}")
+        mine = {k: v for k, v in keywords.items() if _GROUPS[k] is group}
+        out[group] = replace(base, **mine) if mine else base
+    return out
+
+
 def parameterize(
-    boundary_or_path,
+    boundary_or_path: Any,
     method: str = "linear",
-    degree: int | Sequence[int] = 3,
-    tol: float = 1e-5,
-    max_levels: int = DEFAULT_MAX_LEVELS,
-    lam: float | None = None,
-    functional: str = "uniformity",
-    corners: Sequence[int] | str | None = None,
     *,
-    elements: int | Sequence[int] = 4,
-    max_iterations: int = DEFAULT_MAX_ITERATIONS,
-    box: str = "axis",
-    exact: bool = True,
-    neighbours: int | None = None,
-    force: bool = False,
+    fit: FitOptions | None = None,
+    nonlinear: NonlinearOptions | None = None,
+    indirect: IndirectOptions | None = None,
+    source: InputOptions | None = None,
     callback: Callable[[Iteration], None] | None = None,
-    face: int | None = None,
-    weights: dict | str | None = None,
-    max_iter: int = 90,
-    untangle: float | None = None,
-    bem_elements: int | None = None,
-    sample_tol: float | None = None,
-    kinks: bool = True,
+    **keywords: Any,
 ) -> Result:
-    """Parameterize a planar domain by a THB-spline map with adaptive boundary refinement.
+    """Parameterize a planar domain by a THB-spline map with adaptive refinement.
+
+    Settings come as option groups (``fit``, ``nonlinear``, ``indirect``, ``source``) or as keywords, each
+    keyword a field of one group (a keyword overrides the same field of a group given too):
 
     Args:
         boundary_or_path: a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, a file
@@ -465,6 +297,10 @@ def parameterize(
         method: "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
             Gauss-Newton on quality functionals), "indirect" (section 5: harmonic map by BEM, THB fit of its
             inverse) or "auto" (linear, then nonlinear if the map is not certified regular, then indirect).
+        fit, nonlinear, indirect, source: option groups (:class:`~thbcad.methods.options.FitOptions`,
+            :class:`~thbcad.methods.options.NonlinearOptions`, :class:`~thbcad.methods.options.IndirectOptions`,
+            :class:`InputOptions`); the keywords below are their fields.
+        callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
         degree: bidegree p (or (p, q)).
         tol: tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding box).
         max_levels: the number of levels the hierarchy may reach.
@@ -478,7 +314,6 @@ def parameterize(
         exact: keep exact B-spline side curves exactly when the space can represent them (Remark 1).
         neighbours: cells marked on either side of a marked boundary cell (default ceil((p + 1) / 2)).
         force: accept a reflex corner with a warning instead of an error.
-        callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
         face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files); for CAD
             input ``corners`` are as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
         weights: nonlinear method: omega for "u", "l", "o", "s", "e" (default the paper's s = 1, e = 0.001), or
@@ -510,40 +345,28 @@ def parameterize(
     name = str(method).lower()
     if name not in METHODS:
         raise ParameterizationError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
-    deg = tuple(int(d) for d in np.broadcast_to(np.atleast_1d(degree), (2,)))
-    el = tuple(int(e) for e in np.broadcast_to(np.atleast_1d(elements), (2,)))
-    if not (np.isfinite(tol) and tol > 0):
-        raise ParameterizationError(f"tol must be a positive number, got {tol!r}")
-    if int(max_levels) < 1:
-        raise ParameterizationError(f"max_levels must be at least 1, got {max_levels!r}")
-    if box not in ("axis", "oriented"):
-        raise ParameterizationError(f"box must be 'axis' or 'oriented', not {box!r}")
-    if name == "linear":  # reject settings early, before the boundary work
-        from .methods.functionals import FUNCTIONALS
+    groups = _option_groups(keywords, {FitOptions: fit, NonlinearOptions: nonlinear, IndirectOptions: indirect,
+                                       InputOptions: source})
+    fit_options, inputs = groups[FitOptions], groups[InputOptions]
+    settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
+    cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
+                        fit_options.degree if fit_options.exact else None, inputs.sample_tol)
+    boundary, frame, cad_details = cad if cad is not None else (
+        _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
+    outcome = METHODS[name](boundary, settings)
+    timings = dict(outcome.timings)
+    quality = outcome.quality
+    if quality is None:
+        from .quality import assess
 
-        if str(functional).lower() not in FUNCTIONALS:
-            raise ParameterizationError(f"unknown functional {functional!r}; use 'length' or 'uniformity'")
-    cad = _cad_boundary(boundary_or_path, corners, face, deg if exact else None, sample_tol)
-    boundary, frame, cad_details = cad if cad is not None else (_boundary_from(boundary_or_path, corners, force),
-                                                                None, {})
-    if int(max_iter) < 0:
-        raise ParameterizationError(f"max_iter must be non-negative, got {max_iter!r}")
-    options = {"weights": weights, "max_iter": int(max_iter), "untangle": untangle, "bem_elements": bem_elements,
-               "kinks": bool(kinks)}
-    loop, lam_used, exact_used, timings, details = METHODS[name](
-        boundary, degree=deg, tol=float(tol), max_levels=int(max_levels), max_iterations=int(max_iterations),
-        lam=lam, functional=str(functional).lower(), elements=el, box=box, exact=exact, neighbours=neighbours,
-        callback=callback, options=options)
-    details = {**details, **cad_details}
-    from .quality import assess
-
-    tq = time.perf_counter()
-    quality = assess(loop.spline, boundary.parameters, boundary.points, box=box)
-    timings["quality"] = time.perf_counter() - tq
+        tq = time.perf_counter()
+        quality = assess(outcome.spline, boundary.parameters, boundary.points, box=fit_options.box)
+        timings["quality"] = time.perf_counter() - tq
     return Result(
-        spline=loop.spline, quality=quality, history=loop.history, boundary=boundary, method=name, degree=deg,
-        tol=float(tol), lam=lam_used, functional=str(functional).lower(), stopped_by=loop.stopped_by,
-        tolerance_met=bool(quality.boundary_error is not None and quality.boundary_error <= tol),
-        seconds=time.perf_counter() - t0, box=box, exact_boundary=exact_used, timings=timings, frame=frame,
-        details=details,
+        spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
+        degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
+        stopped_by=outcome.stopped_by,
+        tolerance_met=bool(quality.boundary_error is not None and quality.boundary_error <= fit_options.tol),
+        seconds=time.perf_counter() - t0, box=fit_options.box, exact_boundary=outcome.exact_boundary,
+        timings=timings, frame=frame, details={**outcome.details, **cad_details},
     )

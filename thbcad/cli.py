@@ -210,7 +210,7 @@ def cmd_parameterize(args) -> int:
 
         def show_progress(entry):
             bar.set_postfix_str(
-                f"levels={entry.levels} dofs={entry.dofs} boundary_error={entry.boundary_error:.2e}", refresh=False)
+                f"levels={entry.levels} dofs={entry.dofs} fit_error={entry.fit_error:.2e}", refresh=False)
             bar.update(1)
 
         callback = show_progress

@@ -1,7 +1,7 @@
 """``thbcad convert``: every selected face of a CAD model parameterized, in one process, a process pool or on
 a Dask cluster, with the same results whichever way it ran.
 
-The flow (issue 6, "The commands"):
+The flow:
 
 1. :func:`prepare_faces` reads the model once (:func:`thbcad.cad.read_faces`) and serializes every selected
    face to OCC's binary BREP (``BinTools``: exact doubles, orientation and location kept). Every way of running
@@ -26,7 +26,7 @@ import resource
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -204,7 +204,7 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
             return FaceOutcome(index, rec, timings)
         finally:
             timings["method"] = time.perf_counter() - t0
-        result.frame = fb.frame
+        result = replace(result, frame=fb.frame)
         q = result.quality
         rec.update(method_used=result.method, degree=list(result.degree), levels=result.levels, dofs=result.dofs,
                    exact_boundary=bool(result.exact_boundary),

@@ -55,7 +55,7 @@ class Iteration:
     levels: int
     leaf_cells: int
     tensor_product_dofs: int
-    boundary_error: float
+    fit_error: float
     marked_cells: int
     seconds: float
 

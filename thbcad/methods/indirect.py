@@ -60,6 +60,7 @@ import scipy.sparse as sp
 
 from ..boundary import Boundary
 from ..errors import BoundaryError, ParameterizationError
+from ..geometry.square import side_points
 from ..splines.thb import THBSpace, THBSpline
 from .adaptive import mark_boundary_cells, refine_loop
 from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
@@ -89,12 +90,6 @@ SMOOTHING_PASSES = 2
 PATIENCE = 8
 
 
-def _side_uv(side: int, t: np.ndarray) -> np.ndarray:
-    """Side k of [0,1]^2 at side parameter t: (t,0), (1,t), (1-t,1), (0,1-t) (as in thbcad.boundary)."""
-    z, o = np.zeros_like(t), np.ones_like(t)
-    return np.column_stack([(t, o, 1.0 - t, z)[side], (z, t, o, 1.0 - t)[side]])
-
-
 def boundary_pairs(boundary: Boundary, per_side: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Exact boundary pairs (parameters, points): the boundary's own, plus ``per_side`` samples of each exact
     side curve (curve parameter = side parameter, ``parameterization == "curve"``) when it has curves."""
@@ -102,7 +97,7 @@ def boundary_pairs(boundary: Boundary, per_side: int = 0) -> tuple[np.ndarray, n
     if per_side > 0 and boundary.curves is not None and boundary.parameterization == "curve":
         t = np.linspace(0.0, 1.0, per_side, endpoint=False)
         for k, c in enumerate(boundary.curves):
-            uv.append(_side_uv(k, t))
+            uv.append(side_points(k, t))
             xy.append(np.asarray(c.evaluate(t), float)[:, :2])
     return np.vstack(uv), np.vstack(xy)
 
@@ -445,8 +440,8 @@ class IndirectProblem:
         cells = expand_neighbourhood(space, cells)
         bcells = mark_boundary_cells(space, self._fit_uv[ni:], eb, thr)
         allc = np.unique(np.vstack([cells, bcells]), axis=0) if (cells.size or bcells.size) else cells
-        self.stats.append({"interior_error": float(ei.max()) if ni else 0.0,
-                           "boundary_error": float(eb.max()) if eb.size else 0.0,
+        self.stats.append({"interior_fit_error": float(ei.max()) if ni else 0.0,
+                           "boundary_fit_error": float(eb.max()) if eb.size else 0.0,
                            "interior_samples": int(ni), "boundary_samples": int(eb.size),
                            "short_cells": self._short_cells, "smoothed_cells": self._smoothed,
                            "smoothing_refits": self._refits})
@@ -604,7 +599,6 @@ def indirect(
     history = []
     for it, st in zip(loop.history, prob.stats):
         d = it.to_dict()
-        d["fit_error"] = d.pop("boundary_error")
         d.update(st)
         history.append(d)
     timings.update({"sampling": prob.timings["sampling"], "h_evaluation": prob.timings["h"],

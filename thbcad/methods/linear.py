@@ -35,18 +35,20 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterizationError
-from ..splines.knots import side_knot_data
+from ..splines.knots import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots, side_knot_data
 from ..splines.thb import THBSpace, THBSpline
 from .functionals import functional_matrix
 from .linalg import Normalisation, solve_spd
 
 __all__ = [
     "LinearProblem",
+    "initial_space",
     "boundary_weights",
     "exact_boundary_coefficients",
 ]
@@ -191,3 +193,24 @@ class LinearProblem:
         self.timings["assembly"] += t2 - t1
         self.timings["solve"] += t3 - t2
         return THBSpline(space, self.normalise.backward(coef))
+
+
+def initial_space(boundary: Any, degree: tuple[int, int], elements: tuple[int, int], exact: bool,
+                  kinks: bool = True) -> tuple[THBSpace, bool, dict]:
+    """(level-0 THBSpace, exact curves usable, kink report): the uniform grid of ``elements``, with the knots of
+    exact side curves (Remark 1) and, with ``kinks``, C0 knot lines through the kinks inside sides
+    (:mod:`thbcad.splines.knots`)."""
+    found = boundary.kinks() if kinks else []
+    u_lines, v_lines, dropped = kink_lines(found)
+    report = {"enabled": bool(kinks), "found": [k.to_dict() for k in found], "u": u_lines.tolist(),
+              "v": v_lines.tolist(), "dropped": int(dropped), "max_lines": MAX_KINK_LINES}
+    if exact and boundary.curves is not None:
+        knots = curve_base_knots(boundary.curves, degree, elements, lines=(u_lines, v_lines))
+        if knots is not None:
+            return THBSpace(degree=degree, knots=knots), True, report
+    if u_lines.size or v_lines.size:
+        knots = [level0_knots(d, ne, ln) for d, ne, ln in zip(degree, elements, (u_lines, v_lines))]
+        if all(k is not None for k in knots):
+            return THBSpace(degree=degree, knots=tuple(knots)), False, report
+        report.update(u=[], v=[], dropped=int(u_lines.size + v_lines.size + dropped))
+    return THBSpace(degree=degree, elements=elements), False, report

@@ -1,0 +1,132 @@
+"""The methods by name: each takes a :class:`~thbcad.boundary.Boundary` and :class:`MethodSettings` and
+returns a :class:`MethodOutcome` (Falini, Speh, Juttler 2015: linear section 3, nonlinear section 4, indirect
+section 5; ``auto`` tries them in turn)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any, Callable
+
+from ..errors import ParameterizationError
+from .adaptive import Iteration, refine_loop
+from .boundary_fit import BoundaryFit
+from .options import MethodSettings
+from .outcome import MethodOutcome
+
+__all__ = ["METHODS", "linear", "nonlinear", "indirect", "auto"]
+
+
+def linear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
+    """The linear direct method (section 3) in the shared adaptive loop (:mod:`thbcad.methods.linear`)."""
+    from .linear import DEFAULT_LAMBDA, LinearProblem, initial_space
+
+    fit = settings.fit
+    lam = DEFAULT_LAMBDA if fit.lam is None else float(fit.lam)
+    space, use_curves, kink_report = initial_space(boundary, fit.degree, fit.elements, fit.exact, fit.kinks)
+    problem = LinearProblem(boundary.parameters, boundary.points, lam=lam, functional=fit.functional,
+                            curves=boundary.curves if use_curves else None)
+    adapter = BoundaryFit(problem, boundary, fit.box, fit.neighbours)
+    loop = refine_loop(adapter, space, fit.tol, max_levels=fit.max_levels, max_iterations=fit.max_iterations,
+                       callback=settings.callback)
+    return MethodOutcome.from_loop(loop, lam, problem.exact_used, {**problem.timings, **adapter.timings},
+                                   {"kink_lines": kink_report})
+
+
+def nonlinear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
+    """The nonlinear direct method (section 4): the linear result, then Gauss-Newton on the inner control
+    points (:func:`thbcad.methods.nonlinear.optimize`; ``weights="auto"``: its documented schedule)."""
+    return improve_nonlinear(linear(boundary, settings), settings)
+
+
+def improve_nonlinear(start: MethodOutcome, settings: MethodSettings) -> MethodOutcome:
+    """Gauss-Newton from a linear outcome; the linear outcome's details are kept."""
+    from .nonlinear import optimize, optimize_auto
+
+    opts = settings.nonlinear
+    t0 = time.perf_counter()
+    if opts.auto_weights:
+        auto_run = optimize_auto(start.spline, max_iter=opts.max_iter, stop_at_first=True)
+        res, tried = auto_run.best, auto_run.tried
+    else:
+        res = optimize(start.spline, weights=opts.weights, max_iter=opts.max_iter, untangle=opts.untangle)
+        tried = None
+    details = {
+        **start.details,
+        "iterations": int(res.iterations),
+        "nonlinear_stopped_by": res.stopped_by,
+        "weights": dict(res.weights),
+        "untangle": res.untangle,
+        "functional_before": float(res.functional_before),
+        "functional_after": float(res.functional_after),
+        "terms_before": {k: float(v) for k, v in res.terms_before.items()},
+        "terms_after": {k: float(v) for k, v in res.terms_after.items()},
+    }
+    if tried is not None:
+        details["tried"] = tried
+    timings = {**start.timings, "nonlinear": time.perf_counter() - t0}
+    return replace(start, spline=res.spline, timings=timings, details=details, quality=None)
+
+
+def indirect(boundary: Any, settings: MethodSettings) -> MethodOutcome:
+    """The indirect method (section 5): BEM harmonic map, THB fit of its inverse, interior refinement."""
+    from .indirect import DEFAULT_LAMBDA, indirect as run_indirect
+
+    fit = settings.fit
+    lam = DEFAULT_LAMBDA if fit.lam is None else float(fit.lam)
+    res = run_indirect(boundary, degree=fit.degree, tol=fit.tol, max_levels=fit.max_levels,
+                       elements=fit.elements[0], max_iterations=fit.max_iterations, lam=lam,
+                       bem_elements=settings.indirect.bem_elements, callback=settings.callback)
+    details = {"fit_error": float(res.fit_error), "bem_unknowns": int(res.bem_unknowns),
+               "fit_history": res.history}
+    history = tuple(Iteration(**{k: h[k] for k in Iteration.__dataclass_fields__}) for h in res.history)
+    return MethodOutcome(res.spline, history, res.stopped_by, lam, False, res.timings, details)
+
+
+def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
+    """Linear, then nonlinear (the ``auto`` weight schedule) if the map is not certified regular, then indirect
+    if it still is not; keeps the first certified result that meets the tolerance, else the first certified
+    one, else the one folding on the least parameter area. Every attempt is listed in ``details["attempts"]``."""
+    from ..quality import assess
+
+    fit = settings.fit
+    attempts: list[dict] = []
+    candidates: list[MethodOutcome] = []
+
+    def judge(name: str, outcome: MethodOutcome) -> MethodOutcome:
+        q = assess(outcome.spline, boundary.parameters, boundary.points, box=fit.box)
+        attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
+                         "boundary_error": q.boundary_error, "min_scaled_jacobian": q.min_scaled_jacobian,
+                         "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
+                         "dofs": int(outcome.spline.space.num_functions)})
+        judged = replace(outcome, quality=q)
+        candidates.append(judged)
+        return judged
+
+    first = judge("linear", linear(boundary, settings))
+    latest = first
+    if not latest.quality.certified_regular:
+        schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
+        latest = judge("nonlinear", improve_nonlinear(first, schedule))
+    if not latest.quality.certified_regular:
+        try:
+            judge("indirect", indirect(boundary, settings))
+        except ParameterizationError as exc:
+            attempts.append({"method": "indirect", "error": str(exc)})
+    certified = [c for c in candidates if c.quality.certified_regular and c.quality.boundary_error <= fit.tol]
+    certified = certified or [c for c in candidates if c.quality.certified_regular]
+    best = certified[0] if certified else min(candidates, key=lambda c: c.quality.negative_jacobian_area_fraction)
+    chosen = [a for a in attempts if "error" not in a][candidates.index(best)]["method"]
+    # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
+    details = {**best.details, "attempts": attempts, "chosen_method": chosen,
+               "kink_lines": first.details["kink_lines"]}
+    return replace(best, details=details)
+
+
+#: name -> callable(boundary, settings) -> MethodOutcome
+METHODS: dict[str, Callable[[Any, MethodSettings], MethodOutcome]] = {
+    "linear": linear,
+    "nonlinear": nonlinear,
+    "indirect": indirect,
+    "auto": auto,
+}

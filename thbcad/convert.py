@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .errors import FormatError, ParameterizationError, ThbcadError, UnsupportedFaceError
+from .errors import FormatError, ParameterizationError, ThbcadError
 
 __all__ = ["ConvertOptions", "FaceOutcome", "ConvertRun", "FORMATS", "parse_formats", "prepare_faces",
            "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes"]
@@ -176,75 +176,21 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
     timings: dict[str, float] = {}
     files: dict[str, bytes] = {}
     try:
-        from .cad.faces import face_boundary
-
-        t0 = time.perf_counter()
-        try:
-            face = face_from_bytes(data)
-            fb = face_boundary(face, tolerance=options.sample_tolerance, index=index)
-        except (UnsupportedFaceError, ThbcadError) as exc:
-            rec.update(status="refused", reason=str(exc), error=type(exc).__name__)
-            return FaceOutcome(index, rec, timings)
-        finally:
-            timings["sampling"] = time.perf_counter() - t0
-        rec.update(corners=fb.corner_source, corner_indices=[int(c) for c in fb.corners], edges=len(fb.edges),
-                   edge_types=list(fb.edge_types), boundary_points=int(len(fb.points)),
-                   frame={k: [float(x) for x in getattr(fb.frame, k)] for k in ("origin", "x_axis", "y_axis",
-                                                                                   "normal")},
-                   notes=list(fb.warnings))
-        t0 = time.perf_counter()
-        try:
-            boundary, sides = fb.boundary_and_sides((options.degree, options.degree) if options.exact else None)
-            rec.update(sides=[sd.to_dict() for sd in sides] if options.exact else None,
-                       exact_sides=[sd.exact for sd in sides] if options.exact else None)
-            result = _run_method(boundary, options)
-        except ThbcadError as exc:
-            kind = "refused" if not isinstance(exc, ParameterizationError) else "failed"
-            rec.update(status=kind, reason=str(exc), error=type(exc).__name__)
-            return FaceOutcome(index, rec, timings)
-        finally:
-            timings["method"] = time.perf_counter() - t0
-        result = replace(result, frame=fb.frame)
-        q = result.quality
-        rec.update(method_used=result.method, degree=list(result.degree), levels=result.levels, dofs=result.dofs,
-                   exact_boundary=bool(result.exact_boundary),
-                   boundary_error=_f(q.boundary_error), tolerance_met=bool(result.tolerance_met),
-                   regular=bool(q.regular), certified_regular=bool(q.certified_regular), min_det_j=_f(q.min_det_j),
-                   min_scaled_jacobian=_f(q.min_scaled_jacobian), stopped_by=result.stopped_by)
-        rec["status"] = "ok" if result.ok else "missed"
-        if not result.ok:
-            why = []
-            if not result.tolerance_met:
-                why.append(f"boundary error {q.boundary_error:.3g} above tol {options.tol:g}")
-            if not q.certified_regular:
-                why.append("not certified regular" + ("" if q.regular else " (det J <= 0 found)"))
-            rec["reason"] = "; ".join(why)
-        for key in ("coons_min_scaled_jacobian", "coons_nonpositive_fraction", "coons_mean_scaled_jacobian",
-                    "mean_scaled_jacobian"):
-            rec[key] = None
-        if options.coons:
+        fb = _sample_face(index, data, options, rec, timings)
+        result = None if fb is None else _parameterize_face(fb, options, rec, timings)
+        if result is not None:
+            rec.update(_result_record(result, options))
+            rec.update(_coons_record(result, rec["notes"], timings) if options.coons
+                       else dict.fromkeys((*_COONS_KEYS, "mean_scaled_jacobian")))
             t0 = time.perf_counter()
+            report = {**result.report(), "face": rec}
             try:
-                from .cad.surfaces import coons_patch_quality
-
-                cq = coons_patch_quality(result.spline)
-                rec["coons_min_scaled_jacobian"] = cq["coons_min_scaled_jacobian"]
-                rec["coons_nonpositive_fraction"] = cq["coons_nonpositive_fraction"]
-                rec["coons_mean_scaled_jacobian"] = cq["coons_mean_scaled_jacobian"]
-                rec["mean_scaled_jacobian"] = cq["thb_mean_scaled_jacobian"]
-            except Exception as exc:  # the comparison must not cost the face its result
-                rec["notes"].append(f"Coons patch: {type(exc).__name__}: {exc}")
-            timings["coons"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        report = result.report()
-        report.update(face=rec)
-        try:
-            files = _write_outputs(result, index, options, report)
-        except Exception as exc:
-            rec.update(status="failed", reason=f"export: {type(exc).__name__}: {exc}", error=type(exc).__name__)
-            files = {}
-        timings["export"] = time.perf_counter() - t0
-        rec["files"] = sorted(files)
+                files = _write_outputs(result, index, options, report)
+            except Exception as exc:
+                rec.update(status="failed", reason=f"export: {type(exc).__name__}: {exc}", error=type(exc).__name__)
+                files = {}
+            timings["export"] = time.perf_counter() - t0
+            rec["files"] = sorted(files)
     except Exception as exc:  # anything unforeseen (OCP failures included) stays with this face
         rec.update(status="failed", reason=f"{type(exc).__name__}: {exc}", error=type(exc).__name__)
     finally:
@@ -252,6 +198,80 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
         timings["peak_rss_mb"] = _peak_rss_mb()
         timings["pid"] = os.getpid()
     return FaceOutcome(index, rec, timings, files)
+
+
+def _sample_face(index: int, data: bytes, options: ConvertOptions, rec: dict, timings: dict) -> Any:
+    """The face's :class:`~thbcad.cad.faces.FaceBoundary`, its facts recorded in ``rec``; None if refused."""
+    from .cad.faces import face_boundary
+
+    t0 = time.perf_counter()
+    try:
+        fb = face_boundary(face_from_bytes(data), tolerance=options.sample_tolerance, index=index)
+    except ThbcadError as exc:
+        rec.update(status="refused", reason=str(exc), error=type(exc).__name__)
+        return None
+    finally:
+        timings["sampling"] = time.perf_counter() - t0
+    rec.update(corners=fb.corner_source, corner_indices=[int(c) for c in fb.corners], edges=len(fb.edges),
+               edge_types=list(fb.edge_types), boundary_points=int(len(fb.points)),
+               frame={k: [float(x) for x in getattr(fb.frame, k)] for k in ("origin", "x_axis", "y_axis", "normal")},
+               notes=list(fb.warnings))
+    return fb
+
+
+def _parameterize_face(fb: Any, options: ConvertOptions, rec: dict, timings: dict) -> Any:
+    """The face's :class:`~thbcad.api.Result` placed in its plane; None (reason in ``rec``) if the method
+    refused or failed."""
+    t0 = time.perf_counter()
+    try:
+        boundary, sides = fb.boundary_and_sides((options.degree, options.degree) if options.exact else None)
+        rec.update(sides=[sd.to_dict() for sd in sides] if options.exact else None,
+                   exact_sides=[sd.exact for sd in sides] if options.exact else None)
+        result = _run_method(boundary, options)
+    except ThbcadError as exc:
+        kind = "refused" if not isinstance(exc, ParameterizationError) else "failed"
+        rec.update(status=kind, reason=str(exc), error=type(exc).__name__)
+        return None
+    finally:
+        timings["method"] = time.perf_counter() - t0
+    return replace(result, frame=fb.frame)
+
+
+def _result_record(result: Any, options: ConvertOptions) -> dict:
+    """The record's entries of a result: sizes, errors, regularity, and why it missed if it did."""
+    q = result.quality
+    rec = dict(method_used=result.method, degree=list(result.degree), levels=result.levels, dofs=result.dofs,
+               exact_boundary=bool(result.exact_boundary), boundary_error=_f(q.boundary_error),
+               tolerance_met=bool(result.tolerance_met), regular=bool(q.regular),
+               certified_regular=bool(q.certified_regular), min_det_j=_f(q.min_det_j),
+               min_scaled_jacobian=_f(q.min_scaled_jacobian), stopped_by=result.stopped_by,
+               status="ok" if result.ok else "missed")
+    if not result.ok:
+        why = []
+        if not result.tolerance_met:
+            why.append(f"boundary error {q.boundary_error:.3g} above tol {options.tol:g}")
+        if not q.certified_regular:
+            why.append("not certified regular" + ("" if q.regular else " (det J <= 0 found)"))
+        rec["reason"] = "; ".join(why)
+    return rec
+
+
+_COONS_KEYS = ("coons_min_scaled_jacobian", "coons_nonpositive_fraction", "coons_mean_scaled_jacobian")
+
+
+def _coons_record(result: Any, notes: list, timings: dict) -> dict:
+    """OCC's Coons patch of the map's boundary curves against the map (None where it could not be made)."""
+    rec: dict[str, Any] = {key: None for key in (*_COONS_KEYS, "mean_scaled_jacobian")}
+    t0 = time.perf_counter()
+    try:
+        from .cad.surfaces import coons_patch_quality
+
+        cq = coons_patch_quality(result.spline)
+        rec.update({key: cq[key] for key in _COONS_KEYS}, mean_scaled_jacobian=cq["thb_mean_scaled_jacobian"])
+    except Exception as exc:  # the comparison must not cost the face its result
+        notes.append(f"Coons patch: {type(exc).__name__}: {exc}")
+    timings["coons"] = time.perf_counter() - t0
+    return rec
 
 
 def _process_star(args: tuple[int, bytes, ConvertOptions]) -> FaceOutcome:

@@ -103,6 +103,35 @@ def test_import_is_cheap():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_cad_sits_below_the_methods_and_the_api():
+    """thbcad.cad imports neither the methods nor the API layers that use it (nor OCP at import time)."""
+    code = ("import sys, thbcad.cad.faces, thbcad.cad.step_io, thbcad.cad.surfaces; "
+            "above = [m for m in sys.modules if m.split('.')[:2] in (['thbcad', 'methods'], ['thbcad', 'api'], "
+            "['thbcad', 'convert'], ['thbcad', 'outputs'], ['thbcad', 'plot'])]; "
+            "assert not above and 'OCP' not in sys.modules, above")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_old_import_paths():
+    """Names that moved out of thbcad.cad.faces (and surfaces' old private names) still import from there."""
+    from thbcad.cad import corners, occ, sampling, surfaces
+    from thbcad.cad.faces import (SAMPLE_TOLERANCE_RANGE, _sub_shapes, as_face, check_sample_tolerance, face_size,
+                                  faces_of, is_cad_object)
+    from thbcad.cad.surfaces import _knot_arrays, _occ_arrays, _sj
+
+    assert (_sub_shapes, as_face, face_size, faces_of, is_cad_object) == (
+        occ.sub_shapes, occ.as_face, occ.face_size, occ.faces_of, occ.is_cad_object)
+    assert (check_sample_tolerance, SAMPLE_TOLERANCE_RANGE) == (sampling.check_sample_tolerance,
+                                                                sampling.SAMPLE_TOLERANCE_RANGE)
+    assert (_knot_arrays, _occ_arrays, _sj) == (surfaces.knot_arrays, surfaces.occ_arrays, surfaces.scaled_jacobian)
+    import thbcad.boundary
+    import thbcad.cad
+
+    assert thbcad.cad.choose_face_corners is corners.choose_face_corners is not thbcad.boundary.choose_corners
+    with pytest.raises(ImportError):
+        from thbcad.cad.faces import choose_corners  # noqa: F401  (renamed choose_face_corners)
+
+
 def test_build123d_face_does_not_import_cadquery():
     code = ("import sys, build123d as bd, thbcad.cad as c; c.face_boundary(bd.Rectangle(2, 1).faces()[0]); "
             "c.describe_faces(bd.Box(1, 1, 1)); assert 'cadquery' not in sys.modules")

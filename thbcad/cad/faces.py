@@ -349,7 +349,16 @@ def face_boundary(face: Any, corners: Sequence[Any] | None = None, tolerance: fl
     else:
         chosen, source = user_corners(corners, xy, wire.points, wire.starts, size), "user"
 
-    # rotate so that the first corner is sample 0
+    return _rolled(samples, wire, xy, chosen, frame, cands, source, tol=tol, size=size, face=face, index=index,
+                   warnings=warnings)
+
+
+def _rolled(samples: list[EdgeSamples], wire: _Wire, xy: np.ndarray, chosen: list[int], frame: PlaneFrame,
+            cands: list[CornerCandidate], source: str, *, tol: float, size: float, face: Any, index: int | None,
+            warnings: list[str]) -> FaceBoundary:
+    """The :class:`FaceBoundary`, every per-sample array and index rotated so that the first corner is
+    sample 0."""
+    n = len(xy)
     c0 = chosen[0]
     roll = lambda a: np.roll(a, -c0, axis=0)  # noqa: E731
     shift = lambda i: (int(i) - c0) % n  # noqa: E731

@@ -18,6 +18,9 @@ from ..geometry.frame import make_frame
 from ..geometry.square import edge_points, grid
 
 __all__ = [
+    "occ_arrays",
+    "knot_arrays",
+    "scaled_jacobian",
     "patch_to_surface",
     "surface_to_patch",
     "to_faces",
@@ -27,8 +30,27 @@ __all__ = [
     "coons_patch_quality",
 ]
 
+#: Tolerance (model units) of the faces OCC makes on the patch surfaces (``BRepBuilderAPI_MakeFace``).
+FACE_TOLERANCE = 1e-6
+#: Default sewing tolerance of the patch faces, relative to the map's size (:func:`coefficient_scale`).
+SEWING_TOLERANCE = 1e-7
+#: Agreement (relative, and absolute relative to the map's size) asked of the numpy and OCC derivatives of
+#: the Coons surface.
+D1_AGREEMENT = 1e-8
+#: Samples per side at which the Coons patch's boundary is compared with the map's.
+BOUNDARY_SAMPLES = 401
 
-def _occ_arrays() -> tuple[Any, Any, Any, Any]:
+#: Old private names of public functions here (old -> new), still importable.
+_RENAMED = {"_occ_arrays": "occ_arrays", "_knot_arrays": "knot_arrays", "_sj": "scaled_jacobian"}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _RENAMED:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return globals()[_RENAMED[name]]
+
+
+def occ_arrays() -> tuple[Any, Any, Any, Any]:
     """(Array1 of gp_Pnt, Array2 of gp_Pnt, Array1 of real, Array1 of int): OCP 7.x names them TColgp_/TColStd_,
     OCP 8 moved them to ``OCP.collections``."""
     try:
@@ -42,9 +64,9 @@ def _occ_arrays() -> tuple[Any, Any, Any, Any]:
         return Array1_gp_Pnt, Array2_gp_Pnt, Array1_double, Array1_int
 
 
-def _knot_arrays(knots: np.ndarray) -> tuple[Any, Any]:
-    """OCC arrays (distinct knots, multiplicities), 1-based."""
-    _, _, real1, int1 = _occ_arrays()
+def knot_arrays(knots: np.ndarray) -> tuple[Any, Any]:
+    """OCC arrays (distinct knots, multiplicities), 1-based, of a knot vector with repeated knots."""
+    _, _, real1, int1 = occ_arrays()
     vals, mult = Patch.distinct(knots)
     k, m = real1(1, vals.size), int1(1, vals.size)
     for n, (x, r) in enumerate(zip(vals, mult)):
@@ -58,7 +80,7 @@ def patch_to_surface(patch: Patch) -> Any:
     from OCP.Geom import Geom_BSplineSurface
     from OCP.gp import gp_Pnt
 
-    _, array2_pnt, _, _ = _occ_arrays()
+    _, array2_pnt, _, _ = occ_arrays()
     c = patch.control_points
     if c.shape[2] == 2:
         c = np.concatenate([c, np.zeros(c.shape[:2] + (1,))], axis=2)
@@ -68,8 +90,8 @@ def patch_to_surface(patch: Patch) -> Any:
         for b in range(nv):
             poles.SetValue(a + 1, b + 1, gp_Pnt(*map(float, c[a, b])))
 
-    uk, um = _knot_arrays(patch.knots_u)
-    vk, vm = _knot_arrays(patch.knots_v)
+    uk, um = knot_arrays(patch.knots_u)
+    vk, vm = knot_arrays(patch.knots_v)
     return Geom_BSplineSurface(poles, uk, vk, um, vm, int(patch.degree[0]), int(patch.degree[1]))
 
 
@@ -107,7 +129,7 @@ def to_faces(spline: Any, frame: Any = None, single_patch: bool = False, tol: fl
     patches = [fit_single_patch(spline, tol).patch] if single_patch else to_bspline_patches(spline, grid_level)
     faces = []
     for patch in patches:
-        maker = BRepBuilderAPI_MakeFace(patch_to_surface(patch.mapped(to3)), 1e-6)
+        maker = BRepBuilderAPI_MakeFace(patch_to_surface(patch.mapped(to3)), FACE_TOLERANCE)
         if not maker.IsDone():
             raise ParameterizationError("OCC could not make a face from a B-spline patch")
         faces.append(Face(maker.Face()))
@@ -116,8 +138,8 @@ def to_faces(spline: Any, frame: Any = None, single_patch: bool = False, tol: fl
 
 def to_shell(spline: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6,
              grid_level: int = 0, sewing_tolerance: float | None = None) -> Any:
-    """The patch faces sewn into one build123d Shell (``BRepBuilderAPI_Sewing``, tolerance 1e-7 of the map's
-    size by default)."""
+    """The patch faces sewn into one build123d Shell (``BRepBuilderAPI_Sewing``, by default with
+    :data:`SEWING_TOLERANCE` of the map's size)."""
     from build123d import Shell
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
     from OCP.TopAbs import TopAbs_SHELL
@@ -127,7 +149,7 @@ def to_shell(spline: Any, frame: Any = None, single_patch: bool = False, tol: fl
     faces = to_faces(spline, frame, single_patch, tol, grid_level)
     if len(faces) == 1:
         return Shell(faces)
-    tol_s = sewing_tolerance if sewing_tolerance is not None else 1e-7 * coefficient_scale(spline)
+    tol_s = sewing_tolerance if sewing_tolerance is not None else SEWING_TOLERANCE * coefficient_scale(spline)
     sew = BRepBuilderAPI_Sewing(tol_s)
     for f in faces:
         sew.Add(f.wrapped)
@@ -162,7 +184,7 @@ def _curve_to_occ(curve: BoundaryCurve, to3: Callable, reverse: bool = False) ->
     from OCP.Geom import Geom_BSplineCurve
     from OCP.gp import gp_Pnt
 
-    array1_pnt = _occ_arrays()[0]
+    array1_pnt = occ_arrays()[0]
     pts = to3(curve.control_points)
     knots = curve.knots
     if reverse:
@@ -170,7 +192,7 @@ def _curve_to_occ(curve: BoundaryCurve, to3: Callable, reverse: bool = False) ->
     poles = array1_pnt(1, pts.shape[0])
     for n, pnt in enumerate(pts):
         poles.SetValue(n + 1, gp_Pnt(*map(float, pnt)))
-    k, m = _knot_arrays(knots)
+    k, m = knot_arrays(knots)
     return Geom_BSplineCurve(poles, k, m, int(curve.degree))
 
 
@@ -187,12 +209,37 @@ def coons_surface(spline: Any, frame: Any = None) -> Any:
     return fill.Surface()
 
 
-def _sj(su: np.ndarray, sv: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def scaled_jacobian(su: np.ndarray, sv: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(det J, det J / (|S_u| |S_v|)) of rows of first derivatives: 3-D ones measured along ``normal``, 2-D ones
+    as they are; the scaled Jacobian is 0 where a derivative vanishes."""
     det = np.cross(su, sv) @ normal if su.shape[1] == 3 else su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
     norm = np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)
     sj = np.zeros_like(det)
     np.divide(det, norm, out=sj, where=norm > 0)
     return det, sj
+
+
+def _check_d1(surf: Any, ouv: np.ndarray, su: np.ndarray, sv: np.ndarray, scale: float) -> None:
+    """Cross-check the numpy derivatives of an OCC surface against OCC's own D1 at five of the points."""
+    from OCP.gp import gp_Pnt, gp_Vec
+
+    for k in np.linspace(0, ouv.shape[0] - 1, 5).astype(int):
+        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        surf.D1(float(ouv[k, 0]), float(ouv[k, 1]), p, du, dv)
+        if not np.allclose([du.X(), du.Y(), dv.X(), dv.Y()], [*su[k, :2], *sv[k, :2]], rtol=D1_AGREEMENT,
+                           atol=D1_AGREEMENT * scale):
+            raise ThbcadError("numpy evaluation of OCC's Coons surface disagrees with OCC's D1")
+
+
+def _oriented_quality(prefix: str, su: np.ndarray, sv: np.ndarray) -> dict:
+    """Min and mean scaled Jacobian, min det J and the fraction of non-positive det J of 2-D derivatives, taken
+    with the orientation of the surface's boundary loop (the sign of its mean det J)."""
+    det, sj = scaled_jacobian(su, sv, np.array([0.0, 0.0, 1.0]))
+    sign = 1.0 if det.mean() >= 0 else -1.0
+    return {f"{prefix}_min_scaled_jacobian": float((sign * sj).min()),
+            f"{prefix}_mean_scaled_jacobian": float((sign * sj).mean()),
+            f"{prefix}_min_det_j": float((sign * det).min()),
+            f"{prefix}_nonpositive_fraction": float(np.mean(sign * det <= 0))}
 
 
 def coons_patch_quality(spline: Any, samples: int = 101) -> dict:
@@ -202,54 +249,33 @@ def coons_patch_quality(spline: Any, samples: int = 101) -> dict:
     loop (the sign of its mean det J), so a regular patch has positive values whichever way OCC orients it.
     Returns min and mean scaled Jacobian and min det J of both, their fraction of non-positive samples (the
     minimum is often at a corner, where both surfaces have the boundary curves' tangents and so the same value;
-    the mean tells them apart), the Coons patch's
-    deviation from the map's boundary (relative), its pole grid shape, and the deviation of OCC's patch from
-    the bilinearly blended Coons patch of the same curves (relative).
+    the mean tells them apart), the Coons patch's deviation from the map's boundary (relative), its pole grid
+    shape, and the deviation of OCC's patch from the bilinearly blended Coons patch of the same curves
+    (relative).  The numpy evaluation of OCC's patch is checked against OCC's ``D1``.
     """
+    from scipy.spatial import cKDTree
+
     surf = coons_surface(spline)  # in the z = 0 plane: 2-D quality is frame independent
     occ_patch = surface_to_patch(surf)
+    scale = coefficient_scale(spline)
     t = np.linspace(0.0, 1.0, samples)
     uv = grid(t, t)
     (u0, u1), (v0, v1) = occ_patch.u_range, occ_patch.v_range
-    ouv = np.column_stack([u0 + (u1 - u0) * uv[:, 0], v0 + (v1 - v0) * uv[:, 1]])
+    to_occ = lambda x: np.column_stack([u0 + (u1 - u0) * x[:, 0], v0 + (v1 - v0) * x[:, 1]])  # noqa: E731
+    ouv = to_occ(uv)
     s, su, sv = occ_patch.derivatives(ouv, ((0, 0), (1, 0), (0, 1)))
-    # cross-check the numpy evaluation against OCC's own D1 at a few points
-    from OCP.gp import gp_Pnt, gp_Vec
-
-    for k in np.linspace(0, uv.shape[0] - 1, 5).astype(int):
-        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
-        surf.D1(float(ouv[k, 0]), float(ouv[k, 1]), p, du, dv)
-        if not np.allclose([du.X(), du.Y(), dv.X(), dv.Y()], [*su[k, :2], *sv[k, :2]], rtol=1e-8,
-                           atol=1e-8 * coefficient_scale(spline)):
-            raise ThbcadError("numpy evaluation of OCC's Coons surface disagrees with OCC's D1")
-    z = np.array([0.0, 0.0, 1.0])
-    det_c, sj_c = _sj(su, sv, z)
-    sign_c = 1.0 if det_c.mean() >= 0 else -1.0
-    su_t, sv_t = (x for x in spline.derivatives(uv, ((1, 0), (0, 1))))
-    det_t, sj_t = _sj(su_t, sv_t, z)
-    sign_t = 1.0 if det_t.mean() >= 0 else -1.0
-    scale = coefficient_scale(spline)
-    # boundary of the Coons patch against the map: find the surface's image of the square's boundary
-    bt = np.linspace(0.0, 1.0, 401)
+    _check_d1(surf, ouv, su, sv, scale)
+    su_t, sv_t = spline.derivatives(uv, ((1, 0), (0, 1)))
+    # boundary of the Coons patch against the map: the surface's image of the square's boundary
+    bt = np.linspace(0.0, 1.0, BOUNDARY_SAMPLES)
     target = np.vstack([spline.evaluate(edge_points(k, bt)) for k in range(4)])
-    got = np.vstack([occ_patch.evaluate(np.column_stack([u0 + (u1 - u0) * x[:, 0], v0 + (v1 - v0) * x[:, 1]]))
-                     for x in (edge_points(k, bt) for k in range(4))])[:, :2]
-    from scipy.spatial import cKDTree
-
-    bdev = float(cKDTree(target).query(got)[0].max()) / scale
+    got = np.vstack([occ_patch.evaluate(to_occ(edge_points(k, bt))) for k in range(4)])[:, :2]
     ref = coons_patch_numpy(boundary_curves(spline), uv)
-    ref_dev = float(cKDTree(ref).query(s[:, :2])[0].max()) / scale
     return {
-        "coons_min_scaled_jacobian": float((sign_c * sj_c).min()),
-        "coons_mean_scaled_jacobian": float((sign_c * sj_c).mean()),
-        "coons_min_det_j": float((sign_c * det_c).min()),
-        "coons_nonpositive_fraction": float(np.mean(sign_c * det_c <= 0)),
-        "thb_min_scaled_jacobian": float((sign_t * sj_t).min()),
-        "thb_mean_scaled_jacobian": float((sign_t * sj_t).mean()),
-        "thb_min_det_j": float((sign_t * det_t).min()),
-        "thb_nonpositive_fraction": float(np.mean(sign_t * det_t <= 0)),
-        "coons_boundary_deviation": bdev,
-        "coons_vs_bilinear_coons": ref_dev,
+        **_oriented_quality("coons", su, sv),
+        **_oriented_quality("thb", su_t, sv_t),
+        "coons_boundary_deviation": float(cKDTree(target).query(got)[0].max()) / scale,
+        "coons_vs_bilinear_coons": float(cKDTree(ref).query(s[:, :2])[0].max()) / scale,
         "coons_poles": [int(x) for x in occ_patch.shape],
         "samples": int(uv.shape[0]),
     }

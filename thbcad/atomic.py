@@ -7,6 +7,8 @@ import tempfile
 from contextlib import contextmanager
 from typing import Iterator
 
+__all__ = ["atomic_path", "write_text"]
+
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[str]:

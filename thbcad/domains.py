@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence, Union
 import numpy as np
 
 from .errors import BoundaryError
+from .tolerances import ROUNDOFF_RTOL
 
 if TYPE_CHECKING:  # pragma: no cover
     from .boundary import Boundary
@@ -66,6 +67,7 @@ __all__ = [
     "airfoil_box",
     "gear_tooth_space",
     "coastline",
+    "crossing_vertices",
 ]
 
 _FINE = 1025  # fine parameter grid used to equidistribute samples in arc length on non-uniform-speed curves
@@ -220,7 +222,7 @@ class Outline:
         starts = np.roll(np.array([s.evaluate(np.array([0.0]))[0] for s in self.segments]), -1, axis=0)
         scale = float(np.ptp(ends, axis=0).max()) or 1.0
         gap = float(np.linalg.norm(ends - starts, axis=1).max())
-        if gap > 1e-9 * scale:
+        if gap > ROUNDOFF_RTOL * scale:
             raise BoundaryError(f"outline {self.name!r}: consecutive segments do not meet (gap {gap:.3g})")
 
     def sample(self, n: int | None = None) -> DomainSample:
@@ -567,7 +569,7 @@ _COAST_CORNER_RANGE = (45.0, 150.0)
 _COAST_HALVINGS = 12
 
 
-def _crossing_vertices(ring: np.ndarray) -> np.ndarray:
+def crossing_vertices(ring: np.ndarray) -> np.ndarray:
     """Indices i of ring vertices whose outgoing edge (i, i+1) meets a non-adjacent edge (shapely STRtree)."""
     import shapely
 
@@ -577,6 +579,9 @@ def _crossing_vertices(ring: np.ndarray) -> np.ndarray:
     d = (j - i) % m
     bad = (d != 0) & (d != 1) & (d != m - 1)
     return np.unique(np.concatenate([i[bad], j[bad]]))
+
+
+_crossing_vertices = crossing_vertices  # old name, still used by tests/test_domains.py
 
 
 def _interior_angles(ring: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -611,7 +616,7 @@ def _coastline_points(seed: int, roughness: float, depth: int, size: float) -> t
             new = np.empty((2 * m, 2))
             new[0::2] = ring
             new[1::2] = mid + (scale * xi)[:, None] * perp
-            crossing = _crossing_vertices(new)
+            crossing = crossing_vertices(new)
             bad_new = (crossing // 2)  # edge (2k, 2k+1) and (2k+1, 2k+2) both belong to new vertex 2k+1
             ang = _interior_angles(new, new_corners)
             off = (ang < lo) | (ang > hi)

@@ -6,6 +6,9 @@ Each message says what was wrong with the input and what to do about it; the com
 
 from __future__ import annotations
 
+__all__ = ["ThbcadError", "SpaceError", "FormatError", "BoundaryError", "UnsupportedFaceError",
+           "ParameterizationError"]
+
 
 class ThbcadError(Exception):
     """Base class of every error thbcad raises on purpose."""

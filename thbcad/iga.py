@@ -44,6 +44,7 @@ import scipy.sparse.linalg as spla
 from .errors import ParameterizationError, SpaceError
 from .splines import THBSpace, THBSpline
 from .splines.quadrature import gauss_rule
+from .tolerances import STRICT_RTOL
 
 __all__ = [
     "IGAProblem",
@@ -61,6 +62,9 @@ __all__ = [
 Datum = Union[float, Callable[..., np.ndarray]]
 
 _FOLD_HINT = "analysis on it is meaningless; repair it with --method nonlinear/indirect"
+#: Relative accuracy of the Lanczos estimates (``eigsh``) of the extreme eigenvalues in the condition number:
+#: a condition number is an order of magnitude, six digits are plenty.
+EIGEN_RTOL = 1e-6
 
 
 class Errors(NamedTuple):
@@ -262,7 +266,7 @@ class IGAProblem:
         b = space.cell_bounds(space.leaf_cells())
         centre = np.column_stack([(b[:, 0] + b[:, 1]) / 2, (b[:, 2] + b[:, 3]) / 2])
         g = gspace.cell_bounds(gspace.leaf_cells())[gspace.locate(centre)]
-        tol = 1e-12
+        tol = STRICT_RTOL  # cell bounds are dyadic fractions of [0, 1]: equal up to round-off
         inside = (b[:, 0] >= g[:, 0] - tol) & (b[:, 1] <= g[:, 1] + tol) & (b[:, 2] >= g[:, 2] - tol) & (
             b[:, 3] <= g[:, 3] + tol
         )
@@ -389,10 +393,10 @@ class IGAProblem:
         if n <= 200:
             ev = np.linalg.eigvalsh(Kii.toarray())
             return float(ev[-1] / ev[0])
-        lmax = spla.eigsh(Kii, k=1, which="LA", return_eigenvectors=False, tol=1e-6)[0]
+        lmax = spla.eigsh(Kii, k=1, which="LA", return_eigenvectors=False, tol=EIGEN_RTOL)[0]
         lu = spla.splu(Kii)
         inv = spla.LinearOperator(Kii.shape, matvec=lambda x: lu.solve(np.asarray(x, dtype=float).ravel()))
-        mu = spla.eigsh(inv, k=1, which="LA", return_eigenvectors=False, tol=1e-6)[0]
+        mu = spla.eigsh(inv, k=1, which="LA", return_eigenvectors=False, tol=EIGEN_RTOL)[0]
         return float(lmax * mu)
 
     def field(self, coefficients: np.ndarray) -> THBSpline:

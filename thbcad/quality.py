@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 
 from .errors import BoundaryError, SpaceError
+from .geometry.polygon import box_diagonal
+from .tolerances import CERTIFICATE_RTOL
 
 __all__ = [
     "QualityReport",
@@ -52,8 +54,6 @@ __all__ = [
     "assess",
 ]
 
-#: Default relative round-off threshold of the certificate (see :func:`certify_regularity`).
-CERTIFICATE_RTOL = 1e-9
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -114,25 +114,6 @@ def _default_order(degree: tuple[int, int]) -> tuple[int, int]:
 # --------------------------------------------------------------------------------------------------------
 
 
-def _box_diagonal(points: np.ndarray, box: str) -> float:
-    if box == "axis":
-        return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-    if box == "oriented":
-        import shapely
-
-        # centre and normalise first: GEOS loses digits on far-off or huge coordinates
-        size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-        if not np.isfinite(size) or size == 0.0:
-            return size
-        local = (points - points.mean(axis=0)) / size
-        rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(local))
-        xy = np.asarray(rect.exterior.coords) if rect.geom_type == "Polygon" else np.asarray(rect.coords)
-        if xy.shape[0] < 2:
-            return 0.0
-        return size * float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
-    raise BoundaryError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
-
-
 def boundary_error(
     spline: Any, parameters: np.ndarray, points: np.ndarray, box: str = "axis"
 ) -> dict[str, Any]:
@@ -161,7 +142,9 @@ def boundary_error(
             f"boundary_error needs parameters (n, 2) and points (n, d) with the same n >= 1; got "
             f"{t.shape} and {b.shape}."
         )
-    diag = _box_diagonal(b, box)
+    if box not in ("axis", "oriented"):
+        raise BoundaryError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
+    diag = box_diagonal(b, box)
     if not np.isfinite(diag) or diag == 0.0:
         raise BoundaryError("boundary_error: the input points have a zero (or non-finite) bounding box.")
     s = np.asarray(spline.evaluate(t), dtype=float)
@@ -378,10 +361,10 @@ def certify_regularity(
 
     Round-off threshold: tau = rtol * max over the cell's nodes of |s_u| |s_v|.  |s_u| |s_v| bounds |det J|
     and scales like det J, so the test is invariant under rotation, translation and scaling of the
-    geometry.  The default rtol = 1e-9 covers the round-off of evaluating derivatives of a spline whose
-    coefficients are up to ~1e4 times larger than the cell's extent (a translated geometry) and of the
-    conversion; a cell where det J is positive but below 1e-9 |s_u| |s_v| (angles below ~1e-9 rad) is
-    reported undecided rather than certified.
+    geometry.  The default rtol = 1e-9 (:data:`thbcad.tolerances.CERTIFICATE_RTOL`) covers the round-off of
+    evaluating derivatives of a spline whose coefficients are up to ~1e4 times larger than the cell's extent (a
+    translated geometry) and of the conversion; a cell where det J is positive but below 1e-9 |s_u| |s_v|
+    (angles below ~1e-9 rad) is reported undecided rather than certified.
 
     Args:
         spline: a planar THB map (``space.degree``, ``space.leaf_cells()``, ``space.cell_bounds()``,

@@ -32,8 +32,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import ThbcadError
+from ..tolerances import ROUNDOFF_RTOL, ULP_RTOL
 
-__all__ = ["Mesh", "mesh", "MESHIO_FORMATS", "TRIMESH_FORMATS"]
+__all__ = ["Mesh", "mesh", "element_quality", "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K", "MAX_REFINE_ROUNDS",
+           "MAX_REFINE_GROWTH"]
 
 MESHIO_FORMATS = {".vtu": "vtu", ".vtk": "vtk", ".xdmf": "xdmf", ".msh": "gmsh"}
 TRIMESH_FORMATS = {".ply": "ply", ".obj": "obj", ".glb": "glb"}
@@ -172,7 +174,7 @@ def _leaf_grids(bounds: np.ndarray, ks: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.vstack(uv_parts), np.vstack(quad_parts), np.concatenate(leaf_parts)
 
 
-def _element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
+def element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """min over corners of cross(next - here, prev - here) / (|.| |.|) of the straight-sided elements."""
     m = cells.shape[1]
     p = xy[cells]  # (M, m, 2)
@@ -184,6 +186,9 @@ def _element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
     np.divide(cross, norm, out=q, where=norm > 0)
     q = q.min(axis=1)
     return q * (2.0 / np.sqrt(3.0)) if m == 3 else q
+
+
+_element_quality = element_quality  # old name, still used by benchmarks/peers/gmsh_mesh.py
 
 
 def _map_fields(spline: Any, uv: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -208,7 +213,7 @@ def _hanging_nodes(uv: np.ndarray, quads: np.ndarray) -> bool:
     half = (np.abs(b - a).max(axis=2) / 2).ravel()
     tree = cKDTree(uv)
     # any vertex within the open edge: query the ball around each midpoint, excluding the end points
-    hits = tree.query_ball_point(mid, half * (1 - 1e-9), p=np.inf, return_length=True)
+    hits = tree.query_ball_point(mid, half * (1 - ROUNDOFF_RTOL), p=np.inf, return_length=True)
     return bool(np.any(hits > 0))
 
 
@@ -242,7 +247,7 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
     for round_ in range(MAX_REFINE_ROUNDS + 1):
         uv, cells, cell_leaf = _elements(space, bounds, ks, kind)
         xy, det, sj, min_sj = _map_fields(spline, uv, cells)
-        quality = _element_quality(xy, cells)
+        quality = element_quality(xy, cells)
         # straight elements inverted where the map is not: a finer k helps there, never at a fold of the map
         leaves = np.unique(cell_leaf[(quality <= 0) & (min_sj > 0)])
         leaves = leaves[ks[leaves] < MAX_K]
@@ -283,7 +288,7 @@ def _elements(space: Any, bounds: np.ndarray, ks: np.ndarray, kind: str):
     p = uv[tri]
     area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (
         p[:, 2, 0] - p[:, 0, 0])
-    keep = np.abs(area2) > 1e-14 * np.abs(area2).max()
+    keep = np.abs(area2) > ULP_RTOL * np.abs(area2).max()
     tri, area2 = tri[keep], area2[keep]
     tri[area2 < 0] = tri[area2 < 0][:, [0, 2, 1]]
     return uv, tri, space.locate(uv[tri].mean(axis=1))

@@ -30,6 +30,7 @@ import numpy as np
 from ..errors import ParameterizationError, SpaceError
 from ..geometry.square import edge_points, grid
 from ..splines.bspline import basis_derivatives
+from ..tolerances import EXACT_RTOL, FIT_RTOL, TINY
 
 __all__ = [
     "Patch",
@@ -96,7 +97,7 @@ def coefficient_scale(spline: Any) -> float:
     """The size of a map's coefficients (largest extent or magnitude): the unit of the patches' reproduction
     checks."""
     c = np.asarray(spline.coefficients, dtype=float)
-    return float(max(np.ptp(c, axis=0).max(), np.abs(c).max(), 1e-300))
+    return float(max(np.ptp(c, axis=0).max(), np.abs(c).max(), TINY))
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -223,7 +224,7 @@ def _fit_patch(spline: Any, level: int, u_range, v_range, check: int, rng: np.ra
 
 
 def to_bspline_patches(spline: Any, grid_level: int = 0, check_points: int = 200,
-                       max_deviation: float = 1e-10, seed: int = 0) -> list[Patch]:
+                       max_deviation: float = EXACT_RTOL, seed: int = 0) -> list[Patch]:
     """The THB map as tensor B-spline patches that reproduce it to round-off (see the module docstring).
 
     Args:
@@ -281,7 +282,7 @@ def _sample_axis(knots: np.ndarray, per_span: int, limit: int) -> np.ndarray:
     return np.append(x, br[-1])
 
 
-def fit_single_patch(spline: Any, tol: float = 1e-6, max_samples: int = 600) -> SingleFit:
+def fit_single_patch(spline: Any, tol: float = FIT_RTOL, max_samples: int = 600) -> SingleFit:
     """One tensor B-spline on [0, 1]^2 within ``tol`` (relative to the map's size) of the THB map.
 
     Least squares at Gauss points on the knots of level k = 0, 1, ... of the space (uniform when the base
@@ -361,7 +362,7 @@ def boundary_curves(spline: Any) -> list[BoundaryCurve]:
         curve = BoundaryCurve(side, d, knots, c, level)
         t = np.concatenate([rng.uniform(0, 1, 100), [0.0, 1.0]])
         dev = float(np.abs(curve.evaluate(t) - spline.evaluate(edge_points(side, t))).max()) / coefficient_scale(spline)
-        if dev > 1e-10:
+        if dev > EXACT_RTOL:
             raise ParameterizationError(f"boundary curve {side} deviates {dev:.3g} from the map; this is a bug")
         out.append(curve)
     return out

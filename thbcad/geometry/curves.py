@@ -14,11 +14,15 @@ import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline
 
 from ..errors import FormatError
+from ..tolerances import TINY
 
 __all__ = ["BSplineCurve", "CurveSet", "chain_loop", "join_curves", "piece_breaks", "sample_parameters"]
 
 #: Relative gap (to the diagonal of the control points) below which two curve ends count as one joint.
 JOINT_TOLERANCE = 1e-6
+#: Relative gap up to which :func:`chain_loop` still joins two curve ends (with a note); beyond it the curves
+#: do not form a loop.
+MAX_JOINT_GAP = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -262,7 +266,7 @@ def join_curves(curves: Sequence[BSplineCurve], breaks: Sequence[float] | None =
 def piece_breaks(curves: Sequence[BSplineCurve]) -> np.ndarray:
     """Breaks 0 = s_0 < ... < s_m = 1 proportional to the (sampled) lengths of the curves."""
     lengths = np.array([_sampled_length(c) for c in curves])
-    lengths = np.where(lengths > 0, lengths, 1e-300)
+    lengths = np.where(lengths > 0, lengths, TINY)
     breaks = np.concatenate([[0.0], np.cumsum(lengths) / lengths.sum()])
     breaks[-1] = 1.0
     return breaks
@@ -319,8 +323,8 @@ def chain_loop(curves: Sequence[BSplineCurve], tol: float = JOINT_TOLERANCE) -> 
 
     Curve 0 keeps its direction; every further curve is the unused curve with an end nearest to the current
     end point (reversed when its end, not its start, is the nearer). Gaps up to ``tol`` times the diagonal
-    of all control points are accepted silently, larger ones up to 1e-3 with a note; beyond that the curves
-    do not form a loop and :class:`FormatError` says where the gap is.
+    of all control points are accepted silently, larger ones up to :data:`MAX_JOINT_GAP` (1e-3) with a note;
+    beyond that the curves do not form a loop and :class:`FormatError` says where the gap is.
 
     Returns:
         (chained curves, notes)
@@ -347,7 +351,7 @@ def chain_loop(curves: Sequence[BSplineCurve], tol: float = JOINT_TOLERANCE) -> 
             j, flip, gap = i_s, False, ds[i_s]
         else:
             j, flip, gap = i_e, True, de[i_e]
-        if gap > 1e-3 * diag:
+        if gap > MAX_JOINT_GAP * diag:
             raise FormatError(
                 f"the curves do not form a closed loop: no curve starts or ends near the end "
                 f"({current[0]:.6g}, {current[1]:.6g}) of curve {order[-1]}; nearest end is {gap:.3g} away "
@@ -359,7 +363,7 @@ def chain_loop(curves: Sequence[BSplineCurve], tol: float = JOINT_TOLERANCE) -> 
         flipped.append(flip)
         current = starts[j] if flip else ends[j]
     gap = float(np.linalg.norm(current - starts[0]))
-    if gap > 1e-3 * diag:
+    if gap > MAX_JOINT_GAP * diag:
         raise FormatError(
             f"the curves do not close: the loop ends at ({current[0]:.6g}, {current[1]:.6g}), "
             f"{gap:.3g} away from its start ({starts[0][0]:.6g}, {starts[0][1]:.6g})"

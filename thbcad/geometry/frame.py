@@ -13,6 +13,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ThbcadError
+from ..tolerances import ROUNDOFF_RTOL
 
 __all__ = ["PlaneFrame", "make_frame"]
 
@@ -89,6 +90,6 @@ def make_frame(frame: Any = None) -> Callable[[np.ndarray], np.ndarray]:
     lin = wrapped(np.eye(2)) - base
     expect = base + probe @ lin
     got = wrapped(probe)
-    if not np.allclose(got, expect, rtol=1e-9, atol=1e-9 * max(1.0, float(np.abs(got).max()))):
+    if not np.allclose(got, expect, rtol=ROUNDOFF_RTOL, atol=ROUNDOFF_RTOL * max(1.0, float(np.abs(got).max()))):
         raise ThbcadError("frame.to_3d is not affine: exact export needs an affine placement (origin + x e1 + y e2)")
     return wrapped

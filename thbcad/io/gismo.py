@@ -18,6 +18,8 @@ from ..splines.thb import THBSpace, THBSpline
 from ..atomic import write_text
 from .gismo_xml import parse_coefs, parse_file, parse_knot_vector, parse_numbers
 
+__all__ = ["read_thb", "write_gismo", "read_gismo"]
+
 
 def _parse_thb_basis(basis: ET.Element, what: str) -> THBSpace:
     tensor = basis.find("Basis[@type='TensorBSplineBasis2']")

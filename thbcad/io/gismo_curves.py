@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import FormatError
 from ..geometry.curves import BSplineCurve, CurveSet, chain_loop
+from ..tolerances import STRICT_RTOL
 from .gismo_xml import parse_coefs, parse_file, parse_knot_vector, parse_numbers
 
 __all__ = ["read_curves", "patch_side_curve", "patch_boundary"]
@@ -32,7 +33,7 @@ def _planar(ctrl: np.ndarray, what: str) -> np.ndarray:
     if ctrl.shape[1] == 3:
         z = ctrl[:, 2]
         scale = max(1.0, float(np.abs(ctrl[:, :2]).max()))
-        if np.abs(z - z[0]).max() <= 1e-12 * scale:
+        if np.abs(z - z[0]).max() <= STRICT_RTOL * scale:
             return ctrl[:, :2]
         raise FormatError(f"{what}: the control points are not planar (z varies); project them to a plane first")
     raise FormatError(f"{what}: geoDim={ctrl.shape[1]}; planar boundaries need geoDim 2")

@@ -9,6 +9,8 @@ import numpy as np
 
 from ..errors import FormatError
 
+__all__ = ["parse_file", "parse_numbers", "parse_knot_vector", "parse_coefs"]
+
 
 def parse_file(path: str | os.PathLike) -> ET.Element:
     """Parse a G+Smo XML file and return its root element, raising :class:`FormatError` on bad XML."""

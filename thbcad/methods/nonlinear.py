@@ -55,13 +55,28 @@ import scipy.sparse as sp
 from .. import quality
 from ..errors import ParameterizationError
 from ..splines import THBSpline
+from ..tolerances import TINY
 from .linalg import solve_spd
-from .residuals import TERMS, Residuals
+from .residuals import DEFAULT_EPS, TERMS, Residuals
 
-__all__ = ["NonlinearResult", "AutoResult", "AUTO_SCHEDULE", "PAPER_WEIGHTS", "optimize", "optimize_auto"]
+__all__ = ["NonlinearResult", "AutoResult", "AUTO_SCHEDULE", "PAPER_WEIGHTS", "optimize", "optimize_auto",
+           "certified_regular"]
 
 #: The paper's weights for the puzzle piece (section 4.2): skewness 1, eccentricity 0.001.
 PAPER_WEIGHTS = {"u": 0.0, "l": 0.0, "o": 0.0, "s": 1.0, "e": 0.001}
+#: Default ``ftol``: stop when an accepted step lowers the functional by less than this fraction of its value
+#: (further steps change the map by far less than any boundary tolerance).
+DEFAULT_FTOL = 1e-10
+#: Default initial Levenberg-Marquardt damping mu (relative to diag(J^T J)): close to a Gauss-Newton step.
+DEFAULT_MU0 = 1e-3
+#: Smallest mu reached by dividing it by 3 after accepted steps: keeps J^T J + mu D positive definite.
+MU_MIN = 1e-15
+#: The shift mu of the undamped (``damping="none"``) Gauss-Newton step: only keeps J^T J + mu D solvable,
+#: about 1e4 unit round-offs, so the step is the Gauss-Newton step to round-off.
+GAUSS_NEWTON_SHIFT = 1e-12
+#: D = diag(J^T J) is floored at this fraction of its largest entry, so that rows of functions no residual
+#: sees (a zero diagonal) still get damping.
+DIAGONAL_FLOOR = 1e-12
 
 
 @dataclass
@@ -110,13 +125,16 @@ class NonlinearResult:
         }
 
 
-def _certified(spline: THBSpline) -> tuple[bool, float]:
+def certified_regular(spline: THBSpline) -> tuple[bool, float]:
     """(certified regular, smallest sampled det J): dense sampling first, the certificate only if it passes."""
     poly = quality.CellPolynomials(spline)
     dense = quality.sample_jacobian(spline, poly=poly)
     if not dense.regular:
         return False, dense.min_det_j
     return bool(quality.certify_regularity(spline, poly=poly).certified_regular), dense.min_det_j
+
+
+_certified = certified_regular  # old name, still used by benchmarks/bench_nonlinear.py
 
 
 def optimize(
@@ -127,9 +145,9 @@ def optimize(
     untangle_threshold: float = 0.1,
     stop_when_regular: bool = True,
     order: tuple[int, int] | None = None,
-    ftol: float = 1e-10,
-    mu0: float = 1e-3,
-    eps: float = 1e-6,
+    ftol: float = DEFAULT_FTOL,
+    mu0: float = DEFAULT_MU0,
+    eps: float = DEFAULT_EPS,
     damping: str = "lm",
     untangle_order: tuple[int, int] | None = None,
     track_folded: bool = False,
@@ -189,15 +207,15 @@ def optimize(
     f0, terms0 = f, res.terms(res.unpack(x))
     history: list[dict[str, float]] = []
     folded0 = quality.negative_jacobian_area_fraction(spline) if track_folded else None
-    certified, _ = _certified(spline) if stop_when_regular else (False, 0.0)
+    certified, _ = certified_regular(spline) if stop_when_regular else (False, 0.0)
     stopped_by = "certified_regular" if certified else "max_iter"
-    mu = mu0 if damping == "lm" else 1e-12
+    mu = mu0 if damping == "lm" else GAUSS_NEWTON_SHIFT
     it = 0
     current = spline
     while not certified and it < max_iter:
         t_start = time.perf_counter()
         d = h.diagonal()
-        d = np.maximum(d, 1e-12 * max(float(d.max()), 1e-300))
+        d = np.maximum(d, DIAGONAL_FLOOR * max(float(d.max()), TINY))
         accepted = False
         for trial in range(1, 31):
             step = solve_spd(h + sp.diags(mu * d), -g[:, None])[:, 0]
@@ -217,12 +235,12 @@ def optimize(
         it += 1
         decrease = f - f_new
         x, f = x_new, f_new
-        mu = max(mu / 3.0, 1e-15) if damping == "lm" else 1e-12
+        mu = max(mu / 3.0, MU_MIN) if damping == "lm" else GAUSS_NEWTON_SHIFT
         r, h, g = res.normal_equations(res.unpack(x))
         current = to_spline(x)
         entry = {"iteration": it, "functional": f, "mu": mu, "trials": trial, "step": float(np.abs(step).max())}
         if stop_when_regular:
-            certified, min_det = _certified(current)
+            certified, min_det = certified_regular(current)
             entry["min_det_sample"] = float(min_det)
         if track_folded:
             entry["negative_area_fraction"] = quality.negative_jacobian_area_fraction(current)
@@ -235,7 +253,7 @@ def optimize(
             stopped_by = "converged"
             break
     if not stop_when_regular:
-        certified, _ = _certified(current)
+        certified, _ = certified_regular(current)
     return NonlinearResult(
         spline=current,
         iterations=it,

@@ -18,8 +18,8 @@ which is what Gauss-Newton minimises.  With g = s_u . s_v, a = s_u . s_u, b = s_
 
 Guard against |s_u|, |s_v| -> 0: the denominators a and b are replaced by a + (eps L)^2 and b + (eps L)^2 where L
 is the diagonal of the bounding box of the map's coefficients (so the guard is scale invariant; default
-eps = 1e-6).  Where |s_u| = 0 exactly the skewness and eccentricity residuals are then 0, as in
-:func:`thbcad.quality.functionals`, and stay smooth nearby.
+eps = :data:`DEFAULT_EPS` = 1e-6).  Where |s_u| = 0 exactly the skewness and eccentricity residuals are then
+0, as in :func:`thbcad.quality.functionals`, and stay smooth nearby.
 
 The map's derivatives are linear in the coefficients, s_u = B_u c etc. with B the sampled basis matrices
 (:meth:`THBSpace.basis`); only the *free* (inner) coefficients X are unknowns, the others enter as constants.
@@ -40,10 +40,14 @@ import scipy.sparse as sp
 from ..errors import ParameterizationError
 from ..splines.quadrature import gauss_rule
 
-__all__ = ["TERMS", "Residuals"]
+__all__ = ["TERMS", "DEFAULT_EPS", "Residuals"]
 
 #: Functional names accepted in ``weights`` (paper's omega_u, omega_l, omega_o, omega_s, omega_e).
 TERMS = ("u", "l", "o", "s", "e")
+
+#: Default denominator guard eps (relative to the diagonal L, see the module docstring): (eps L)^2 = 1e-12 L^2
+#: is negligible beside |s_u|^2 of any usable map, yet keeps g^2 / (a b) finite where |s_u| = 0.
+DEFAULT_EPS = 1e-6
 
 _ORDERS = {"u": ((2, 0), (1, 1), (0, 2)), "l": ((1, 0), (0, 1)), "o": ((1, 0), (0, 1)),
            "s": ((1, 0), (0, 1)), "e": ((1, 0), (0, 1), (2, 0), (0, 2)), "untangle": ((1, 0), (0, 1))}
@@ -82,7 +86,7 @@ class Residuals:
         untangle: float | None = None,
         untangle_threshold: float = 0.1,
         order: tuple[int, int] | None = None,
-        eps: float = 1e-6,
+        eps: float = DEFAULT_EPS,
         untangle_order: tuple[int, int] | None = None,
     ):
         c = np.asarray(coefficients, dtype=float)

@@ -16,6 +16,9 @@ import scipy.sparse as sp
 
 from ..errors import SpaceError
 
+__all__ = ["MAX_DEGREE", "KnotLevels", "validate_open_knots", "basis_derivatives", "knot_insertion_matrix",
+           "uniform_open_knots"]
+
 MAX_DEGREE = 5
 
 

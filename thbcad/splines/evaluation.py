@@ -37,6 +37,8 @@ import scipy.sparse as sp
 if TYPE_CHECKING:  # pragma: no cover
     from .thb import THBSpace
 
+__all__ = ["basis_matrices", "BLOCK_POINTS", "ENTRY_BUDGET", "CROWDED_POINTS", "RUN_LENGTH", "RUN_PRODUCTS"]
+
 BLOCK_POINTS = 1 << 12  # points per block of steps 2-4
 ENTRY_BUDGET = 1 << 24  # entries of the stacked cell matrices G_c of all cells at most (128 MB)
 CROWDED_POINTS = 64  # a cell holding this many points gets dense products of its own (BLAS)

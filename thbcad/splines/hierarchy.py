@@ -20,6 +20,8 @@ import numpy as np
 from ..errors import SpaceError
 from .bspline import KnotLevels
 
+__all__ = ["Hierarchy", "member", "DENSE_TABLE_LIMIT", "CHILD_OFFSETS"]
+
 DENSE_TABLE_LIMIT = 1 << 22  # level grids up to this many cells get a boolean membership table (4 MB)
 CHILD_OFFSETS = np.array([(0, 0), (1, 0), (0, 1), (1, 1)], dtype=np.int64)
 

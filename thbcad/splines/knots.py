@@ -27,10 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["kink_lines", "level0_knots", "curve_base_knots", "side_knot_data", "MAX_BASE_KNOTS", "MAX_KINK_LINES"]
+from ..tolerances import ROUNDOFF_RTOL, ULP_RTOL
+
+__all__ = ["kink_lines", "level0_knots", "curve_base_knots", "side_knot_data", "MAX_BASE_KNOTS", "MAX_KINK_LINES",
+           "KINK_MERGE_TOL", "KINK_SNAP"]
 
 #: Kink lines whose square coordinates differ by at most this much are one line (see the module docstring).
-KINK_MERGE_TOL = 1e-9
+KINK_MERGE_TOL = ROUNDOFF_RTOL
 #: A uniform grid knot within this fraction of a level-0 element of a kink line is replaced by the line.
 KINK_SNAP = 0.25
 #: A direction with more kink lines than this gets none (a jagged boundary; see the module docstring).
@@ -47,7 +50,7 @@ def side_knot_data(curves, degree: tuple[int, int]):
     for k, c in enumerate(curves):
         if c.is_rational or c.degree != (p if k in (0, 2) else q):
             return None
-        if abs(c.domain[0]) > 1e-14 or abs(c.domain[1] - 1.0) > 1e-14:
+        if abs(c.domain[0]) > ULP_RTOL or abs(c.domain[1] - 1.0) > ULP_RTOL:
             return None
     out = []
     for a, b, deg in ((0, 2, p), (1, 3, q)):

@@ -6,6 +6,8 @@ from typing import Sequence
 
 import numpy as np
 
+__all__ = ["gauss_rule"]
+
 
 def gauss_rule(space, order: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Tensor Gauss-Legendre points and weights on every leaf cell of ``space``.

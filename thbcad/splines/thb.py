@@ -26,9 +26,13 @@ import scipy.sparse as sp
 
 from ..atomic import write_text
 from ..errors import SpaceError
+from ..tolerances import ROUNDOFF_RTOL
 from .bspline import KnotLevels, uniform_open_knots
 from .evaluation import basis_matrices
 from .hierarchy import Hierarchy, member
+
+__all__ = ["THBSpace", "THBSpline", "JSON_FORMAT", "JSON_VERSION", "SUBDIVIDE_CHUNK", "ROW_TABLE_LIMIT",
+           "EXTRACTION_GROUP", "EDGE_ZERO"]
 
 
 #: ``format`` and ``version`` of thbcad's lossless JSON documents.
@@ -48,6 +52,9 @@ _IDENTITY = object()  # marks a single-level space, whose extraction is the iden
 SUBDIVIDE_CHUNK = 1 << 20  # entries per chunk when carrying representations to the next level
 ROW_TABLE_LIMIT = 1 << 22  # tensor spaces up to this size get a dense key -> row table (32 MB at most)
 EXTRACTION_GROUP = 128  # THB functions per group when building the extraction (bounds peak memory)
+#: A THB function whose values on a side of [0, 1]^2 stay at or below this is taken to vanish there: the
+#: values are partition-of-unity sums of magnitude <= 1, so this is round-off of an exact zero.
+EDGE_ZERO = 1e-13
 
 
 class THBSpace:
@@ -545,7 +552,7 @@ class THBSpace:
         """Sorted indices of functions that do not vanish on one side of [0, 1]^2 (see :meth:`edge_points`)."""
         values = self.evaluate(self.edge_points(side)).tocsc()
         values.eliminate_zeros()
-        return np.flatnonzero(np.abs(values).max(axis=0).toarray().ravel() > 1e-13)
+        return np.flatnonzero(np.abs(values).max(axis=0).toarray().ravel() > EDGE_ZERO)
 
     def to_document(self) -> dict:
         """The space as a JSON-ready document: bidegree, level-0 knot vectors, and the cell keys
@@ -635,7 +642,7 @@ class THBSpline:
         coef = np.column_stack([solve(A.T @ rhs[:, k]) for k in range(self.dim)])
         err = np.abs(A @ coef - rhs).max() if rhs.size else 0.0
         scale = max(1.0, float(np.abs(self.coefficients).max()))
-        if err > 1e-9 * scale:
+        if err > ROUNDOFF_RTOL * scale:
             raise SpaceError("the target space does not contain this spline: refine the space, do not coarsen it")
         return THBSpline(space, coef)
 

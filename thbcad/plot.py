@@ -1,4 +1,4 @@
-"""Pictures of THB-spline parameterizations and of fields on them (matplotlib, Agg backend).
+"""Pictures of THB-spline parameterizations and of fields on them (matplotlib).
 
 The figures of Falini, Speh & Juttler (2015) show four kinds of picture, each available here on a matplotlib
 ``Axes`` (pass ``ax=`` to compose several panels; without it a new figure is made):
@@ -15,7 +15,9 @@ Colour pictures are drawn with ``tripcolor`` on the conforming triangle mesh of 
 bar labelled with the field's name and a title; :func:`title` builds the title from the case, the method and
 the key figures (DOFs, boundary error, min scaled Jacobian). :func:`save` writes a PNG.
 
-matplotlib is imported inside the functions, never at ``import thbcad``.
+The figures are :class:`matplotlib.figure.Figure` objects made without pyplot: drawing and saving them needs
+no display and no backend, so plotting works headless and never changes the backend the caller chose (nor
+registers figures with pyplot). matplotlib is imported inside the functions, never at ``import thbcad``.
 """
 
 from __future__ import annotations
@@ -41,20 +43,25 @@ __all__ = [
 
 
 def _mpl():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() != "agg":
-        matplotlib.use("Agg", force=True)
+    """``matplotlib.pyplot``, for scripts that draw their own pyplot figures (the samples); this module does
+    not use it, and importing it does not select a backend."""
     import matplotlib.pyplot as plt
 
     return plt
 
 
+def _figure(figsize: tuple[float, float]) -> Any:
+    """A new :class:`matplotlib.figure.Figure`, not managed by pyplot (no backend, no global figure list)."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
 def new_axes(ncols: int = 1, nrows: int = 1, size: float = 4.8, projection: str | None = None):
     """A figure with ``nrows x ncols`` axes (flattened list) of about ``size`` inches each."""
-    plt = _mpl()
+    fig = _figure((size * ncols * 1.15, size * nrows))
     kw = {"subplot_kw": {"projection": projection}} if projection else {}
-    fig, axes = plt.subplots(nrows, ncols, figsize=(size * ncols * 1.15, size * nrows), squeeze=False, **kw)
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
     return fig, list(axes.ravel())
 
 
@@ -123,7 +130,6 @@ def _axes(ax: Any) -> Any:
 
 def _level_colours(levels: int):
     """A discrete colour map with one colour per level and the matching norm (boundaries at half-integers)."""
-    _mpl()
     from matplotlib import colormaps
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
@@ -290,10 +296,8 @@ def basis_functions(space: Any, indices: Sequence[int], ax: Any = None, title_te
                     grid: int = 101) -> Any:
     """Selected THB functions tau_j(u, v) as surfaces over [0, 1]^2 (a 3-D Axes), coloured by their level
     (paper Fig. 5 right). Colour bar "level"."""
-    plt = _mpl()
     if ax is None:
-        fig = plt.figure(figsize=(6.4, 5.2))
-        ax = fig.add_subplot(projection="3d")
+        ax = _figure((6.4, 5.2)).add_subplot(projection="3d")
     g = np.linspace(0.0, 1.0, grid)
     U, V = np.meshgrid(g, g)
     uv = np.column_stack([U.ravel(), V.ravel()])
@@ -361,8 +365,12 @@ def compare(results: dict[str, Any], case: str, path: str | os.PathLike | None =
 
 
 def save(fig_or_ax: Any, path: str | os.PathLike, dpi: int = 110) -> str:
-    """Write a figure (or the figure of an Axes) as PNG, atomically, and close it; returns the path."""
-    plt = _mpl()
+    """Write a figure (or the figure of an Axes) as PNG, atomically, and close it; returns the path.
+
+    A figure of this module is a plain ``Figure`` and needs no closing; one that pyplot manages (a script's
+    ``plt.figure()``) is closed there, so that pyplot does not keep it alive."""
+    import sys
+
     from matplotlib.figure import Figure
 
     fig = fig_or_ax if isinstance(fig_or_ax, Figure) else fig_or_ax.figure
@@ -372,5 +380,7 @@ def save(fig_or_ax: Any, path: str | os.PathLike, dpi: int = 110) -> str:
     tmp = path + ".part.png"
     fig.savefig(tmp, dpi=dpi, format="png")
     os.replace(tmp, path)
-    plt.close(fig)
+    pyplot = sys.modules.get("matplotlib.pyplot")  # loaded only if the caller uses pyplot: never import it here
+    if pyplot is not None:
+        pyplot.close(fig)
     return path

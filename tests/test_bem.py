@@ -145,13 +145,13 @@ def test_double_layer_and_corner_alpha(flux_space):
 # ------------------------------------------------------------------------------------------ convergence
 # Lower bounds on the mean observed rate over 16 -> 32 -> 64 -> 128 elements, degree 2 (interior values,
 # flux), and on the last rate; the boundary fit is O(h^3) in the maximum norm, which limits the asymptotic
-# rate (the disk and the ellipse show O(h^4) interior values, the star reaches ~2.8 at the last step).
+# rate (the disk and the ellipse show O(h^4) interior values; the star's last step is slower).
 # Final bounds: errors at 128 elements.
 RATE_BOUNDS = {
     "disk": (3.5, 2.8, 3.5, 2e-6, 1e-4),
     "ellipse": (3.5, 2.8, 3.5, 2e-6, 1e-4),
     "star": (3.0, 2.7, 2.5, 3e-5, 3e-3),
-    "square": (3.5, 2.0, 3.0, 2e-6, 2e-3),  # max-norm flux next to the corners: ~h^2.2
+    "square": (3.5, 2.0, 3.0, 2e-6, 2e-3),  # max-norm flux next to the corners converges more slowly
 }
 
 
@@ -370,7 +370,7 @@ def test_product_rule_matches_graded_rule_near_the_boundary(name):
         Y = x - dist * n
         hf, hs = fast.evaluate(Y), slow.evaluate(Y)
         exact = np.stack([Y[:, 0] ** 2 - Y[:, 1] ** 2, np.exp(Y[:, 0]) * np.cos(Y[:, 1])], axis=1)
-        assert np.abs(hf - hs).max() < 1e-7  # measured <= 1.7e-8
+        assert np.abs(hf - hs).max() < 1e-7
         assert np.abs(hf - exact).max() < 2e-5
 
 
@@ -422,7 +422,7 @@ def test_curves_austria_exact_with_kink():
     ang = np.degrees(hm.bem.corner_angles)
     assert ang.size == 5 and np.isclose(ang.max(), 206.565, atol=1e-2)
     # h at points 1e-7 diagonals inside sides 0..3 is f (the side of the square) up to the BEM's discretisation
-    # error, which falls as the panels are refined (measured max 4.2e-4, 9.7e-5, 3.2e-5 for 200, 400, 800)
+    # error, which falls as the panels are refined
     errs = []
     for el in (200, 400):
         hm = harmonic_map_from_curves(b.curves, elements=el, degree=2)

@@ -202,8 +202,8 @@ def _scaling(boundary: PeriodicSpline) -> tuple[np.ndarray, float]:
     uu = space.a[:, None] + np.linspace(0, 1, 9)[None, :] * space.h[:, None]
     pts = boundary(uu.ravel())
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    # np.hypot rather than geometry.polygon.box_diagonal (a norm): they can differ in the last bit, and the
-    # solution follows them (by ~1e-11 for a degree-3 star)
+    # np.hypot rather than geometry.polygon.box_diagonal (a norm): the two can differ in the last bit, which
+    # would change every result at round-off level
     return 0.5 * (lo + hi), 1.0 / float(np.hypot(*(hi - lo)))
 
 

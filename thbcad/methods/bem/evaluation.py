@@ -49,6 +49,7 @@ class LaplaceSolution:
     # ------------------------------------------------------------------ the problem's data
     @property
     def panels(self) -> BoundaryPanels:
+        """The problem's scaled boundary at the Gauss points."""
         return self.problem.panels
 
     @property
@@ -93,10 +94,12 @@ class LaplaceSolution:
 
     @cached_property
     def near_interpolants(self) -> NearInterpolants:
+        """The panel interpolants of the product rule (built at the first near point)."""
         return NearInterpolants.build(self.panels, self.dirichlet.coefficients, self.flux_coefficients)
 
     @cached_property
     def tree(self) -> PanelTree:
+        """The tree code's panel tree (built at the first tree evaluation)."""
         pn = self.panels
         z = pn.points[..., 0] + 1j * pn.points[..., 1]  # (E, Q)
         tau = (-pn.normals[..., 1] + 1j * pn.normals[..., 0])  # unit tangent (n = -i tau)

@@ -140,14 +140,67 @@ def test_component8_serial_pool_dask_identical(tmp_path):
     assert all(r["status"] == "ok" and r["certified_regular"] and r["boundary_error"] <= TOL for r in done)
     refused = [r for r in recs if r["status"] == "refused"]
     assert sum("not planar" in r["reason"] for r in refused) == 14 and sum("hole" in r["reason"] for r in refused) == 1
-    for name in ("face_2.step", "face_2.ply"):
-        assert (tmp_path / "w1" / name).read_bytes()[:4] == (tmp_path / "w2" / name).read_bytes()[:4]
+    # the files, read back: the same surfaces and meshes whichever way the faces were run, and the face itself
+    source = {ref.index: ref.face for ref in read_faces(COMPONENT8, [r["index"] for r in done])}
+    written = {r["index"]: read_outputs(tmp_path / "w1", r["index"]) for r in done}
+    for r in done:
+        i = r["index"]
+        assert_same_outputs(written[i], read_outputs(tmp_path / "w2", i), i)
+        assert_outputs_are_the_face(written[i], source[i], i)
     distributed = pytest.importorskip("distributed", reason='dask.distributed not installed (pip install "thbcad[dask]")')
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         s3 = run_convert(COMPONENT8, tmp_path / "dask", "--format", "step,ply", "--scheduler",
                          cluster.scheduler_address)
     assert s3 == s1
+    for r in done:
+        assert_same_outputs(written[r["index"]], read_outputs(tmp_path / "dask", r["index"]), r["index"])
+
+
+def read_faces(path, select=None):
+    from thbcad.cad import read_faces as read
+
+    return read(path, select)
+
+
+def read_outputs(folder: Path, index: int) -> dict:
+    """face_<index>.step as B-spline patches (with their trimmed faces' areas) and face_<index>.ply as arrays."""
+    trimesh = pytest.importorskip("trimesh")
+    from OCP.BRep import BRep_Tool
+
+    from thbcad.cad import face_area
+    from thbcad.cad.surfaces import surface_to_patch
+
+    refs = read_faces(folder / f"face_{index}.step")
+    mesh = trimesh.load(folder / f"face_{index}.ply", process=False)
+    return {"patches": [surface_to_patch(BRep_Tool.Surface_s(ref.face)) for ref in refs],
+            "patch_areas": [face_area(ref.face) for ref in refs],
+            "vertices": np.asarray(mesh.vertices), "triangles": np.asarray(mesh.faces), "mesh_area": mesh.area}
+
+
+def assert_same_outputs(a: dict, b: dict, index: int) -> None:
+    assert len(a["patches"]) == len(b["patches"]) > 0, index
+    for p, q in zip(a["patches"], b["patches"]):
+        assert p.degree == q.degree and p.u_range == q.u_range and p.v_range == q.v_range, index
+        assert np.array_equal(p.knots_u, q.knots_u) and np.array_equal(p.knots_v, q.knots_v), index
+        assert np.array_equal(p.control_points, q.control_points), index
+    assert np.array_equal(a["triangles"], b["triangles"]) and np.array_equal(a["vertices"], b["vertices"]), index
+
+
+def assert_outputs_are_the_face(out: dict, face, index: int) -> None:
+    """The STEP patches cover the source face (same area to 1e-5: the boundary is within the tolerance) and the
+    PLY mesh lies in the face's plane with its area (to 1e-3: straight triangles under curved sides)."""
+    from thbcad.cad import face_area
+
+    area = face_area(face)
+    assert sum(out["patch_areas"]) == pytest.approx(area, rel=1e-5), index
+    assert out["mesh_area"] == pytest.approx(area, rel=1e-3), index
+    corners = np.array([tuple(v) for v in bd.Face(face).vertices()])
+    centre = corners.mean(axis=0)
+    normal = np.linalg.svd(corners - centre)[2][-1]
+    size = np.ptp(corners, axis=0).max()
+    assert np.abs((out["vertices"] - centre) @ normal).max() < 1e-6 * size, index
+    assert len(out["triangles"]) > 0 and out["triangles"].max() < len(out["vertices"]), index
 
 
 def test_unreadable_input_exits_2(tmp_path, capsys):
@@ -173,6 +226,26 @@ def test_info_and_parameterize_step(tmp_path, capsys):
     outs = [tmp_path / "f.step", tmp_path / "f.vtu", tmp_path / "f.json"]
     code = main(["parameterize", str(COMPONENT8), "--face", "2", "--quiet", *sum((["-o", str(o)] for o in outs), [])])
     assert code == 0 and all(o.is_file() for o in outs)
+    # read back: the STEP patches cover face 2 of the model, the VTU lies in its plane, the JSON map is the map
+    # the mesh was made of (the frame is a rigid motion: same distances between the points of the same uv)
+    meshio = pytest.importorskip("meshio")
+    from thbcad.cad import face_area
+    from thbcad.splines.json_format import load
+
+    face = read_faces(COMPONENT8, 2)[0].face
+    area = face_area(face)
+    assert sum(face_area(ref.face) for ref in read_faces(outs[0])) == pytest.approx(area, rel=1e-5)
+    m = meshio.read(outs[1])
+    corners = np.array([tuple(v) for v in bd.Face(face).vertices()])
+    centre, size = corners.mean(axis=0), np.ptp(corners, axis=0).max()
+    normal = np.linalg.svd(corners - centre)[2][-1]
+    assert np.abs((m.points - centre) @ normal).max() < 1e-6 * size and m.point_data["det_J"].min() > 0
+    spline = load(outs[2])
+    xy = spline.evaluate(m.point_data["uv"][:, :2])
+    pick = np.random.default_rng(2).choice(len(xy), size=(200, 2))
+    d_mesh = np.linalg.norm(m.points[pick[:, 0]] - m.points[pick[:, 1]], axis=1)
+    d_map = np.linalg.norm(xy[pick[:, 0]] - xy[pick[:, 1]], axis=1)
+    assert np.abs(d_mesh - d_map).max() <= 1e-9 * size
     assert main(["parameterize", str(COMPONENT8), "--face", "0", "-o", str(tmp_path / "h.json"), "--quiet"]) == 2
 
 

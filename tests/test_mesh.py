@@ -140,8 +140,12 @@ def test_meshio_files(puzzle, tmp_path, kind, ext):
     m.write(path)
     assert not list(tmp_path.glob(".tmp-*"))
     back = meshio.read(path)
-    assert back.points.shape[0] == m.num_points
-    assert back.cells[0].type == kind and back.cells[0].data.shape == m.cells.shape
+    assert back.points.shape == m.points.shape
+    assert back.cells[0].type == kind and np.array_equal(back.cells[0].data, m.cells)
+    # the file's points are the map at the file's uv (z = 0: the map is planar), to round-off
+    scale = np.abs(puzzle.coefficients).max()
+    assert np.allclose(back.points[:, :2], puzzle.evaluate(back.point_data["uv"][:, :2]), rtol=0, atol=1e-12 * scale)
+    assert np.array_equal(back.points, m.points) and not back.points[:, 2].any()
     for name in ("det_J", "scaled_jacobian"):
         assert np.allclose(back.point_data[name].ravel(), m.point_data[name], rtol=1e-10, atol=1e-14)
     assert np.allclose(back.point_data["uv"][:, :2], m.uv, atol=1e-14)
@@ -176,11 +180,19 @@ def test_trimesh_files(puzzle, tmp_path):
     raw = back.metadata["_ply_raw"]["vertex"]["data"]
     assert np.allclose(raw["det_J"], m.point_data["det_J"], rtol=1e-6)
     assert np.allclose(raw["u"], m.uv[:, 0], atol=1e-7) and np.allclose(raw["v"], m.uv[:, 1], atol=1e-7)
+    # PLY, OBJ and GLB store the vertices in single precision or 8 digits: the same vertices and triangles
+    scale = np.abs(puzzle.coefficients).max()
+    uv = np.column_stack([raw["u"], raw["v"]]).astype(float)
+    assert np.abs(back.vertices[:, :2] - puzzle.evaluate(uv)).max() <= 1e-6 * scale  # the map at the file's uv
     m.write(tmp_path / "out.obj")
-    assert trimesh.load(tmp_path / "out.obj", process=False).vertices.shape[0] == m.num_points
     m.write(tmp_path / "out.glb")
     scene = trimesh.load(tmp_path / "out.glb")
-    assert sum(g.faces.shape[0] for g in scene.geometry.values()) == 2 * m.num_cells
+    assert len(scene.geometry) == 1
+    for what, loaded in (("ply", back), ("obj", trimesh.load(tmp_path / "out.obj", process=False)),
+                         ("glb", next(iter(scene.geometry.values())))):
+        assert loaded.vertices.shape == m.points.shape, what
+        assert np.abs(loaded.vertices - m.points).max() <= 1e-6 * scale, what
+        assert np.array_equal(loaded.faces, m.triangles()), what
     with pytest.raises(ThbcadError, match="unknown mesh format"):
         m.write(tmp_path / "out.xyz")
     assert not (tmp_path / "out.xyz").exists()

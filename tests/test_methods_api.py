@@ -56,7 +56,21 @@ def test_cli_nonlinear_report(tmp_path):
     code = main(["parameterize", str(pts), "-o", str(out), "--method", "nonlinear", "--weights", "s=1,e=0.001",
                  "--max-iter", "3", "--tol", "1e-4", "--quiet", "--report", str(report)])
     rep = json.loads(report.read_text())
-    assert code in (0, 3) and out.exists()
+    # exit 0 exactly when the tolerance is met and the map certified regular (README), 3 otherwise
+    assert code == (0 if rep["tolerance_met"] and rep["certified_regular"] else 3)
+    assert rep["method"] == "nonlinear"
     assert rep["weights"]["s"] == 1.0 and rep["weights"]["e"] == 0.001
     assert {"iterations", "functional_before", "functional_after"} <= set(rep)
+    assert rep["functional_after"] <= rep["functional_before"]
+    # the written map is the reported one: its size, its regularity, and its corners on the reported corners
+    from thbcad import load, quality
+
+    spline = load(out)
+    assert spline.space.num_functions == rep["dofs"]
+    assess = quality.assess(spline)
+    assert assess.certified_regular == rep["certified_regular"]
+    assert assess.min_scaled_jacobian == pytest.approx(rep["min_scaled_jacobian"], rel=1e-6)
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    diagonal = np.linalg.norm(np.ptp(b.points, axis=0))
+    assert np.abs(spline.evaluate(square) - b.points[rep["corners"]]).max() <= 1e-4 * diagonal
     assert code == (0 if rep["tolerance_met"] and rep["certified_regular"] else 3)

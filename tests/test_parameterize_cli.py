@@ -44,6 +44,21 @@ def test_success_writes_outputs_and_report(wiggly_csv, tmp_path):
     uv = np.random.default_rng(0).random((50, 2))
     assert np.allclose(a.evaluate(uv), b.evaluate(uv), rtol=0, atol=1e-12)
     assert a.space.num_functions == report["dofs"]
+    # the written map against the source file: its corners are the chosen corner points, and every point of
+    # the CSV lies within the tolerance (relative to the bounding-box diagonal) of the map's boundary curve
+    import shapely
+
+    points = np.loadtxt(src, delimiter=",")
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    diagonal = np.linalg.norm(np.ptp(points, axis=0))
+    assert np.abs(a.evaluate(square) - points[corners]).max() <= 1e-5 * diagonal
+    t = np.linspace(0.0, 1.0, 4001)[:-1]
+    sides = [np.column_stack([t, 0 * t]), np.column_stack([1 + 0 * t, t]), np.column_stack([1 - t, 1 + 0 * t]),
+             np.column_stack([0 * t, 1 - t])]
+    curve = shapely.LinearRing(a.evaluate(np.vstack(sides)))
+    distance = shapely.distance(curve, shapely.points(points))
+    assert distance.max() <= 1.01e-5 * diagonal, distance.max() / diagonal
+    assert shapely.Polygon(curve).area == pytest.approx(shapely.Polygon(points).area, rel=1e-4)
     assert "levels=" in res.stderr and "fit_error=" in res.stderr  # the progress line
 
 

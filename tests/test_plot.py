@@ -34,8 +34,13 @@ def test_jacobian_and_field(square, tmp_path):
     tri = ax.collections[0]
     assert np.allclose(tri.get_array(), 1.0)  # det J of the identity map
     assert ax.figure.axes[-1].get_ylabel() == "det J"
+    width, height = ax.figure.get_size_inches() * ax.figure.dpi
     plot.save(ax, tmp_path / "j.png")
-    assert (tmp_path / "j.png").stat().st_size > 5000
+    from matplotlib.image import imread
+
+    img = imread(tmp_path / "j.png")  # a PNG of the figure (save may crop the margins), not blank
+    assert img.ndim == 3 and 0.5 * height <= img.shape[0] <= 4 * height and 0.5 * width <= img.shape[1] <= 4 * width
+    assert len(np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 50
     ax = plot.field(square, lambda x, y: x + y, name="x + y")
     assert np.allclose(np.sort(ax.collections[0].get_array())[[0, -1]], [0, 2])
     with pytest.raises(ThbcadError):

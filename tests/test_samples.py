@@ -132,3 +132,25 @@ def test_run_demo(tmp_path, capsys):
     assert report["boundary_error"] <= 1e-4
     assert "thbcad demo" in capsys.readouterr().out
     assert_picture(Path(out["files"]["png"]))
+    # the files read back against the face the demo starts from (made here again from the catalog)
+    import build123d as bd
+    import meshio
+
+    from thbcad import domains, load
+    from thbcad.demo import DEMO_DOMAIN, DEMO_PLANE
+
+    face = domains.face(DEMO_DOMAIN, plane=DEMO_PLANE)
+    origin, normal = np.array(DEMO_PLANE[0], dtype=float), np.array(DEMO_PLANE[1], dtype=float)
+    normal /= np.linalg.norm(normal)
+    size = np.sqrt(face.area)
+    assert report["face"]["area"] == pytest.approx(face.area, rel=1e-9)
+    patches = bd.import_step(out["files"]["step"]).faces()
+    assert len(patches) >= 1 and sum(f.area for f in patches) == pytest.approx(face.area, rel=1e-3)
+    m = meshio.read(out["files"]["vtu"])
+    assert np.abs((m.points - origin) @ normal).max() < 1e-9 * size  # in the tilted plane
+    assert m.point_data["det_J"].min() > 0 or not report["certified_regular"]
+    spline = load(out["files"]["json"])
+    assert spline.space.num_functions == report["dofs"]
+    xy = spline.evaluate(m.point_data["uv"][:, :2])  # the mesh is the JSON map placed in the plane
+    assert np.allclose(np.linalg.norm(m.points - m.points[0], axis=1), np.linalg.norm(xy - xy[0], axis=1),
+                       rtol=0, atol=1e-9 * size)

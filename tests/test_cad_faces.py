@@ -112,24 +112,15 @@ def test_cad_sits_below_the_methods_and_the_api():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_old_import_paths():
-    """Names that moved out of thbcad.cad.faces (and surfaces' old private names) still import from there."""
-    from thbcad.cad import corners, occ, sampling, surfaces
-    from thbcad.cad.faces import (SAMPLE_TOLERANCE_RANGE, _sub_shapes, as_face, check_sample_tolerance, face_size,
-                                  faces_of, is_cad_object)
-    from thbcad.cad.surfaces import _knot_arrays, _occ_arrays, _sj
-
-    assert (_sub_shapes, as_face, face_size, faces_of, is_cad_object) == (
-        occ.sub_shapes, occ.as_face, occ.face_size, occ.faces_of, occ.is_cad_object)
-    assert (check_sample_tolerance, SAMPLE_TOLERANCE_RANGE) == (sampling.check_sample_tolerance,
-                                                                sampling.SAMPLE_TOLERANCE_RANGE)
-    assert (_knot_arrays, _occ_arrays, _sj) == (surfaces.knot_arrays, surfaces.occ_arrays, surfaces.scaled_jacobian)
+def test_corner_choosers_have_distinct_names():
+    """The CAD corner choice (from corner candidates) and the polyline one are two functions, two names."""
     import thbcad.boundary
     import thbcad.cad
+    from thbcad.cad import corners
 
     assert thbcad.cad.choose_face_corners is corners.choose_face_corners is not thbcad.boundary.choose_corners
     with pytest.raises(ImportError):
-        from thbcad.cad.faces import choose_corners  # noqa: F401  (renamed choose_face_corners)
+        from thbcad.cad.faces import choose_corners  # noqa: F401
 
 
 def test_build123d_face_does_not_import_cadquery():

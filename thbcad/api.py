@@ -208,7 +208,7 @@ def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
     None for other input. Goes through ``thbcad.cad.face_boundary(...).boundary_and_sides(degree)``: with the
     space's ``degree``, sides that are single line/B-spline edges become exact curves (Remark 1) when all four
     are; details["cad_sides"] says which sides are exact and why the others are not."""
-    from .cad.faces import is_cad_object
+    from .cad.occ import is_cad_object
 
     is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
     if not is_path and not is_cad_object(obj):

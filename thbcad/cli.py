@@ -109,7 +109,7 @@ def cmd_convert(args) -> int:
         raise FormatError(f"{args.input}: no such file")
     if args.workers < 1:
         raise FormatError(f"--workers {args.workers}: give a positive number")
-    from .cad.faces import check_sample_tolerance
+    from .cad.sampling import check_sample_tolerance
 
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,

@@ -57,7 +57,7 @@ class ConvertOptions:
 
     method, degree, tol, max_levels, kinks: as :func:`thbcad.parameterize`; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
     mesh files; sample_tolerance: chord deviation of the boundary samples relative to the face size
-    (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.faces.check_sample_tolerance`); exact: keep
+    (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.sampling.check_sample_tolerance`); exact: keep
     side curves exactly where all four sides are single line/B-spline edges
     (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compute OCC's Coons patch
     quality beside the map's.
@@ -105,7 +105,7 @@ def face_from_bytes(data: bytes) -> Any:
     from OCP.BinTools import BinTools
     from OCP.TopoDS import TopoDS_Shape
 
-    from .cad.faces import as_face
+    from .cad.occ import as_face
 
     shape = TopoDS_Shape()
     BinTools.Read_s(shape, io.BytesIO(data))
@@ -115,7 +115,7 @@ def face_from_bytes(data: bytes) -> Any:
 def prepare_faces(source: str | os.PathLike | Any, select: Any = "all") -> tuple[int, list[tuple[int, bytes]]]:
     """Read the model (a STEP/BREP path or a shape) and serialize the selected faces: (faces in the model,
     [(index, BREP bytes), ...]). Raises :class:`FormatError` for unreadable input or a bad selection."""
-    from .cad.faces import faces_of
+    from .cad.occ import faces_of
     from .cad.step_io import read_faces, read_shape
 
     shape = read_shape(source) if isinstance(source, (str, os.PathLike)) else source
@@ -331,7 +331,7 @@ def _serial(jobs: list, progress: Callable) -> Iterable[FaceOutcome]:
 
 
 #: imported once by the fork server (missing ones are skipped by multiprocessing)
-_PRELOAD = ("thbcad.convert", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.surfaces", "thbcad.outputs",
+_PRELOAD = ("thbcad.convert", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.occ", "thbcad.cad.sampling", "thbcad.cad.surfaces", "thbcad.outputs",
             "thbcad.export.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
             "trimesh")
 
@@ -394,9 +394,9 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
 
     Raises:
         FormatError: unreadable model or bad selection. BoundaryError: a sample tolerance outside
-        :data:`thbcad.cad.faces.SAMPLE_TOLERANCE_RANGE`. Single faces never raise (their records say why).
+        :data:`thbcad.cad.sampling.SAMPLE_TOLERANCE_RANGE`. Single faces never raise (their records say why).
     """
-    from .cad.faces import check_sample_tolerance
+    from .cad.sampling import check_sample_tolerance
 
     options = options or ConvertOptions()
     check_sample_tolerance(options.sample_tolerance, "sample_tolerance")

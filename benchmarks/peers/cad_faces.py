@@ -15,7 +15,7 @@ For each face:
   wire, trimmed by it). Its untrimmed B-spline surface (``BRep_Tool.Surface_s``) is sampled on the same grid
   over its (u, v) range and judged, in the face's plane frame, on the grid points whose image lies inside the
   face: the trimmed face is what a CAD user gets (the surface's (u, v) box reaches past the face). Boundary
-  deviation (relative to :func:`thbcad.cad.faces.face_size`): of the trimmed face's edges (its pcurves on the
+  deviation (relative to :func:`thbcad.cad.occ.face_size`): of the trimmed face's edges (its pcurves on the
   surface against the 3-D edges) and of the image of the (u, v) box's boundary against the face's boundary
   (both ways), which says how far the surface is from a four-sided patch of the face; time: building it;
 - gmsh: the transfinite structured mesh of the same boundary samples and corners, n x n quads with
@@ -72,10 +72,10 @@ def unit_grid() -> np.ndarray:
 
 
 def grid_stats(derivs, keep: np.ndarray | None = None) -> dict:
-    """regular / min / mean scaled Jacobian (:func:`thbcad.cad.surfaces._sj` of the 2-D derivatives) on the
+    """regular / min / mean scaled Jacobian (:func:`thbcad.cad.surfaces.scaled_jacobian` of the 2-D derivatives) on the
     GRID x GRID grid, or on its points where ``keep`` is true, oriented by the mean det J there (as
     :func:`thbcad.cad.surfaces.coons_patch_quality`)."""
-    from thbcad.cad.surfaces import _sj
+    from thbcad.cad.surfaces import scaled_jacobian as _sj
 
     su, sv = derivs(unit_grid())
     det, sj = _sj(np.asarray(su)[:, :2], np.asarray(sv)[:, :2], np.array([0.0, 0.0, 1.0]))
@@ -91,7 +91,7 @@ def _edge_deviation(ms_face, size: float, per_edge: int = 64) -> float:
     surface (``per_edge`` parameters per edge): how far the trimmed face's boundary is from its edges."""
     from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
 
-    from thbcad.cad.faces import _sub_shapes
+    from thbcad.cad.occ import sub_shapes as _sub_shapes
 
     surf = BRepAdaptor_Surface(ms_face)
     worst = 0.0
@@ -112,7 +112,7 @@ def make_surface_stats(face, fb) -> dict:
     from OCP.BRepTools import BRepTools
     from OCP.gp import gp_Pnt, gp_Vec
 
-    from thbcad.cad.faces import as_face
+    from thbcad.cad.occ import as_face
     from thbcad.cad.surfaces import surface_to_patch
 
     wire = bd.Wire(BRepTools.OuterWire_s(as_face(face)))

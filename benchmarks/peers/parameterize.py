@@ -115,7 +115,7 @@ def splipy_coons(path: Path) -> dict:
 def occ_curve(c):
     from OCP.Geom import Geom_BSplineCurve
     from OCP.gp import gp_Pnt
-    from thbcad.cad.surfaces import _knot_arrays, _occ_arrays
+    from thbcad.cad.surfaces import knot_arrays as _knot_arrays, occ_arrays as _occ_arrays
 
     pnt1, _, real1, _ = _occ_arrays()
     poles = pnt1(1, c.num_control_points)

@@ -14,7 +14,6 @@ Pipeline for one face, each step in its module:
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Sequence
@@ -39,25 +38,6 @@ GAP_WARNING = 10.0
 OFF_PLANE_WARNING = 1e-9
 #: Fewest samples per side of an exact boundary (``Boundary.from_curves``).
 MIN_SAMPLES_PER_SIDE = 64
-
-#: Names that moved out of this module, for the code that still imports them from here (name -> (module,
-#: name there)); new code imports them from their modules.
-_MOVED = {
-    "check_sample_tolerance": ("thbcad.cad.sampling", "check_sample_tolerance"),
-    "SAMPLE_TOLERANCE_RANGE": ("thbcad.cad.sampling", "SAMPLE_TOLERANCE_RANGE"),
-    "is_cad_object": ("thbcad.cad.occ", "is_cad_object"),
-    "faces_of": ("thbcad.cad.occ", "faces_of"),
-    "as_face": ("thbcad.cad.occ", "as_face"),
-    "face_size": ("thbcad.cad.occ", "face_size"),
-    "_sub_shapes": ("thbcad.cad.occ", "sub_shapes"),
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MOVED:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    module, attr = _MOVED[name]
-    return getattr(importlib.import_module(module), attr)
 
 
 @dataclass(frozen=True)

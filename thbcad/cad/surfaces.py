@@ -40,16 +40,6 @@ D1_AGREEMENT = 1e-8
 #: Samples per side at which the Coons patch's boundary is compared with the map's.
 BOUNDARY_SAMPLES = 401
 
-#: Old private names of public functions here (old -> new), still importable.
-_RENAMED = {"_occ_arrays": "occ_arrays", "_knot_arrays": "knot_arrays", "_sj": "scaled_jacobian"}
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _RENAMED:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return globals()[_RENAMED[name]]
-
-
 def occ_arrays() -> tuple[Any, Any, Any, Any]:
     """(Array1 of gp_Pnt, Array2 of gp_Pnt, Array1 of real, Array1 of int): OCP 7.x names them TColgp_/TColStd_,
     OCP 8 moved them to ``OCP.collections``."""

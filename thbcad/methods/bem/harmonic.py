@@ -15,9 +15,9 @@ import numpy as np
 from ...errors import BoundaryError, SpaceError
 from ...geometry.polygon import box_diagonal, signed_area
 from ...geometry.square import CORNERS
+from ...tolerances import TINY
 from .assembly import LaplaceBEM
 from .evaluation import LaplaceSolution
-from .kernels import TINY
 from .periodic_spline import fit_periodic
 from .spaces import corner_fix, curve_boundary_space, periodic_space
 

@@ -18,18 +18,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...tolerances import TINY
 from .panels import BoundaryPanels
 from .periodic_spline import eval_poly
 from .quadrature import gauss_rule01, graded_pieces, log_gauss_rule
 
 __all__ = ["far_kernels", "self_integrals", "near_integrals", "nearest_parameter", "factored_difference",
-           "CHUNK_ENTRIES", "TWO_PI", "TINY"]
+           "CHUNK_ENTRIES", "TWO_PI"]
 
 TWO_PI = 2.0 * np.pi
 #: Kernel entries per chunk of points: a few arrays of this size (~16 MB each) exist at once.
 CHUNK_ENTRIES = 2_000_000
-#: Floor of distances and lengths before a log or a division (a point on the panel, an empty half).
-TINY = 1e-300
 #: Most grading levels of the nearly singular rule (pieces down to 2^-60 panel lengths).
 MAX_GRADING_LEVELS = 60
 #: Samples per panel for the start of the nearest-point search, and Newton steps after it.

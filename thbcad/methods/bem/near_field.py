@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import TINY, TWO_PI
+from ...tolerances import TINY
+from .kernels import TWO_PI
 from .panels import BoundaryPanels
 from .periodic_spline import eval_poly
 from .quadrature import gauss_rule01

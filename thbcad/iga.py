@@ -266,7 +266,7 @@ class IGAProblem:
         b = space.cell_bounds(space.leaf_cells())
         centre = np.column_stack([(b[:, 0] + b[:, 1]) / 2, (b[:, 2] + b[:, 3]) / 2])
         g = gspace.cell_bounds(gspace.leaf_cells())[gspace.locate(centre)]
-        tol = STRICT_RTOL  # cell bounds are dyadic fractions of [0, 1]: equal up to round-off
+        tol = STRICT_RTOL  # bounds of cells in [0, 1]^2 of two spaces: equal up to the knots' round-off
         inside = (b[:, 0] >= g[:, 0] - tol) & (b[:, 1] <= g[:, 1] + tol) & (b[:, 2] >= g[:, 2] - tol) & (
             b[:, 3] <= g[:, 3] + tol
         )

@@ -1,4 +1,4 @@
-"""Quad and triangle meshes of a THB map with quality fields (issue 6, "Meshes out").
+"""Quad and triangle meshes of a THB map with quality fields (for FEM solvers, viewers and mesh-quality checks).
 
 Every leaf cell of the map is sampled on a uniform (k + 1) x (k + 1) grid of parameter points (k per cell,
 fixed or chosen from a target edge length in the image); points shared by neighbouring cells are merged. A leaf

@@ -233,7 +233,8 @@ def to_bspline_patches(spline: Any, grid_level: int = 0, check_points: int = 200
             give fewer control points on maps refined in small spots).
         check_points: random points per patch at which reproduction is checked.
         max_deviation: relative deviation above which :class:`ParameterizationError` is raised (a bug guard:
-            the construction is exact, measured deviations are about 1e-15).
+            the construction is exact, so only the round-off of evaluating both maps remains; default
+            :data:`thbcad.tolerances.EXACT_RTOL`).
 
     Returns: patches covering [0, 1]^2 without overlap, in the THB parameters.
     """

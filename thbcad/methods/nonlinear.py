@@ -25,18 +25,15 @@ of the bounding box of the coefficients; reported functional values are those of
 Agreement with the paper's implementation: ``damping="none"``, ``order=None`` (p x q Gauss nodes per leaf cell)
 and ``stop_when_regular=False`` is the iteration of G+Smo's gsQualityMeasure (a full Gauss-Newton step per
 iteration, a fixed number of iterations); 90 such steps from ``thbPuzzlePieceSingular.xml`` give the file
-``thbPuzzlePiece.xml`` that G+Smo produced to 1.8e-11 of the diagonal (tests/test_nonlinear.py).
+``thbPuzzlePiece.xml`` that G+Smo produced (checked by the test suite).
 
 The paper's Austria example (section 6: folded area 4% -> 2% after 25 iterations with s = 1, e = 0.001) is not
-reproduced from this package's linear result (4.68%): undamped Gauss-Newton ends at 12.5%, Levenberg-Marquardt at
-12.9%, G+Smo's halving variant at 17.3%; it rises as well with 2 or 4 Gauss nodes per direction and from 31 other
-linear starts.
-The Gauss-Newton, Levenberg-Marquardt and steepest-descent directions of Q_s + 0.001 Q_e all increase the
-folded area from the smallest step on while the functional falls, so no step acceptance, line search or
-best-iterate rule can lower it: Q_s ignores orientation, and it falls when the thin folded sliver of the linear
-map (nearly parallel s_u, s_v) opens into a larger reversed region with nearly orthogonal derivatives.  The
-untangling term below does lower it (4.7% -> 0.0002%).  The figures are in the docstring of
-``test_austria_paper_weights_alone_raise_folded_area``.
+reproduced from this package's linear result: with these weights alone the folded area grows, whatever the
+damping or the number of Gauss nodes.  The Gauss-Newton, Levenberg-Marquardt and steepest-descent directions
+of Q_s + 0.001 Q_e all increase the folded area from the smallest step on while the functional falls, so no
+step acceptance, line search or best-iterate rule can lower it: Q_s ignores orientation, and it falls when the
+thin folded sliver of the linear map (nearly parallel s_u, s_v) opens into a larger reversed region with nearly
+orthogonal derivatives.  The untangling term below does lower it, to a tiny fraction of the area.
 
 Beyond the paper: ``untangle`` adds int max(0, delta - det J / mean det J)^2 (see residuals), and
 :func:`optimize_auto` tries a short schedule of weights (:data:`AUTO_SCHEDULE`) and keeps the best regular
@@ -169,9 +166,9 @@ def optimize(
         mu0: initial damping; eps: denominator guard (see :mod:`thbcad.methods.residuals`).
         damping: ``"lm"`` (Levenberg-Marquardt, monotone decrease) or ``"none"`` (full Gauss-Newton steps
             as G+Smo's gsQualityMeasure takes them: every step accepted, the functional may go up; a tiny
-            1e-12 diag(J^T J) shift keeps the system solvable).  With ``order=None`` and
+            :data:`GAUSS_NEWTON_SHIFT` diag(J^T J) shift keeps the system solvable).  With ``order=None`` and
             ``stop_when_regular=False`` this is G+Smo's gsQualityMeasure iteration: 90 such steps from
-            ``thbPuzzlePieceSingular.xml`` give ``thbPuzzlePiece.xml`` to 2e-11 of the diagonal (tests).
+            ``thbPuzzlePieceSingular.xml`` give ``thbPuzzlePiece.xml`` (see the module docstring).
         track_folded: record the fraction of parameter area with det J <= 0 of the input
             (``folded_area_before``) and of every iterate (``history[k]["negative_area_fraction"]``); costs one
             Gauss-node evaluation of det J per iteration.
@@ -270,16 +267,14 @@ def optimize(
     )
 
 
-#: The ``auto`` schedule, tried in order, each run starting from the input map (measured from the linear
-#: method's bicubic results, 90 iterations at most):
+#: The ``auto`` schedule, tried in order, each run starting from the input map:
 #: 1. the paper's weights (s = 1, e = 0.001);
-#: 2. the same plus a strong untangling term (weight 100, delta = 0.3): planarDomainPuzzle1 certified regular
-#:    after 13 iterations (negative-det-J area 10.2% before);
-#: 3. the same with delta = 0.1: jigsaw01 certified after 41 iterations (15.7% before), AustriaSmooth 4.7% ->
-#:    0.0002% in 25 iterations;
+#: 2. the same plus a strong untangling term (weight 100, delta = 0.3): the folded linear result on the paper's
+#:    puzzle domain becomes certified regular;
+#: 3. the same with delta = 0.1 (the term acts only where det J falls below a tenth of its mean);
 #: 4. thin-plate uniformity with a strong untangling term (u = 0.01, untangle 100).
-#: Also tried: untangling weight 1 or 10 (Austria 3.1% / 0.3% after 90 iterations, puzzle1 stalls at 0.07%),
-#: weight 1000 (puzzle1 stalls at 0.0006%).
+#: Weaker untangling terms (weight 1 or 10) leave folds within 90 iterations, and a stronger one (1000) stalls
+#: before the map is regular.
 AUTO_SCHEDULE: tuple[dict[str, Any], ...] = (
     {"weights": {"s": 1.0, "e": 0.001}, "untangle": None},
     {"weights": {"s": 1.0, "e": 0.001}, "untangle": 100.0, "untangle_threshold": 0.3},

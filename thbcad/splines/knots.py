@@ -18,9 +18,9 @@ Dyadic refinement keeps these knots. Near-coincident values (:func:`kink_lines`,
 - a knot of the uniform grid closer than :data:`KINK_SNAP` of a level-0 element to a line is dropped (the
   line takes its place), so the grid adds no element narrower than that fraction next to a line;
 - a direction with more than :data:`MAX_KINK_LINES` lines gets none: a jagged polyline is left to the
-  refinement (measured on the coastline domain, 121 kinks, tol 1e-4: the plain grid meets the tolerance with
-  1930 DOFs, lines through its 2 x 16 sharpest kinks stalled at 1.4e-4 with 5235); the count left out is
-  reported.
+  refinement, because C0 lines through many kinks cross the whole square and multiply the functions without
+  following the boundary better (on a digitised coastline the plain grid meets the tolerance, while lines
+  through its sharpest kinks stall above it with more DOFs); the count left out is reported.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from thbcad import THBSpace, THBSpline, quality
 import scipy.sparse as sp
 
 from thbcad.methods.linalg import solve_spd
-from thbcad.methods.nonlinear import _certified, optimize
+from thbcad.methods.nonlinear import certified_regular, optimize
 from thbcad.methods.residuals import Residuals
 
 
@@ -72,7 +72,7 @@ def main() -> None:
             run = optimize(s, max_iter=args.iters, stop_when_regular=False)
             per = statistics.median(h["seconds"] / h["trials"] for h in run.history)
             t = time.perf_counter()
-            _certified(run.spline)
+            certified_regular(run.spline)
             check = time.perf_counter() - t
             n = space.num_functions
             table.setdefault(kind, []).append((n, setup, assemble, solve, per))

@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from matplotlib.patches import Circle
 
 from thbcad import Boundary, plot
 from thbcad.demo import available_methods, quick, run_methods
@@ -100,7 +101,7 @@ def main(outdir: str | os.PathLike = "out/fig12_heat_linz", source: str | os.Pat
     for k, (n, sol) in enumerate(zip(result.steps, result.solutions)):
         ax = plot.field(spline, sol, axes[k], f"after {n} steps (t = {n * dt:.3g})", name="temperature u",
                         vmin=0.0, vmax=vmax, cmap="inferno")
-        ax.add_patch(plot._mpl().Circle(tuple(linz), r, fill=False, color="c", lw=1.0))
+        ax.add_patch(Circle(tuple(linz), r, fill=False, color="c", lw=1.0))
         ax.annotate("Linz", tuple(linz), xytext=(6, 6), textcoords="offset points", color="c", fontsize=8)
         print(f"after {n:4d} steps: max u = {float(sol.evaluate(grid).max()):.4f}")
     fig.suptitle(plot.title(f"Fig. 12: heat from Linz ({LINZ[1]} N, {LINZ[0]} E), f = {source_value:g} on a "

@@ -52,8 +52,9 @@ def main(outdir: str | os.PathLike = "out/fig5_thb_basis", elements: int = 4, pe
         d = np.linalg.norm(centre[ids] - np.array(targets[min(level, 2)]), axis=1)
         chosen.extend(ids[np.argsort(d)[:per_level]].tolist())
 
-    plt = plot._mpl()
-    fig = plt.figure(figsize=(12, 5.2))
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 5.2))
     ax0 = fig.add_subplot(1, 2, 1)
     ax1 = fig.add_subplot(1, 2, 2, projection="3d")
     plot.hierarchical_mesh(space, ax0, f"three-level mesh (cross insertion), {space.num_leaf_cells} leaf cells")

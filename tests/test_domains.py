@@ -237,7 +237,7 @@ def test_coastline_roughness_lengthens_the_outline():
 
 def test_coastline_repair_is_needed_and_works():
     """Without the repair rough outlines cross themselves: check the raw displacement of one level does."""
-    from thbcad.domains import _crossing_vertices
+    from thbcad.domains import crossing_vertices
 
     crossings = 0
     for seed in range(10):
@@ -249,7 +249,7 @@ def test_coastline_repair_is_needed_and_works():
         raw = np.empty((2 * len(ring), 2))
         raw[0::2], raw[1::2] = ring, 0.5 * (ring + nxt) + rng.uniform(-0.5, 0.5, len(ring))[:, None] * np.column_stack([-d[:, 1], d[:, 0]])
         crossings += int(not shapely.LinearRing(raw).is_simple)
-        assert _crossing_vertices(raw).size == 0 or not shapely.LinearRing(raw).is_simple
+        assert crossing_vertices(raw).size == 0 or not shapely.LinearRing(raw).is_simple
     assert crossings > 0
 
 

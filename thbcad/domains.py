@@ -581,7 +581,6 @@ def crossing_vertices(ring: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate([i[bad], j[bad]]))
 
 
-_crossing_vertices = crossing_vertices  # old name, still used by tests/test_domains.py
 
 
 def _interior_angles(ring: np.ndarray, idx: np.ndarray) -> np.ndarray:

@@ -42,14 +42,6 @@ __all__ = [
 ]
 
 
-def _mpl():
-    """``matplotlib.pyplot``, for scripts that draw their own pyplot figures (the samples); this module does
-    not use it, and importing it does not select a backend."""
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _figure(figsize: tuple[float, float]) -> Any:
     """A new :class:`matplotlib.figure.Figure`, not managed by pyplot (no backend, no global figure list)."""
     from matplotlib.figure import Figure

@@ -43,7 +43,7 @@ def thbcad_map(path: Path):
 def gmsh_transfinite(boundary, n: int) -> dict:
     import gmsh
 
-    from thbcad.export.mesh import _element_quality
+    from thbcad.export.mesh import element_quality
 
     pts = np.asarray(boundary.points, dtype=float)
     corners = [int(c) for c in boundary.corners]
@@ -79,7 +79,7 @@ def gmsh_transfinite(boundary, n: int) -> dict:
         pos = np.empty(int(np.max(node_tags)) + 1, dtype=np.int64)
         pos[np.asarray(node_tags, dtype=np.int64)] = np.arange(len(node_tags))
         cells = pos[conn]
-        own = _element_quality(xyz, cells)
+        own = element_quality(xyz, cells)
         if np.mean(own) < 0:  # gmsh orients elements along the surface normal: compare |orientation|-free
             own = -own
         return {"elements": int(len(el_tags)), "min_sj": float(own.min()), "mean_sj": float(own.mean()),

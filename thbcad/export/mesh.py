@@ -188,7 +188,6 @@ def element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return q * (2.0 / np.sqrt(3.0)) if m == 3 else q
 
 
-_element_quality = element_quality  # old name, still used by benchmarks/peers/gmsh_mesh.py
 
 
 def _map_fields(spline: Any, uv: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:

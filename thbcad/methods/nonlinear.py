@@ -131,7 +131,6 @@ def certified_regular(spline: THBSpline) -> tuple[bool, float]:
     return bool(quality.certify_regularity(spline, poly=poly).certified_regular), dense.min_det_j
 
 
-_certified = certified_regular  # old name, still used by benchmarks/bench_nonlinear.py
 
 
 def optimize(

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .errors import FormatError, ParameterizationError, ThbcadError
+from .methods.options import DEFAULT_MAX_LEVELS
 
 __all__ = ["ConvertOptions", "FaceOutcome", "ConvertRun", "FORMATS", "parse_formats", "prepare_faces",
            "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes"]
@@ -66,7 +67,7 @@ class ConvertOptions:
     method: str = "auto"
     degree: int = 3
     tol: float = 1e-5
-    max_levels: int = 12
+    max_levels: int = DEFAULT_MAX_LEVELS
     formats: tuple[str, ...] = DEFAULT_FORMATS
     mesh_kind: str = "quad"
     per_cell: int = 4

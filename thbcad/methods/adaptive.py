@@ -28,6 +28,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..splines.thb import THBSpace, THBSpline
+from .options import DEFAULT_MAX_ITERATIONS, DEFAULT_MAX_LEVELS
 
 __all__ = ["AdaptiveMethod", "Iteration", "LoopResult", "refine_loop", "mark_boundary_cells", "tensor_product_dofs"]
 
@@ -76,8 +77,8 @@ def refine_loop(
     method: AdaptiveMethod,
     space: THBSpace,
     tol: float,
-    max_levels: int = 12,
-    max_iterations: int = 25,
+    max_levels: int = DEFAULT_MAX_LEVELS,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
     patience: int = 3,
     callback: Callable[[Iteration], None] | None = None,
 ) -> LoopResult:

@@ -66,6 +66,7 @@ from .adaptive import mark_boundary_cells, refine_loop
 from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
 from .functionals import functional_matrix
 from .linalg import Normalisation, solve_spd
+from .options import DEFAULT_MAX_ITERATIONS, DEFAULT_MAX_LEVELS
 
 __all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood", "cells_within",
            "tangential_matrix"]
@@ -519,12 +520,12 @@ def indirect(
     boundary: Boundary | str,
     degree: int | tuple[int, int] = 3,
     tol: float = 1e-5,
-    max_levels: int = 14,
+    max_levels: int = DEFAULT_MAX_LEVELS,
     elements: int | tuple[int, int] = 4,
     bem_elements: int | None = None,
     bem_degree: int = 2,
     lam: float = DEFAULT_LAMBDA,
-    max_iterations: int = 25,
+    max_iterations: int = DEFAULT_MAX_ITERATIONS,
     curve_samples: int = 1024,
     patience: int = PATIENCE,
     callback=None,

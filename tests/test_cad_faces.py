@@ -123,6 +123,7 @@ def test_corner_choosers_have_distinct_names():
         from thbcad.cad.faces import choose_corners  # noqa: F401
 
 
+@pytest.mark.slow
 def test_build123d_face_does_not_import_cadquery():
     code = ("import sys, build123d as bd, thbcad.cad as c; c.face_boundary(bd.Rectangle(2, 1).faces()[0]); "
             "c.describe_faces(bd.Box(1, 1, 1)); assert 'cadquery' not in sys.modules")

@@ -31,9 +31,9 @@ AS1_DISCS = {16, 17, 21, 23, 36, 38, 51, 53, 100, 102, 115, 117, 130, 132}
 AS1_SIX_LINES = {71, 72, 150, 151}
 
 
-def run_convert(model: Path, out: Path, *extra: str) -> dict:
-    code = main(["convert", str(model), "-o", str(out), "--quiet", "--tol", str(TOL), *extra])
-    assert code == 0
+def run_convert(model: Path, out: Path, *extra: str, code: int = 0) -> dict:
+    """convert through the command line; ``code``: the exit status expected (3 when some face is refused)."""
+    assert main(["convert", str(model), "-o", str(out), "--quiet", "--tol", str(TOL), *extra]) == code
     return json.loads((out / "summary.json").read_text())
 
 
@@ -43,7 +43,7 @@ def as1_run(tmp_path_factory):
         pytest.skip(f"gmsh's example STEP file is absent ({AS1}); pip install gmsh")
     out = tmp_path_factory.mktemp("as1")
     # linear: "auto" would try the nonlinear and indirect methods on the 18 faces below (minutes on 2 cores)
-    return out, run_convert(AS1, out, "--workers", "2", "--format", "step,vtu,json", "--method", "linear")
+    return out, run_convert(AS1, out, "--workers", "2", "--format", "step,vtu,json", "--method", "linear", code=3)
 
 
 @pytest.mark.slow
@@ -130,8 +130,8 @@ def test_as1_meshes_carry_fields(as1_run):
 @pytest.mark.slow
 @need_c8
 def test_component8_serial_pool_dask_identical(tmp_path):
-    s1 = run_convert(COMPONENT8, tmp_path / "w1", "--format", "step,ply")  # default method: auto
-    s2 = run_convert(COMPONENT8, tmp_path / "w2", "--workers", "2", "--format", "step,ply")
+    s1 = run_convert(COMPONENT8, tmp_path / "w1", "--format", "step,ply", code=3)  # default method: auto
+    s2 = run_convert(COMPONENT8, tmp_path / "w2", "--workers", "2", "--format", "step,ply", code=3)
     assert s1 == s2
     recs = s1["faces"]
     assert len(recs) == 21
@@ -151,7 +151,7 @@ def test_component8_serial_pool_dask_identical(tmp_path):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         s3 = run_convert(COMPONENT8, tmp_path / "dask", "--format", "step,ply", "--scheduler",
-                         cluster.scheduler_address)
+                         cluster.scheduler_address, code=3)
     assert s3 == s1
     for r in done:
         assert_same_outputs(written[r["index"]], read_outputs(tmp_path / "dask", r["index"]), r["index"])

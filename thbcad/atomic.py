@@ -1,31 +1,106 @@
-"""Write files atomically: to a temporary file in the same folder, then rename over the target."""
+"""Write files atomically: to a temporary file in the same folder, then rename over the target.
+
+:func:`atomic_path` writes one file; :func:`staged_paths` writes all outputs of one command or none (every
+output to a temporary beside its target, all renamed at the end; on any failure the temporaries are removed);
+:func:`check_writable` refuses, before any computing, an output path that could not be written.
+"""
 
 from __future__ import annotations
 
 import os
 import tempfile
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Iterator, Sequence
 
-__all__ = ["atomic_path", "write_text"]
+from .errors import FormatError
+
+__all__ = ["atomic_path", "write_text", "staged_paths", "check_writable", "check_folder_writable"]
+
+
+def _temp_beside(target: str) -> str:
+    folder = os.path.dirname(os.path.abspath(target))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(target)[1], dir=folder)
+    os.close(fd)
+    return tmp
+
+
+def _publish(tmp: str, target: str) -> None:
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private; give it the usual permissions
+    os.replace(tmp, target)
+
+
+def _remove(path: str) -> None:
+    try:
+        os.remove(path)
+    except FileNotFoundError:
+        pass
 
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``, on error it is removed."""
     target = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(target))
-    suffix = os.path.splitext(target)[1]
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
-    os.close(fd)
+    tmp = _temp_beside(target)
     try:
         yield tmp
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private; give it the usual permissions
-        os.replace(tmp, target)
+        _publish(tmp, target)
     except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        _remove(tmp)
         raise
+
+
+@contextmanager
+def staged_paths(targets: Sequence[str | os.PathLike]) -> Iterator[dict[str, str]]:
+    """All outputs of one command or none: yield {target: temporary path beside it}; when the block succeeds,
+    every temporary is renamed onto its target, otherwise (an error, an interrupt) all are removed. Should a
+    rename fail half-way, the targets already renamed that did not exist before are removed too."""
+    names = [os.fspath(t) for t in targets]
+    temps: dict[str, str] = {}
+    try:
+        for name in names:
+            temps[name] = _temp_beside(name)
+        yield dict(temps)
+        existed = {name: os.path.lexists(name) for name in names}
+        done = []
+        try:
+            for name in names:
+                _publish(temps[name], name)
+                done.append(name)
+        except BaseException:
+            for name in done:
+                if not existed[name]:
+                    _remove(name)
+            raise
+    finally:
+        for tmp in temps.values():
+            _remove(tmp)
+
+
+def check_folder_writable(folder: str | os.PathLike, what: str) -> None:
+    """Raise :class:`FormatError` unless ``folder`` is an existing folder a file can be created in (tried: a
+    read-only or immutable folder fails here, before any computing). ``what`` names the option in the message."""
+    folder = os.fspath(folder)
+    if not os.path.exists(folder):
+        raise FormatError(f"{what}: the folder {folder} does not exist; create it first")
+    if not os.path.isdir(folder):
+        raise FormatError(f"{what}: {folder} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".tmp-probe-", dir=folder)
+    except OSError as exc:
+        raise FormatError(f"{what}: cannot write into {folder} ({exc.strerror or exc}); "
+                          "choose a folder you can write to") from None
+    os.close(fd)
+    _remove(probe)
+
+
+def check_writable(path: str | os.PathLike, what: str | None = None) -> None:
+    """Raise :class:`FormatError` if a file could not be written at ``path``: it names an existing folder, its
+    folder does not exist or cannot be written into."""
+    path = os.fspath(path)
+    what = what or path
+    if os.path.isdir(path):
+        raise FormatError(f"{what}: is an existing folder; give a file name")
+    check_folder_writable(os.path.dirname(os.path.abspath(path)), what)
 
 
 def _umask() -> int:

@@ -1,7 +1,9 @@
 """The ``thbcad`` command line (see README and ../shared/DESIGN.md for the contract).
 
-Exit status: 0 success, 2 bad input or usage (one line on stderr), 3 a result was written but misses what was
-asked.
+Exit status: 0 success, 2 bad input or usage or an output that cannot be written (one line on stderr, checked
+before computing, nothing written), 3 a result was written but misses what was asked (convert: some face missed,
+was refused, failed or timed out; parameterize --timeout: the time was up, nothing written), 130/143 interrupted
+by SIGINT/SIGTERM (nothing half-written; convert writes the summary of the faces done).
 """
 
 from __future__ import annotations
@@ -97,28 +99,53 @@ def _info_cad(path: str) -> int:
     return EXIT_OK
 
 
-def cmd_convert(args) -> int:
-    """``thbcad convert MODEL -o OUTDIR``: every selected face (thbcad.convert); exit 0 once the run
-    completed, whatever single faces did; 2 for unreadable input or bad options."""
+def _check_input(path: str) -> None:
+    """The input must be an existing, readable file (before any computing)."""
     import os
 
+    from .errors import FormatError
+
+    if not os.path.exists(path):
+        raise FormatError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise FormatError(f"{path}: is a folder; give a file")
+    if not os.access(path, os.R_OK):
+        raise FormatError(f"{path}: permission denied; make the file readable")
+
+
+def cmd_convert(args) -> int:
+    """``thbcad convert MODEL -o OUTDIR``: every selected face (thbcad.convert). Exit 0 when every selected
+    face met the tolerance and is certified regular, 3 when any missed, was refused, failed or timed out (the
+    last line of the table counts them), 2 for unreadable input, bad options or an output folder that cannot
+    be used (checked before computing), 130/143 when interrupted (the summary of the faces done written)."""
+    from .cad.sampling import check_sample_tolerance
     from .convert import ConvertOptions, convert, format_table, parse_formats
     from .errors import FormatError
 
-    if not os.path.exists(args.input):
-        raise FormatError(f"{args.input}: no such file")
+    _check_input(args.input)
     if args.workers < 1:
         raise FormatError(f"--workers {args.workers}: give a positive number")
-    from .cad.sampling import check_sample_tolerance
-
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
-                             sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
-                             exact=not args.no_exact, coons=not args.no_coons, kinks=not args.no_kinks)
+                             sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"), exact=not args.no_exact, coons=not args.no_coons,
+                             kinks=not args.no_kinks)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
-                  progress=not args.quiet)
+                  progress=not args.quiet, face_timeout=_timeout(args.face_timeout, "--face-timeout"),
+                  overwrite=args.overwrite)
     print(format_table(run))
-    return EXIT_OK
+    return EXIT_OK if run.ok else EXIT_MISSED
+
+
+def _timeout(value: float | None, what: str) -> float | None:
+    import math
+
+    from .errors import FormatError
+
+    if value is None or value == 0:
+        return None
+    if not (math.isfinite(value) and value > 0):
+        raise FormatError(f"{what} {value:g}: give a positive number of seconds (0: no limit)")
+    return float(value)
 
 
 def _read_any(path: str):
@@ -181,71 +208,112 @@ NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the li
 
 
 def cmd_parameterize(args) -> int:
-    import json
+    """``thbcad parameterize``: everything is checked before computing (the input, every output path, the
+    settings); the outputs are written to temporaries beside their targets and renamed at the end, all or none.
+    ``--timeout``: the computation runs in a child process, stopped when the time is up (exit 3, nothing
+    written)."""
     import os
 
-    from .api import DEFAULT_MAX_LEVELS, parameterize
-    from .outputs import check_output, write_result
-    from .errors import FormatError, ParameterizationError
+    from .api import check_bem_elements
+    from .atomic import check_writable, staged_paths
+    from .convert import run_in_child
+    from .errors import FormatError
+    from .methods.options import DEFAULT_MAX_LEVELS, FitOptions
+    from .outputs import check_output
 
-    for out in args.output:  # refuse before computing anything
+    _check_input(args.input)
+    for out in args.output:
         check_output(out)
-        folder = os.path.dirname(os.path.abspath(out))
-        if not os.path.isdir(folder):
-            raise FormatError(f"{out}: the folder {folder} does not exist")
     if args.report is not None and not args.report.lower().endswith(".json"):
         raise FormatError(f"--report {args.report}: the report is JSON; give a .json path")
-    if not os.path.exists(args.input):
-        raise FormatError(f"{args.input}: no such file")
-    if args.degree < 1 or args.degree > 5:
-        raise ParameterizationError(f"--degree {args.degree}: use an integer from 1 to 5")
-    corners = _parse_corners(args.corners)
+    targets = [*args.output, *([args.report] if args.report is not None else [])]
+    seen: set[str] = set()
+    for target in targets:
+        key = os.path.realpath(target)
+        if key in seen or key == os.path.realpath(args.input):
+            raise FormatError(f"{target}: given twice (or it is the input); give each output its own path")
+        seen.add(key)
+        check_writable(target, f"--report {target}" if target is args.report else target)
+    if args.max_levels is None:
+        args.max_levels = DEFAULT_MAX_LEVELS
+    FitOptions(degree=args.degree, tol=args.tol, max_levels=args.max_levels, box=args.box)  # refuses bad ones
+    check_bem_elements(args.bem_elements)
+    timeout = _timeout(args.timeout, "--timeout")
+    args.corners = _parse_corners(args.corners)
+    args.weights = _parse_weights(args.weights)
+    try:
+        with staged_paths(targets) as temps:
+            if timeout is None:
+                code, line = _parameterize_job(args, temps)
+            else:
+                code, line = run_in_child(_parameterize_job, (args, temps), timeout, _PARAMETERIZE_PRELOAD)
+    except TimeoutError:
+        print(("" if args.quiet else "\n") + f"thbcad: timeout: no result within --timeout {timeout:g} s; nothing written (raise --timeout, "
+              "lower --max-levels or try --method linear)", file=sys.stderr)
+        return EXIT_MISSED
+    if line:
+        print(line, file=sys.stderr)
+    return code
+
+
+#: what the child of ``parameterize --timeout`` imports once
+_PARAMETERIZE_PRELOAD = ("thbcad.cli", "thbcad.api", "thbcad.outputs", "thbcad.quality", "thbcad.methods.linear")
+
+
+def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
+    """Compute the map and write every output to its temporary (``temps``: target -> temporary): (exit
+    status, the summary line or None with --quiet). The progress bar starts with the first solve, so that an
+    error found in the input is the only line on stderr."""
+    import json
+    import warnings
+
+    from .api import parameterize
+    from .outputs import write_result
 
     bar = None
-    callback = None
-    if not args.quiet:
-        from tqdm import tqdm
 
-        bar = tqdm(desc=f"thbcad {args.method}", unit="iter", file=sys.stderr, leave=True, dynamic_ncols=True)
+    def show_progress(entry):
+        nonlocal bar
+        if bar is None:
+            import threading
 
-        def show_progress(entry):
-            bar.set_postfix_str(
-                f"levels={entry.levels} dofs={entry.dofs} fit_error={entry.fit_error:.2e}", refresh=False)
-            bar.update(1)
+            from tqdm import tqdm
 
-        callback = show_progress
-    import warnings
+            tqdm.set_lock(threading.RLock())  # not tqdm's multiprocessing lock: a killed child would leak it
+            bar = tqdm(desc=f"thbcad {args.method}", unit="iter", file=sys.stderr, leave=True, dynamic_ncols=True)
+        bar.set_postfix_str(f"levels={entry.levels} dofs={entry.dofs} fit_error={entry.fit_error:.2e}", refresh=False)
+        bar.update(1)
 
     try:
         with warnings.catch_warnings():
             if args.force:
                 warnings.simplefilter("ignore")
             result = parameterize(
-                args.input, method=args.method, degree=args.degree, tol=args.tol,
-                max_levels=args.max_levels if args.max_levels is not None else DEFAULT_MAX_LEVELS,
-                lam=args.lam, functional=args.functional, corners=corners, force=args.force, callback=callback,
-                face=args.face, weights=_parse_weights(args.weights), max_iter=args.max_iter,
-                untangle=args.untangle, bem_elements=args.bem_elements, kinks=not args.no_kinks)
+                args.input, method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
+                lam=args.lam, functional=args.functional, corners=args.corners, force=args.force,
+                callback=None if args.quiet else show_progress, face=args.face, weights=args.weights,
+                max_iter=args.max_iter, untangle=args.untangle, bem_elements=args.bem_elements,
+                kinks=not args.no_kinks, box=args.box)
     finally:
         if bar is not None:
             bar.close()
     for out in args.output:
-        write_result(result, out)
-    report = result.report()
+        write_result(result, temps[out])
     if args.report is not None:
         from .atomic import write_text
 
-        write_text(args.report, json.dumps(report, indent=2))
-    if not args.quiet:
-        q = result.quality
-        print(
-            f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
-            f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.3g} (tol {result.tol:g}, "
-            f"{'met' if result.tolerance_met else 'NOT met'}, stopped by {result.stopped_by}), "
-            f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
-            f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s",
-            file=sys.stderr)
-    return EXIT_OK if result.ok else EXIT_MISSED
+        write_text(temps[args.report], json.dumps(result.report(), indent=2))
+    code = EXIT_OK if result.ok else EXIT_MISSED
+    if args.quiet:
+        return code, None
+    q = result.quality
+    box = "axis-aligned" if result.box == "axis" else "oriented"
+    return code, (
+        f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
+        f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.3g} of the {box} box diagonal "
+        f"(tol {result.tol:g}, {'met' if result.tolerance_met else 'NOT met'}, stopped by {result.stopped_by}), "
+        f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
+        f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -285,6 +353,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="Q_l (parametric length) or Q_u (thin plate, default)")
     par.add_argument("--corners", default=None, metavar="I,J,K,L",
                      help="0-based indices of the points going to (0,0), (1,0), (1,1), (0,1); default automatic")
+    par.add_argument("--box", choices=["axis", "oriented"], default="axis",
+                     help="the bounding box whose diagonal the boundary error and --tol refer to: axis (default, "
+                          "the paper's measure) or oriented (the minimum rotated rectangle: the same for a rotated "
+                          "input); the report's boundary_error_box says which")
+    par.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                     help="stop the computation after this many seconds (exit 3, nothing written); default no limit")
     par.add_argument("--report", default=None, metavar="REPORT.json", help="write the JSON report here")
     par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
@@ -295,7 +369,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="the whole pipeline on a built-in build123d face; no input file")
     demo.add_argument("outdir", nargs="?", default="thbcad-demo", help="folder for STEP, VTU, PNG and report")
     demo.set_defaults(func=cmd_demo)
-    con = sub.add_parser("convert", help="parameterize every selected face of a STEP/BREP model")
+    con = sub.add_parser("convert", help="parameterize every selected face of a STEP/BREP model",
+                         description="Parameterize every selected face of a STEP/BREP model into OUTDIR. Exit "
+                         "status: 0 every selected face met the tolerance and is certified regular; 3 any face "
+                         "missed that, was refused, failed or timed out (the table's last line counts them); 2 bad "
+                         "input or options, or an OUTDIR that cannot be used (checked before computing, nothing "
+                         "written); 130/143 interrupted by SIGINT/SIGTERM (summary.json of the faces done, marked "
+                         "interrupted).")
     con.add_argument("input", help="a .step/.stp/.brep model")
     con.add_argument("-o", "--output", required=True, metavar="OUTDIR",
                      help="folder for face_<i>.* files, summary.json and timings.json (created if absent)")
@@ -320,19 +400,50 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     con.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run the faces on a dask.distributed scheduler (pip install 'thbcad[dask]')")
+    con.add_argument("--face-timeout", type=float, default=300.0, metavar="SECONDS",
+                     help="time budget of one face (default 300; 0: no limit): a face still running then is "
+                          "stopped and recorded as timeout, and the run goes on")
+    con.add_argument("--overwrite", action="store_true",
+                     help="write into a folder that is not empty (replacing the files of an earlier convert); "
+                          "without it a non-empty OUTDIR is refused")
     con.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     con.set_defaults(func=cmd_convert)
     return parser
 
 
+def _negative_values_joined(argv: list[str]) -> list[str]:
+    """``--corners -1,2,3,4`` -> ``--corners=-1,2,3,4`` (argparse would take the value for an option)."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] == "--corners" and i + 1 < len(argv) and argv[i + 1].startswith("-") and argv[i + 1] != "--":
+            out.append(f"--corners={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from .convert import Interrupted, format_table, interrupts_raise
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_negative_values_joined(list(sys.argv[1:] if argv is None else argv)))
     try:
-        return args.func(args)
+        with interrupts_raise():
+            return args.func(args)
     except ThbcadError as exc:
         print(f"thbcad: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except (Interrupted, KeyboardInterrupt) as exc:
+        stop = exc if isinstance(exc, Interrupted) else Interrupted(2)
+        if stop.run is not None:
+            print(format_table(stop.run))
+        print(f"thbcad: interrupted by {stop.name}"
+              + (f"; the summary of the faces done is in {stop.run.outdir}/summary.json" if stop.run else
+                 "; nothing written"), file=sys.stderr)
+        return stop.exit_status
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         sys.stderr.close()
         return EXIT_OK

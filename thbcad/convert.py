@@ -22,19 +22,37 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
+import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
+import traceback
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from .errors import FormatError, ParameterizationError, ThbcadError
-from .methods.options import DEFAULT_MAX_LEVELS
+from .methods.options import DEFAULT_MAX_LEVELS, FitOptions
 
 __all__ = ["ConvertOptions", "FaceOutcome", "ConvertRun", "FORMATS", "parse_formats", "prepare_faces",
-           "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes"]
+           "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes", "Interrupted",
+           "interrupts_raise", "Child", "run_in_child", "check_outdir", "DEFAULT_FACE_TIMEOUT", "STATUSES"]
+
+#: seconds one face may take (``--face-timeout``) unless asked otherwise
+DEFAULT_FACE_TIMEOUT = 300.0
+#: a face's status in the summary: "ok" (tolerance met, certified regular), "missed" (written, but misses
+#: that), "refused" (not a single-patch candidate), "failed" (an error), "timeout" (no result within the
+#: face timeout), "interrupted" (the run was stopped before the face was done)
+STATUSES = ("ok", "missed", "refused", "failed", "timeout", "interrupted")
+#: the lock file a running convert keeps in its output folder
+LOCK_NAME = ".thbcad-convert.lock"
+#: names of files convert writes (``--overwrite`` removes those of an earlier run that this run did not write)
+_OUTPUT_NAME = re.compile(r"^(face_\d+\..+|summary\.json|timings\.json)$")
 
 #: --format names -> file ending; "json" is the lossless THB file (the report is face_<i>.report.json).
 FORMATS = {"step": ".step", "stp": ".stp", "vtu": ".vtu", "vtk": ".vtk", "xdmf": ".xdmf", "msh": ".msh",
@@ -75,6 +93,23 @@ class ConvertOptions:
     exact: bool = True
     coons: bool = True
     kinks: bool = True
+
+    def __post_init__(self) -> None:
+        """The same checks as :func:`thbcad.parameterize` (:class:`~thbcad.methods.options.FitOptions`), so a
+        bad setting is refused before any face is read (ParameterizationError, BoundaryError, FormatError)."""
+        from .cad.sampling import check_sample_tolerance
+        from .methods.registry import METHODS
+
+        fit = FitOptions(degree=self.degree, tol=self.tol, max_levels=self.max_levels, kinks=self.kinks)
+        if str(self.method).lower() not in METHODS:
+            raise ParameterizationError(f"unknown method {self.method!r}; use one of {', '.join(METHODS)}")
+        if self.mesh_kind not in ("quad", "triangle"):
+            raise FormatError(f"mesh kind {self.mesh_kind!r}: use 'quad' or 'triangle'")
+        object.__setattr__(self, "method", str(self.method).lower())
+        object.__setattr__(self, "tol", fit.tol)
+        object.__setattr__(self, "max_levels", fit.max_levels)
+        object.__setattr__(self, "formats", parse_formats(self.formats))
+        check_sample_tolerance(self.sample_tolerance, "sample_tolerance")
 
 
 @dataclass
@@ -279,6 +314,236 @@ def _process_star(args: tuple[int, bytes, ConvertOptions]) -> FaceOutcome:
     return process_face(*args)
 
 
+def _stub_record(index: int, options: ConvertOptions, status: str, reason: str, error: str | None) -> dict:
+    """The record of a face without a result (timed out, interrupted, its worker died)."""
+    return {"index": int(index), "status": status, "reason": reason, "error": error, "method": options.method,
+            "method_used": None, "files": [], "notes": []}
+
+
+# ------------------------------------------------------------------------------------------ interrupts
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM stopped a command (a BaseException, like KeyboardInterrupt, so that no ``except
+    Exception`` swallows it). ``exit_status`` is 128 + the signal's number (130, 143); ``run`` is a convert's
+    partial :class:`ConvertRun` (its summary written) when the interrupt stopped a convert."""
+
+    def __init__(self, signum: int, run: Any = None) -> None:
+        super().__init__(signum)
+        self.signum, self.run = int(signum), run
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+
+def _raise_interrupted(signum: int, frame: Any) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def interrupts_raise() -> Iterator[None]:
+    """Inside the block SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; elsewhere nothing
+    changes); the previous handlers come back after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {sig: signal.signal(sig, _raise_interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _ignore_interrupts() -> None:
+    """While cleaning up after an interrupt a second Ctrl-C must not break the cleanup (restored by
+    :func:`interrupts_raise` on its way out)."""
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+
+
+# ------------------------------------------------------------------------------------------ child processes
+#: imported once by the fork server (missing ones are skipped by multiprocessing)
+_PRELOAD = ("thbcad.convert", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.occ", "thbcad.cad.sampling", "thbcad.cad.surfaces", "thbcad.outputs",
+            "thbcad.export.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
+            "trimesh")
+
+
+def _context(preload: Sequence[str] = _PRELOAD) -> Any:
+    """The forkserver context: children fork from a clean server process (no threads of this one: tqdm, BLAS)
+    that has imported the heavy modules once (build123d alone takes 3-7 s), instead of each child importing
+    them."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(preload))
+    return ctx
+
+
+def _child_main(conn: Any, fn: Callable, args: tuple, tmpdir: str | None) -> None:
+    """A child's body: ``fn(*args)`` sent back as ("ok", value), ("error", ThbcadError) or ("crash", text)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent decides
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if tmpdir is not None:
+        tempfile.tempdir = tmpdir  # the parent removes this folder, whatever happens to the child
+    try:
+        message: tuple = ("ok", fn(*args))
+    except ThbcadError as exc:
+        message = ("error", exc)
+    except BaseException as exc:  # noqa: BLE001 -- reported to the parent, which decides
+        message = ("crash", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}")
+    try:
+        conn.send(message)
+    except Exception as exc:  # e.g. a value that cannot be pickled
+        conn.send(("crash", f"the child's result could not be sent back: {type(exc).__name__}: {exc}"))
+    conn.close()
+
+
+class Child:
+    """``fn(*args)`` in a child process of ``ctx`` that can be killed (a timeout, an interrupt): ``conn`` is
+    readable (for :func:`multiprocessing.connection.wait`) when the child has answered or died."""
+
+    def __init__(self, ctx: Any, fn: Callable, args: tuple, timeout: float | None = None,
+                 tmpdir: str | None = None, tag: Any = None) -> None:
+        reader, writer = ctx.Pipe(duplex=False)
+        self.tag, self.conn, self.timeout = tag, reader, timeout
+        self.process = ctx.Process(target=_child_main, args=(writer, fn, args, tmpdir), daemon=True)
+        self.process.start()
+        writer.close()
+        self.started = time.monotonic()
+        self.deadline = None if timeout is None else self.started + float(timeout)
+
+    def answer(self) -> tuple[str, Any]:
+        """("ok", value) / ("error", ThbcadError) / ("crash", text), or ("died", text) if it died silently."""
+        try:
+            message = self.conn.recv()
+        except (EOFError, OSError):
+            self.process.join()
+            code = self.process.exitcode
+            how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
+            message = ("died", f"the worker process died ({how}) without a result")
+        self.close()
+        return message
+
+    def close(self) -> None:
+        """Kill the child if it still runs, reap it, close the pipe."""
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join()
+        self.conn.close()
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """SIGINT/SIGTERM held back inside the block (delivered after it): a child is either started and known to
+    the caller, or not started; never started and lost to an interrupt (it would run on, orphaned)."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _stop_helper_processes(grace: float = 1.0) -> None:
+    """Stop multiprocessing's fork server and resource tracker (after an interrupt: no process may be left; a
+    later run starts them afresh). The fork server is asked to stop (it has reaped the children killed before)
+    and killed if it has not within ``grace`` seconds (it may still be importing its preload)."""
+    from multiprocessing import forkserver, resource_tracker
+
+    server = forkserver._forkserver
+    pid = server._forkserver_pid
+    if pid is not None:
+        try:
+            os.close(server._forkserver_alive_fd)  # EOF on its "alive" pipe: it exits
+        except OSError:
+            pass
+        end = time.monotonic() + grace
+        while os.waitpid(pid, os.WNOHANG)[0] == 0:
+            if time.monotonic() > end:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                break
+            time.sleep(0.01)
+        address = server._forkserver_address
+        server._forkserver_pid = server._forkserver_address = server._forkserver_alive_fd = None
+        if address and os.path.exists(address):
+            os.unlink(address)
+    try:
+        resource_tracker._resource_tracker._stop()
+    except OSError:
+        pass
+
+
+def run_in_child(fn: Callable, args: tuple, timeout: float | None, preload: Sequence[str] = _PRELOAD) -> Any:
+    """``fn(*args)`` in a child process, killed after ``timeout`` seconds (None: no limit). Returns its value;
+    re-raises its :class:`~thbcad.errors.ThbcadError`; raises :class:`TimeoutError` when the time is up and
+    RuntimeError when it crashed. An interrupt (SIGINT/SIGTERM) kills the child and propagates."""
+    from multiprocessing.connection import wait
+
+    child = Child(_context(preload), fn, args, timeout)
+    try:
+        if not wait([child.conn], timeout=timeout):
+            raise TimeoutError(f"no result within {timeout:g} s")
+        kind, value = child.answer()
+    finally:
+        child.close()
+    if kind == "ok":
+        return value
+    if kind == "error":
+        raise value
+    raise RuntimeError(value)
+
+
+def _children(jobs: list, workers: int, timeout: float | None, tmpdir: str | None, options: ConvertOptions) -> Iterator[FaceOutcome]:
+    """Each face in its own child process (at most ``workers`` at a time), killed after ``timeout`` seconds:
+    a face that runs too long is recorded as "timeout", one whose process dies as "failed", and the others go
+    on. Closing the generator (an interrupt) kills the children still running."""
+    from multiprocessing.connection import wait
+
+    ctx = _context()
+    pending = list(jobs)
+    running: dict[Any, Child] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                job = pending.pop(0)
+                with _signals_deferred():
+                    child = Child(ctx, process_face, job, timeout, tmpdir, tag=job[0])
+                    running[child.conn] = child
+            deadlines = [c.deadline for c in running.values() if c.deadline is not None]
+            wait_for = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
+            finished = []
+            for conn in wait(list(running), timeout=wait_for):
+                child = running.pop(conn)
+                kind, value = child.answer()
+                if kind == "ok":
+                    finished.append(value)
+                else:
+                    finished.append(FaceOutcome(child.tag, _stub_record(child.tag, options, "failed", str(value),
+                                                                        "WorkerError")))
+            now = time.monotonic()
+            for conn, child in list(running.items()):
+                if child.deadline is not None and now >= child.deadline:
+                    del running[conn]
+                    child.close()
+                    finished.append(FaceOutcome(child.tag, _stub_record(
+                        child.tag, options, "timeout", f"no result within the face timeout of {timeout:g} s (the "
+                        "face's process was stopped; raise --face-timeout or lower --max-levels)", "Timeout"),
+                        {"total": now - child.started}))
+            yield from finished
+    finally:
+        for child in running.values():
+            child.close()
+
+
 # ------------------------------------------------------------------------------------------ the run
 @dataclass
 class ConvertRun:
@@ -293,22 +558,34 @@ class ConvertRun:
     scheduler: str | None
     seconds: float
     read_seconds: float
+    #: seconds a face may take (None: no limit)
+    face_timeout: float | None = None
+    #: the signal's name ("SIGINT", "SIGTERM") when the run was interrupted, else None
+    interrupted: str | None = None
+    #: every file this run wrote into the output folder (summary.json and timings.json included), sorted
+    files: list[str] = field(default_factory=list)
 
     @property
     def records(self) -> list[dict]:
         return [o.record for o in self.outcomes]
 
     def counts(self) -> dict[str, int]:
-        out = {k: 0 for k in ("ok", "missed", "refused", "failed")}
+        out = {k: 0 for k in STATUSES}
         for r in self.records:
             out[r["status"]] += 1
         return out
 
+    @property
+    def ok(self) -> bool:
+        """Every selected face met what was asked (status "ok") and the run was not interrupted."""
+        return self.interrupted is None and all(r["status"] == "ok" for r in self.records)
+
     def summary(self) -> dict:
         """Deterministic: the same whichever way (and however fast) the faces ran."""
         return {"source": os.path.basename(self.source), "faces_total": self.faces_total,
-                "faces_selected": len(self.outcomes), "options": asdict(self.options), "counts": self.counts(),
-                "faces": self.records}
+                "faces_selected": len(self.outcomes), "options": asdict(self.options),
+                "face_timeout": self.face_timeout, "interrupted": self.interrupted, "counts": self.counts(),
+                "files": list(self.files), "faces": self.records}
 
     def timing_report(self) -> dict:
         per_worker: dict[str, float] = {}
@@ -322,35 +599,6 @@ class ConvertRun:
                 "peak_rss_mb_per_worker": per_worker,
                 "faces": [{"index": o.index, "boundary_points": o.record.get("boundary_points"), **o.timings}
                           for o in self.outcomes]}
-
-
-def _serial(jobs: list, progress: Callable) -> Iterable[FaceOutcome]:
-    for job in jobs:
-        out = _process_star(job)
-        progress(out)
-        yield out
-
-
-#: imported once by the fork server (missing ones are skipped by multiprocessing)
-_PRELOAD = ("thbcad.convert", "thbcad.api", "thbcad.cad.faces", "thbcad.cad.occ", "thbcad.cad.sampling", "thbcad.cad.surfaces", "thbcad.outputs",
-            "thbcad.export.mesh", "thbcad.quality", "thbcad.methods.linear", "OCP.BinTools", "build123d", "meshio",
-            "trimesh")
-
-
-def _pool(jobs: list, workers: int, progress: Callable) -> Iterable[FaceOutcome]:
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    # forkserver: workers fork from a clean server process (no threads of this one: tqdm, BLAS) that has
-    # imported the heavy modules once (build123d alone takes 3-7 s), instead of each worker importing them
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(list(_PRELOAD))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
-        futures = [ex.submit(_process_star, job) for job in jobs]
-        for fut in as_completed(futures):
-            out = fut.result()
-            progress(out)
-            yield out
 
 
 def _dask(jobs: list, scheduler: Any, progress: Callable) -> Iterable[FaceOutcome]:
@@ -372,76 +620,183 @@ def _dask(jobs: list, scheduler: Any, progress: Callable) -> Iterable[FaceOutcom
             client.close()
 
 
-def _write_files(outdir: Path, outcome: FaceOutcome) -> None:
+def _write_files(outdir: Path, outcome: FaceOutcome, written: list[str]) -> None:
     from .atomic import atomic_path
 
     for name, blob in outcome.files.items():
         with atomic_path(outdir / name) as tmp:
             with open(tmp, "wb") as fh:
                 fh.write(blob)
+        written.append(name)
+
+
+def check_outdir(outdir: str | os.PathLike, overwrite: bool = False) -> Path:
+    """The output folder of a convert, checked before any computing (:class:`FormatError`): it must be a folder
+    (or not exist yet, under a folder that can be written into), writable, and empty unless ``overwrite``."""
+    from .atomic import check_folder_writable
+
+    out = Path(outdir)
+    what = f"-o {os.fspath(outdir)}"
+    if out.exists() and not out.is_dir():
+        raise FormatError(f"{what}: is a file; convert writes into a folder: give a new or empty folder")
+    if out.is_dir():
+        check_folder_writable(out, what)
+        entries = sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME)
+        if entries and not overwrite:
+            raise FormatError(f"{what}: the folder is not empty ({len(entries)} entries, e.g. {entries[0]}); give a "
+                              "new or empty folder, or --overwrite to replace thbcad's files in it")
+        return out
+    parent = out.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    check_folder_writable(parent, what)
+    return out
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _lock(out: Path) -> Path:
+    """Take the folder's lock file (one convert at a time writes into a folder); a lock whose process is gone
+    is taken over."""
+    path = out / LOCK_NAME
+    for _ in range(3):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(path.read_text().strip() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _pid_alive(pid):
+                raise FormatError(f"-o {out}: another thbcad convert (process {pid}) is writing into this folder; "
+                                  "wait for it or choose another folder") from None
+            path.unlink(missing_ok=True)  # stale: its process is gone
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        return path
+    raise FormatError(f"-o {out}: could not take the folder's lock {path}")
+
+
+def _remove_stale(out: Path, written: list[str]) -> None:
+    """``--overwrite``: remove the files of an earlier run that this run did not write."""
+    mine = set(written) | {"summary.json", "timings.json"}
+    for p in out.iterdir():
+        if p.is_file() and _OUTPUT_NAME.match(p.name) and p.name not in mine:
+            p.unlink()
 
 
 def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = "all",
             options: ConvertOptions | None = None, workers: int = 1, scheduler: Any = None,
-            progress: bool = True) -> ConvertRun:
-    """Run every selected face of a STEP/BREP model and write OUTDIR/face_<i>.* , summary.json, timings.json.
+            progress: bool = True, face_timeout: float | None = DEFAULT_FACE_TIMEOUT,
+            overwrite: bool = False) -> ConvertRun:
+    """Run every selected face of a STEP/BREP model and write OUTDIR/face_<i>.* , timings.json and, last,
+    summary.json (which lists exactly the files of this run).
 
     Args:
         source: the model file; select: "all", "planar", "largest", an index or "i,j,k" (see
-            :func:`thbcad.cad.read_faces`); options: :class:`ConvertOptions`.
-        workers: processes (1: in this process; N > 1: a spawn ``ProcessPoolExecutor``).
-        scheduler: a dask.distributed scheduler address (or a ``distributed.Client``): run the faces there.
+            :func:`thbcad.cad.read_faces`); options: :class:`ConvertOptions` (checked when made).
+        workers: faces computed at a time, each in its own child process (forkserver), so that a face can be
+            stopped: after ``face_timeout`` seconds (None: no limit) it is recorded as "timeout" and the run
+            goes on.
+        scheduler: a dask.distributed scheduler address (or a ``distributed.Client``): run the faces there
+            (no face timeout there).
         progress: a tqdm bar over the faces on stderr.
+        overwrite: write into a folder that is not empty, replacing the files of an earlier convert.
 
     Raises:
-        FormatError: unreadable model or bad selection. BoundaryError: a sample tolerance outside
-        :data:`thbcad.cad.sampling.SAMPLE_TOLERANCE_RANGE`. Single faces never raise (their records say why).
+        FormatError: unreadable model, bad selection, an output folder that is a file, cannot be written, is
+        not empty (without ``overwrite``) or is being written by another convert. BoundaryError: a sample
+        tolerance outside :data:`thbcad.cad.sampling.SAMPLE_TOLERANCE_RANGE`. Interrupted: SIGINT/SIGTERM
+        stopped the run; its ``run`` holds the faces done (the summary is written, no child process is
+        left). Single faces never raise (their records say why).
     """
-    from .cad.sampling import check_sample_tolerance
-
     options = options or ConvertOptions()
-    check_sample_tolerance(options.sample_tolerance, "sample_tolerance")
-    if int(workers) < 1:
+    if not isinstance(workers, int) or workers < 1:
         raise FormatError(f"--workers {workers}: give a positive number")
-    out = Path(outdir)
+    if face_timeout is not None and not (float(face_timeout) > 0):  # NaN refused too
+        raise FormatError(f"--face-timeout {face_timeout}: give a positive number of seconds")
+    out = check_outdir(outdir, overwrite)
     t0 = time.perf_counter()
     total, faces = prepare_faces(source, select)
     read_seconds = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(i, blob, options) for i, blob in faces]
+    lock = _lock(out)
+    try:
+        check_outdir(out, overwrite)  # another run may have written into it meanwhile
+        jobs = [(i, blob, options) for i, blob in faces]
+        written: list[str] = []
+        done, signum = _run_faces(jobs, out, options, workers, scheduler, progress, face_timeout, written)
+        outcomes = [done.get(i) or FaceOutcome(i, _stub_record(
+            i, options, "interrupted", f"not finished: the run was interrupted by {signal.Signals(signum).name}",
+            "Interrupted")) for i, _ in faces]
+        if overwrite:
+            _remove_stale(out, written)
+        run = ConvertRun(os.fspath(source), os.fspath(out), total, outcomes, options, int(workers),
+                         None if scheduler is None else str(getattr(getattr(scheduler, "scheduler", None),
+                                                                     "address", scheduler)),
+                         time.perf_counter() - t0, read_seconds, face_timeout,
+                         None if signum is None else signal.Signals(signum).name,
+                         sorted({*written, "summary.json", "timings.json"}))
+        from .atomic import write_text
+
+        write_text(out / "timings.json", json.dumps(run.timing_report(), indent=2))
+        write_text(out / "summary.json", json.dumps(run.summary(), indent=2))  # last
+    finally:
+        lock.unlink(missing_ok=True)
+    if signum is not None:
+        raise Interrupted(signum, run)
+    return run
+
+
+def _run_faces(jobs: list, out: Path, options: ConvertOptions, workers: int, scheduler: Any, progress: bool,
+               face_timeout: float | None, written: list[str]) -> tuple[dict[int, FaceOutcome], int | None]:
+    """Run the faces, writing each face's files as it is done: ({index: outcome}, the signal that stopped
+    the run or None)."""
+    done: dict[int, FaceOutcome] = {}
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=len(jobs), desc="thbcad convert", unit="face", file=sys.stderr, dynamic_ncols=True)
-
-    def tick(outcome: FaceOutcome) -> None:
-        _write_files(out, outcome)
-        outcome.files = {}  # written: keep the memory of the run small
-        if bar is not None:
-            bar.set_postfix_str(f"face {outcome.index}: {outcome.record['status']}", refresh=False)
-            bar.update(1)
-
-    try:
+    tmpdir = tempfile.mkdtemp(prefix="thbcad-convert-")
+    signum = None
+    with interrupts_raise():
         if scheduler is not None:
-            outcomes = list(_dask(jobs, scheduler, tick))
-        elif int(workers) > 1 and len(jobs) > 1:
-            outcomes = list(_pool(jobs, min(int(workers), len(jobs)), tick))
+            faces = _dask(jobs, scheduler, lambda outcome: None)
         else:
-            outcomes = list(_serial(jobs, tick))
-    finally:
-        if bar is not None:
-            bar.close()
-    outcomes.sort(key=lambda o: o.index)
-    run = ConvertRun(os.fspath(source), os.fspath(out), total, outcomes, options, int(workers),
-                     None if scheduler is None else str(getattr(getattr(scheduler, "scheduler", None), "address",
-                                                                 scheduler)),
-                     time.perf_counter() - t0, read_seconds)
-    from .atomic import write_text
+            faces = _children(jobs, min(int(workers), max(len(jobs), 1)), face_timeout, tmpdir, options)
+        try:
+            for outcome in faces:
+                _write_files(out, outcome, written)
+                outcome.files = {}  # written: keep the memory of the run small
+                done[outcome.index] = outcome
+                if bar is not None:
+                    bar.set_postfix_str(f"face {outcome.index}: {outcome.record['status']}", refresh=False)
+                    bar.update(1)
+        except (Interrupted, KeyboardInterrupt) as exc:
+            signum = getattr(exc, "signum", signal.SIGINT)
+            _ignore_interrupts()
+            faces.close()  # kills the children still running
+            if scheduler is None:
+                _stop_helper_processes()
+        finally:
+            faces.close()
+            if bar is not None:
+                bar.close()
+            shutil.rmtree(tmpdir, ignore_errors=True)
+    return done, signum
 
-    write_text(out / "summary.json", json.dumps(run.summary(), indent=2))
-    write_text(out / "timings.json", json.dumps(run.timing_report(), indent=2))
-    return run
+
+_NO_RESULT = ("refused", "failed", "timeout", "interrupted")
 
 
 def _g(x: Any, fmt: str = ".2e") -> str:
@@ -455,7 +810,7 @@ def format_table(run: ConvertRun) -> str:
            f"{'min SJ':>9} {'Coons SJ':>9} {'mean SJ':>9} {'Coons':>9}  status"
     lines = [head, "-" * len(head)]
     for r in run.records:
-        if r["status"] in ("refused", "failed") and r.get("dofs") is None:
+        if r["status"] in _NO_RESULT and r.get("dofs") is None:
             continue
         cert = "-" if r.get("certified_regular") is None else ("yes" if r["certified_regular"] else "NO")
         lines.append(f"{r['index']:>5} {str(r.get('corners', '-')):<13} {str(r.get('method_used') or '-'):<8} "
@@ -463,12 +818,14 @@ def format_table(run: ConvertRun) -> str:
                      f"{_g(r.get('min_scaled_jacobian'), '.3f'):>9} {_g(r.get('coons_min_scaled_jacobian'), '.3f'):>9}"
                      f" {_g(r.get('mean_scaled_jacobian'), '.3f'):>9} {_g(r.get('coons_mean_scaled_jacobian'), '.3f'):>9}"
                      f"  {r['status']}" + (f" ({r['reason']})" if r["status"] == "missed" else ""))
-    others = [r for r in run.records if r["status"] in ("refused", "failed") and r.get("dofs") is None]
+    others = [r for r in run.records if r["status"] in _NO_RESULT[:3] and r.get("dofs") is None]
     for r in others:
         lines.append(f"face {r['index']}: {r['status']}: {r['reason']}")
     c = run.counts()
     lines.append(f"{len(run.records)} faces of {run.faces_total}: {c['ok']} ok, {c['missed']} missed, "
-                 f"{c['refused']} refused, {c['failed']} failed; {run.seconds:.1f} s "
+                 f"{c['refused']} refused, {c['failed']} failed, {c['timeout']} timed out"
+                 + (f", {c['interrupted']} interrupted ({run.interrupted})" if run.interrupted else "")
+                 + f"; {run.seconds:.1f} s "
                  f"({run.workers} worker{'s' if run.workers != 1 else ''}"
                  f"{', dask ' + str(run.scheduler) if run.scheduler else ''})")
     return "\n".join(lines)

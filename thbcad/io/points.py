@@ -19,6 +19,13 @@ def read_points(path: str | os.PathLike) -> np.ndarray:
             lines = fh.readlines()
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise FormatError(f"{path}: is a folder, not a point file") from None
+    except PermissionError:
+        raise FormatError(f"{path}: permission denied; make the file readable") from None
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                          "save the points as plain ASCII or UTF-8 text") from None
     for lineno, line in enumerate(lines, 1):
         text = line.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
         if not text:

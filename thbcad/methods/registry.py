@@ -86,40 +86,54 @@ def indirect(boundary: Any, settings: MethodSettings) -> MethodOutcome:
 def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     """Linear, then nonlinear (the ``auto`` weight schedule) if the map is not certified regular, then indirect
     if it still is not; keeps the first certified result that meets the tolerance, else the first certified
-    one, else the one folding on the least parameter area. Every attempt is listed in ``details["attempts"]``."""
+    one, else the one folding on the least parameter area. Every attempt is listed in ``details["attempts"]``:
+    an attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal error of the method) is an
+    entry with its ``error`` and the next method is tried; the best result of the others is returned.
+
+    Raises:
+        ParameterizationError: no attempt gave a result (the message lists every attempt's reason).
+    """
     from ..quality import assess
 
     fit = settings.fit
     attempts: list[dict] = []
-    candidates: list[MethodOutcome] = []
+    candidates: list[tuple[str, MethodOutcome]] = []
 
-    def judge(name: str, outcome: MethodOutcome) -> MethodOutcome:
-        q = assess(outcome.spline, boundary.parameters, boundary.points, box=fit.box)
+    def attempt(name: str, run: Callable[[], MethodOutcome]) -> MethodOutcome | None:
+        try:
+            outcome = run()
+            q = assess(outcome.spline, boundary.parameters, boundary.points, box=fit.box)
+        except Exception as exc:  # noqa: BLE001 -- one method's failure must not cost the others' results
+            attempts.append({"method": name, "error": f"{type(exc).__name__}: {exc}"})
+            return None
         attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
                          "boundary_error": q.boundary_error, "min_scaled_jacobian": q.min_scaled_jacobian,
                          "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
                          "dofs": int(outcome.spline.space.num_functions)})
         judged = replace(outcome, quality=q)
-        candidates.append(judged)
+        candidates.append((name, judged))
         return judged
 
-    first = judge("linear", linear(boundary, settings))
+    def certified(c: MethodOutcome | None) -> bool:
+        return c is not None and bool(c.quality.certified_regular)
+
+    first = attempt("linear", lambda: linear(boundary, settings))
     latest = first
-    if not latest.quality.certified_regular:
+    if first is not None and not certified(first):
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
-        latest = judge("nonlinear", improve_nonlinear(first, schedule))
-    if not latest.quality.certified_regular:
-        try:
-            judge("indirect", indirect(boundary, settings))
-        except ParameterizationError as exc:
-            attempts.append({"method": "indirect", "error": str(exc)})
-    certified = [c for c in candidates if c.quality.certified_regular and c.quality.boundary_error <= fit.tol]
-    certified = certified or [c for c in candidates if c.quality.certified_regular]
-    best = certified[0] if certified else min(candidates, key=lambda c: c.quality.negative_jacobian_area_fraction)
-    chosen = [a for a in attempts if "error" not in a][candidates.index(best)]["method"]
+        latest = attempt("nonlinear", lambda: improve_nonlinear(first, schedule)) or first
+    if not certified(latest):
+        attempt("indirect", lambda: indirect(boundary, settings))
+    if not candidates:
+        reasons = "; ".join(f"{a['method']}: {a['error']}" for a in attempts)
+        raise ParameterizationError(f"method auto: no method gave a map ({reasons}); check the boundary "
+                                    "(corners, kinks, narrow parts) or try another --method with other settings")
+    good = [c for c in candidates if certified(c[1]) and c[1].quality.boundary_error <= fit.tol]
+    good = good or [c for c in candidates if certified(c[1])]
+    chosen, best = good[0] if good else min(candidates, key=lambda c: c[1].quality.negative_jacobian_area_fraction)
     # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
-    details = {**best.details, "attempts": attempts, "chosen_method": chosen,
-               "kink_lines": first.details["kink_lines"]}
+    kink_lines = (first or best).details.get("kink_lines")
+    details = {**best.details, "attempts": attempts, "chosen_method": chosen, "kink_lines": kink_lines}
     return replace(best, details=details)
 
 

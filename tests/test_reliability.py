@@ -1,0 +1,426 @@
+"""Issue 17: every failure a clear exit 2 or 3, nothing half-written, interruptible, bounded in time.
+
+Each item through the command line (a subprocess of ``python -m thbcad``; the fuzz test calls
+:func:`thbcad.cli.main` in this process to stay quick). Item 8 (far-off coordinates) belongs to the methods'
+numerics and is not tested here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thbcad import domains
+
+from fixtures_path import gismo_file
+
+GMSH_DOC = Path(sys.prefix) / "share" / "doc" / "gmsh" / "examples"
+AS1 = GMSH_DOC / "api" / "as1-tu-203.stp"
+COMPONENT8 = GMSH_DOC / "boolean" / "component8.step"
+need_c8 = pytest.mark.skipif(not COMPONENT8.is_file(), reason=f"gmsh's example STEP file is absent ({COMPONENT8})")
+need_as1 = pytest.mark.skipif(not AS1.is_file(), reason=f"gmsh's example STEP file is absent ({AS1})")
+
+
+def run(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "thbcad", *map(str, args)], capture_output=True, text=True, **kw)
+
+
+def run_patched(patch: str, *args):
+    """The command line in a subprocess after ``patch`` (Python source) ran in it: a method made to fail."""
+    code = f"import sys\n{patch}\nfrom thbcad.cli import main\nsys.exit(main({[str(a) for a in args]!r}))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+
+
+def one_line(res, *words):
+    """Exit 2, one line on stderr (the only one), no traceback, naming ``words``."""
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    err = res.stderr.strip()
+    assert err.count("\n") == 0 and err.startswith("thbcad: error:") and "Traceback" not in err, err
+    for w in words:
+        assert w in err, err
+
+
+@pytest.fixture(scope="module")
+def wiggly(tmp_path_factory):
+    b = domains.wiggly_rectangle(n=200)
+    path = tmp_path_factory.mktemp("in") / "wiggly.csv"
+    np.savetxt(path, b.points, delimiter=",")
+    return path, ",".join(str(int(i)) for i in b.corners)
+
+
+# ------------------------------------------------------------------------------------------- item 1: auto
+FAIL_NONLINEAR = """
+import thbcad.methods.registry as r
+from thbcad.errors import BoundaryError
+def _boom(*a, **k):
+    raise RuntimeError("internal failure (test)")
+def _refuse(*a, **k):
+    raise BoundaryError("indirect refused the boundary (test)")
+r.improve_nonlinear = _boom
+r.indirect = _refuse
+"""
+
+
+def test_auto_keeps_the_linear_result_when_later_attempts_fail(tmp_path):
+    """AustriaSmooth: linear meets the tolerance but folds; nonlinear and indirect made to fail (an internal
+    error, a typed error): auto still writes the linear map, exits 3 and lists the attempts with their errors."""
+    src = gismo_file("paper-era/AustriaSmooth.xml")
+    out, rep = tmp_path / "m.json", tmp_path / "r.json"
+    res = run_patched(FAIL_NONLINEAR, "parameterize", src, "-o", out, "--report", rep, "--method", "auto", "--quiet")
+    assert res.returncode == 3, res.stderr
+    report = json.loads(rep.read_text())
+    assert out.is_file() and report["chosen_method"] == "linear"
+    attempts = {a["method"]: a for a in report["attempts"]}
+    assert "RuntimeError: internal failure" in attempts["nonlinear"]["error"]
+    assert "BoundaryError: indirect refused" in attempts["indirect"]["error"]
+    assert "error" not in attempts["linear"] and not report["certified_regular"]
+
+
+def test_auto_with_no_result_exits_2_with_every_reason(wiggly, tmp_path):
+    src, _ = wiggly
+    patch = FAIL_NONLINEAR + "r.linear = _boom\n"
+    res = run_patched(patch, "parameterize", src, "-o", tmp_path / "m.json", "--method", "auto", "--quiet")
+    one_line(res, "no method gave a map", "linear: RuntimeError", "indirect: BoundaryError")
+    assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------------------------------- item 2: I/O
+def test_bad_files_and_output_paths_exit_2_before_computing(wiggly, tmp_path):
+    src, _ = wiggly
+    bad = tmp_path / "latin1.csv"
+    bad.write_bytes(b"0,0\n1,0\n1,1\n0,1 # caf\xe9\n")
+    one_line(run("parameterize", bad, "-o", tmp_path / "m.json"), "not UTF-8")
+    (tmp_path / "x.csv").mkdir()
+    one_line(run("parameterize", tmp_path / "x.csv", "-o", tmp_path / "m.json"), "is a folder")
+    (tmp_path / "d.json").mkdir()
+    one_line(run("parameterize", src, "-o", tmp_path / "d.json"), "is an existing folder")
+    one_line(run("parameterize", src, "-o", tmp_path / "m.json", "--report", tmp_path / "d.json"), "--report",
+             "is an existing folder")
+    one_line(run("parameterize", src, "-o", tmp_path / "no" / "m.json"), "does not exist")
+    (tmp_path / "file").write_text("")
+    one_line(run("parameterize", src, "-o", tmp_path / "file" / "m.json"), "is a file")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.json", "file", "latin1.csv", "x.csv"]
+
+
+def _make_unwritable(folder: Path) -> bool:
+    """Read-only for a normal user; immutable for root (chattr +i), which ignores permissions."""
+    if os.geteuid() != 0:
+        folder.chmod(0o555)
+        return True
+    return subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+
+
+def _make_writable(folder: Path) -> None:
+    if os.geteuid() == 0:
+        subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+    folder.chmod(0o755)
+
+
+def test_unwritable_output_folder_exits_2(wiggly, tmp_path):
+    src, _ = wiggly
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    if not _make_unwritable(locked):
+        pytest.skip("cannot make a folder unwritable here (no chattr +i for root)")
+    try:
+        one_line(run("parameterize", src, "-o", locked / "m.json", "--quiet"), "cannot write into")
+        if COMPONENT8.is_file():
+            one_line(run("convert", COMPONENT8, "-o", locked, "--quiet"), "cannot write into")
+        assert list(locked.iterdir()) == []
+    finally:
+        _make_writable(locked)
+
+
+@need_c8
+def test_convert_bad_paths_exit_2(tmp_path):
+    (tmp_path / "file.txt").write_text("x")
+    one_line(run("convert", COMPONENT8, "-o", tmp_path / "file.txt", "--quiet"), "is a file")
+    (tmp_path / "m.step").mkdir()
+    one_line(run("convert", tmp_path / "m.step", "-o", tmp_path / "o", "--quiet"), "is a folder")
+    one_line(run("parameterize", tmp_path / "m.step", "-o", tmp_path / "m.json", "--quiet"), "is a folder")
+    assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------------------------------- item 3: all or none
+def test_a_failing_later_output_leaves_no_earlier_one(wiggly, tmp_path):
+    src, corners = wiggly
+    patch = ("import thbcad.outputs as o\n"
+             "def _fail(*a, **k):\n    raise OSError(28, 'No space left on device (test)')\n"
+             "o.result_to_mesh = _fail\n")
+    res = run_patched(patch, "parameterize", src, "-o", tmp_path / "a.json", "-o", tmp_path / "b.vtu", "--report",
+                      tmp_path / "r.json", "--corners", corners, "--quiet")
+    assert res.returncode != 0 and "No space left" in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # neither a.json nor r.json nor a temporary
+    (tmp_path / "dir.vtu").mkdir()
+    one_line(run("parameterize", src, "-o", tmp_path / "a.json", "-o", tmp_path / "dir.vtu"), "dir.vtu")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.vtu"]
+
+
+def test_all_outputs_written_together(wiggly, tmp_path):
+    src, corners = wiggly
+    outs = [tmp_path / "a.json", tmp_path / "a.xml", tmp_path / "a.vtu"]
+    res = run("parameterize", src, *sum((["-o", o] for o in outs), []), "--report", tmp_path / "r.json",
+              "--corners", corners, "--quiet")
+    assert res.returncode in (0, 3), res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.vtu", "a.xml", "r.json"]
+
+
+# ------------------------------------------------------------------------------------------- item 4: convert's codes
+@need_c8
+@pytest.mark.parametrize("extra, message", [(["--tol", "-1"], "tol"), (["--degree", "9"], "degree"),
+                                            (["--max-levels", "0"], "max_levels"),
+                                            (["--face-timeout", "-5"], "--face-timeout")])
+def test_convert_bad_options_exit_2_before_computing(tmp_path, extra, message):
+    res = run("convert", COMPONENT8, "-o", tmp_path / "o", *extra)
+    one_line(res, message)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+@need_c8
+def test_convert_missed_and_refused_faces_exit_3(tmp_path):
+    res = run("convert", COMPONENT8, "-o", tmp_path / "o", "--faces", "0,2", "--method", "linear", "--tol", "1e-12",
+              "--max-levels", "2", "--format", "json", "--quiet")
+    assert res.returncode == 3, res.stderr
+    last = res.stdout.strip().splitlines()[-1]
+    assert "2 faces of 21: 0 ok, 1 missed, 1 refused, 0 failed, 0 timed out" in last
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["counts"]["missed"] == 1 and summary["counts"]["refused"] == 1
+
+
+@pytest.mark.slow
+@need_c8
+def test_convert_all_ok_exits_0(tmp_path):
+    res = run("convert", COMPONENT8, "-o", tmp_path / "o", "--faces", "2", "--method", "linear", "--format", "json",
+              "--quiet")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "1 faces of 21: 1 ok" in res.stdout.strip().splitlines()[-1]
+
+
+# ------------------------------------------------------------------------------------------- item 5: interrupts
+def _group_gone(pgid: int, within: float = 3.0) -> bool:
+    end = time.monotonic() + within
+    while time.monotonic() < end:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.slow
+@need_as1
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupted_multi_worker_convert_stops_and_summarises(tmp_path, sig, status):
+    """as1-tu-203 (160 faces) on 2 workers, signalled once the first face is done: the process group is gone
+    within a few seconds (workers, fork server, resource tracker), exit 130/143, the summary lists the faces
+    done and marks the others interrupted, and no temporary folder of the run is left."""
+    import tempfile
+
+    out = tmp_path / "out"
+    before = {p.name for p in Path(tempfile.gettempdir()).iterdir() if p.name.startswith(("pymp-", "thbcad-"))}
+    proc = subprocess.Popen([sys.executable, "-m", "thbcad", "convert", str(AS1), "-o", str(out), "--workers", "2",
+                             "--method", "linear", "--format", "json", "--quiet"], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out.is_dir() and any(p.name.endswith(".report.json") for p in out.iterdir())):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() else ""
+            time.sleep(0.05)
+        t0 = time.monotonic()
+        os.kill(proc.pid, sig)
+        stdout, stderr = proc.communicate(timeout=30)
+        seconds = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == status, stderr
+    assert seconds < 5, seconds
+    assert _group_gone(proc.pid), subprocess.run(["ps", "-o", "pid,stat,cmd", "-g", str(proc.pid)],
+                                                 capture_output=True, text=True).stdout
+    assert "Traceback" not in stderr and f"interrupted by {sig.name}" in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] == sig.name and summary["faces_selected"] == 160
+    counts = summary["counts"]
+    assert counts["interrupted"] > 0 and counts["ok"] + counts["refused"] >= 1
+    assert sum(counts.values()) == 160
+    assert summary["files"] == sorted(p.name for p in out.iterdir())
+    assert f"interrupted ({sig.name})" in stdout.strip().splitlines()[-1]
+    after = {p.name for p in Path(tempfile.gettempdir()).iterdir() if p.name.startswith(("pymp-", "thbcad-"))}
+    assert after <= before, after - before
+    print(f"{sig.name}: exit {proc.returncode} after {seconds:.2f} s")
+
+
+def test_interrupted_parameterize_writes_nothing(tmp_path):
+    """SIGINT while parameterize computes (in a child with --timeout): exit 130, no output, no temporary."""
+    src = gismo_file("paper-era/AustriaSmooth.xml")
+    proc = subprocess.Popen([sys.executable, "-m", "thbcad", "parameterize", str(src), "-o", str(tmp_path / "m.json"),
+                             "--method", "nonlinear", "--timeout", "60", "--quiet"], start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    t0 = time.monotonic()
+    os.kill(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert time.monotonic() - t0 < 5 and _group_gone(proc.pid)
+    assert list(tmp_path.iterdir()) == [] and "Traceback" not in stderr
+
+
+# ------------------------------------------------------------------------------------------- item 6: timeouts
+@need_c8
+def test_face_timeout_records_timeout_and_goes_on(tmp_path):
+    res = run("convert", COMPONENT8, "-o", tmp_path / "o", "--faces", "0,2,4", "--face-timeout", "0.01",
+              "--format", "json", "--quiet")
+    assert res.returncode == 3, res.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    status = {r["index"]: r["status"] for r in summary["faces"]}
+    assert status == {0: "timeout", 2: "timeout", 4: "timeout"} or (status[0] == "refused" and
+                                                                     {status[2], status[4]} == {"timeout"})
+    assert all("face timeout" in r["reason"] for r in summary["faces"] if r["status"] == "timeout")
+    assert "timed out" in res.stdout.strip().splitlines()[-1]
+    assert summary["files"] == sorted(p.name for p in (tmp_path / "o").iterdir())
+
+
+def test_parameterize_timeout_exits_3_writing_nothing(tmp_path):
+    src = gismo_file("paper-era/AustriaSmooth.xml")
+    t0 = time.monotonic()
+    res = run("parameterize", src, "-o", tmp_path / "m.json", "--report", tmp_path / "r.json", "--method",
+              "nonlinear", "--timeout", "1", "--quiet")
+    assert res.returncode == 3 and "timeout" in res.stderr and "Traceback" not in res.stderr, res.stderr
+    assert time.monotonic() - t0 < 15
+    assert list(tmp_path.iterdir()) == []
+    one_line(run("parameterize", src, "-o", tmp_path / "m.json", "--timeout", "-1"), "--timeout")
+
+
+# ------------------------------------------------------------------------------------------- item 7: output folder
+@need_c8
+def test_convert_refuses_a_non_empty_folder_or_one_another_convert_writes(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "face_99.json").write_text("{}")  # another run's file
+    one_line(run("convert", COMPONENT8, "-o", out, "--faces", "2", "--quiet"), "not empty", "--overwrite")
+    (out / ".thbcad-convert.lock").write_text(str(os.getpid()))  # a live process holds the folder
+    one_line(run("convert", COMPONENT8, "-o", out, "--faces", "2", "--overwrite", "--quiet"), "another thbcad convert")
+    assert sorted(p.name for p in out.iterdir()) == [".thbcad-convert.lock", "face_99.json"]
+
+
+@pytest.mark.slow
+@need_c8
+def test_convert_overwrite_lists_exactly_this_runs_files(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "face_99.json").write_text("{}")  # an earlier run's file
+    (out / ".thbcad-convert.lock").write_text("999999999")  # its process is gone: a stale lock is taken over
+    res = run("convert", COMPONENT8, "-o", out, "--faces", "2", "--method", "linear", "--format", "json",
+              "--overwrite", "--quiet")
+    assert res.returncode == 0, res.stdout + res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["files"] == sorted(p.name for p in out.iterdir())
+    assert summary["files"] == ["face_2.json", "face_2.report.json", "summary.json", "timings.json"]
+
+
+# ------------------------------------------------------------------------------------------- item 9: small ones
+def test_small_ones(wiggly, tmp_path):
+    src, _ = wiggly
+    for n in ("0", "-3"):
+        one_line(run("parameterize", src, "-o", tmp_path / "m.json", "--method", "indirect", "--bem-elements", n),
+                 "bem_elements")
+    one_line(run("parameterize", src, "-o", tmp_path / "m.json", "--corners", "-1,2,3,4"), "corner")
+    line = tmp_path / "line.csv"
+    line.write_text("0,0\n1,0\n2,0\n3,0\n")
+    one_line(run("parameterize", line, "-o", tmp_path / "m.json"))  # no --quiet: still the one line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["line.csv"]
+
+
+def test_box_oriented_is_rotation_invariant(wiggly, tmp_path):
+    src, corners = wiggly
+    pts = np.loadtxt(src, delimiter=",")
+    a = math.radians(30)
+    rot = tmp_path / "rot.csv"
+    np.savetxt(rot, pts @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]]), delimiter=",")
+    reports = {}
+    for name, path in (("plain", src), ("rotated", rot)):
+        rep = tmp_path / f"{name}.json"
+        res = run("parameterize", path, "-o", tmp_path / f"{name}.thb.json", "--report", rep, "--box", "oriented",
+                  "--corners", corners, "--tol", "1e-4")
+        assert res.returncode in (0, 3) and "oriented box" in res.stderr, res.stderr
+        reports[name] = json.loads(rep.read_text())
+    p, r = reports["plain"], reports["rotated"]
+    assert p["boundary_error_box"] == r["boundary_error_box"] == "oriented"
+    assert p["dofs"] == r["dofs"] and p["boundary_error"] == pytest.approx(r["boundary_error"], rel=1e-3)
+
+
+# ------------------------------------------------------------------------------------------- fuzz
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+
+def _star(radii: list[float], scale: float, dx: float, dy: float) -> np.ndarray:
+    """A simple polygon: radii over equal angles (star-shaped about the origin, so never self-intersecting)."""
+    t = np.linspace(0.0, 2 * np.pi, len(radii), endpoint=False)
+    r = np.asarray(radii)
+    return np.column_stack([r * np.cos(t), r * np.sin(t)]) * scale + [dx, dy]
+
+
+HOSTILE_FILES = [b"", b"\n\n", b"# only a comment\n", b"nan,nan\n1,0\n1,1\n0,1\n", b"inf,0\n1,0\n1,1\n0,1\n",
+                 b"0,0\n1,0\n", b"0,0\n1,0\n1,1\n0,1\n0,0\n1,0\n", b"1e400,0\n1,0\n1,1\n0,1\n",
+                 b"0,0\n1\n1,1\n", b"\xff\xfe\x00\x01", b"0,0,0\n1,0,0\n", b"a,b\nc,d\n", b"0,0\n1,0\n1,1\n0,1\n" * 2,
+                 b"0,0\n2,2\n2,0\n0,2\n", b"1e-300,0\n2e-300,0\n2e-300,1e-300\n0,1e-300\n"]
+
+
+def _fuzz_case(tmp, data: bytes, extra=()) -> tuple[int, str, list[str]]:
+    from thbcad.cli import main
+
+    src = tmp / "in.csv"
+    src.write_bytes(data)
+    for p in tmp.iterdir():
+        if p.name != "in.csv":
+            p.unlink()
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["parameterize", str(src), "-o", str(tmp / "m.json"), "--report", str(tmp / "r.json"),
+                     "--method", "auto", "--tol", "1e-3", "--max-levels", "6", "--quiet", *extra])
+    return code, err.getvalue(), sorted(p.name for p in tmp.iterdir() if p.name != "in.csv")
+
+
+def _check_fuzz(code, err, files, valid: bool):
+    assert code in (0, 2, 3), (code, err)
+    if code == 2:
+        assert not valid, f"a valid simple polygon refused: {err}"
+        assert err.strip().count("\n") == 0 and err.startswith("thbcad: error:") and files == [], (err, files)
+    else:
+        assert files == ["m.json", "r.json"], files
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(radii=st.lists(st.floats(0.3, 1.0), min_size=8, max_size=60),
+       scale=st.sampled_from([1e-9, 1e-3, 1.0, 7.5, 1e4, 1e9]),
+       dx=st.floats(-10, 10), dy=st.floats(-10, 10), hostile=st.sampled_from([None, *HOSTILE_FILES]))
+def test_fuzz_parameterize_auto(tmp_path_factory, radii, scale, dx, dy, hostile):
+    """Random simple polygons at hostile scales, and hostile files, through ``parameterize --method auto``: never
+    a traceback, never exit 2 for a valid simple polygon, exit 3 always with the files and a reason."""
+    tmp = tmp_path_factory.mktemp("fuzz")
+    if hostile is not None:
+        code, err, files = _fuzz_case(tmp, hostile)
+        _check_fuzz(code, err, files, valid=False)
+        return
+    pts = _star(radii, scale, dx * scale, dy * scale)
+    data = "\n".join(f"{float(x)!r},{float(y)!r}" for x, y in pts).encode()
+    code, err, files = _fuzz_case(tmp, data)
+    _check_fuzz(code, err, files, valid=True)
+    if code == 3:
+        report = json.loads((tmp / "r.json").read_text())
+        assert not (report["tolerance_met"] and report["certified_regular"])

@@ -13,3 +13,20 @@ def gismo_file(relative: str) -> Path:
     if not path.exists():
         pytest.skip(f"G+Smo fixture {relative} not found under {GISMO} (the ../shared folder is absent)")
     return path
+
+
+OUTLINES = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "outlines"
+
+
+def outline(name: str):
+    """(points, corners) of a real outline of ../shared/fixtures/outlines (km, CCW, its README), skipping the
+    test with a reason when the shared folder is absent."""
+    import json
+
+    import numpy as np
+
+    path = OUTLINES / f"{name}.csv"
+    if not path.exists():
+        pytest.skip(f"outline {name} not found under {OUTLINES} (the ../shared folder is absent)")
+    meta = json.loads((OUTLINES / f"{name}.json").read_text())
+    return np.loadtxt(path, delimiter=","), list(meta["corners"])

@@ -104,6 +104,35 @@ class Boundary:
     def perimeter(self) -> float:
         return float(np.linalg.norm(np.roll(self.points, -1, axis=0) - self.points, axis=1).sum())
 
+    def dense_samples(self, max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+        """(parameters, points) of the boundary sampled along its length: every stored point, and on every
+        segment longer than ``max_gap`` (absolute units) equally spaced points at most ``max_gap`` apart.
+
+        A polyline is a curve: a method that fits or checks the boundary only at the vertices leaves long
+        straight stretches between them free. The parameters of the added points are interpolated linearly
+        between the segment's end parameters, on the segment's side of the square (the chord-length
+        parameterization is linear along a segment). Boundaries of exact curves are sampled densely already and
+        come back unchanged.
+        """
+        if self.curves is not None:
+            return self.parameters, self.points
+        if not (np.isfinite(max_gap) and max_gap > 0):
+            raise BoundaryError(f"max_gap must be a positive length, got {max_gap!r}")
+        nxt = np.roll(self.points, -1, axis=0)
+        length = np.linalg.norm(nxt - self.points, axis=1)
+        pieces = np.maximum(1, np.ceil(length / max_gap).astype(np.int64))
+        if np.all(pieces == 1):
+            return self.parameters, self.points
+        seg = np.repeat(np.arange(len(self)), pieces)
+        start = np.concatenate([[0], np.cumsum(pieces)[:-1]])
+        frac = (np.arange(seg.size) - start[seg]) / pieces[seg]
+        points = self.points[seg] + frac[:, None] * (nxt[seg] - self.points[seg])
+        side = self.side_ids[seg]
+        t0 = side_parameter(self.parameters[seg], side)
+        t1 = np.where(np.roll(self.side_ids, -1)[seg] == side, side_parameter(np.roll(self.parameters, -1, axis=0)[seg],
+                                                                              side), 1.0)
+        return side_points(side, t0 + frac * (t1 - t0)), points
+
     def side_indices(self, k: int) -> np.ndarray:
         """Indices into ``points`` of side k, from corner k to corner k+1, both included."""
         n = len(self)

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from ..errors import ParameterizationError
 from ..splines.quadrature import gauss_rule
 
-__all__ = ["FUNCTIONALS", "functional_matrix", "functional_matrix_reference"]
+__all__ = ["FUNCTIONALS", "functional_matrix", "functional_matrix_reference", "level_weights"]
 
 #: Accepted names (and aliases) of the functionals.
 FUNCTIONALS = {"length": "length", "q_l": "length", "uniformity": "uniformity", "q_u": "uniformity"}
@@ -85,8 +85,10 @@ def _cell_blocks(values: sp.csr_matrix, per_cell: int):
 ASSEMBLY_CHUNK = 1 << 20
 
 
-def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int]) -> sp.csr_matrix:
-    """sum over leaf cells and terms (du, dv, factor) of factor * int d^(du,dv) tau_i d^(du,dv) tau_j.
+def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int],
+              cell_weights: np.ndarray | None = None) -> sp.csr_matrix:
+    """sum over leaf cells c and terms (du, dv, factor) of omega_c factor int_c d^(du,dv) tau_i d^(du,dv) tau_j
+    (omega_c = ``cell_weights[c]``, 1 by default; cells in the order of ``space.leaf_cells()``).
 
     One evaluation of the THB values at the (nu x nv) Gauss nodes of every cell; since every THB function is a
     polynomial of bidegree (p, q) on a leaf cell and nu > p, nv > q, its derivatives at the same nodes follow
@@ -122,6 +124,8 @@ def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int]
                     f = np.einsum("jb,cabk->cajk", dv_ref, f)
                 f = f.reshape(m, per, k)
                 scale = factor / (hu[cells] ** (2 * a) * hv[cells] ** (2 * b))
+                if cell_weights is not None:
+                    scale = scale * cell_weights[cells]
                 local += np.einsum("cpi,cp,cpj->cij", f, wc[cells] * scale[:, None], f, optimize=True)
             rows = np.repeat(ids, k, axis=1).ravel()
             cols = np.tile(ids, (1, k)).ravel()
@@ -132,7 +136,8 @@ def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int]
 
 
 def functional_matrix(
-    space, kind: Literal["length", "uniformity"] = "uniformity", order: tuple[int, int] | None = None
+    space, kind: Literal["length", "uniformity"] = "uniformity", order: tuple[int, int] | None = None,
+    cell_weights: np.ndarray | None = None,
 ) -> sp.csr_matrix:
     """The matrix K of Q_l (``"length"``) or Q_u (``"uniformity"``) on ``space`` (paper section 3.1).
 
@@ -141,6 +146,8 @@ def functional_matrix(
         kind: ``"length"`` (Q_l = int |s_u|^2 + |s_v|^2) or ``"uniformity"``
             (Q_u = int |s_uu|^2 + 2 |s_uv|^2 + |s_vv|^2); ``"q_l"``/``"q_u"`` are accepted too.
         order: Gauss nodes per direction and leaf cell (default (p + 1, q + 1), exact for both functionals).
+        cell_weights: optional weight omega_c >= 0 of every leaf cell's integral (order of
+            ``space.leaf_cells()``), e.g. :func:`level_weights`.
 
     Returns:
         Sparse symmetric positive semi-definite (num_functions x num_functions) CSR matrix K with
@@ -170,9 +177,31 @@ def functional_matrix(
     order = order if order is not None else (p + 1, q + 1)
     if order[0] <= p or order[1] <= q:
         raise ParameterizationError(f"quadrature order {order} must exceed the degree {space.degree}")
+    if cell_weights is not None:
+        cell_weights = np.asarray(cell_weights, dtype=float)
+        if cell_weights.shape != (space.num_leaf_cells,) or not np.all(cell_weights >= 0):
+            raise ParameterizationError(f"cell_weights must be {space.num_leaf_cells} non-negative numbers, one per "
+                                        "leaf cell")
     if name == "length":
-        return _assemble(space, [(1, 0, 1.0), (0, 1, 1.0)], order)
-    return _assemble(space, [(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)], order)
+        return _assemble(space, [(1, 0, 1.0), (0, 1, 1.0)], order, cell_weights)
+    return _assemble(space, [(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)], order, cell_weights)
+
+
+def level_weights(space, kind: str = "uniformity") -> np.ndarray:
+    """Per-cell weights (h_c / h_0)^(2 (r - 1)) of a functional with derivatives of order r (2 for Q_u, 1 for
+    Q_l): 4^-level for the thin plate energy, 1 for the length.
+
+    With them the functional scales on a cell like the boundary term does when the cell is refined: on a cell of
+    width h the thin plate energy of a boundary bend through an angle theta is about theta^2 whatever h, so a
+    fixed weight holds the boundary residual at a kink at about theta sqrt(lambda / w) (w the samples' weight)
+    at every level, and the adaptive loop stalls; scaled by h^2 it falls like h, the rate of the fit itself.
+    Unrefined (level-0) cells keep the weight 1, so the functional's regularising effect in the interior is
+    that of the paper's (section 3.1).
+    """
+    levels = space.leaf_cells()[:, 0]
+    if FUNCTIONALS.get(str(kind).lower()) == "length":
+        return np.ones(levels.size)
+    return np.power(0.25, levels.astype(float))
 
 
 def functional_matrix_reference(space, kind: str = "uniformity") -> sp.csr_matrix:

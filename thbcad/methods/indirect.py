@@ -60,7 +60,7 @@ import scipy.sparse as sp
 
 from ..boundary import Boundary
 from ..errors import BoundaryError, ParameterizationError
-from ..geometry.square import side_points
+from ..geometry.square import CORNERS, side_points
 from ..splines.thb import THBSpace, THBSpline
 from .adaptive import mark_boundary_cells, refine_loop
 from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
@@ -86,15 +86,20 @@ BOUNDARY_CLEARANCE = 1e-4
 TANGENTIAL_WEIGHT = 1e-8
 SMOOTHING_RINGS = 6
 SMOOTHING_PASSES = 2
+#: Longest gap between the boundary pairs of a polyline, relative to the diagonal.
+PAIR_GAP = 2.0 ** -8
+#: Boundary samples per BEM panel at least, on polylines (their long segments are sampled along their length).
+SAMPLES_PER_PANEL = 4
 #: Patience of the adaptive loop (refine_loop's; 3 stopped planarDomainPuzzle1 two iterations before the
 #: certificate held, measured).
 PATIENCE = 8
 
 
 def boundary_pairs(boundary: Boundary, per_side: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Exact boundary pairs (parameters, points): the boundary's own, plus ``per_side`` samples of each exact
-    side curve (curve parameter = side parameter, ``parameterization == "curve"``) when it has curves."""
-    uv, xy = [np.asarray(boundary.parameters, float)], [np.asarray(boundary.points, float)]
+    """Exact boundary pairs (parameters, points): the boundary's own (a polyline's long segments sampled along
+    their length, at most :data:`PAIR_GAP` diagonals apart), plus ``per_side`` samples of each exact side curve
+    (curve parameter = side parameter, ``parameterization == "curve"``) when it has curves."""
+    uv, xy = ([np.asarray(a, float)] for a in boundary.dense_samples(PAIR_GAP * boundary.diagonal))
     if per_side > 0 and boundary.curves is not None and boundary.parameterization == "curve":
         t = np.linspace(0.0, 1.0, per_side, endpoint=False)
         for k, c in enumerate(boundary.curves):
@@ -564,11 +569,16 @@ def indirect(
     bxy = norm.forward(bxy)
     # BEM data: the dense curve samples when there are curves (sorted along the ring), else the points
     nown = len(boundary)
-    if buv.shape[0] > nown:
-        bem_uv, bem_xy = buv[nown:], bxy[nown:]
+    if boundary.curves is not None and boundary.parameterization == "curve":
+        bem_uv, bem_xy = buv[-4 * curve_samples:], bxy[-4 * curve_samples:]
         corners = np.arange(4) * curve_samples
     else:
-        bem_uv, bem_xy, corners = buv, bxy, np.asarray(boundary.corners)
+        if bem_elements is None:
+            bem_elements = int(min(400, max(32, nown // 4)))
+        # a polyline is a curve: every panel gets samples along the segments, not only at the vertices
+        bem_uv, dense_xy = boundary.dense_samples(boundary.perimeter / (SAMPLES_PER_PANEL * bem_elements))
+        bem_xy = norm.forward(dense_xy)
+        corners = np.array([np.flatnonzero(np.all(bem_uv == c, axis=1))[0] for c in CORNERS])
     nb = bem_xy.shape[0]
     if bem_elements is None:
         bem_elements = int(min(400, max(32, nb // 4)))

@@ -29,6 +29,15 @@ Exact boundaries (the paper's Remark 1): when the four side curves are polynomia
 degree whose knots are knots of the space along the boundary, the boundary coefficients are fitted to the
 curves exactly (checked to round-off) and kept fixed; only the interior coefficients are unknowns, and lambda
 cancels out of their equations.
+
+Kinks and the functional's weight: on a leaf cell of width h, the thin plate energy of a bend of the boundary
+through an angle theta is about theta^2 whatever h, while the boundary term the bend saves shrinks with h. A
+fixed lambda therefore holds the residual at a kink at a floor that refinement does not lower, and the adaptive
+loop stalls there (real outlines, kinks at every vertex: colorado stalls at a fit error of 8.4e-5, tol 1e-5).
+``scaled_energy=True`` weighs each cell's energy by 4^-level, so the floor falls with the cell size
+(colorado meets 1e-5 at 8 levels); the interior, at level 0, keeps the paper's weight, but the boundary strip
+gets less regularisation, and the maps fold more often (the wiggly rectangle at 1e-6 is certified with the
+fixed weight and folds with the scaled one), so it is not the default.
 """
 
 from __future__ import annotations
@@ -43,7 +52,7 @@ import scipy.sparse as sp
 from ..errors import ParameterizationError
 from ..splines.knots import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots, side_knot_data
 from ..splines.thb import THBSpace, THBSpline
-from .functionals import functional_matrix
+from .functionals import functional_matrix, level_weights
 from .linalg import Normalisation, solve_spd
 
 __all__ = [
@@ -137,6 +146,9 @@ class LinearProblem:
         lam: lambda, dimensionless (see the module docstring).
         functional: "uniformity" (Q_u) or "length" (Q_l).
         curves: optional four exact side curves (Remark 1), used when the space contains them.
+        scaled_energy: weigh the functional on every leaf cell by :func:`~thbcad.methods.functionals.level_weights`
+            (4^-level for Q_u): the fit keeps converging at kinks where the fixed weight stalls it, at the
+            price of more folded maps (see the module docstring).
 
     ``solve(space)`` returns the THBSpline in the input's units; ``timings`` accumulates seconds spent in
     "assembly" (basis evaluation, functional matrix, normal equations) and "solve".
@@ -147,6 +159,7 @@ class LinearProblem:
     lam: float = DEFAULT_LAMBDA
     functional: str = "uniformity"
     curves: list | None = None
+    scaled_energy: bool = False
     timings: dict = field(default_factory=lambda: {"assembly": 0.0, "solve": 0.0, "exact_boundary": 0.0})
     exact_used: bool = False
 
@@ -168,9 +181,10 @@ class LinearProblem:
         self.exact_used = fixed is not None
         t1 = time.perf_counter()
         self.timings["exact_boundary"] += t1 - t0
-        k = functional_matrix(space, self.functional)
         n = space.num_functions
         if fixed is None:
+            weights = level_weights(space, self.functional) if self.scaled_energy else None
+            k = functional_matrix(space, self.functional, cell_weights=weights)
             a = space.evaluate(self.parameters)
             aw = (a.T @ sp.diags(self.weights)).tocsr()
             m = (aw @ a + self.lam * k).tocsc()
@@ -178,6 +192,7 @@ class LinearProblem:
             t2 = time.perf_counter()
             coef = solve_spd(m, rhs)
         else:
+            k = functional_matrix(space, self.functional)
             idx, cb = fixed
             free = np.setdiff1d(np.arange(n), idx)
             coef = np.zeros((n, 2))

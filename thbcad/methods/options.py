@@ -51,6 +51,8 @@ class FitOptions:
         exact: keep exact B-spline side curves exactly where the space can represent them (Remark 1).
         neighbours: cells marked on either side of a marked boundary cell (None: ceil((p + 1) / 2)).
         kinks: C0 knot lines through the kinks inside sides (:mod:`thbcad.splines.knots`).
+        scaled_energy: the linear method's functional weighed by 4^-level on every leaf cell, so that the fit keeps
+            converging at kinks (see :mod:`thbcad.methods.linear`).
     """
 
     degree: tuple[int, int] = (3, 3)
@@ -64,6 +66,7 @@ class FitOptions:
     exact: bool = True
     neighbours: int | None = None
     kinks: bool = True
+    scaled_energy: bool = False
 
     def __post_init__(self) -> None:
         degree = _pair(self.degree, "degree")
@@ -89,6 +92,7 @@ class FitOptions:
             raise ParameterizationError(f"unknown functional {self.functional!r}; use 'length' or 'uniformity'")
         object.__setattr__(self, "functional", functional)
         object.__setattr__(self, "kinks", bool(self.kinks))
+        object.__setattr__(self, "scaled_energy", bool(self.scaled_energy))
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ def linear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     lam = DEFAULT_LAMBDA if fit.lam is None else float(fit.lam)
     space, use_curves, kink_report = initial_space(boundary, fit.degree, fit.elements, fit.exact, fit.kinks)
     problem = LinearProblem(boundary.parameters, boundary.points, lam=lam, functional=fit.functional,
-                            curves=boundary.curves if use_curves else None)
+                            curves=boundary.curves if use_curves else None, scaled_energy=fit.scaled_energy)
     adapter = BoundaryFit(problem, boundary, fit.box, fit.neighbours)
     loop = refine_loop(adapter, space, fit.tol, max_levels=fit.max_levels, max_iterations=fit.max_iterations,
                        callback=settings.callback)

@@ -1,0 +1,81 @@
+"""Real outlines and polylines: long segments sampled along their length, the indirect method on polylines,
+and the linear method's stall at kinks (a fixed functional weight) with its remedy (the level-scaled energy)."""
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from thbcad import Boundary, parameterize
+from thbcad.methods.functionals import functional_matrix, level_weights
+from thbcad.splines.thb import THBSpace
+
+from fixtures_path import outline
+
+
+def test_dense_samples_keep_the_vertices_and_split_long_segments():
+    b = Boundary.from_points([[0, 0], [2, 0], [2, 1], [0, 1]])
+    uv, xy = b.dense_samples(0.5)
+    assert xy.shape == (12, 2)  # 4 + 2 + 4 + 2 pieces
+    assert np.array_equal(xy[[0, 4, 6, 10]], b.points)
+    assert np.array_equal(uv[[0, 4, 6, 10]], b.parameters)
+    # chord-length parameters are linear along a segment: the added points keep them
+    assert np.allclose(uv[:5, 0], [0, 0.25, 0.5, 0.75, 1.0]) and np.allclose(uv[:5, 1], 0)
+    assert np.allclose(uv[10:, 1], [1.0, 0.5]) and np.allclose(uv[10:, 0], 0)
+    assert b.dense_samples(10.0)[1] is b.points
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(5, 60), st.integers(0, 2**31 - 1), st.floats(0.01, 0.3))
+def test_dense_samples_lie_on_the_polyline_in_order(n, seed, gap):
+    rng = np.random.default_rng(seed)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, n))
+    angles = angles[np.diff(np.append(angles, angles[0] + 2 * np.pi)) > 1e-3]
+    if angles.size < 5:
+        return
+    radius = rng.uniform(0.5, 1.5, angles.size)
+    pts = np.column_stack([radius * np.cos(angles), radius * np.sin(angles)])
+    b = Boundary.from_points(pts, corners=np.linspace(0, angles.size, 4, endpoint=False).astype(int), force=True)
+    uv, xy = b.dense_samples(gap)
+    ring = shapely.LinearRing(b.points)
+    assert float(shapely.distance(shapely.points(xy), ring).max()) < 1e-12
+    steps = np.linalg.norm(np.diff(np.vstack([xy, xy[:1]]), axis=0), axis=1)
+    assert steps.max() <= gap * (1 + 1e-12)
+    r = np.where(uv[:, 1] == 0, uv[:, 0], np.where(uv[:, 0] == 1, 1 + uv[:, 1],
+                                                   np.where(uv[:, 1] == 1, 3 - uv[:, 0], 4 - uv[:, 1])))
+    assert np.all(np.diff(r) > 0)  # parameters run once around the square, counter-clockwise
+
+
+def test_level_weights_scale_the_thin_plate_energy_by_cell_size():
+    space = THBSpace((3, 3), (4, 4)).refine([(0, 0, 0), (0, 1, 0)])
+    w = level_weights(space)
+    levels = space.leaf_cells()[:, 0]
+    assert np.array_equal(w, 0.25 ** levels)
+    assert np.array_equal(level_weights(space, "length"), np.ones(levels.size))
+    plain = functional_matrix(space)
+    assert abs(functional_matrix(space, cell_weights=np.ones(levels.size)) - plain).max() < 1e-12 * abs(plain).max()
+    assert abs(functional_matrix(space, cell_weights=w) - plain).max() > 1e-3 * abs(plain).max()
+
+
+def test_indirect_method_takes_a_polyline_with_long_segments():
+    """A polyline whose vertices cluster on one side: the BEM's uniform panels on the others held no vertex
+    (refused with exit 2 before); its long segments are now sampled along their length."""
+    t = np.linspace(0, 1, 40, endpoint=False)
+    cluster = np.column_stack([t, 0.05 * t * (1 - t)])
+    pts = np.vstack([cluster, [[1, 0], [1, 1], [0, 1]]])
+    r = parameterize(pts, method="indirect", tol=1e-3, corners=[0, 40, 41, 42])
+    assert r.quality.boundary_error <= 1e-3 and r.quality.certified_regular
+
+
+@pytest.mark.slow
+def test_fixed_energy_weight_stalls_at_kinks_and_the_scaled_one_converges():
+    """colorado (501 vertices, kinks at almost every one): with the paper's fixed lambda the fit error stalls
+    above 1e-5 however deep the levels; weighing the energy by 4^-level it meets 1e-5."""
+    points, corners = outline("colorado")
+    fixed = parameterize(points, tol=1e-5, corners=corners)
+    errors = [h.fit_error for h in fixed.history]
+    assert fixed.stopped_by in ("max_levels", "stalled") and min(errors) > 5e-5
+    assert errors[-1] > 0.9 * errors[-4]  # the last three levels gained less than 10 %
+    scaled = parameterize(points, tol=1e-5, corners=corners, scaled_energy=True)
+    assert scaled.stopped_by == "tolerance" and scaled.history[-1].fit_error <= 1e-5

@@ -405,7 +405,18 @@ def _check_fuzz(code, err, files, valid: bool):
         assert files == ["m.json", "r.json"], files
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+#: THBCAD_FUZZ_EXAMPLES=2000 for the long run; THBCAD_FUZZ_LOG=path.jsonl records each case's exit status
+FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "25"))
+
+
+def _log_case(kind: str, code: int, err: str) -> None:
+    log = os.environ.get("THBCAD_FUZZ_LOG")
+    if log:
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps({"kind": kind, "code": code, "error": err.strip()[:200]}) + "\n")
+
+
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(radii=st.lists(st.floats(0.3, 1.0), min_size=8, max_size=60),
        scale=st.sampled_from([1e-9, 1e-3, 1.0, 7.5, 1e4, 1e9]),
        dx=st.floats(-10, 10), dy=st.floats(-10, 10), hostile=st.sampled_from([None, *HOSTILE_FILES]))
@@ -415,11 +426,13 @@ def test_fuzz_parameterize_auto(tmp_path_factory, radii, scale, dx, dy, hostile)
     tmp = tmp_path_factory.mktemp("fuzz")
     if hostile is not None:
         code, err, files = _fuzz_case(tmp, hostile)
+        _log_case("hostile file", code, err)
         _check_fuzz(code, err, files, valid=False)
         return
     pts = _star(radii, scale, dx * scale, dy * scale)
     data = "\n".join(f"{float(x)!r},{float(y)!r}" for x, y in pts).encode()
     code, err, files = _fuzz_case(tmp, data)
+    _log_case("polygon", code, err)
     _check_fuzz(code, err, files, valid=True)
     if code == 3:
         report = json.loads((tmp / "r.json").read_text())

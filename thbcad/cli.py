@@ -57,10 +57,14 @@ def _list_domains() -> int:
 
 
 def cmd_info(args) -> int:
+    import os
+
     from .splines.thb import THBSpace, THBSpline
 
     if getattr(args, "domains", False):
         return _list_domains()
+    if args.input is not None and os.path.isdir(args.input):
+        _check_input(args.input)  # a folder named like a model: say so (missing files: the reader's message)
     if args.input is not None and args.input.lower().endswith(_CAD_SUFFIXES):
         return _info_cad(args.input)
     if args.input is None:

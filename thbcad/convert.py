@@ -415,6 +415,7 @@ class Child:
         self.process.start()
         writer.close()
         self.started = time.monotonic()
+        self.slot: int | None = None
         self.deadline = None if timeout is None else self.started + float(timeout)
 
     def answer(self) -> tuple[str, Any]:
@@ -511,20 +512,24 @@ def _children(jobs: list, workers: int, timeout: float | None, tmpdir: str | Non
     ctx = _context()
     pending = list(jobs)
     running: dict[Any, Child] = {}
+    free = list(range(workers))  # worker slots: a face's timings say which slot ran it
     try:
         while pending or running:
             while pending and len(running) < workers:
                 job = pending.pop(0)
                 with _signals_deferred():
                     child = Child(ctx, process_face, job, timeout, tmpdir, tag=job[0])
+                    child.slot = free.pop(0)
                     running[child.conn] = child
             deadlines = [c.deadline for c in running.values() if c.deadline is not None]
             wait_for = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
             finished = []
             for conn in wait(list(running), timeout=wait_for):
                 child = running.pop(conn)
+                free.append(child.slot)
                 kind, value = child.answer()
                 if kind == "ok":
+                    value.timings["worker"] = child.slot
                     finished.append(value)
                 else:
                     finished.append(FaceOutcome(child.tag, _stub_record(child.tag, options, "failed", str(value),
@@ -533,11 +538,12 @@ def _children(jobs: list, workers: int, timeout: float | None, tmpdir: str | Non
             for conn, child in list(running.items()):
                 if child.deadline is not None and now >= child.deadline:
                     del running[conn]
+                    free.append(child.slot)
                     child.close()
                     finished.append(FaceOutcome(child.tag, _stub_record(
                         child.tag, options, "timeout", f"no result within the face timeout of {timeout:g} s (the "
                         "face's process was stopped; raise --face-timeout or lower --max-levels)", "Timeout"),
-                        {"total": now - child.started}))
+                        {"total": now - child.started, "worker": child.slot}))
             yield from finished
     finally:
         for child in running.values():
@@ -589,9 +595,9 @@ class ConvertRun:
 
     def timing_report(self) -> dict:
         per_worker: dict[str, float] = {}
-        for o in self.outcomes:
-            pid = str(o.timings.get("pid"))
-            per_worker[pid] = max(per_worker.get(pid, 0.0), float(o.timings.get("peak_rss_mb", 0.0)))
+        for o in self.outcomes:  # by worker slot (each face has a process of its own), dask: by process
+            key = str(o.timings.get("worker", o.timings.get("pid")))
+            per_worker[key] = max(per_worker.get(key, 0.0), float(o.timings.get("peak_rss_mb", 0.0)))
         stages = ("sampling", "method", "coons", "export", "total")
         return {"workers": self.workers, "scheduler": self.scheduler, "wall_seconds": self.seconds,
                 "read_seconds": self.read_seconds,

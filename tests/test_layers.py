@@ -43,7 +43,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("thbcad.splines",),  # 2
     ("thbcad.io",),  # 3: G+Smo files, point files
     ("thbcad.boundary",),  # 4
-    ("thbcad.quality",),  # 5
+    ("thbcad.quality", "thbcad.quality_boundary"),  # 5
     ("thbcad.methods",),  # 6, thbcad.methods.bem included
     ("thbcad.layout",),  # 7 (may not exist yet)
     ("thbcad.export", "thbcad.iga"),  # 8

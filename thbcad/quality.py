@@ -3,8 +3,10 @@
 What a user needs to know before using a parameterization for analysis (Falini, Speh, Juttler 2015, the
 paper in ``shared/seed``):
 
-* the boundary error, max_i |s(t_i) - b_i| over the input samples, absolute and relative to the diagonal of
-  the bounding box of the input points (the paper's measure, section 3.3);
+* the boundary error: the two-sided Hausdorff distance between the image of the square's boundary and the input
+  boundary (polyline or exact curves), a rigorous upper bound relative to the diagonal of the bounding box of
+  the input points (:mod:`thbcad.quality_boundary`, issue 15); and the fit residual max_i |s(t_i) - b_i| over
+  the input samples (the paper's measure, section 3.3), which says nothing about the curve between samples;
 * det J and the scaled Jacobian det J / (|s_u| |s_v|) on a dense sample of every leaf cell, and the fraction
   of the parameter area where det J <= 0;
 * the values of the paper's functionals of section 4.1: orthogonality Q_o, skewness Q_s, eccentricity Q_e;
@@ -36,6 +38,7 @@ import numpy as np
 
 from .errors import BoundaryError, SpaceError
 from .geometry.polygon import box_diagonal
+from .quality_boundary import BoundaryDistance, boundary_distance, square_order
 from .tolerances import CERTIFICATE_RTOL
 
 __all__ = [
@@ -44,6 +47,8 @@ __all__ = [
     "CellPolynomials",
     "Certificate",
     "boundary_error",
+    "boundary_distance",
+    "BoundaryDistance",
     "bernstein_nodes",
     "bernstein_coefficients",
     "bernstein_collocation",
@@ -117,7 +122,10 @@ def _default_order(degree: tuple[int, int]) -> tuple[int, int]:
 def boundary_error(
     spline: Any, parameters: np.ndarray, points: np.ndarray, box: str = "axis"
 ) -> dict[str, Any]:
-    """Boundary error max_i |s(t_i) - b_i| over the input samples (paper, section 3.3).
+    """Fit residual max_i |s(t_i) - b_i| over the input samples (paper, section 3.3).
+
+    This is not the geometric boundary error: between the samples the curve may stray much further (see
+    :func:`thbcad.quality_boundary.boundary_distance`); :func:`assess` reports it as ``fit_residual``.
 
     Args:
         spline: the map (``evaluate(uv) -> (n, 2)``).
@@ -595,11 +603,18 @@ class QualityReport:
     ``regular`` is True when no sample of det J seen anywhere (dense grid, Gauss nodes, certificate nodes and
     subcell corners) is <= 0; ``certified_regular`` is True when det J > 0 is proved on every leaf cell.
     (regular, not certified) therefore means: no fold found, none excluded either.
+
+    ``boundary_error`` (relative) and ``boundary_error_absolute`` are the rigorous upper bound of the Hausdorff
+    distance between the map's boundary and the input boundary (:func:`boundary_distance`, details in
+    ``boundary_distance``); ``fit_residual`` is max_i |s(t_i) - b_i| / diagonal at the input samples
+    (``fit_residual_argmax`` the worst sample).
     """
 
     boundary_error: float | None
     boundary_error_absolute: float | None
-    boundary_error_argmax: int | None
+    fit_residual: float | None
+    fit_residual_absolute: float | None
+    fit_residual_argmax: int | None
     regular: bool
     certified_regular: bool
     min_det_j: float
@@ -612,11 +627,14 @@ class QualityReport:
     uncertified_cells: int
     certificate: Certificate = field(repr=False)
     samples: SampleStatistics = field(repr=False)
+    boundary_distance: BoundaryDistance | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
             "boundary_error": self.boundary_error,
             "boundary_error_absolute": self.boundary_error_absolute,
+            "boundary_error_lower": None if self.boundary_distance is None else self.boundary_distance.lower,
+            "fit_residual": self.fit_residual,
             "regular": bool(self.regular),
             "certified_regular": bool(self.certified_regular),
             "min_det_j": float(self.min_det_j),
@@ -645,13 +663,23 @@ def assess(
     max_subdivisions: int = 4,
     rtol: float = CERTIFICATE_RTOL,
     box: str = "axis",
+    boundary: Any = None,
+    tol: float | None = None,
+    rel_gap: float = 0.05,
 ) -> QualityReport:
     """Every quality measure of a planar map in one report.
 
     Args:
         spline: the map.
-        parameters, points: boundary samples (t_i, b_i) for the boundary error; both or neither.  A
-            :class:`thbcad.Boundary` may be passed as ``parameters`` alone (its ``parameters`` and ``points``).
+        parameters, points: boundary samples (t_i, b_i) for the fit residual; both or neither.  A
+            :class:`thbcad.Boundary` may be passed as ``parameters`` alone (its ``parameters`` and ``points``,
+            and it is the ``boundary`` too).
+        boundary: the input boundary for the geometric boundary error (:func:`boundary_distance`): a
+            :class:`thbcad.Boundary` (its exact curves when it has them); without it the points, ordered by
+            their parameters around the square, are taken as a closed polyline.  Given alone, its own samples
+            give the fit residual.
+        tol: the caller's relative tolerance, if any: the boundary error is not refined below 1e-3 tol.
+        rel_gap: the boundary error's bound is refined to within (1 + rel_gap) of its lower estimate.
         samples: dense sample points per direction per leaf cell (default 2 (p + 1)).
         order: Gauss nodes per direction per leaf cell for the area fraction and the functionals
             (default 2p + 2, 2q + 2).
@@ -662,10 +690,17 @@ def assess(
         A :class:`QualityReport` (``to_dict()`` for JSON).
     """
     if points is None and hasattr(parameters, "parameters") and hasattr(parameters, "points"):
-        parameters, points = parameters.parameters, parameters.points  # a thbcad.Boundary
+        boundary = parameters if boundary is None else boundary  # a thbcad.Boundary
+        parameters, points = parameters.parameters, parameters.points
+    if parameters is None and points is None and boundary is not None:
+        parameters, points = boundary.parameters, boundary.points
     if (parameters is None) != (points is None):
         raise BoundaryError("assess: give both parameters and points for the boundary error, or neither.")
     be = boundary_error(spline, parameters, points, box) if parameters is not None else None
+    geo = None
+    if be is not None:
+        ring = boundary if boundary is not None else np.asarray(points, dtype=float)[square_order(parameters)]
+        geo = boundary_distance(spline, ring, box=box, rel_gap=rel_gap, tol=tol)
     poly = CellPolynomials(spline)
     dense = sample_jacobian(spline, samples, poly=poly)
     quad = _quadrature_values(spline, order, second=True, poly=poly)
@@ -677,9 +712,11 @@ def assess(
     min_det = min(dense.min_det_j, float(det.min()), cert.min_sample)
     regular = dense.regular and bool(np.all(det > 0)) and cert.min_sample > 0
     return QualityReport(
-        boundary_error=None if be is None else be["relative"],
-        boundary_error_absolute=None if be is None else be["absolute"],
-        boundary_error_argmax=None if be is None else be["argmax"],
+        boundary_error=None if geo is None else geo.error,
+        boundary_error_absolute=None if geo is None else geo.error_absolute,
+        fit_residual=None if be is None else be["relative"],
+        fit_residual_absolute=None if be is None else be["absolute"],
+        fit_residual_argmax=None if be is None else be["argmax"],
         regular=bool(regular),
         certified_regular=cert.certified_regular,
         min_det_j=min_det,
@@ -692,4 +729,5 @@ def assess(
         uncertified_cells=cert.num_uncertified,
         certificate=cert,
         samples=dense,
+        boundary_distance=geo,
     )

@@ -1,0 +1,188 @@
+"""The geometric boundary error (issue 15, item 1): a rigorous upper bound of the Hausdorff distance between the
+image of the square's boundary and the input boundary, tight to within rel_gap, checked against shapely."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import thbcad
+from thbcad import THBSpace, THBSpline, quality
+from thbcad.errors import BoundaryError
+from thbcad.geometry.square import side_points
+from thbcad.quality_boundary import boundary_distance
+
+OUTLINES = Path("/work/shared/fixtures/outlines")
+
+
+def star(seed: int, n: int, amplitude: float = 0.3) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    th = np.sort(rng.uniform(0, 2 * np.pi, n))
+    th = np.unique(np.round(th, 9))
+    r = 1 + amplitude * rng.random(th.size)
+    return np.c_[r * np.cos(th), r * np.sin(th)]
+
+
+def map_samples(spline, per_side: int) -> np.ndarray:
+    t = np.linspace(0, 1, per_side + 1)[:-1]
+    return np.concatenate([spline.evaluate(side_points(k, t)) for k in range(4)])
+
+
+def shapely_reference(spline, ring: np.ndarray, per_side: int, densify: float) -> tuple[float, float]:
+    """shapely's (discrete, densified) Hausdorff distance between the ring and the map's sampled boundary, and a
+    slack covering what the discretisation may miss (densify spacing, chord height of the map's samples)."""
+    s = map_samples(spline, per_side)
+    h = shapely.hausdorff_distance(shapely.LinearRing(ring), shapely.LinearRing(s), densify=densify)
+    seg = max(np.linalg.norm(np.diff(np.vstack([x, x[:1]]), axis=0), axis=1).max() for x in (ring, s))
+    t = (np.arange(4 * per_side) + 0.5) / per_side
+    mid = spline.evaluate(side_points(np.floor(t).astype(int) % 4, t % 1.0))
+    chord = np.linalg.norm(mid - 0.5 * (s + np.roll(s, -1, axis=0)), axis=1).max()
+    return float(h), float(densify * seg / 2 + chord)
+
+
+def check_against_shapely(spline, ring, per_side=300, densify=0.02, rel_gap=0.05):
+    bd = boundary_distance(spline, ring, rel_gap=rel_gap)
+    ref, slack = shapely_reference(spline, ring, per_side, densify)
+    assert bd.converged
+    # a bound: never below shapely's (shapely's is a discrete lower estimate of the true distance) ...
+    assert bd.error_absolute >= ref * (1 - 1e-9)
+    # ... and tight
+    assert bd.error_absolute <= ref * (1 + rel_gap) + slack
+    assert bd.lower_absolute <= bd.error_absolute
+    assert bd.lower_absolute <= ref + slack
+    return bd, ref
+
+
+def _star_case(seed: int, n: int, levels: int, per_side: int, densify: float) -> None:
+    r = thbcad.parameterize(star(seed, n), tol=1e-3, max_levels=levels)
+    check_against_shapely(r.spline, r.boundary.points, per_side=per_side, densify=densify)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(5, 120))
+def test_random_stars_against_shapely(seed, n):
+    _star_case(seed, n, 3, 200, 0.05)
+
+
+@pytest.mark.slow
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(5, 600))
+def test_random_stars_against_shapely_dense(seed, n):
+    _star_case(seed, n, 5, 600, 0.005)
+
+
+def test_coastline_against_shapely():
+    b = thbcad.domains.coastline(seed=3, depth=6)
+    r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
+    check_against_shapely(r.spline, b.points, per_side=300, densify=0.05)
+
+
+def _bulge_map(c: float) -> THBSpline:
+    """s(u, v) = (u, v + 4 c u (1 - u) (1 - v)) on one biquadratic element: its side v = 0 is the parabola
+    y = 4 c u (1 - u), the other three sides are those of the unit square."""
+    space = THBSpace(degree=(2, 2), elements=(1, 1))
+    # tensor Bezier control points of a biquadratic: x = u (control 0, 1/2, 1), y = v + 4c u(1-u)(1-v)
+    cu = np.array([0.0, 0.5, 1.0])
+    bulge = np.array([0.0, 2 * c, 0.0])  # 4 c u (1 - u) in Bernstein form: (0, 2c, 0)
+    cv = np.array([0.0, 0.5, 1.0])
+    wv = np.array([1.0, 0.5, 0.0])  # 1 - v
+    x = np.repeat(cu[:, None], 3, 1)
+    y = cv[None, :] + bulge[:, None] * wv[None, :]
+    coef = np.stack([x.ravel(), y.ravel()], 1)  # u index slowest, like the grid helper
+    s = THBSpline(space, coef)
+    uv = np.random.default_rng(0).random((50, 2))
+    want = np.c_[uv[:, 0], uv[:, 1] + 4 * c * uv[:, 0] * (1 - uv[:, 0]) * (1 - uv[:, 1])]
+    if not np.allclose(s.evaluate(uv), want, atol=1e-14):
+        s = THBSpline(space, np.stack([x.T.ravel(), y.T.ravel()], 1))
+        assert np.allclose(s.evaluate(uv), want, atol=1e-14)
+    return s
+
+
+@pytest.mark.parametrize("c", [0.3, 0.05, 1e-4, 1e-7])
+def test_exact_bulge(c):
+    # the input is the unit square (4 vertices); sup over the parabola of its distance to the square is c (at
+    # u = 1/2, the nearest side being v = 0), and every point of the square is closer than c to the map's
+    # boundary: H = c exactly
+    s = _bulge_map(c)
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    bd = boundary_distance(s, square)
+    assert c * (1 - 1e-12) <= bd.error_absolute <= c * 1.05
+    assert bd.lower_absolute <= c * (1 + 1e-12) and bd.lower_absolute >= c / 1.05
+    assert bd.error == pytest.approx(bd.error_absolute / np.sqrt(2))
+    assert abs(bd.worst_parameter[1]) < 1e-12 and abs(bd.worst_parameter[0] - 0.5) < 0.05
+    above = bd.parameters_above(0.5 * bd.error)
+    assert above.size and np.all(np.abs(above[:, 1]) < 1e-12) and np.all(np.abs(above[:, 0] - 0.5) < 0.5)
+    # the map is its own boundary: zero (round-off) when the input is the map's own sides
+    flat = _bulge_map(0.0)
+    assert boundary_distance(flat, square).error_absolute < 1e-14
+
+
+def test_star_from_the_issue_understatement():
+    # a random 522-point star: the residual at the samples understates the distance between the curves
+    ring = star(5, 522, amplitude=0.05)
+    r = thbcad.parameterize(ring, tol=1e-3, max_levels=6)
+    bd = boundary_distance(r.spline, r.boundary)
+    rep = quality.assess(r.spline, r.boundary)
+    assert rep.boundary_error == pytest.approx(bd.error, rel=1e-12)
+    assert rep.fit_residual < bd.lower / 5  # the old figure is far below the true (lower bound of the) distance
+    assert rep.to_dict()["boundary_error"] == rep.boundary_error and rep.to_dict()["fit_residual"] == rep.fit_residual
+    # what the result reports is the geometric figure (points as a closed polyline, until boundary= is passed)
+    assert r.quality.boundary_error >= bd.lower * (1 - 1e-9)
+    print(f"\nstar 522: fit residual {rep.fit_residual:.3g}, geometric {bd.lower:.3g} .. {bd.error:.3g}")
+
+
+def test_curve_boundary_uses_exact_curves():
+    b = thbcad.Boundary.from_file("/work/shared/fixtures/gismo/paper-era/jigsaw01.xml")
+    assert b.curves is not None
+    r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
+    bd = boundary_distance(r.spline, b)
+    assert bd.exact_curves and bd.converged
+    # reference: dense samples of the exact curves against dense samples of the map
+    t = np.linspace(0, 1, 1001)[:-1]
+    ring = np.concatenate([c.evaluate(t) for c in b.curves])
+    ref, slack = shapely_reference(r.spline, ring, 300, 0.05)
+    chord = max(np.linalg.norm(c.evaluate(t + 0.5 / 1000) - 0.5 * (c.evaluate(t) + c.evaluate(t + 1 / 1000)),
+                               axis=1).max() for c in b.curves)
+    assert bd.error_absolute >= ref - chord - slack
+    assert bd.error_absolute <= 1.05 * ref + slack + chord
+    # with the exact curves assess reports the same figure
+    rep = quality.assess(r.spline, b)
+    assert rep.boundary_error == pytest.approx(bd.error, rel=1e-12)
+
+
+def test_bad_input():
+    s = _bulge_map(0.1)
+    with pytest.raises(BoundaryError):
+        boundary_distance(s, np.zeros((1, 2)))
+    with pytest.raises(BoundaryError):
+        boundary_distance(s, np.zeros((5, 2)))
+    with pytest.raises(BoundaryError):
+        boundary_distance(s, np.eye(2), box="round")
+    with pytest.raises(BoundaryError):
+        boundary_distance(s, np.eye(2), rel_gap=0.0)
+
+
+@pytest.mark.slow
+def test_speed_outline_2000_vertices_20k_dofs():
+    pts = np.loadtxt(OUTLINES / "pennsylvania.csv", delimiter=",")
+    import json
+
+    corners = json.loads((OUTLINES / "pennsylvania.json").read_text())["corners"]
+    b = thbcad.Boundary.from_points(pts, corners=corners)
+    r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
+    spline = r.spline
+    while spline.space.num_functions < 20_000:  # refine everywhere: the same map, more DOFs
+        cells = [tuple(int(x) for x in c) for c in spline.space.leaf_cells()]
+        spline = spline.refined(cells)
+    t0 = time.perf_counter()
+    bd = boundary_distance(spline, b, tol=1e-5)
+    dt = time.perf_counter() - t0
+    print(f"\npennsylvania: {len(b)} vertices, {spline.space.num_functions} DOFs, boundary_distance {dt:.3f} s, "
+          f"{bd.map_pieces} + {bd.input_pieces} pieces, error {bd.error:.3g} (lower {bd.lower:.3g})")
+    assert bd.converged

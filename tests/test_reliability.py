@@ -261,13 +261,32 @@ def test_interrupted_multi_worker_convert_stops_and_summarises(tmp_path, sig, st
     print(f"{sig.name}: exit {proc.returncode} after {seconds:.2f} s")
 
 
+def _children_of(pid: int) -> list[int]:
+    """Linux: the processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc to see the child processes")
 def test_interrupted_parameterize_writes_nothing(tmp_path):
     """SIGINT while parameterize computes (in a child with --timeout): exit 130, no output, no temporary."""
     src = gismo_file("paper-era/AustriaSmooth.xml")
     proc = subprocess.Popen([sys.executable, "-m", "thbcad", "parameterize", str(src), "-o", str(tmp_path / "m.json"),
                              "--method", "nonlinear", "--timeout", "60", "--quiet"], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.5)
+    deadline = time.monotonic() + 60
+    while not _children_of(proc.pid):  # the computing child runs: the command's handlers are in place
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(1.0)
     t0 = time.monotonic()
     os.kill(proc.pid, signal.SIGINT)
     _, stderr = proc.communicate(timeout=30)
@@ -419,7 +438,8 @@ def _log_case(kind: str, code: int, err: str) -> None:
 @settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(radii=st.lists(st.floats(0.3, 1.0), min_size=8, max_size=60),
        scale=st.sampled_from([1e-9, 1e-3, 1.0, 7.5, 1e4, 1e9]),
-       dx=st.floats(-10, 10), dy=st.floats(-10, 10), hostile=st.sampled_from([None, *HOSTILE_FILES]))
+       dx=st.floats(-10, 10), dy=st.floats(-10, 10),
+       hostile=st.one_of(st.none(), st.sampled_from(HOSTILE_FILES)))  # about half polygons, half files
 def test_fuzz_parameterize_auto(tmp_path_factory, radii, scale, dx, dy, hostile):
     """Random simple polygons at hostile scales, and hostile files, through ``parameterize --method auto``: never
     a traceback, never exit 2 for a valid simple polygon, exit 3 always with the files and a reason."""

@@ -2,19 +2,61 @@
 
 :func:`atomic_path` writes one file; :func:`staged_paths` writes all outputs of one command or none (every
 output to a temporary beside its target, all renamed at the end; on any failure the temporaries are removed);
-:func:`check_writable` refuses, before any computing, an output path that could not be written.
+:func:`check_writable` refuses, before any computing, an output path that could not be written;
+:func:`interrupts_raise` turns SIGINT/SIGTERM into :class:`Interrupted`, so that a stopped command unwinds
+through the same cleanup (temporaries removed, children stopped) as a failed one.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
+import threading
 from contextlib import contextmanager
-from typing import Iterator, Sequence
+from typing import Any, Iterator, Sequence
 
 from .errors import FormatError
 
-__all__ = ["atomic_path", "write_text", "staged_paths", "check_writable", "check_folder_writable"]
+__all__ = ["atomic_path", "write_text", "staged_paths", "check_writable", "check_folder_writable", "Interrupted",
+           "interrupts_raise"]
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM stopped a command (a BaseException, like KeyboardInterrupt, so that no ``except
+    Exception`` swallows it). ``exit_status`` is 128 + the signal's number (130, 143); ``run`` is a convert's
+    partial :class:`thbcad.convert.ConvertRun` (its summary written) when the interrupt stopped a convert."""
+
+    def __init__(self, signum: int, run: Any = None) -> None:
+        super().__init__(signum)
+        self.signum, self.run = int(signum), run
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+
+def _raise_interrupted(signum: int, frame: Any) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def interrupts_raise() -> Iterator[None]:
+    """Inside the block SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; elsewhere nothing
+    changes); the previous handlers come back after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {sig: signal.signal(sig, _raise_interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def _temp_beside(target: str) -> str:

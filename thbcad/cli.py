@@ -430,12 +430,12 @@ def _negative_values_joined(argv: list[str]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .convert import Interrupted, format_table, interrupts_raise
+    from .atomic import Interrupted, interrupts_raise
 
     parser = build_parser()
     args = parser.parse_args(_negative_values_joined(list(sys.argv[1:] if argv is None else argv)))
     try:
-        with interrupts_raise():
+        with interrupts_raise():  # before the heavy imports of the commands: Ctrl-C never gives a traceback
             return args.func(args)
     except ThbcadError as exc:
         print(f"thbcad: error: {exc}", file=sys.stderr)
@@ -443,6 +443,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (Interrupted, KeyboardInterrupt) as exc:
         stop = exc if isinstance(exc, Interrupted) else Interrupted(2)
         if stop.run is not None:
+            from .convert import format_table
+
             print(format_table(stop.run))
         print(f"thbcad: interrupted by {stop.name}"
               + (f"; the summary of the faces done is in {stop.run.outdir}/summary.json" if stop.run else

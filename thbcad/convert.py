@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
+from .atomic import Interrupted, interrupts_raise
 from .errors import FormatError, ParameterizationError, ThbcadError
 from .methods.options import DEFAULT_MAX_LEVELS, FitOptions
 
@@ -321,43 +322,6 @@ def _stub_record(index: int, options: ConvertOptions, status: str, reason: str, 
 
 
 # ------------------------------------------------------------------------------------------ interrupts
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM stopped a command (a BaseException, like KeyboardInterrupt, so that no ``except
-    Exception`` swallows it). ``exit_status`` is 128 + the signal's number (130, 143); ``run`` is a convert's
-    partial :class:`ConvertRun` (its summary written) when the interrupt stopped a convert."""
-
-    def __init__(self, signum: int, run: Any = None) -> None:
-        super().__init__(signum)
-        self.signum, self.run = int(signum), run
-
-    @property
-    def name(self) -> str:
-        return signal.Signals(self.signum).name
-
-    @property
-    def exit_status(self) -> int:
-        return 128 + self.signum
-
-
-def _raise_interrupted(signum: int, frame: Any) -> None:
-    raise Interrupted(signum)
-
-
-@contextmanager
-def interrupts_raise() -> Iterator[None]:
-    """Inside the block SIGINT and SIGTERM raise :class:`Interrupted` (main thread only; elsewhere nothing
-    changes); the previous handlers come back after it."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {sig: signal.signal(sig, _raise_interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-
-
 def _ignore_interrupts() -> None:
     """While cleaning up after an interrupt a second Ctrl-C must not break the cleanup (restored by
     :func:`interrupts_raise` on its way out)."""

@@ -329,7 +329,12 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--domains", action="store_true", help="list the built-in sample domains (thbcad.domains)")
     info.set_defaults(func=cmd_info)
 
-    par = sub.add_parser("parameterize", help="compute a THB-spline parameterization of a planar domain")
+    par = sub.add_parser("parameterize", help="compute a THB-spline parameterization of a planar domain",
+                         description="Compute a THB-spline map of a planar domain. Exit status: 0 the map meets "
+                         "--tol and is certified regular; 3 the outputs were written but miss that (the report "
+                         "says what), or --timeout was reached (nothing written); 2 bad input, settings or an "
+                         "output that cannot be written (one line on stderr, checked before computing, nothing "
+                         "written); 130/143 interrupted (nothing written). The outputs are written all or none.")
     par.add_argument("input", help="boundary: .csv/.txt points (x,y a line), G+Smo .xml curves, or a "
                      ".step/.stp/.brep model with --face")
     par.add_argument("-o", "--output", action="append", required=True, metavar="OUTPUT",
@@ -382,7 +387,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "interrupted).")
     con.add_argument("input", help="a .step/.stp/.brep model")
     con.add_argument("-o", "--output", required=True, metavar="OUTDIR",
-                     help="folder for face_<i>.* files, summary.json and timings.json (created if absent)")
+                     help="folder for face_<i>.* files, timings.json and summary.json (written last, listing "
+                          "this run's files); created if absent, refused if not empty unless --overwrite")
     con.add_argument("--faces", default="all", help="all (default), planar, largest, or indices N,M,...")
     con.add_argument("--format", default="step,vtu,json",
                      help="outputs per face: step,vtu,vtk,xdmf,msh,ply,obj,glb,json,xml (default step,vtu,json)")

@@ -1,21 +1,25 @@
-"""``thbcad convert``: every selected face of a CAD model parameterized, in one process, a process pool or on
-a Dask cluster, with the same results whichever way it ran.
+"""``thbcad convert``: every selected face of a CAD model parameterized, each in a child process of its own (at
+most ``workers`` at a time) or on a Dask cluster, with the same results whichever way it ran.
 
 The flow:
 
 1. :func:`prepare_faces` reads the model once (:func:`thbcad.cad.read_faces`) and serializes every selected
    face to OCC's binary BREP (``BinTools``: exact doubles, orientation and location kept). Every way of running
-   -- serial, ``ProcessPoolExecutor``, ``dask.distributed`` -- hands the same bytes to the same function, so
-   the results cannot depend on how the faces were scheduled (and remote workers need neither the model file
-   nor a shared folder).
+   -- child processes, ``dask.distributed`` -- hands the same bytes to the same function, so the results cannot
+   depend on how the faces were scheduled (and remote workers need neither the model file nor a shared folder).
 2. :func:`process_face` (never raises): BREP bytes -> face -> :func:`thbcad.cad.face_boundary` (refusals:
    holes, non-planar, bad samples) -> :func:`thbcad.parameterize` -> Coons-patch comparison
    (:func:`thbcad.cad.surfaces.coons_patch_quality`) -> output files written in a private temporary folder and
    returned as bytes. It returns a :class:`FaceOutcome`: a deterministic ``record`` (what goes into
    ``summary.json``), the run-dependent ``timings`` (OCP sampling, method, Coons patch, export, peak memory of
    the worker) and the files.
-3. :func:`convert` runs the faces, writes the files into the output folder (atomically), ``summary.json``
-   (deterministic: no times, no worker ids) and ``timings.json``; :func:`format_table` is the stdout table.
+3. :func:`convert` checks everything first (options, the output folder: new or empty unless ``overwrite``,
+   writable, not used by another convert), runs the faces (:class:`Child`: forked from a fork server that has
+   imported the heavy modules once; a face still running after ``face_timeout`` seconds is killed and recorded
+   as "timeout"; SIGINT/SIGTERM kill the children and the fork server, and the faces not done are recorded as
+   "interrupted"), writes each face's files into the output folder as it is done (atomically), then
+   ``timings.json`` and, last, ``summary.json`` (deterministic: no times, no worker ids; its ``files`` are
+   exactly this run's); :func:`format_table` is the stdout table, its last line the counts.
 """
 
 from __future__ import annotations

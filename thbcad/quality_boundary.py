@@ -65,8 +65,11 @@ __all__ = ["BoundaryDistance", "boundary_distance", "square_order"]
 DEFAULT_FLOOR = 1e-9
 #: Fraction of the tolerance that is the floor when a tolerance is given.
 TOL_FLOOR = 1e-3
-#: Most Bezier pieces per set (map side, input side) the bisection may create; beyond, the bound stays looser.
-MAX_PIECES = 150_000
+#: Work budget: flattening a set's chords may make up to MAX_FLAT pieces, each one-sided bisection up to
+#: MAX_PIECES more; beyond, the bound stays looser (still a bound) and ``converged`` is False.  (Where the two
+#: sets coincide, e.g. a map reproducing exact curves, the bound then ends near the chord heights, ~1e-8.)
+MAX_PIECES = 60_000
+MAX_FLAT = 20_000
 MAX_ROUNDS = 60
 
 
@@ -214,6 +217,10 @@ class _Bounds:
     end: np.ndarray  # (m,) 0 or 1: the end with the larger upper bound
     chord: np.ndarray  # (m,) nearest chord of that end
     lam: np.ndarray  # (m,) its segment parameter
+    slack: np.ndarray  # (m,) chord height of the chord of the convex bound: what splitting cannot remove
+
+
+_FIELDS = ("upper", "lower", "end", "chord", "lam", "slack")
 
 
 def _piece_bounds(pieces: _Pieces, other: _Chords) -> _Bounds:
@@ -226,15 +233,17 @@ def _piece_bounds(pieces: _Pieces, other: _Chords) -> _Bounds:
     ue = d + other.eps[ci]
     length = np.linalg.norm(np.diff(cart, axis=1), axis=2).sum(axis=1)
     lip = np.minimum((ue[:, 0] + ue[:, 1] + length) / 2, np.minimum(ue[:, 0], ue[:, 1]) + length)
-    conv = np.full(m, np.inf)
+    conv, slack = np.full(m, np.inf), np.zeros(m)
     for e in (0, 1):
         c = ci[:, e]
         dc, _ = _segment_distance(cart, other.a[c][:, None, :], other.b[c][:, None, :])
-        conv = np.minimum(conv, dc.max(axis=1) + other.eps[c])
+        bound = dc.max(axis=1) + other.eps[c]
+        better = bound < conv
+        conv, slack = np.where(better, bound, conv), np.where(better, other.eps[c], slack)
     end = np.argmax(ue, axis=1)
     r = np.arange(m)
     low = np.maximum(d - other.eps_max, 0.0).max(axis=1)
-    return _Bounds(np.minimum(lip, conv), low, end, ci[r, end], lam[r, end])
+    return _Bounds(np.minimum(lip, conv), low, end, ci[r, end], lam[r, end], slack)
 
 
 def _map_pieces(spline: Any) -> _Pieces:
@@ -307,42 +316,78 @@ class _State:
         return (self.rel_gap * self.lower + self.floor) / 4.0
 
 
-def _flatten(pieces: _Pieces, state: _State, eps_max: float | None = None) -> _Pieces:
-    """Bisect pieces until every chord height eps <= eta (or the budget is spent)."""
+def _flatten(pieces: _Pieces, state: _State, eps_max: float | None = None, budget: int = MAX_FLAT) -> _Pieces:
+    """Bisect pieces until every chord height eps <= eta (or there would be more than ``budget`` pieces)."""
     for _ in range(MAX_ROUNDS):
-        bad = pieces.heights() > (state.eta if eps_max is None else eps_max)
+        eps = pieces.heights()
+        bad = eps > (state.eta if eps_max is None else eps_max)
         if not bad.any():
             break
-        if len(pieces) + int(bad.sum()) > MAX_PIECES:
+        room = budget - len(pieces)
+        if int(bad.sum()) > room:  # the budget: split the worst pieces only, then stop
             state.converged = False
-            break
+            if room <= 0:
+                break
+            bad = _worst(eps, bad, room)
         pieces = _Pieces.join([pieces.take(~bad), pieces.take(bad).split()])
     return pieces
 
 
+def _worst(values: np.ndarray, mask: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` entries of ``mask`` with the largest values (a mask)."""
+    idx = np.nonzero(mask)[0]
+    out = np.zeros_like(mask)
+    out[idx[np.argsort(-values[idx], kind="stable")[:count]]] = True
+    return out
+
+
 def _refine(pieces: _Pieces, other: _Chords, state: _State) -> tuple[_Pieces, _Bounds]:
-    """Bisect pieces until every piece's bound is within the goal; returns the final pieces and bounds."""
+    """Bisect pieces until every piece's bound is within the goal, creating at most MAX_PIECES more pieces;
+    returns the final pieces and their bounds."""
     done_p, done_b, active = [], [], pieces
-    total = len(pieces)
+    total, budget = len(pieces), len(pieces) + MAX_PIECES
     for rnd in range(MAX_ROUNDS):
         bd = _piece_bounds(active, other)
         if bd.lower.size:
             state.lower = max(state.lower, float(bd.lower.max()))
-        need = bd.upper > state.goal
-        last = rnd == MAX_ROUNDS - 1 or total + int(need.sum()) > MAX_PIECES
-        if last and need.any():
+        # a bound above the goal by no more than the other set's chord height is not helped by splitting
+        need = bd.upper - bd.slack > state.goal
+        room = 0 if rnd == MAX_ROUNDS - 1 else budget - total
+        if int(need.sum()) > room:  # the budget: the worst pieces first, the rest keep their (looser) bounds
             state.converged = False
-            need[:] = False
+            need = _worst(bd.upper, need, max(room, 0))
         keep = ~need
         done_p.append(active.take(keep))
-        done_b.append(_Bounds(*(getattr(bd, f)[keep] for f in ("upper", "lower", "end", "chord", "lam"))))
+        done_b.append(_Bounds(*(getattr(bd, f)[keep] for f in _FIELDS)))
         if not need.any():
             break
         active = active.take(need).split()
         total += int(need.sum())
-    joined = _Bounds(*(np.concatenate([getattr(b, f) for b in done_b]) for f in ("upper", "lower", "end", "chord",
-                                                                               "lam")))
+    joined = _Bounds(*(np.concatenate([getattr(b, f) for b in done_b]) for f in _FIELDS))
     return _Pieces.join(done_p), joined
+
+
+def _parametric_bound(spline: Any, curves: list) -> float:
+    """max_k sup_t |s(side_points(k, t)) - c_k(t)| (each point of S is that close to a point of B and back, so
+    this bounds H(S, B) too): on the common refinement of the breakpoints of side k of the map and of c_k the
+    difference is one polynomial per span, bounded by its largest Bezier coefficient (convex hull).  Exact to
+    round-off where the map reproduces the curves; inf for rational curves."""
+    if any(c.is_rational or c.domain != (0.0, 1.0) for c in curves):
+        return float("inf")
+    space = spline.space
+    bounds = np.asarray(space.cell_bounds(space.leaf_cells()), dtype=float).reshape(-1, 4)
+    u0, u1, v0, v1 = bounds.T
+    brk = [np.r_[u0[v0 == 0], 1.0], np.r_[v0[u1 == 1], 1.0], np.r_[1 - u1[v1 == 1], 1.0], np.r_[1 - v1[u0 == 0], 1.0]]
+    n = max(max(int(d) for d in space.degree), max(int(c.degree) for c in curves))
+    x = _chebyshev(n)
+    out = 0.0
+    for k, c in enumerate(curves):
+        br = np.unique(np.r_[brk[k], c.breakpoints, 0.0])
+        t = (br[:-1, None] + np.diff(br)[:, None] * x[None, :]).ravel()
+        diff = spline.evaluate(side_points(k, t)) - c.evaluate(t)
+        coef = _to_bezier(diff.reshape(br.size - 1, n + 1, 2))
+        out = max(out, float(np.linalg.norm(coef, axis=2).max()))
+    return out
 
 
 def _map_parameter(pieces: _Pieces, t: np.ndarray) -> np.ndarray:
@@ -452,6 +497,14 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
 
     smap = _map_pieces(spline)
     if curves is not None:
+        par = _parametric_bound(spline, list(curves))
+        if par <= floor:  # the map reproduces the curves: nothing for the bisection to resolve
+            empty = np.zeros((0, 2))
+            return BoundaryDistance(
+                error=par / diag, error_absolute=par, lower=0.0, lower_absolute=0.0, map_to_input=par,
+                input_to_map=par, worst_parameter=np.zeros(2), diagonal=float(diag), converged=True,
+                exact_curves=True, map_pieces=len(smap), input_pieces=0, _map_bound=np.zeros(0), _map_uv=empty,
+                _input_bound=np.zeros(0), _input_uv=empty)
         inp = _curve_pieces(list(curves))
         # a first lower estimate with coarse chords, then chords flat enough for the second-order bound
         inp = _flatten(inp, state, eps_max=1e-3 * diag)
@@ -459,9 +512,12 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
             ch = _Chords(inp)
             _, d, _ = ch.nearest(smap.cartesian()[:, [0, -1]].reshape(-1, 2))
             state.lower = max(state.lower, float(np.max(d - ch.eps_max, initial=0.0)))
-            if ch.eps_max <= state.eta or len(inp) >= MAX_PIECES:
+            if ch.eps_max <= state.eta:
                 break
+            before = len(inp)
             inp = _flatten(inp, state, eps_max=max(state.eta, ch.eps_max / 16))
+            if len(inp) == before:  # the budget is spent
+                break
     else:
         inp = _polyline_pieces(pts)
     # S -> B
@@ -480,6 +536,12 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
     ab = float(map_b.upper.max(initial=0.0))
     ba = float(inp_b.upper.max(initial=0.0))
     err = max(ab, ba)
+    if curves is not None and not state.converged:
+        # where the map reproduces the curves (lower ~ 0) the chords cannot resolve it; the parametric bound can
+        par = _parametric_bound(spline, list(curves))
+        if par < err:
+            err = ab = ba = par
+            state.converged = par <= state.goal
     if ab >= ba:
         i = int(np.argmax(map_b.upper))
         worst = _map_parameter(smap.take(np.array([i])), worse[i:i + 1])[0]

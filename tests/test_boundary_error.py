@@ -186,3 +186,23 @@ def test_speed_outline_2000_vertices_20k_dofs():
     print(f"\npennsylvania: {len(b)} vertices, {spline.space.num_functions} DOFs, boundary_distance {dt:.3f} s, "
           f"{bd.map_pieces} + {bd.input_pieces} pieces, error {bd.error:.3g} (lower {bd.lower:.3g})")
     assert bd.converged
+
+
+def test_curves_the_map_reproduces():
+    # the input is the exact side curves of the bulge map: the parametric bound (map side minus curve, in
+    # Bezier form) gives round-off at once, where chords could only give their heights
+    from thbcad.geometry.curves import BSplineCurve
+
+    c = 0.2
+    k2, k1 = [0, 0, 0, 1, 1, 1], [0, 0, 1, 1]
+    curves = [BSplineCurve(2, k2, [[0, 0], [0.5, 2 * c], [1, 0]]), BSplineCurve(1, k1, [[1, 0], [1, 1]]),
+              BSplineCurve(1, k1, [[1, 1], [0, 1]]), BSplineCurve(1, k1, [[0, 1], [0, 0]])]
+    b = thbcad.Boundary.from_curves(curves)
+    assert b.curves is not None
+    bd = boundary_distance(_bulge_map(c), b)
+    assert bd.exact_curves and bd.converged and bd.error_absolute < 1e-14
+    # a slightly higher bulge: H is at most the height difference d at the apex, and close to it
+    d = 1e-4
+    bd2 = boundary_distance(_bulge_map(c + d), b)
+    assert bd2.converged and bd2.error_absolute <= d * 1.05 and 0.9 * d < bd2.lower_absolute <= d * (1 + 1e-9)
+    assert quality.assess(_bulge_map(c), b).boundary_error < 1e-14

@@ -508,9 +508,10 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
         inp = _curve_pieces(list(curves))
         # a first lower estimate with coarse chords, then chords flat enough for the second-order bound
         inp = _flatten(inp, state, eps_max=1e-3 * diag)
+        probe = smap.split().split().split().cartesian()[:, 0]  # 8 points of S per piece for the estimate
         while True:
             ch = _Chords(inp)
-            _, d, _ = ch.nearest(smap.cartesian()[:, [0, -1]].reshape(-1, 2))
+            _, d, _ = ch.nearest(probe)
             state.lower = max(state.lower, float(np.max(d - ch.eps_max, initial=0.0)))
             if ch.eps_max <= state.eta:
                 break
@@ -536,12 +537,10 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
     ab = float(map_b.upper.max(initial=0.0))
     ba = float(inp_b.upper.max(initial=0.0))
     err = max(ab, ba)
-    if curves is not None and not state.converged:
-        # where the map reproduces the curves (lower ~ 0) the chords cannot resolve it; the parametric bound can
-        par = _parametric_bound(spline, list(curves))
-        if par < err:
-            err = ab = ba = par
-            state.converged = par <= state.goal
+    if curves is not None and par < err:
+        # where the map nearly reproduces the curves the chords resolve it slowly; the parametric bound does not
+        err, ab, ba = par, min(ab, par), min(ba, par)
+        state.converged = state.converged or par <= state.goal
     if ab >= ba:
         i = int(np.argmax(map_b.upper))
         worst = _map_parameter(smap.take(np.array([i])), worse[i:i + 1])[0]

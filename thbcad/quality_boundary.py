@@ -34,10 +34,19 @@ of its homogeneous control points, with no further evaluation of the map.  Three
 A piece's bound is the smaller of 2 and 3.  The lower estimate is max over the pieces' ends x (points of S or
 B) of d(x, Y_chords) - max_k eps_k <= d(x, Y) (exact for a polyline Y, where every eps_k = 0): a distance
 attained by a point of one set from the whole other set, so a true lower bound of H.  Pieces whose bound
-exceeds max((1 + rel_gap) lower, floor) are bisected until none is left (or the work budget is spent, then
-``converged`` is False and the bound is still a bound, only looser); the result ``error_absolute`` = max of
-all pieces' bounds >= H, and <= (1 + rel_gap) lower + floor when converged.  The chords of the other set
-are refined first until every eps_k <= (rel_gap lower + floor) / 4, so the second-order bound is tight.
+exceeds max((1 + rel_gap) lower, floor) by more than the height eps_k of the chord they were bounded with
+(splitting cannot remove that) are bisected until none is left; the chords of the other set are refined
+first until every eps_k <= eta = (rel_gap lower + floor) / 4, so the second-order bound is tight.  The result
+``error_absolute`` = max of all pieces' bounds >= H, and <= (1 + rel_gap) lower + floor + eta when
+``converged``.  The floor is 1e-3 of the caller's tolerance (``tol``), else 1e-9 of the diagonal.  The work
+is bounded (MAX_FLAT pieces per flattened set, MAX_PIECES new pieces per direction, the worst pieces split
+first); when the budget is spent ``converged`` is False and the figure is still a bound, only looser.
+
+For exact curves there is a second, parametric bound: every point s_k(t) = s(side_points(k, t)) of S is
+within |s_k(t) - c_k(t)| of the point c_k(t) of B and vice versa, so H <= max_k sup_t |s_k(t) - c_k(t)|; on
+the common refinement of the breakpoints the difference is one polynomial per span, bounded by its largest
+Bezier coefficient.  It is round-off where the map reproduces the curves (a CAD face with exact sides), which
+the chords could only resolve to their heights; the smaller of the two bounds is reported.
 
 Distances from points to a set of chords are exact: a KD-tree over points spaced at most h along every chord
 gives candidates; k nearest samples suffice when the k-th is farther than d* + h/2 (d* the best exact

@@ -283,7 +283,7 @@ def test_interrupted_parameterize_writes_nothing(tmp_path):
                              "--method", "nonlinear", "--timeout", "60", "--quiet"], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while not _children_of(proc.pid):  # the computing child runs: the command's handlers are in place
+    while not any(_children_of(c) for c in _children_of(proc.pid)):  # the computing child (the fork server's)
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.05)
     time.sleep(1.0)

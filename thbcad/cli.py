@@ -260,8 +260,9 @@ def cmd_parameterize(args) -> int:
     return code
 
 
-#: what the child of ``parameterize --timeout`` imports once
-_PARAMETERIZE_PRELOAD = ("thbcad.cli", "thbcad.api", "thbcad.outputs", "thbcad.quality", "thbcad.methods.linear")
+#: the fork server of ``parameterize --timeout`` preloads nothing: it starts at once and the child (one) imports
+#: what it needs itself, so that an interrupt is never held back while a preload runs
+_PARAMETERIZE_PRELOAD: tuple[str, ...] = ()
 
 
 def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:

@@ -457,13 +457,22 @@ def run_in_child(fn: Callable, args: tuple, timeout: float | None, preload: Sequ
     RuntimeError when it crashed. An interrupt (SIGINT/SIGTERM) kills the child and propagates."""
     from multiprocessing.connection import wait
 
-    child = Child(_context(preload), fn, args, timeout)
+    child = None
     try:
+        with _signals_deferred():  # an interrupt while the child starts must not leave it running, unknown
+            child = Child(_context(preload), fn, args, timeout)
         if not wait([child.conn], timeout=timeout):
             raise TimeoutError(f"no result within {timeout:g} s")
         kind, value = child.answer()
+    except (Interrupted, KeyboardInterrupt):
+        _ignore_interrupts()
+        if child is not None:
+            child.close()
+        _stop_helper_processes()
+        raise
     finally:
-        child.close()
+        if child is not None:
+            child.close()
     if kind == "ok":
         return value
     if kind == "error":
@@ -699,6 +708,11 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
     if face_timeout is not None and not (float(face_timeout) > 0):  # NaN refused too
         raise FormatError(f"--face-timeout {face_timeout}: give a positive number of seconds")
     out = check_outdir(outdir, overwrite)
+    if scheduler is None:  # the fork server imports its preload while the model is read
+        from multiprocessing import forkserver
+
+        _context()
+        forkserver.ensure_running()
     t0 = time.perf_counter()
     total, faces = prepare_faces(source, select)
     read_seconds = time.perf_counter() - t0

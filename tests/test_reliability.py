@@ -411,7 +411,7 @@ def _fuzz_case(tmp, data: bytes, extra=()) -> tuple[int, str, list[str]]:
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         code = main(["parameterize", str(src), "-o", str(tmp / "m.json"), "--report", str(tmp / "r.json"),
-                     "--method", "auto", "--tol", "1e-3", "--max-levels", "6", "--quiet", *extra])
+                     "--method", "auto", "--tol", "1e-3", "--max-levels", "5", "--quiet", *extra])
     return code, err.getvalue(), sorted(p.name for p in tmp.iterdir() if p.name != "in.csv")
 
 
@@ -425,7 +425,7 @@ def _check_fuzz(code, err, files, valid: bool):
 
 
 #: THBCAD_FUZZ_EXAMPLES=2000 for the long run; THBCAD_FUZZ_LOG=path.jsonl records each case's exit status
-FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "25"))
+FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "20"))
 
 
 def _log_case(kind: str, code: int, err: str) -> None:

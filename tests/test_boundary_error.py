@@ -129,12 +129,14 @@ def test_star_from_the_issue_understatement():
     r = thbcad.parameterize(ring, tol=1e-3, max_levels=6)
     bd = boundary_distance(r.spline, r.boundary)
     rep = quality.assess(r.spline, r.boundary)
-    assert rep.boundary_error == pytest.approx(bd.error, rel=1e-12)
-    assert rep.fit_residual < bd.lower / 5  # the old figure is far below the true (lower bound of the) distance
-    assert rep.to_dict()["boundary_error"] == rep.boundary_error and rep.to_dict()["fit_residual"] == rep.fit_residual
-    # what the result reports is the geometric figure (points as a closed polyline, until boundary= is passed)
-    assert r.quality.boundary_error >= bd.lower * (1 - 1e-9)
-    print(f"\nstar 522: fit residual {rep.fit_residual:.3g}, geometric {bd.lower:.3g} .. {bd.error:.3g}")
+    assert rep.geometric_boundary_error == pytest.approx(bd.error, rel=1e-12)
+    assert rep.boundary_error < bd.lower / 5  # the old figure is far below the true (lower bound of the) distance
+    d = rep.to_dict()
+    assert d["geometric_boundary_error"] == rep.geometric_boundary_error and d["boundary_error"] == rep.boundary_error
+    # the result reports the geometric figure beside the residual at the samples
+    assert r.quality.geometric_boundary_error >= bd.lower * (1 - 1e-9)
+    assert r.report()["geometric_boundary_error"] == r.quality.geometric_boundary_error
+    print(f"\nstar 522: fit residual {rep.boundary_error:.3g}, geometric {bd.lower:.3g} .. {bd.error:.3g}")
 
 
 def test_curve_boundary_uses_exact_curves():
@@ -153,7 +155,7 @@ def test_curve_boundary_uses_exact_curves():
     assert bd.error_absolute <= 1.05 * ref + slack + chord
     # with the exact curves assess reports the same figure
     rep = quality.assess(r.spline, b)
-    assert rep.boundary_error == pytest.approx(bd.error, rel=1e-12)
+    assert rep.geometric_boundary_error == pytest.approx(bd.error, rel=1e-12)
 
 
 def test_bad_input():
@@ -205,4 +207,4 @@ def test_curves_the_map_reproduces():
     d = 1e-4
     bd2 = boundary_distance(_bulge_map(c + d), b)
     assert bd2.converged and bd2.error_absolute <= d * 1.05 and 0.9 * d < bd2.lower_absolute <= d * (1 + 1e-9)
-    assert quality.assess(_bulge_map(c), b).boundary_error < 1e-14
+    assert quality.assess(_bulge_map(c), b).geometric_boundary_error < 1e-14

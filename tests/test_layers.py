@@ -32,7 +32,6 @@ import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1] / "thbcad"
 

@@ -30,10 +30,7 @@ def test_dense_samples_keep_the_vertices_and_split_long_segments():
 @given(st.integers(5, 60), st.integers(0, 2**31 - 1), st.floats(0.01, 0.3))
 def test_dense_samples_lie_on_the_polyline_in_order(n, seed, gap):
     rng = np.random.default_rng(seed)
-    angles = np.sort(rng.uniform(0, 2 * np.pi, n))
-    angles = angles[np.diff(np.append(angles, angles[0] + 2 * np.pi)) > 1e-3]
-    if angles.size < 5:
-        return
+    angles = (np.arange(n) + rng.uniform(0, 0.8, n)) * 2 * np.pi / n  # a star: every gap below pi
     radius = rng.uniform(0.5, 1.5, angles.size)
     pts = np.column_stack([radius * np.cos(angles), radius * np.sin(angles)])
     b = Boundary.from_points(pts, corners=np.linspace(0, angles.size, 4, endpoint=False).astype(int), force=True)

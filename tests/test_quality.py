@@ -380,19 +380,19 @@ def test_invariance_under_similarity(seed, amp, theta, shift, scale):
     tol = 1e-8
     # the paper's measure (axis-aligned box) is invariant under translation and scaling; a rotation changes
     # the box diagonal by a factor within [1/sqrt 2, sqrt 2] ...
-    ratio = r2.fit_residual / r1.fit_residual
+    ratio = r2.boundary_error / r1.boundary_error
     assert 2**-0.5 - tol <= ratio <= 2**0.5 + tol
     # the geometric error is invariant in absolute terms, up to its bisection's gap (5 %)
-    assert r2.boundary_error_absolute == pytest.approx(scale * r1.boundary_error_absolute, rel=0.06)
+    assert r2.geometric_boundary_error_absolute == pytest.approx(scale * r1.geometric_boundary_error_absolute, rel=0.06)
     s3 = make_spline(_SPACE, scale * s.coefficients + t)
     r3 = quality.boundary_error(s3, tb, scale * pts + t)
-    assert r3["relative"] == pytest.approx(r1.fit_residual, rel=tol)
+    assert r3["relative"] == pytest.approx(r1.boundary_error, rel=tol)
     # ... and the oriented box makes it rotation invariant too
     o1 = quality.boundary_error(s, tb, pts, box="oriented")
     o2 = quality.boundary_error(s2, tb, pts2, box="oriented")
     assert o2["relative"] == pytest.approx(o1["relative"], rel=1e-7)
-    assert o2["argmax"] == o1["argmax"] == r1.fit_residual_argmax
-    assert r2.fit_residual_absolute == pytest.approx(scale * r1.fit_residual_absolute, rel=tol)
+    assert o2["argmax"] == o1["argmax"] == r1.boundary_error_argmax
+    assert r2.boundary_error_absolute == pytest.approx(scale * r1.boundary_error_absolute, rel=tol)
     assert r2.min_scaled_jacobian == pytest.approx(r1.min_scaled_jacobian, rel=tol, abs=tol)
     assert r2.mean_scaled_jacobian == pytest.approx(r1.mean_scaled_jacobian, rel=tol)
     assert r2.min_det_j == pytest.approx(scale**2 * r1.min_det_j, rel=1e-6, abs=1e-8 * scale**2)
@@ -414,12 +414,13 @@ def test_report_to_dict_keys_and_json():
     keys = {
         "boundary_error", "boundary_error_absolute", "regular", "certified_regular", "min_det_j",
         "min_scaled_jacobian", "mean_scaled_jacobian", "negative_jacobian_area_fraction", "orthogonality",
-        "skewness", "eccentricity", "uncertified_cells", "fit_residual", "boundary_error_lower",
+        "skewness", "eccentricity", "uncertified_cells", "geometric_boundary_error",
+        "geometric_boundary_error_absolute", "geometric_boundary_error_lower",
     }
     assert keys <= set(d)
-    assert json.loads(json.dumps(d))["fit_residual"] == pytest.approx(0.0, abs=1e-14)
+    assert json.loads(json.dumps(d))["boundary_error"] == pytest.approx(0.0, abs=1e-14)
     # the three samples hit, but the map's boundary is far from their triangle
-    assert d["boundary_error"] >= d["boundary_error_lower"] > 0.01
+    assert d["geometric_boundary_error"] >= d["geometric_boundary_error_lower"] > 0.01
     assert d["certified_regular"] is True and d["uncertified_cells"] == 0
 
 

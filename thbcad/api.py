@@ -103,6 +103,9 @@ class Result:
             "boundary_error": q["boundary_error"],
             "boundary_error_absolute": q["boundary_error_absolute"],
             "boundary_error_box": self.box,
+            "geometric_boundary_error": q["geometric_boundary_error"],
+            "geometric_boundary_error_absolute": q["geometric_boundary_error_absolute"],
+            "geometric_boundary_error_lower": q["geometric_boundary_error_lower"],
             "regular": q["regular"],
             "certified_regular": q["certified_regular"],
             "min_det_j": q["min_det_j"],
@@ -375,7 +378,8 @@ def parameterize(
         from .quality import assess
 
         tq = time.perf_counter()
-        quality = assess(outcome.spline, boundary.parameters, boundary.points, box=fit_options.box)
+        quality = assess(outcome.spline, boundary.parameters, boundary.points, box=fit_options.box,
+                         boundary=boundary, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
     return Result(
         spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,

@@ -3,10 +3,11 @@
 What a user needs to know before using a parameterization for analysis (Falini, Speh, Juttler 2015, the
 paper in ``shared/seed``):
 
-* the boundary error: the two-sided Hausdorff distance between the image of the square's boundary and the input
-  boundary (polyline or exact curves), a rigorous upper bound relative to the diagonal of the bounding box of
-  the input points (:mod:`thbcad.quality_boundary`, issue 15); and the fit residual max_i |s(t_i) - b_i| over
-  the input samples (the paper's measure, section 3.3), which says nothing about the curve between samples;
+* the boundary error max_i |s(t_i) - b_i| over the input samples, absolute and relative to the diagonal of the
+  bounding box of the input points (the paper's measure, section 3.3), which the adaptive loop drives below the
+  tolerance; and the geometric boundary error, the two-sided Hausdorff distance between the image of the
+  square's boundary and the input boundary (polyline or exact curves), a rigorous upper bound
+  (:mod:`thbcad.quality_boundary`), which also sees how far the map strays between the samples;
 * det J and the scaled Jacobian det J / (|s_u| |s_v|) on a dense sample of every leaf cell, and the fraction
   of the parameter area where det J <= 0;
 * the values of the paper's functionals of section 4.1: orthogonality Q_o, skewness Q_s, eccentricity Q_e;
@@ -125,7 +126,8 @@ def boundary_error(
     """Fit residual max_i |s(t_i) - b_i| over the input samples (paper, section 3.3).
 
     This is not the geometric boundary error: between the samples the curve may stray much further (see
-    :func:`thbcad.quality_boundary.boundary_distance`); :func:`assess` reports it as ``fit_residual``.
+    :func:`thbcad.quality_boundary.boundary_distance`, which :func:`assess` reports as
+    ``geometric_boundary_error``).
 
     Args:
         spline: the map (``evaluate(uv) -> (n, 2)``).
@@ -604,17 +606,17 @@ class QualityReport:
     subcell corners) is <= 0; ``certified_regular`` is True when det J > 0 is proved on every leaf cell.
     (regular, not certified) therefore means: no fold found, none excluded either.
 
-    ``boundary_error`` (relative) and ``boundary_error_absolute`` are the rigorous upper bound of the Hausdorff
-    distance between the map's boundary and the input boundary (:func:`boundary_distance`, details in
-    ``boundary_distance``); ``fit_residual`` is max_i |s(t_i) - b_i| / diagonal at the input samples
-    (``fit_residual_argmax`` the worst sample).
+    ``boundary_error`` is max_i |s(t_i) - b_i| / diagonal at the input samples (``boundary_error_argmax`` the
+    worst sample); ``geometric_boundary_error`` (relative) and ``geometric_boundary_error_absolute`` are the
+    rigorous upper bound of the Hausdorff distance between the map's boundary and the input boundary
+    (:func:`boundary_distance`, details in ``boundary_distance``).
     """
 
     boundary_error: float | None
     boundary_error_absolute: float | None
-    fit_residual: float | None
-    fit_residual_absolute: float | None
-    fit_residual_argmax: int | None
+    boundary_error_argmax: int | None
+    geometric_boundary_error: float | None
+    geometric_boundary_error_absolute: float | None
     regular: bool
     certified_regular: bool
     min_det_j: float
@@ -633,8 +635,9 @@ class QualityReport:
         d: dict[str, Any] = {
             "boundary_error": self.boundary_error,
             "boundary_error_absolute": self.boundary_error_absolute,
-            "boundary_error_lower": None if self.boundary_distance is None else self.boundary_distance.lower,
-            "fit_residual": self.fit_residual,
+            "geometric_boundary_error": self.geometric_boundary_error,
+            "geometric_boundary_error_absolute": self.geometric_boundary_error_absolute,
+            "geometric_boundary_error_lower": None if self.boundary_distance is None else self.boundary_distance.lower,
             "regular": bool(self.regular),
             "certified_regular": bool(self.certified_regular),
             "min_det_j": float(self.min_det_j),
@@ -671,7 +674,7 @@ def assess(
 
     Args:
         spline: the map.
-        parameters, points: boundary samples (t_i, b_i) for the fit residual; both or neither.  A
+        parameters, points: boundary samples (t_i, b_i) for the boundary error; both or neither.  A
             :class:`thbcad.Boundary` may be passed as ``parameters`` alone (its ``parameters`` and ``points``,
             and it is the ``boundary`` too).
         boundary: the input boundary for the geometric boundary error (:func:`boundary_distance`): a
@@ -712,11 +715,11 @@ def assess(
     min_det = min(dense.min_det_j, float(det.min()), cert.min_sample)
     regular = dense.regular and bool(np.all(det > 0)) and cert.min_sample > 0
     return QualityReport(
-        boundary_error=None if geo is None else geo.error,
-        boundary_error_absolute=None if geo is None else geo.error_absolute,
-        fit_residual=None if be is None else be["relative"],
-        fit_residual_absolute=None if be is None else be["absolute"],
-        fit_residual_argmax=None if be is None else be["argmax"],
+        boundary_error=None if be is None else be["relative"],
+        boundary_error_absolute=None if be is None else be["absolute"],
+        boundary_error_argmax=None if be is None else be["argmax"],
+        geometric_boundary_error=None if geo is None else geo.error,
+        geometric_boundary_error_absolute=None if geo is None else geo.error_absolute,
         regular=bool(regular),
         certified_regular=cert.certified_regular,
         min_det_j=min_det,

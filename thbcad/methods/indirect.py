@@ -605,7 +605,7 @@ def indirect(
     spline = THBSpline(loop.spline.space, norm.backward(loop.spline.coefficients))
     from ..quality import assess
 
-    quality = assess(spline, boundary.parameters, boundary.points)
+    quality = assess(spline, boundary.parameters, boundary.points, boundary=boundary, tol=tol)
     t3 = time.perf_counter()
     history = []
     for it, st in zip(loop.history, prob.stats):

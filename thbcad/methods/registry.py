@@ -80,7 +80,9 @@ def indirect(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     details = {"fit_error": float(res.fit_error), "bem_unknowns": int(res.bem_unknowns),
                "fit_history": res.history}
     history = tuple(Iteration(**{k: h[k] for k in Iteration.__dataclass_fields__}) for h in res.history)
-    return MethodOutcome(res.spline, history, res.stopped_by, lam, False, res.timings, details)
+    # indirect() assessed its map on the axis-aligned box; the API asks again only for another box
+    return MethodOutcome(res.spline, history, res.stopped_by, lam, False, res.timings, details,
+                         quality=res.quality if fit.box == "axis" else None)
 
 
 def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
@@ -102,12 +104,13 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     def attempt(name: str, run: Callable[[], MethodOutcome]) -> MethodOutcome | None:
         try:
             outcome = run()
-            q = assess(outcome.spline, boundary.parameters, boundary.points, box=fit.box)
+            q = assess(outcome.spline, boundary.parameters, boundary.points, box=fit.box, boundary=boundary, tol=fit.tol)
         except Exception as exc:  # noqa: BLE001 -- one method's failure must not cost the others' results
             attempts.append({"method": name, "error": f"{type(exc).__name__}: {exc}"})
             return None
         attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
-                         "boundary_error": q.boundary_error, "min_scaled_jacobian": q.min_scaled_jacobian,
+                         "boundary_error": q.boundary_error, "geometric_boundary_error": q.geometric_boundary_error,
+                         "min_scaled_jacobian": q.min_scaled_jacobian,
                          "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
                          "dofs": int(outcome.spline.space.num_functions)})
         judged = replace(outcome, quality=q)

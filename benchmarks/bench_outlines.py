@@ -1,0 +1,115 @@
+"""The real outlines of ``../shared/fixtures/outlines`` (US states, countries; 500-3,900 vertices, kinks nearly
+everywhere) through the methods: what each reaches, in how long, with how much memory.
+
+Every run is one child process (``--one``) with a time limit, so a method that does not finish costs only its
+limit; the child's peak resident memory is read from ``resource.getrusage``. Per outline and setting the table
+gives the vertices, stop reason, DOFs, levels, the fit residual at the vertices and the geometric (Hausdorff)
+boundary error where the report has it, certification, the sampled minimum scaled Jacobian, seconds and peak MB.
+
+    python benchmarks/bench_outlines.py                                   # every outline, tol 1e-5, 120 s limit
+    python benchmarks/bench_outlines.py --tol 1e-4 --limit 60 --outlines colorado hungary
+    python benchmarks/bench_outlines.py --settings linear linear-scaled   # some settings only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUTLINES = ROOT.parent / "shared" / "fixtures" / "outlines"
+RESULTS = ROOT / "benchmarks" / "results"
+
+#: setting -> keywords of thbcad.parameterize
+SETTINGS = {
+    "linear": {"method": "linear"},
+    "linear-scaled": {"method": "linear", "scaled_energy": True},
+    "indirect": {"method": "indirect"},
+    "auto": {"method": "auto"},
+}
+
+
+def run_one(name: str, setting: str, tol: float) -> dict:
+    """One parameterization in this process; the record of the table."""
+    import numpy as np
+
+    from thbcad import parameterize
+
+    meta = json.loads((OUTLINES / f"{name}.json").read_text())
+    points = np.loadtxt(OUTLINES / f"{name}.csv", delimiter=",")
+    t0 = time.perf_counter()
+    r = parameterize(points, tol=tol, corners=meta["corners"], **SETTINGS[setting])
+    seconds = time.perf_counter() - t0
+    rep = r.report()
+    return {"outline": name, "setting": setting, "vertices": int(len(points)), "stopped_by": r.stopped_by,
+            "dofs": r.dofs, "levels": r.levels, "fit_residual": rep.get("fit_residual", rep["boundary_error"]),
+            "geometric_error": rep.get("geometric_boundary_error"), "certified": rep["certified_regular"],
+            "min_sj": rep["min_scaled_jacobian"], "seconds": seconds, "chosen": rep.get("chosen_method"),
+            "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def run_limited(name: str, setting: str, tol: float, limit: float) -> dict:
+    """``run_one`` in a child process, killed after ``limit`` seconds."""
+    t0 = time.perf_counter()
+    try:
+        out = subprocess.run([sys.executable, __file__, "--one", name, setting, str(tol)], capture_output=True,
+                             text=True, timeout=limit, cwd=ROOT)
+    except subprocess.TimeoutExpired:
+        return {"outline": name, "setting": setting, "error": f"not finished in {limit:g} s",
+                "seconds": time.perf_counter() - t0}
+    if out.returncode != 0:
+        last = (out.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"outline": name, "setting": setting, "error": last[:160], "seconds": time.perf_counter() - t0}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _g(x, fmt=".1e") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| outline | vertices | setting | stop | DOFs | levels | fit residual | geometric error | certified | "
+             "min SJ | s | peak MB |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['outline']} | | {r['setting']} | {r['error']} | | | | | | | {r['seconds']:.0f} | |")
+            continue
+        setting = r["setting"] + (f" ({r['chosen']})" if r.get("chosen") else "")
+        lines.append(f"| {r['outline']} | {r['vertices']} | {setting} | {r['stopped_by']} | {r['dofs']} | "
+                     f"{r['levels']} | {_g(r['fit_residual'])} | {_g(r['geometric_error'])} | "
+                     f"{'yes' if r['certified'] else 'no'} | {_g(r['min_sj'], '.3f')} | {r['seconds']:.1f} | "
+                     f"{r['peak_mb']:.0f} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--one", nargs=3, metavar=("OUTLINE", "SETTING", "TOL"), help=argparse.SUPPRESS)
+    ap.add_argument("--tol", type=float, default=1e-5)
+    ap.add_argument("--limit", type=float, default=120.0, help="seconds per run before it is stopped")
+    ap.add_argument("--outlines", nargs="*", help="names (default: every outline of the fixtures)")
+    ap.add_argument("--settings", nargs="*", choices=list(SETTINGS), default=list(SETTINGS))
+    args = ap.parse_args()
+    if args.one:
+        print(json.dumps(run_one(args.one[0], args.one[1], float(args.one[2]))))
+        return
+    if not OUTLINES.is_dir():
+        sys.exit(f"the outlines are not at {OUTLINES} (../shared/fixtures/outlines beside the checkout)")
+    names = args.outlines or sorted(p.stem for p in OUTLINES.glob("*.json") if p.stem != "manifest")
+    rows = []
+    for name in names:
+        for setting in args.settings:
+            rows.append(run_limited(name, setting, args.tol, args.limit))
+            print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "outlines.json").write_text(json.dumps(rows, indent=1))
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()

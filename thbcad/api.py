@@ -186,20 +186,6 @@ def check_output_path(path: str | os.PathLike) -> None:
         )
 
 
-def check_bem_elements(value: Any) -> None:
-    """``bem_elements`` must be None (chosen from the boundary) or a positive integer: 0 or a negative number
-    would make the BEM refine without bound."""
-    if value is None:
-        return
-    try:
-        ok = int(value) == value and int(value) >= 1
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ParameterizationError(f"bem_elements must be a positive integer (or None: from the boundary's "
-                                    f"size), got {value!r}")
-
-
 # ------------------------------------------------------------------------------------------ methods
 def _boundary_from(obj, corners, force: bool):
     from .boundary import Boundary
@@ -365,7 +351,6 @@ def parameterize(
     groups = _option_groups(keywords, {FitOptions: fit, NonlinearOptions: nonlinear, IndirectOptions: indirect,
                                        InputOptions: source})
     fit_options, inputs = groups[FitOptions], groups[InputOptions]
-    check_bem_elements(groups[IndirectOptions].bem_elements)
     settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
     cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
                         fit_options.degree if fit_options.exact else None, inputs.sample_tol)

@@ -218,11 +218,10 @@ def cmd_parameterize(args) -> int:
     written)."""
     import os
 
-    from .api import check_bem_elements
     from .atomic import check_writable, staged_paths
     from .convert import run_in_child
     from .errors import FormatError
-    from .methods.options import DEFAULT_MAX_LEVELS, FitOptions
+    from .methods.options import DEFAULT_MAX_LEVELS, FitOptions, IndirectOptions
     from .outputs import check_output
 
     _check_input(args.input)
@@ -241,7 +240,7 @@ def cmd_parameterize(args) -> int:
     if args.max_levels is None:
         args.max_levels = DEFAULT_MAX_LEVELS
     FitOptions(degree=args.degree, tol=args.tol, max_levels=args.max_levels, box=args.box)  # refuses bad ones
-    check_bem_elements(args.bem_elements)
+    IndirectOptions(bem_elements=args.bem_elements)  # refuses 0 and negative numbers
     timeout = _timeout(args.timeout, "--timeout")
     args.corners = _parse_corners(args.corners)
     args.weights = _parse_weights(args.weights)

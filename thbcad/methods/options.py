@@ -131,6 +131,19 @@ class IndirectOptions:
 
     bem_elements: int | None = None
 
+    def __post_init__(self) -> None:
+        value = self.bem_elements
+        if value is None:
+            return
+        try:
+            ok = int(value) == value and int(value) >= 1
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:  # 0 or a negative number would make the BEM refine without bound
+            raise ParameterizationError(f"bem_elements must be a positive integer (or None: from the boundary's "
+                                        f"size), got {value!r}")
+        object.__setattr__(self, "bem_elements", int(value))
+
 
 @dataclass(frozen=True)
 class MethodSettings:

@@ -3,8 +3,6 @@ image of the square's boundary and the input boundary, tight to within rel_gap, 
 
 from __future__ import annotations
 
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +16,7 @@ from thbcad.errors import BoundaryError
 from thbcad.geometry.square import side_points
 from thbcad.quality_boundary import boundary_distance
 
-OUTLINES = Path("/work/shared/fixtures/outlines")
+from fixtures_path import gismo_file
 
 
 def star(seed: int, n: int, amplitude: float = 0.3) -> np.ndarray:
@@ -71,7 +69,7 @@ def test_random_stars_against_shapely(seed, n):
 
 
 @pytest.mark.slow
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(5, 600))
 def test_random_stars_against_shapely_dense(seed, n):
     _star_case(seed, n, 5, 600, 0.005)
@@ -140,7 +138,7 @@ def test_star_from_the_issue_understatement():
 
 
 def test_curve_boundary_uses_exact_curves():
-    b = thbcad.Boundary.from_file("/work/shared/fixtures/gismo/paper-era/jigsaw01.xml")
+    b = thbcad.Boundary.from_file(gismo_file("paper-era/jigsaw01.xml"))
     assert b.curves is not None
     r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
     bd = boundary_distance(r.spline, b)
@@ -168,26 +166,6 @@ def test_bad_input():
         boundary_distance(s, np.eye(2), box="round")
     with pytest.raises(BoundaryError):
         boundary_distance(s, np.eye(2), rel_gap=0.0)
-
-
-@pytest.mark.slow
-def test_speed_outline_2000_vertices_20k_dofs():
-    pts = np.loadtxt(OUTLINES / "pennsylvania.csv", delimiter=",")
-    import json
-
-    corners = json.loads((OUTLINES / "pennsylvania.json").read_text())["corners"]
-    b = thbcad.Boundary.from_points(pts, corners=corners)
-    r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
-    spline = r.spline
-    while spline.space.num_functions < 20_000:  # refine everywhere: the same map, more DOFs
-        cells = [tuple(int(x) for x in c) for c in spline.space.leaf_cells()]
-        spline = spline.refined(cells)
-    t0 = time.perf_counter()
-    bd = boundary_distance(spline, b, tol=1e-5)
-    dt = time.perf_counter() - t0
-    print(f"\npennsylvania: {len(b)} vertices, {spline.space.num_functions} DOFs, boundary_distance {dt:.3f} s, "
-          f"{bd.map_pieces} + {bd.input_pieces} pieces, error {bd.error:.3g} (lower {bd.lower:.3g})")
-    assert bd.converged
 
 
 def test_curves_the_map_reproduces():

@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from thbcad.cli import main
 
 from fixtures_path import gismo_file
@@ -44,3 +46,20 @@ def test_written_files_have_the_usual_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert stat.S_IMODE(os.stat(tmp_path / "a.json").st_mode) == 0o666 & ~mask
+
+
+def test_version_and_bare_command(capsys):
+    import thbcad
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"thbcad {thbcad.__version__}"
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: thbcad") and "parameterize" in out and "convert" in out
+
+
+def test_the_package_says_it_is_typed():
+    from importlib.resources import files
+
+    assert files("thbcad").joinpath("py.typed").is_file()

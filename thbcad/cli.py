@@ -321,7 +321,10 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = _Parser(prog="thbcad", description="THB-spline parameterizations of planar CAD faces")
+    parser.add_argument("--version", action="version", version=f"thbcad {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     info = sub.add_parser("info", help="describe an input file (or the built-in sample)")
     info.add_argument("input", nargs="?", help="a .json THB file, G+Smo .xml, or a .step/.stp/.brep model (its "
@@ -439,7 +442,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .atomic import Interrupted, interrupts_raise
 
     parser = build_parser()
-    args = parser.parse_args(_negative_values_joined(list(sys.argv[1:] if argv is None else argv)))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:  # bare `thbcad`: what it can do, not an error
+        parser.print_help()
+        return EXIT_OK
+    args = parser.parse_args(_negative_values_joined(argv))
     try:
         with interrupts_raise():  # before the heavy imports of the commands: Ctrl-C never gives a traceback
             return args.func(args)

@@ -26,6 +26,7 @@ def test_dense_samples_keep_the_vertices_and_split_long_segments():
     assert b.dense_samples(10.0)[1] is b.points
 
 
+@pytest.mark.filterwarnings("ignore:reflex corner")  # corners spread by index, forced: the samples are the point
 @settings(max_examples=25, deadline=None)
 @given(st.integers(5, 60), st.integers(0, 2**31 - 1), st.floats(0.01, 0.3))
 def test_dense_samples_lie_on_the_polyline_in_order(n, seed, gap):

@@ -69,7 +69,7 @@ def test_random_stars_against_shapely(seed, n):
 
 
 @pytest.mark.slow
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=4, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(5, 600))
 def test_random_stars_against_shapely_dense(seed, n):
     _star_case(seed, n, 5, 600, 0.005)

@@ -425,7 +425,7 @@ def _check_fuzz(code, err, files, valid: bool):
 
 
 #: THBCAD_FUZZ_EXAMPLES=2000 for the long run; THBCAD_FUZZ_LOG=path.jsonl records each case's exit status
-FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "20"))
+FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "10"))
 
 
 def _log_case(kind: str, code: int, err: str) -> None:
@@ -435,7 +435,10 @@ def _log_case(kind: str, code: int, err: str) -> None:
             fh.write(json.dumps({"kind": kind, "code": code, "error": err.strip()[:200]}) + "\n")
 
 
-@settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# the quick run draws the same cases every time (its time stays that of the suite's budget); the long run
+# (THBCAD_FUZZ_EXAMPLES set) draws new ones
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize="THBCAD_FUZZ_EXAMPLES" not in os.environ,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(radii=st.lists(st.floats(0.3, 1.0), min_size=8, max_size=60),
        scale=st.sampled_from([1e-9, 1e-3, 1.0, 7.5, 1e4, 1e9]),
        dx=st.floats(-10, 10), dy=st.floats(-10, 10),

@@ -363,8 +363,7 @@ def parameterize(
         from .quality import assess
 
         tq = time.perf_counter()
-        quality = assess(outcome.spline, boundary.parameters, boundary.points, box=fit_options.box,
-                         boundary=boundary, tol=fit_options.tol)
+        quality = assess(outcome.spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
     return Result(
         spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,

@@ -43,6 +43,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 from .atomic import Interrupted, interrupts_raise
 from .errors import FormatError, ParameterizationError, ThbcadError
 from .methods.options import DEFAULT_MAX_LEVELS, FitOptions
+from .outputs import MESH_TYPES, SPLINE_TYPES, STEP_TYPES
 
 __all__ = ["ConvertOptions", "FaceOutcome", "ConvertRun", "FORMATS", "parse_formats", "prepare_faces",
            "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes", "Interrupted",
@@ -59,9 +60,9 @@ LOCK_NAME = ".thbcad-convert.lock"
 #: names of files convert writes (``--overwrite`` removes those of an earlier run that this run did not write)
 _OUTPUT_NAME = re.compile(r"^(face_\d+\..+|summary\.json|timings\.json)$")
 
-#: --format names -> file ending; "json" is the lossless THB file (the report is face_<i>.report.json).
-FORMATS = {"step": ".step", "stp": ".stp", "vtu": ".vtu", "vtk": ".vtk", "xdmf": ".xdmf", "msh": ".msh",
-           "ply": ".ply", "obj": ".obj", "glb": ".glb", "json": ".json", "xml": ".xml"}
+#: --format names -> file ending: every ending :mod:`thbcad.outputs` writes; "json" is the lossless THB file
+#: (the report is face_<i>.report.json).
+FORMATS = {ending[1:]: ending for ending in STEP_TYPES + MESH_TYPES + SPLINE_TYPES}
 DEFAULT_FORMATS = ("step", "vtu", "json")
 
 

@@ -19,12 +19,14 @@ import os
 from typing import Any
 
 from .errors import FormatError
+from .export.mesh import MESHIO_FORMATS, TRIMESH_FORMATS
 
 __all__ = ["STEP_TYPES", "MESH_TYPES", "SPLINE_TYPES", "OUTPUT_TYPES", "check_output", "write_result",
            "result_to_step", "result_to_mesh", "result_to_faces", "frame_of"]
 
 STEP_TYPES = (".step", ".stp")
-MESH_TYPES = (".vtu", ".vtk", ".xdmf", ".msh", ".ply", ".obj", ".glb")
+#: the endings of :mod:`thbcad.export.mesh`'s meshio and trimesh writers
+MESH_TYPES = tuple(MESHIO_FORMATS) + tuple(TRIMESH_FORMATS)
 SPLINE_TYPES = (".json", ".xml")
 #: Every ending :func:`write_result` writes.
 OUTPUT_TYPES = SPLINE_TYPES + STEP_TYPES + MESH_TYPES

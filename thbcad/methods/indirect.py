@@ -568,20 +568,17 @@ def indirect(
     buv, bxy = boundary_pairs(boundary, curve_samples)
     bxy = norm.forward(bxy)
     # BEM data: the dense curve samples when there are curves (sorted along the ring), else the points
-    nown = len(boundary)
-    if boundary.curves is not None and boundary.parameterization == "curve":
+    curve_data = boundary.curves is not None and boundary.parameterization == "curve"
+    if bem_elements is None:  # from the curve samples, or from the polyline's own vertices
+        bem_elements = int(min(400, max(32, (4 * curve_samples if curve_data else len(boundary)) // 4)))
+    if curve_data:
         bem_uv, bem_xy = buv[-4 * curve_samples:], bxy[-4 * curve_samples:]
         corners = np.arange(4) * curve_samples
     else:
-        if bem_elements is None:
-            bem_elements = int(min(400, max(32, nown // 4)))
         # a polyline is a curve: every panel gets samples along the segments, not only at the vertices
         bem_uv, dense_xy = boundary.dense_samples(boundary.perimeter / (SAMPLES_PER_PANEL * bem_elements))
         bem_xy = norm.forward(dense_xy)
         corners = np.array([np.flatnonzero(np.all(bem_uv == c, axis=1))[0] for c in CORNERS])
-    nb = bem_xy.shape[0]
-    if bem_elements is None:
-        bem_elements = int(min(400, max(32, nb // 4)))
     exact = (boundary.curves is not None and boundary.parameterization == "curve"
              and not any(c.is_rational for c in boundary.curves))
     if exact:
@@ -605,7 +602,7 @@ def indirect(
     spline = THBSpline(loop.spline.space, norm.backward(loop.spline.coefficients))
     from ..quality import assess
 
-    quality = assess(spline, boundary.parameters, boundary.points, boundary=boundary, tol=tol)
+    quality = assess(spline, boundary, tol=tol)
     t3 = time.perf_counter()
     history = []
     for it, st in zip(loop.history, prob.stats):

@@ -104,7 +104,8 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     def attempt(name: str, run: Callable[[], MethodOutcome]) -> MethodOutcome | None:
         try:
             outcome = run()
-            q = assess(outcome.spline, boundary.parameters, boundary.points, box=fit.box, boundary=boundary, tol=fit.tol)
+            # an outcome assessed already (indirect's, on the same box) is not assessed again
+            q = outcome.quality or assess(outcome.spline, boundary, box=fit.box, tol=fit.tol)
         except Exception as exc:  # noqa: BLE001 -- one method's failure must not cost the others' results
             attempts.append({"method": name, "error": f"{type(exc).__name__}: {exc}"})
             return None

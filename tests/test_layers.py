@@ -42,14 +42,14 @@ LAYERS: list[tuple[str, ...]] = [
     ("thbcad.splines",),  # 2
     ("thbcad.io",),  # 3: G+Smo files, point files
     ("thbcad.boundary",),  # 4
-    ("thbcad.quality", "thbcad.quality_boundary"),  # 5
+    ("thbcad.quality", "thbcad.quality_boundary", "thbcad.quality_scaled"),  # 5
     ("thbcad.methods",),  # 6, thbcad.methods.bem included
-    ("thbcad.layout",),  # 7 (may not exist yet)
+    ("thbcad.layout",),  # 7: splitting a face into four-sided patches
     ("thbcad.export", "thbcad.iga"),  # 8
     ("thbcad.cad",),  # 9
     ("thbcad.plot", "thbcad.domains"),  # 10
     ("thbcad.outputs",),  # 11
-    ("thbcad.api",),  # 12
+    ("thbcad.api", "thbcad.multipatch"),  # 12
     ("thbcad.convert",),  # 13
     ("thbcad.cli", "thbcad.demo", "thbcad.pytest_plugin", "thbcad.__main__", "thbcad"),  # 14: the top
 ]

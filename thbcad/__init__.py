@@ -25,6 +25,8 @@ _LAZY = {
     "read_gismo": "thbcad.io.gismo",
     "write_gismo": "thbcad.io.gismo",
     "Boundary": "thbcad.boundary",
+    "Region": "thbcad.layout",
+    "MultiPatchResult": "thbcad.multipatch",
     "quality": "thbcad.quality",
     "domains": "thbcad.domains",
     "iga": "thbcad.iga",

@@ -87,6 +87,11 @@ class Result:
         return [int(i) for i in b.source_indices[b.corners]]
 
     @property
+    def patches(self) -> tuple["Result", ...]:
+        """The patches of the parameterization: this result alone (see :class:`thbcad.MultiPatchResult`)."""
+        return (self,)
+
+    @property
     def ok(self) -> bool:
         """What the command line calls success: tolerance met and certified regular."""
         return bool(self.tolerance_met and self.quality.certified_regular)
@@ -233,6 +238,67 @@ def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
     return boundary, fb.frame, ({} if degree is None else {"cad_sides": [s.to_dict() for s in sides]})
 
 
+def _region_from(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
+    """(Region, frame) when the input is parameterized by several patches (see ``InputOptions.split``), else
+    None. Inputs with holes: a :class:`thbcad.layout.Region`, a shapely Polygon, a G+Smo file with several
+    curve loops, a CAD face with inner wires."""
+    from .layout import Region
+
+    if isinstance(obj, Region):
+        region, frame = obj, None
+    elif type(obj).__module__.startswith("shapely") and getattr(obj, "geom_type", "") == "Polygon":
+        region, frame = Region.from_rings(np.asarray(obj.exterior.coords)[:-1],
+                                          [np.asarray(h.coords)[:-1] for h in obj.interiors]), None
+    else:
+        found = _holed_input(obj, inputs)
+        if found is None:
+            return None
+        region, frame = found
+    if inputs.split is False and region.num_holes:
+        raise ParameterizationError(
+            f"the face has {region.num_holes} hole(s) and split=False asks for one patch; allow the split "
+            "(split=None, the default) or remove the holes")
+    if inputs.corners is not None and inputs.corners != "auto":
+        raise ParameterizationError("corners= applies to one patch; a split face gets its patch corners from "
+                                    "its layout")
+    return region, frame
+
+
+def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
+    """(Region, frame) of a G+Smo file or CAD face that has holes (or any, with ``split=True``), else None."""
+    from .layout import Region
+
+    if isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(".xml"):
+        from .geometry.curves import loop_samples
+        from .io.gismo_curves import read_curves
+
+        cs = read_curves(obj)
+        if cs.num_loops == 1 and not inputs.split:
+            return None
+        return Region.from_rings(loop_samples(cs.loops[0]), [loop_samples(loop) for loop in cs.loops[1:]]), None
+    from .cad.occ import is_cad_object
+
+    is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
+    if is_path or is_cad_object(obj):
+        from .cad import count_holes, face_region, read_faces
+        from .cad.occ import as_face
+
+        if is_path or inputs.face is not None:
+            target = read_faces(obj, 0 if inputs.face is None else int(inputs.face))[0].face
+        else:
+            target = as_face(obj)
+        if not count_holes(target) and not inputs.split:
+            return None
+        extra = {} if inputs.sample_tol is None else {"tolerance": inputs.sample_tol}
+        return face_region(target, **extra)
+    if inputs.split:
+        from .boundary import Boundary
+
+        b = obj if isinstance(obj, Boundary) else _boundary_from(obj, None, inputs.force)
+        return Region.from_rings(b.points), None
+    return None
+
+
 @dataclass(frozen=True)
 class InputOptions:
     """How the input becomes a :class:`~thbcad.boundary.Boundary`.
@@ -243,12 +309,16 @@ class InputOptions:
         face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files).
         force: accept a reflex corner with a warning instead of an error.
         sample_tol: CAD input: relative chord tolerance of the edge samples (default 1e-3).
+        split: None (default): a face with holes is split into conforming four-sided patches
+            (:mod:`thbcad.multipatch`), any other face is one patch; True: split any face; False: one patch
+            only (a face with holes is refused).
     """
 
     corners: Sequence[int] | str | None = None
     face: int | None = None
     force: bool = False
     sample_tol: float | None = None
+    split: bool | None = None
 
 
 #: keyword -> the option group it belongs to (the keywords of :func:`parameterize`)
@@ -352,14 +422,33 @@ def parameterize(
                                        InputOptions: source})
     fit_options, inputs = groups[FitOptions], groups[InputOptions]
     settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
+    region = _region_from(boundary_or_path, inputs)
+    if region is not None:
+        from .multipatch import parameterize_region
+
+        region, frame = region
+
+        def run_patch(patch_boundary, patch_tol):
+            patch_settings = replace(settings, fit=replace(fit_options, tol=patch_tol))
+            return _run(patch_boundary, name, patch_settings, None, {}, time.perf_counter(), assess_map=False)
+
+        return parameterize_region(region, run_patch, fit_options.tol, name, frame=frame)
     cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
                         fit_options.degree if fit_options.exact else None, inputs.sample_tol)
     boundary, frame, cad_details = cad if cad is not None else (
         _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
+    return _run(boundary, name, settings, frame, cad_details, t0)
+
+
+def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,
+         assess_map: bool = True) -> Result:
+    """One method on one boundary: the :class:`Result`, its map assessed unless ``assess_map`` is False (then
+    ``quality`` is the method's own assessment, or None, for the caller to fill in)."""
+    fit_options = settings.fit
     outcome = METHODS[name](boundary, settings)
     timings = dict(outcome.timings)
     quality = outcome.quality
-    if quality is None:
+    if quality is None and assess_map:
         from .quality import assess
 
         tq = time.perf_counter()
@@ -369,7 +458,8 @@ def parameterize(
         spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by,
-        tolerance_met=bool(quality.boundary_error is not None and quality.boundary_error <= fit_options.tol),
+        tolerance_met=bool(quality is not None and quality.boundary_error is not None
+                           and quality.boundary_error <= fit_options.tol),
         seconds=time.perf_counter() - t0, box=fit_options.box, exact_boundary=outcome.exact_boundary,
         timings=timings, frame=frame, details={**outcome.details, **cad_details},
     )

@@ -83,6 +83,8 @@ def write_result(result: Any, path: str | os.PathLike, *, frame: Any = None, mes
         FormatError: an unknown ending.
     """
     check_output(path)
+    if getattr(result, "is_multipatch", False):  # thbcad.multipatch.MultiPatchResult writes itself
+        return result.write(path, frame=frame, mesh_kind=mesh_kind, per_cell=per_cell)
     ext = _ext(path)
     if ext in SPLINE_TYPES:
         result.save(path)

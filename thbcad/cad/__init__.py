@@ -36,6 +36,7 @@ _LAZY = {
     "is_planar": "thbcad.cad.occ",
     "plane_frame": "thbcad.cad.occ",
     "face_boundary": "thbcad.cad.faces",
+    "face_region": "thbcad.cad.loops",
     "count_holes": "thbcad.cad.occ",
     "face_area": "thbcad.cad.occ",
     "face_size": "thbcad.cad.occ",

@@ -7,7 +7,7 @@ The exact tensor-product patches come from :mod:`thbcad.export.patches`; here th
 from __future__ import annotations
 
 import os
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -26,6 +26,7 @@ __all__ = [
     "to_faces",
     "to_shell",
     "to_step",
+    "maps_to_step",
     "coons_surface",
     "coons_patch_quality",
 ]
@@ -126,21 +127,17 @@ def to_faces(spline: Any, frame: Any = None, single_patch: bool = False, tol: fl
     return faces
 
 
-def to_shell(spline: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6,
-             grid_level: int = 0, sewing_tolerance: float | None = None) -> Any:
-    """The patch faces sewn into one build123d Shell (``BRepBuilderAPI_Sewing``, by default with
-    :data:`SEWING_TOLERANCE` of the map's size)."""
+def _sew(faces: list, tolerance: float) -> Any:
+    """One build123d Shell of ``faces`` sewn by ``BRepBuilderAPI_Sewing`` at ``tolerance``."""
     from build123d import Shell
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
     from OCP.TopAbs import TopAbs_SHELL
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
-    faces = to_faces(spline, frame, single_patch, tol, grid_level)
     if len(faces) == 1:
         return Shell(faces)
-    tol_s = sewing_tolerance if sewing_tolerance is not None else SEWING_TOLERANCE * coefficient_scale(spline)
-    sew = BRepBuilderAPI_Sewing(tol_s)
+    sew = BRepBuilderAPI_Sewing(tolerance)
     for f in faces:
         sew.Add(f.wrapped)
     sew.Perform()
@@ -156,18 +153,38 @@ def to_shell(spline: Any, frame: Any = None, single_patch: bool = False, tol: fl
     return Shell(shells[0])
 
 
-def to_step(spline: Any, path: str | os.PathLike, frame: Any = None, single_patch: bool = False,
-            tol: float = 1e-6, grid_level: int = 0) -> str:
-    """Write the sewn shell (exact patches, or one fitted patch) to a STEP file atomically; returns the path."""
+def to_shell(spline: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6,
+             grid_level: int = 0, sewing_tolerance: float | None = None) -> Any:
+    """The patch faces sewn into one build123d Shell (``BRepBuilderAPI_Sewing``, by default with
+    :data:`SEWING_TOLERANCE` of the map's size)."""
+    faces = to_faces(spline, frame, single_patch, tol, grid_level)
+    tol_s = sewing_tolerance if sewing_tolerance is not None else SEWING_TOLERANCE * coefficient_scale(spline)
+    return _sew(faces, tol_s)
+
+
+def _write_step(shell: Any, path: str | os.PathLike) -> str:
     from build123d import export_step
 
     from ..atomic import atomic_path
 
-    shell = to_shell(spline, frame, single_patch, tol, grid_level)
     with atomic_path(path) as tmp:
         if not export_step(shell, tmp):
             raise ThbcadError(f"STEP export to {path} failed")
     return os.fspath(path)
+
+
+def to_step(spline: Any, path: str | os.PathLike, frame: Any = None, single_patch: bool = False,
+            tol: float = 1e-6, grid_level: int = 0) -> str:
+    """Write the sewn shell (exact patches, or one fitted patch) to a STEP file atomically; returns the path."""
+    return _write_step(to_shell(spline, frame, single_patch, tol, grid_level), path)
+
+
+def maps_to_step(splines: Sequence[Any], path: str | os.PathLike, frame: Any = None) -> str:
+    """Write the exact B-spline pieces of several maps (the patches of a multi-patch map) as one sewn shell to
+    a STEP file atomically; returns the path."""
+    faces = [f for s in splines for f in to_faces(s, frame)]
+    scale = max(coefficient_scale(s) for s in splines)
+    return _write_step(_sew(faces, SEWING_TOLERANCE * scale), path)
 
 
 def _curve_to_occ(curve: BoundaryCurve, to3: Callable, reverse: bool = False) -> Any:

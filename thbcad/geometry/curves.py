@@ -16,7 +16,8 @@ from scipy.interpolate import BSpline, make_interp_spline
 from ..errors import FormatError
 from ..tolerances import TINY
 
-__all__ = ["BSplineCurve", "CurveSet", "chain_loop", "join_curves", "piece_breaks", "sample_parameters"]
+__all__ = ["BSplineCurve", "CurveSet", "chain_loop", "join_curves", "loop_samples", "piece_breaks",
+           "sample_parameters"]
 
 #: Relative gap (to the diagonal of the control points) below which two curve ends count as one joint.
 JOINT_TOLERANCE = 1e-6
@@ -288,6 +289,12 @@ def sample_parameters(curve: BSplineCurve, samples: int, include_end: bool = Fal
     if include_end:
         t = np.append(t, bp[-1])
     return t
+
+
+def loop_samples(curves: Sequence[BSplineCurve], samples_per_curve: int = 256) -> np.ndarray:
+    """(n, 2) samples of a closed loop of chained curves (:func:`sample_parameters` of each, its end point
+    left to the next curve)."""
+    return np.vstack([np.asarray(c.evaluate(sample_parameters(c, samples_per_curve)))[:, :2] for c in curves])
 
 
 @dataclass(frozen=True, eq=False)

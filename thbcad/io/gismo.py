@@ -18,7 +18,7 @@ from ..splines.thb import THBSpace, THBSpline
 from ..atomic import write_text
 from .gismo_xml import parse_coefs, parse_file, parse_knot_vector, parse_numbers
 
-__all__ = ["read_thb", "write_gismo", "read_gismo"]
+__all__ = ["read_thb", "write_gismo", "read_gismo", "write_gismo_multipatch", "read_gismo_multipatch", "GISMO_SIDE"]
 
 
 def _parse_thb_basis(basis: ET.Element, what: str) -> THBSpace:
@@ -63,20 +63,87 @@ def read_thb(path: str | os.PathLike) -> THBSpace | THBSpline:
     what = os.fspath(path)
     geom = root.find(".//Geometry[@type='THBSpline2']")
     if geom is not None:
-        basis = geom.find("Basis[@type='THBSplineBasis2']")
-        if basis is None:
-            raise FormatError(f"{what}: THBSpline2 without a THBSplineBasis2")
-        space = _parse_thb_basis(basis, what)
-        coefs = parse_coefs(geom.find("coefs"), what)
-        if coefs.shape[0] != space.num_functions:
-            raise FormatError(
-                f"{what}: {coefs.shape[0]} coefficients for a basis of {space.num_functions} functions"
-            )
-        return THBSpline(space, coefs)
+        return _parse_thb_geometry(geom, what)
     basis = root.find(".//Basis[@type='THBSplineBasis2']")
     if basis is None:
         raise FormatError(f"{what}: no THBSpline2 or THBSplineBasis2 in the file")
     return _parse_thb_basis(basis, what)
+
+
+def _parse_thb_geometry(geom: ET.Element, what: str) -> THBSpline:
+    basis = geom.find("Basis[@type='THBSplineBasis2']")
+    if basis is None:
+        raise FormatError(f"{what}: THBSpline2 without a THBSplineBasis2")
+    space = _parse_thb_basis(basis, what)
+    coefs = parse_coefs(geom.find("coefs"), what)
+    if coefs.shape[0] != space.num_functions:
+        raise FormatError(f"{what}: {coefs.shape[0]} coefficients for a basis of {space.num_functions} functions")
+    return THBSpline(space, coefs)
+
+
+#: thbcad's side k of [0,1]^2 (0: v=0, 1: u=1, 2: v=1, 3: u=0) -> G+Smo's boxSide (1 west, 2 east, 3 south, 4 north)
+GISMO_SIDE = (3, 2, 4, 1)
+
+
+def write_gismo_multipatch(splines, interfaces, boundary, path: str | os.PathLike) -> None:
+    """Write patches as G+Smo XML (atomically): one ``THBSpline2`` geometry per patch (ids 0, 1, ...) and a
+    ``<MultiPatch parDim="2">`` naming them, its ``<interfaces>`` (patch, boxSide, patch, boxSide per line) and
+    its ``<boundary>`` (patch, boxSide per line). ``interfaces``: (patch_a, side_a, patch_b, side_b) with
+    thbcad's side numbers; ``boundary``: (patch, side) pairs (see :data:`GISMO_SIDE`)."""
+    root = ET.Element("xml")
+    for index, spline in enumerate(splines):
+        geom = ET.SubElement(root, "Geometry", type="THBSpline2", id=str(index))
+        geom.append(_basis_element(spline.space))
+        coefs = ET.SubElement(geom, "coefs", geoDim=str(spline.dim))
+        coefs.text = "\n" + "\n".join(_numbers(row) for row in spline.coefficients) + "\n"
+    mp = ET.SubElement(root, "MultiPatch", parDim="2", id=str(len(splines)))
+    ET.SubElement(mp, "patches", type="id_range").text = f"0 {len(splines) - 1}"
+    ET.SubElement(mp, "interfaces").text = "\n" + "".join(
+        f"{a} {GISMO_SIDE[sa]} {b} {GISMO_SIDE[sb]}\n" for a, sa, b, sb in interfaces)
+    ET.SubElement(mp, "boundary").text = "\n" + "".join(f"{p} {GISMO_SIDE[k]}\n" for p, k in boundary)
+    ET.indent(root)
+    write_text(path, '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n")
+
+
+def read_gismo_multipatch(path: str | os.PathLike) -> tuple[list[THBSpline], list[tuple[int, int, int, int]],
+                                                             list[tuple[int, int]]]:
+    """Read a file of :func:`write_gismo_multipatch` (or any G+Smo ``MultiPatch`` of ``THBSpline2`` patches):
+    (patches, interfaces, boundary) with thbcad's side numbers; an interface line's extra entries (G+Smo's
+    direction map and orientation) are skipped."""
+    root = parse_file(path)
+    what = os.fspath(path)
+    mp = root.find("MultiPatch")
+    if mp is None:
+        raise FormatError(f"{what}: no <MultiPatch> in the file")
+    by_id = {g.get("id"): g for g in root.findall("Geometry") if g.get("type") == "THBSpline2"}
+    patches = mp.find("patches")
+    if patches is None:
+        raise FormatError(f"{what}: the MultiPatch has no <patches>")
+    ids = parse_numbers(patches, what).astype(int).tolist()
+    if (patches.get("type") or "id_range") == "id_range" and len(ids) == 2:
+        ids = list(range(ids[0], ids[1] + 1))
+    missing = [i for i in ids if str(i) not in by_id]
+    if missing:
+        raise FormatError(f"{what}: the MultiPatch names patches {missing} that are no THBSpline2 geometry")
+    splines = [_parse_thb_geometry(by_id[str(i)], f"{what}, patch {i}") for i in ids]
+    ours = {g: k for k, g in enumerate(GISMO_SIDE)}
+    position = {i: n for n, i in enumerate(ids)}
+
+    def rows(tag: str, width: int) -> list[list[int]]:
+        out = []
+        for line in (mp.findtext(tag) or "").strip().splitlines():
+            values = [int(x) for x in line.split()]
+            if len(values) < width:
+                raise FormatError(f"{what}: <{tag}> line {line!r} has fewer than {width} numbers")
+            out.append(values[:width])
+        return out
+
+    try:
+        interfaces = [(position[a], ours[sa], position[b], ours[sb]) for a, sa, b, sb in rows("interfaces", 4)]
+        boundary = [(position[p], ours[k]) for p, k in rows("boundary", 2)]
+    except (KeyError, ValueError) as exc:
+        raise FormatError(f"{what}: a MultiPatch side or patch number is out of range ({exc})") from None
+    return splines, interfaces, boundary
 
 
 def _boxes(space: THBSpace) -> list[tuple[int, int, int, int, int]]:

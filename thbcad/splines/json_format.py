@@ -18,7 +18,10 @@ from .bspline import KnotLevels
 from .hierarchy import Hierarchy
 from .thb import JSON_FORMAT, THBSpace, THBSpline
 
-__all__ = ["save", "load", "space_from_dict"]
+__all__ = ["save", "load", "space_from_dict", "save_multipatch", "load_multipatch", "MULTIPATCH_FORMAT"]
+
+#: the "format" of a multi-patch document
+MULTIPATCH_FORMAT = "thbcad-multipatch-1"
 
 
 def space_from_dict(data: dict) -> THBSpace:
@@ -43,8 +46,8 @@ def save(obj: THBSpline | THBSpace, path: str | os.PathLike) -> None:
     obj.save(path)
 
 
-def load(path: str | os.PathLike) -> THBSpline | THBSpace:
-    """Read a file written by :func:`save`: a :class:`THBSpline` if it has coefficients, else a space."""
+def _read_document(path: str | os.PathLike, fmt: str, what: str) -> dict:
+    """The JSON document of ``path``, refused unless its "format" is ``fmt``."""
     try:
         with open(os.fspath(path), encoding="utf-8") as fh:
             doc = json.load(fh)
@@ -52,8 +55,14 @@ def load(path: str | os.PathLike) -> THBSpline | THBSpace:
         raise FormatError(f"{path}: no such file") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise FormatError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != JSON_FORMAT:
-        raise FormatError(f"{path}: not a thbcad THB file (expected \"format\": \"{JSON_FORMAT}\")")
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise FormatError(f"{path}: not a thbcad {what} file (expected \"format\": \"{fmt}\")")
+    return doc
+
+
+def load(path: str | os.PathLike) -> THBSpline | THBSpace:
+    """Read a file written by :func:`save`: a :class:`THBSpline` if it has coefficients, else a space."""
+    doc = _read_document(path, JSON_FORMAT, "THB")
     try:
         space = space_from_dict(doc["space"])
         if "coefficients" in doc:
@@ -63,3 +72,28 @@ def load(path: str | os.PathLike) -> THBSpline | THBSpace:
         raise FormatError(f"{path}: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise FormatError(f"{path}: malformed THB file ({exc})") from None
+
+
+def save_multipatch(splines, interfaces, path: str | os.PathLike) -> None:
+    """Write patches (atomically) as one JSON document: ``{"format": MULTIPATCH_FORMAT, "patches": [THB
+    documents], "interfaces": [[patch_a, side_a, patch_b, side_b], ...]}`` (sides 0: v=0, 1: u=1, 2: v=1, 3: u=0;
+    side_a of patch_a is side_b of patch_b, run the other way)."""
+    from ..atomic import write_text
+
+    doc = {"format": MULTIPATCH_FORMAT, "patches": [s.to_document() for s in splines],
+           "interfaces": [[int(x) for x in f] for f in interfaces]}
+    write_text(path, json.dumps(doc))
+
+
+def load_multipatch(path: str | os.PathLike) -> tuple[list[THBSpline], list[tuple[int, int, int, int]]]:
+    """Read a file of :func:`save_multipatch`: (patches, interfaces)."""
+    doc = _read_document(path, MULTIPATCH_FORMAT, "multi-patch")
+    try:
+        splines = [THBSpline(space_from_dict(d["space"]), np.asarray(d["coefficients"], dtype=float))
+                   for d in doc["patches"]]
+        interfaces = [tuple(int(x) for x in f) for f in doc["interfaces"]]
+    except ThbcadError as exc:
+        raise FormatError(f"{path}: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FormatError(f"{path}: malformed multi-patch file ({exc})") from None
+    return splines, interfaces

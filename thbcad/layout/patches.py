@@ -1,0 +1,368 @@
+"""Four-sided patches of a region: every coarse triangle split into three quadrilaterals.
+
+The layout (the classic all-quadrilateral split of a triangulation, as in Catmull-Clark's first step): each
+triangle (a, b, c) of :func:`thbcad.layout.triangulation.triangulate` gets the midpoints of its edges and its
+centroid g; the patch at vertex a has the corners a, m_ab, g, m_ca, and likewise at b and c. An edge that is the
+chord of an arc of a ring is replaced by the arc, and its midpoint is the arc's middle sample, so the patches
+follow the region's boundary exactly (as far as its samples go); every other side is a straight cut. Because
+every edge is split at its midpoint on both of its triangles, the patches meet corner to corner: the layout is
+conforming, and every interface between two patches is one straight segment.
+
+A patch's interior angles are about the triangle's angle at its vertex, 90 degrees at the two edge midpoints
+and 120 degrees at the centroid, which is why the triangulation avoids thin triangles. Each patch is checked:
+its boundary must be a simple ring with positive area; where an arc crosses a cut, the arc is bisected and the
+layout rebuilt (:func:`split_region`). The patches' areas add up to the region's area (shapely), and they do not
+overlap (:meth:`PatchLayout.check`).
+
+References: Falini, Mantzaflaris, Juttler (2015), "Planar domain parameterization with THB-splines" (the
+single-patch maps used per patch); Buchegger, Juttler (2017), "Planar multi-patch domain parameterization via
+patch adjacency graphs" (why a conforming layout of four-sided patches is the basis of multi-patch analysis).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import BoundaryError
+from ..geometry.polygon import signed_area
+from .region import Region
+from .triangulation import CoarseVertices, Triangulation, triangulate
+
+__all__ = ["PatchSide", "Patch", "Interface", "PatchLayout", "split_region", "MAX_LAYOUT_ROUNDS"]
+
+#: Rebuilds of the layout (after bisecting arcs that cross cuts) before the region is refused.
+MAX_LAYOUT_ROUNDS = 8
+#: Two triangles make one quadrilateral patch only if its corner angles lie strictly between 180 minus this
+#: and this (degrees).
+MAX_QUAD_ANGLE_DEG = 160.0
+#: Samples on a straight cut: its length over the region's median sample spacing, within these bounds.
+CUT_SAMPLES = (4, 64)
+
+
+@dataclass(frozen=True, eq=False)
+class PatchSide:
+    """One side of a patch, from its start corner to its end corner: ``points`` (k, 2) both ends included;
+    ``straight`` for a cut through the region (an interface), else a piece of ring ``ring``."""
+
+    points: np.ndarray
+    straight: bool
+    ring: int = -1
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.points[0]
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.points[-1]
+
+
+@dataclass(frozen=True, eq=False)
+class Patch:
+    """A four-sided patch: side k runs from corner k to corner k + 1 (counter-clockwise), and corner k goes to
+    the k-th corner (0,0), (1,0), (1,1), (0,1) of the parameter square."""
+
+    sides: tuple[PatchSide, PatchSide, PatchSide, PatchSide]
+    nodes: tuple[int, int, int, int]
+
+    @property
+    def corners(self) -> np.ndarray:
+        return np.array([s.start for s in self.sides])
+
+    def ring(self) -> tuple[np.ndarray, list[int]]:
+        """(points, corner indices): the closed boundary, every side's points but its last (the next side's
+        first)."""
+        pieces = [s.points[:-1] for s in self.sides]
+        starts = np.cumsum([0] + [len(p) for p in pieces[:-1]]).tolist()
+        return np.vstack(pieces), starts
+
+    def boundary(self):
+        """The patch's :class:`thbcad.Boundary` (its corners given, chord-length parameters)."""
+        from ..boundary import Boundary
+
+        points, corners = self.ring()
+        return Boundary.from_points(points, corners=corners)
+
+    @property
+    def area(self) -> float:
+        return signed_area(self.ring()[0])
+
+    def straight_sides(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """side -> (start, end) of every straight side."""
+        return {k: (s.start, s.end) for k, s in enumerate(self.sides) if s.straight}
+
+
+@dataclass(frozen=True)
+class Interface:
+    """Side ``side_a`` of patch ``patch_a`` is side ``side_b`` of patch ``patch_b``, run the other way."""
+
+    patch_a: int
+    side_a: int
+    patch_b: int
+    side_b: int
+
+
+@dataclass(frozen=True, eq=False)
+class PatchLayout:
+    """Conforming four-sided patches of a region (see the module docstring).
+
+    Attributes:
+        region: the region split.
+        patches: the patches.
+        interfaces: every shared side once.
+        nodes: (m, 2) the patch corners; ``Patch.nodes`` index them.
+        triangulation: the coarse triangulation the patches come from.
+    """
+
+    region: Region
+    patches: tuple[Patch, ...]
+    interfaces: tuple[Interface, ...]
+    nodes: np.ndarray
+    triangulation: Triangulation
+
+    def __len__(self) -> int:
+        return len(self.patches)
+
+    def boundary_sides(self) -> list[tuple[int, int]]:
+        """(patch, side) of every side on the region's boundary."""
+        return [(i, k) for i, p in enumerate(self.patches) for k, s in enumerate(p.sides) if not s.straight]
+
+    def check(self) -> dict[str, float]:
+        """Areas of the patches against the region (shapely): every patch positive and simple, their sum equal
+        to the region's area and to the area of their union (no overlap), up to round-off.
+
+        Returns {"region_area", "patch_area_sum", "union_area", "relative_gap"}; raises BoundaryError when
+        the patches do not tile the region to 1e-9 of its area.
+        """
+        import shapely
+
+        polys = [shapely.Polygon(p.ring()[0]) for p in self.patches]
+        total = float(sum(p.area for p in polys))
+        union = float(shapely.union_all(polys).area)
+        region = self.region.area
+        gap = max(abs(total - region), abs(union - region)) / region
+        if gap > 1e-9:
+            raise BoundaryError(f"the patches do not tile the face (relative area gap {gap:.2g}); report this face")
+        return {"region_area": region, "patch_area_sum": total, "union_area": union, "relative_gap": gap}
+
+    def __repr__(self) -> str:
+        return (f"PatchLayout({len(self.patches)} patches, {len(self.interfaces)} interfaces, "
+                f"{self.region.num_holes} hole(s))")
+
+
+class _Builder:
+    """Patches of one triangulation; records the arcs that cross cuts."""
+
+    def __init__(self, coarse: CoarseVertices, tri: Triangulation):
+        self.coarse, self.tri = coarse, tri
+        region = coarse.region
+        spacing = np.concatenate([np.linalg.norm(np.roll(r, -1, axis=0) - r, axis=1) for r in region.rings])
+        self.spacing = float(np.median(spacing))
+        self.chords = {}
+        for r in range(len(region.rings)):
+            where = {v: k for k, v in enumerate(tri.vertex_of) if v[0] == r}
+            for start, end in coarse.arcs(r):
+                if (r, start) in where and (r, end) in where:
+                    self.chords[(where[(r, start)], where[(r, end)])] = (r, start, end)
+        self.node_index: dict[tuple, int] = {}
+        self.node_points: list[np.ndarray] = []
+
+    def node(self, key: tuple, point: np.ndarray) -> int:
+        if key not in self.node_index:
+            self.node_index[key] = len(self.node_points)
+            self.node_points.append(np.asarray(point, dtype=float))
+        return self.node_index[key]
+
+    def arc(self, a: int, b: int) -> tuple[int, np.ndarray, int] | None:
+        """(ring, sample indices, start) of the arc whose chord is the edge a -> b, or None for a cut."""
+        found = self.chords.get((a, b))
+        if found is None:
+            return None
+        r, start, end = found
+        return r, self.coarse.arc_samples(r, start, end), start
+
+    def whole_edge(self, a: int, b: int) -> PatchSide:
+        """Edge a -> b as one patch side: its arc, or a straight cut."""
+        found = self.arc(a, b)
+        if found is not None:
+            r, ids, _ = found
+            return PatchSide(self.coarse.region.rings[r][ids], False, r)
+        return self.cut(("v", a), self.tri.vertices[a], ("v", b), self.tri.vertices[b])
+
+    def edge_halves(self, a: int, b: int) -> tuple[PatchSide, PatchSide, int]:
+        """The two halves a -> m, m -> b of edge a -> b, and the node of m (an arc's middle sample, or the
+        midpoint of a cut)."""
+        found = self.arc(a, b)
+        if found is not None:
+            r, ids, start = found
+            mid = self.coarse.middle(r, ids[0], ids[-1])
+            if mid is None:
+                raise _ArcTooCoarse(r, start)
+            k = int(np.flatnonzero(ids == mid)[0])
+            pts = self.coarse.region.rings[r][ids]
+            m = self.node(("arc", r, start), pts[k])
+            return PatchSide(pts[: k + 1], False, r), PatchSide(pts[k:], False, r), m
+        va, vb = self.tri.vertices[a], self.tri.vertices[b]
+        mid = 0.5 * (va + vb) if a < b else 0.5 * (vb + va)
+        m = self.node(("mid", min(a, b), max(a, b)), mid)
+        return self.cut(("v", a), va, ("m", m), mid), self.cut(("m", m), mid, ("v", b), vb), m
+
+    def cut(self, key_a: tuple, pa: np.ndarray, key_b: tuple, pb: np.ndarray) -> PatchSide:
+        """A straight side from pa to pb, its samples computed from the end with the smaller key, so that the
+        two patches sharing it get the same points bit for bit."""
+        flip = key_b < key_a
+        p0, p1 = (pb, pa) if flip else (pa, pb)
+        lo, hi = CUT_SAMPLES
+        n = int(np.clip(np.ceil(np.linalg.norm(p1 - p0) / self.spacing), lo, hi)) + 1
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        pts = p0[None, :] * (1.0 - t) + p1[None, :] * t
+        pts[0], pts[-1] = p0, p1
+        return PatchSide(pts[::-1] if flip else pts, True)
+
+    def build(self, cells: list[tuple[int, ...]], split: bool) -> tuple[list[Patch], np.ndarray]:
+        """Patches of ``cells`` (triangles and quadrilaterals of coarse vertices, counter-clockwise): every
+        quadrilateral as one patch (``split=False``, all cells must be quadrilaterals), or every cell split at
+        its edge midpoints and centroid into as many patches as it has corners."""
+        tri = self.tri
+        for v in range(len(tri.vertices)):
+            self.node(("v", v), tri.vertices[v])
+        patches = []
+        for c, cell in enumerate(cells):
+            n = len(cell)
+            if not split:
+                sides = tuple(self.whole_edge(cell[k], cell[(k + 1) % n]) for k in range(4))
+                patches.append(Patch(sides, tuple(self.node_index[("v", v)] for v in cell)))
+                continue
+            halves = {(cell[k], cell[(k + 1) % n]): self.edge_halves(cell[k], cell[(k + 1) % n]) for k in range(n)}
+            g = tri.vertices[list(cell)].mean(axis=0)
+            gk = ("g", c)
+            gn = self.node(gk, g)
+            for k in range(n):
+                prev, v, nxt = cell[k - 1], cell[k], cell[(k + 1) % n]
+                out_half, _, m_out = halves[(v, nxt)]  # v -> m(v, nxt)
+                _, in_half, m_in = halves[(prev, v)]  # m(prev, v) -> v
+                sides = (out_half,
+                         self.cut(("m", m_out), out_half.end, gk, g),
+                         self.cut(gk, g, ("m", m_in), in_half.start),
+                         in_half)
+                patches.append(Patch(sides, (self.node_index[("v", v)], m_out, gn, m_in)))
+        return patches, np.array(self.node_points)
+
+
+def _corner_angles(points: np.ndarray) -> np.ndarray:
+    """Interior angles (degrees) of a counter-clockwise polygon; above 180 at a reflex vertex."""
+    d_in = points - np.roll(points, 1, axis=0)
+    d_out = np.roll(points, -1, axis=0) - points
+    turn = np.arctan2(d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0], np.sum(d_in * d_out, axis=1))
+    return 180.0 - np.degrees(turn)
+
+
+def _pair_triangles(tri: Triangulation, chords: dict) -> tuple[list[tuple[int, ...]], bool]:
+    """Cells for the patches: triangles paired across cuts into convex quadrilaterals by a maximum-weight
+    matching of the dual graph (networkx; Blossom-quad, Remacle et al. 2012), the weight of a pair its worst
+    corner's sin(angle). Returns (cells, all paired): with every triangle paired the quadrilaterals are the
+    patches; otherwise the unpaired triangles stay and every cell is split."""
+    import networkx as nx
+
+    owner: dict[tuple[int, int], int] = {}
+    for t, (a, b, c) in enumerate(tri.triangles):
+        for e in ((a, b), (b, c), (c, a)):
+            owner[e] = t
+    graph = nx.Graph()
+    graph.add_nodes_from(range(len(tri.triangles)))
+    quads = {}
+    for (x, y), t1 in owner.items():
+        t2 = owner.get((y, x))
+        if t2 is None or t1 > t2 or (x, y) in chords:
+            continue
+        p = next(v for v in tri.triangles[t1] if v not in (x, y))
+        q = next(v for v in tri.triangles[t2] if v not in (x, y))
+        quad = (x, q, y, p)
+        angles = _corner_angles(tri.vertices[list(quad)])
+        if angles.max() >= MAX_QUAD_ANGLE_DEG or angles.min() <= 180.0 - MAX_QUAD_ANGLE_DEG:
+            continue
+        graph.add_edge(t1, t2, weight=float(np.sin(np.radians(angles)).min()))
+        quads[(t1, t2)] = quad
+    matching = nx.max_weight_matching(graph, maxcardinality=True)
+    cells, paired = [], set()
+    for t1, t2 in matching:
+        cells.append(quads[(min(t1, t2), max(t1, t2))])
+        paired.update((t1, t2))
+    cells.extend(tuple(int(v) for v in tri.triangles[t]) for t in range(len(tri.triangles)) if t not in paired)
+    return cells, len(paired) == len(tri.triangles)
+
+
+class _ArcTooCoarse(Exception):
+    def __init__(self, ring: int, start: int):
+        super().__init__(ring, start)
+        self.ring, self.start = ring, start
+
+
+def _interfaces(patches: list[Patch]) -> list[Interface]:
+    seen: dict[tuple[int, int], tuple[int, int]] = {}
+    out = []
+    for i, p in enumerate(patches):
+        for k in range(4):
+            if not p.sides[k].straight:
+                continue
+            a, b = p.nodes[k], p.nodes[(k + 1) % 4]
+            other = seen.pop((b, a), None)
+            if other is None:
+                seen[(a, b)] = (i, k)
+            else:
+                out.append(Interface(other[0], other[1], i, k))
+    if seen:
+        raise BoundaryError(f"{len(seen)} cut(s) of the layout have no neighbour patch; report this face")
+    return out
+
+
+def _bad_patches(patches: list[Patch]) -> list[int]:
+    import shapely
+
+    bad = []
+    for i, p in enumerate(patches):
+        pts = p.ring()[0]
+        if p.area <= 0.0 or not shapely.LinearRing(pts).is_simple:
+            bad.append(i)
+    return bad
+
+
+def split_region(region: Region) -> PatchLayout:
+    """Split a region into conforming four-sided patches (see the module docstring).
+
+    Raises:
+        BoundaryError: the region could not be split (its loops too close for a cut between them, or an arc
+            that stays crossed after :data:`MAX_LAYOUT_ROUNDS` bisections).
+    """
+    coarse = CoarseVertices.initial(region)
+    for _ in range(MAX_LAYOUT_ROUNDS):
+        tri = triangulate(coarse)
+        builder = _Builder(coarse, tri)
+        cells, all_paired = _pair_triangles(tri, builder.chords)
+        try:
+            patches, nodes = builder.build(cells, split=not all_paired)
+        except _ArcTooCoarse as exc:
+            raise BoundaryError(f"ring {exc.ring} is sampled too coarsely to be split; sample it more densely") \
+                from None
+        bad = _bad_patches(patches)
+        if not bad:
+            layout = PatchLayout(region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
+            layout.check()
+            return layout
+        split = False
+        for i in bad:
+            for side in patches[i].sides:
+                if not side.straight:
+                    r = side.ring
+                    ring = region.rings[r]
+                    # the arc this half belongs to: the coarse vertex at or before its first sample
+                    first = int(np.flatnonzero(np.all(ring == side.start, axis=1))[0])
+                    idx = coarse.indices[r]
+                    k = int(np.searchsorted(idx, first, side="right")) - 1
+                    split |= coarse.bisect(r, int(idx[k % idx.size]))
+        if not split:
+            break
+    raise BoundaryError("the face could not be cut into valid patches: its boundary crosses the cuts between "
+                        "its loops; sample it more densely or simplify it")

@@ -1,0 +1,110 @@
+"""A planar region bounded by several closed curves: one outer loop and any number of holes.
+
+The curves are given as dense rings of samples (a polyline is its own curve; a sampled CAD edge or G+Smo curve
+is represented by its samples). Every ring is stored with the material on its left: the outer ring
+counter-clockwise, the holes clockwise. ``features`` are the samples where a ring turns sharply (a corner of
+the face, a kink of an outline): a patch layout puts patch corners there, so that no patch side has to follow
+a sharp turn.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..boundary.checks import prepare_ring
+from ..errors import BoundaryError
+from ..geometry.polygon import angle_between, box_diagonal
+
+__all__ = ["Region", "FEATURE_ANGLE_DEG"]
+
+#: A ring sample whose polyline turns by more than this (degrees, either way) is a feature (a patch corner).
+FEATURE_ANGLE_DEG = 30.0
+
+
+def _turning(ring: np.ndarray) -> np.ndarray:
+    """Signed turning angle (radians, left positive) at every vertex of a closed ring."""
+    d_in = ring - np.roll(ring, 1, axis=0)
+    d_out = np.roll(ring, -1, axis=0) - ring
+    return angle_between(d_in, d_out)
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """A planar region: ``rings[0]`` the outer loop (CCW), ``rings[1:]`` the holes (CW), each an (n, 2)
+    array without a repeated closing point; ``features[r]`` the sorted sample indices of ring r that must be
+    patch corners."""
+
+    rings: tuple[np.ndarray, ...]
+    features: tuple[np.ndarray, ...]
+
+    def __post_init__(self) -> None:
+        for a in (*self.rings, *self.features):
+            a.setflags(write=False)
+
+    @classmethod
+    def from_rings(cls, outer: np.ndarray, holes: Sequence[np.ndarray] = (),
+                   features: Sequence[Sequence[int]] | None = None,
+                   feature_angle_deg: float = FEATURE_ANGLE_DEG) -> "Region":
+        """A region from its outer ring and hole rings (either orientation; each must be simple).
+
+        ``features``: per ring (outer first) the sample indices that must be patch corners, in the caller's
+        indexing; None chooses every sample where the ring turns by more than ``feature_angle_deg``. The
+        features given are kept, and the sharp turns are added to them.
+
+        Raises:
+            BoundaryError: a ring that is not a simple closed curve, a hole outside the outer ring, rings that
+                cross or touch.
+        """
+        import shapely
+
+        raw = [outer, *holes]
+        rings, feats = [], []
+        for r, pts in enumerate(raw):
+            what = "the outer loop" if r == 0 else f"hole {r}"
+            try:
+                stored, _, reversed_, _, to_stored = prepare_ring(pts)
+            except BoundaryError as exc:
+                raise BoundaryError(f"{what}: {exc}") from None
+            if r > 0:  # holes clockwise: material on the left
+                stored = stored[::-1]
+                to_stored = stored.shape[0] - 1 - to_stored
+            sharp = np.flatnonzero(np.abs(_turning(stored)) > np.radians(feature_angle_deg))
+            given = to_stored[np.asarray(features[r], dtype=int)] if features is not None else np.empty(0, int)
+            rings.append(np.ascontiguousarray(stored))
+            feats.append(np.unique(np.concatenate([sharp, given]).astype(int)))
+        outer_poly = shapely.Polygon(rings[0])
+        for r, hole in enumerate(rings[1:], start=1):
+            hp = shapely.Polygon(hole)
+            if not outer_poly.contains(hp):
+                raise BoundaryError(f"hole {r} is not inside the outer loop (or touches it): a face's holes must "
+                                    "lie strictly inside its outer boundary")
+            for s, other in enumerate(rings[1:r], start=1):
+                if hp.intersects(shapely.Polygon(other)):
+                    raise BoundaryError(f"holes {s} and {r} overlap or touch: merge them into one hole")
+        return cls(tuple(rings), tuple(feats))
+
+    @property
+    def num_holes(self) -> int:
+        return len(self.rings) - 1
+
+    @property
+    def diagonal(self) -> float:
+        """Diagonal of the bounding box of the outer ring (the reference length of relative errors)."""
+        return box_diagonal(self.rings[0])
+
+    def polygon(self):
+        """The region as a shapely Polygon with holes."""
+        import shapely
+
+        return shapely.Polygon(self.rings[0], [h for h in self.rings[1:]])
+
+    @property
+    def area(self) -> float:
+        return float(self.polygon().area)
+
+    def __repr__(self) -> str:
+        return (f"Region(outer {len(self.rings[0])} samples, {self.num_holes} hole(s), "
+                f"{sum(f.size for f in self.features)} features)")

@@ -1,0 +1,237 @@
+"""Multi-patch parameterizations: a face with holes (or any face split on request) as conforming THB patches.
+
+:func:`parameterize_region` splits a :class:`~thbcad.layout.Region` into four-sided patches
+(:func:`thbcad.layout.split_region`), parameterizes every patch by the chosen single-patch method, and makes
+every patch reproduce its straight sides exactly (:func:`thbcad.layout.snap_straight_sides`), so neighbouring
+patches share each interface point for point whatever their refinement (C0 across interfaces). The tolerance
+is the face's: a patch whose bounding box has diagonal d is fitted to ``tol * D / d``, D the face's diagonal,
+so that every absolute boundary error is at most ``tol * D``.
+
+:class:`MultiPatchResult` is what :func:`thbcad.parameterize` returns for such a face: the patch results, the
+layout, and checks of the whole: every patch certified regular, the patches' areas adding up to the face's
+(shapely), and the largest distance between the two traces of every interface, measured.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from .errors import FormatError
+from .geometry.polygon import box_diagonal
+from .geometry.square import side_points
+
+__all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
+
+#: Samples per interface at which the two patches' traces are compared.
+INTERFACE_SAMPLES = 33
+
+
+def interface_gap(patches: tuple, interfaces: tuple, samples: int = INTERFACE_SAMPLES) -> float:
+    """Largest distance between the two patches' images of an interface, over ``samples`` points of every
+    interface (side parameter t on one patch, 1 - t on the other)."""
+    t = np.linspace(0.0, 1.0, samples)
+    worst = 0.0
+    for f in interfaces:
+        a = patches[f.patch_a].spline.evaluate(side_points(f.side_a, t))
+        b = patches[f.patch_b].spline.evaluate(side_points(f.side_b, 1.0 - t))
+        worst = max(worst, float(np.linalg.norm(a - b, axis=1).max()))
+    return worst
+
+
+@dataclass(frozen=True)
+class MultiPatchResult:
+    """A face parameterized by several conforming THB patches.
+
+    Attributes:
+        patches: one :class:`thbcad.Result` per patch (its ``boundary`` the patch's own four-sided boundary).
+        layout: the :class:`thbcad.layout.PatchLayout` (patch sides, interfaces, the coarse triangulation).
+        method: the single-patch method every patch used; ``tol`` the face's tolerance (relative to ``diagonal``).
+        diagonal: the diagonal of the face's bounding box.
+        seconds: wall time of the whole call.
+        frame: plane frame of a CAD face (2-D -> 3-D), None for 2-D input.
+        area_check: :meth:`thbcad.layout.PatchLayout.check` of the layout.
+        interface_gap: largest distance between the two traces of an interface (:func:`interface_gap`).
+    """
+
+    patches: tuple
+    layout: Any
+    method: str
+    tol: float
+    diagonal: float
+    seconds: float
+    frame: Any = None
+    area_check: Mapping[str, float] = field(default_factory=dict)
+    interface_gap: float = 0.0
+    details: Mapping[str, Any] = field(default_factory=dict)
+
+    is_multipatch = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "patches", tuple(self.patches))
+        object.__setattr__(self, "area_check", MappingProxyType(dict(self.area_check)))
+        object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
+
+    # ------------------------------------------------------------------------------------------ figures
+    @property
+    def dofs(self) -> int:
+        """Sum of the patches' degrees of freedom (functions on an interface counted once per patch)."""
+        return int(sum(p.dofs for p in self.patches))
+
+    @property
+    def certified_regular(self) -> bool:
+        return all(bool(p.quality.certified_regular) for p in self.patches)
+
+    @property
+    def boundary_error(self) -> float:
+        """Largest absolute fit error at the input samples over the patches, relative to ``diagonal``."""
+        return max(float(p.quality.boundary_error_absolute) for p in self.patches) / self.diagonal
+
+    @property
+    def geometric_boundary_error(self) -> float | None:
+        """Largest geometric (Hausdorff bound) boundary error over the patches, relative to ``diagonal``."""
+        values = [p.quality.geometric_boundary_error_absolute for p in self.patches]
+        return None if any(v is None for v in values) else max(float(v) for v in values) / self.diagonal
+
+    @property
+    def tolerance_met(self) -> bool:
+        return bool(self.boundary_error <= self.tol)
+
+    @property
+    def ok(self) -> bool:
+        """Tolerance met and every patch certified regular."""
+        return self.tolerance_met and self.certified_regular
+
+    @property
+    def min_scaled_jacobian(self) -> float:
+        return min(float(p.quality.min_scaled_jacobian) for p in self.patches)
+
+    @property
+    def stopped_by(self) -> str:
+        reasons = sorted({p.stopped_by for p in self.patches})
+        return reasons[0] if len(reasons) == 1 else "+".join(reasons)
+
+    def report(self) -> dict:
+        """The JSON-ready report: the whole face's figures, then one short entry per patch."""
+        patch_keys = ("dofs", "levels", "boundary_error", "geometric_boundary_error", "certified_regular",
+                      "min_scaled_jacobian", "tolerance", "tolerance_met", "stopped_by", "seconds",
+                      "corner_angles")
+        return {
+            "method": self.method,
+            "patches": len(self.patches),
+            "interfaces": len(self.layout.interfaces),
+            "holes": self.layout.region.num_holes,
+            "dofs": self.dofs,
+            "boundary_error": self.boundary_error,
+            "geometric_boundary_error": self.geometric_boundary_error,
+            "certified_regular": self.certified_regular,
+            "regular": all(bool(p.quality.regular) for p in self.patches),
+            "min_scaled_jacobian": self.min_scaled_jacobian,
+            "tolerance": float(self.tol),
+            "tolerance_met": self.tolerance_met,
+            "stopped_by": self.stopped_by,
+            "interface_gap": float(self.interface_gap),
+            "interface_gap_relative": float(self.interface_gap) / self.diagonal,
+            "area": dict(self.area_check),
+            "seconds": float(self.seconds),
+            "patch_reports": [{k: p.report()[k] for k in patch_keys} for p in self.patches],
+            **self.details,
+        }
+
+    def __repr__(self) -> str:
+        return (f"MultiPatchResult({len(self.patches)} patches, {self.layout.region.num_holes} hole(s), "
+                f"{self.dofs} DOFs, certified={self.certified_regular}, boundary error {self.boundary_error:.2e})")
+
+    # ------------------------------------------------------------------------------------------ outputs
+    @property
+    def splines(self) -> list:
+        return [p.spline for p in self.patches]
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the patches atomically: ``.json`` (a list of thbcad THB documents with the interfaces) or
+        ``.xml`` (G+Smo ``MultiPatch`` of ``THBSpline2`` patches with interfaces and boundaries)."""
+        ext = os.path.splitext(os.fspath(path))[1].lower()
+        if ext == ".json":
+            from .splines.json_format import save_multipatch
+
+            save_multipatch(self.splines, self._interface_tuples(), path)
+        elif ext == ".xml":
+            from .io.gismo import write_gismo_multipatch
+
+            write_gismo_multipatch(self.splines, self._interface_tuples(), self.layout.boundary_sides(), path)
+        else:
+            raise FormatError(f"{os.fspath(path)}: a multi-patch map is written as .json or .xml")
+
+    def _interface_tuples(self) -> list[tuple[int, int, int, int]]:
+        return [(f.patch_a, f.side_a, f.patch_b, f.side_b) for f in self.layout.interfaces]
+
+    def to_mesh(self, kind: str = "quad", per_cell: int = 4, frame: Any = None, **_: Any) -> Any:
+        """One conforming :class:`thbcad.export.mesh.Mesh` of all patches (see :func:`patch_mesh`)."""
+        from .export.patch_mesh import multipatch_mesh
+
+        return multipatch_mesh(self.splines, kind=kind, per_side=4 * per_cell,
+                               frame=frame if frame is not None else self.frame,
+                               merge_tolerance=1e-9 * self.diagonal)
+
+    def to_faces(self, frame: Any = None) -> list:
+        """build123d Faces of every patch's exact B-spline pieces, in the face's plane."""
+        from .cad.surfaces import to_faces
+
+        frame = frame if frame is not None else self.frame
+        return [f for s in self.splines for f in to_faces(s, frame=frame)]
+
+    def to_step(self, path: str | os.PathLike, frame: Any = None, **_: Any) -> str:
+        """All patches as one sewn shell in a STEP file (atomic); returns the path."""
+        from .cad.surfaces import maps_to_step
+
+        return maps_to_step(self.splines, path, frame=frame if frame is not None else self.frame)
+
+    def write(self, path: str | os.PathLike, *, frame: Any = None, mesh_kind: str = "quad", per_cell: int = 4,
+              **_: Any) -> str:
+        """Write by ending like :func:`thbcad.outputs.write_result`."""
+        from .outputs import MESH_TYPES, STEP_TYPES, check_output
+
+        check_output(path)
+        ext = os.path.splitext(os.fspath(path))[1].lower()
+        if ext in STEP_TYPES:
+            self.to_step(path, frame=frame)
+        elif ext in MESH_TYPES:
+            self.to_mesh(kind=mesh_kind, per_cell=per_cell, frame=frame).write(path)
+        else:
+            self.save(path)
+        return os.fspath(path)
+
+
+def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol: float, method: str,
+                        frame: Any = None, progress: Callable[[int, int], None] | None = None,
+                        details: Mapping[str, Any] | None = None) -> MultiPatchResult:
+    """Split ``region`` and parameterize every patch (see the module docstring).
+
+    ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary;
+    ``progress(done, total)`` is called after every patch.
+    """
+    from .layout import snap_straight_sides, split_region
+    from .quality import assess
+
+    t0 = time.perf_counter()
+    layout = split_region(region)
+    diagonal = region.diagonal
+    results = []
+    for i, patch in enumerate(layout.patches):
+        boundary = patch.boundary()
+        patch_tol = tol * diagonal / box_diagonal(boundary.points)
+        r = run_patch(boundary, patch_tol)
+        snapped = snap_straight_sides(r.spline, patch.straight_sides())
+        quality = assess(snapped, boundary, tol=patch_tol)
+        results.append(replace(r, spline=snapped, quality=quality,
+                               tolerance_met=bool(quality.boundary_error <= patch_tol)))
+        if progress is not None:
+            progress(i + 1, len(layout.patches))
+    gap = interface_gap(tuple(results), layout.interfaces)
+    return MultiPatchResult(tuple(results), layout, method, tol, diagonal, time.perf_counter() - t0, frame,
+                            layout.check(), gap, dict(details or {}))

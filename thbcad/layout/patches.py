@@ -343,9 +343,11 @@ def split_region(region: Region) -> PatchLayout:
         cells, all_paired = _pair_triangles(tri, builder.chords)
         try:
             patches, nodes = builder.build(cells, split=not all_paired)
-        except _ArcTooCoarse as exc:
-            raise BoundaryError(f"ring {exc.ring} is sampled too coarsely to be split; sample it more densely") \
-                from None
+        except _ArcTooCoarse as exc:  # an arc of one segment needs a middle: insert samples (same curve)
+            region = region.densified(exc.ring)
+            coarse.region = region
+            coarse.indices[exc.ring] = 2 * coarse.indices[exc.ring]
+            continue
         bad = _bad_patches(patches)
         if not bad:
             layout = PatchLayout(region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)

@@ -86,6 +86,17 @@ class Region:
                     raise BoundaryError(f"holes {s} and {r} overlap or touch: merge them into one hole")
         return cls(tuple(rings), tuple(feats))
 
+    def densified(self, r: int) -> "Region":
+        """The same region with the midpoint of every segment of ring r inserted (sample i becomes 2 i): a
+        polyline is the same curve, a sampled curve stays within its sampling tolerance."""
+        ring = self.rings[r]
+        doubled = np.empty((2 * ring.shape[0], 2))
+        doubled[0::2] = ring
+        doubled[1::2] = 0.5 * (ring + np.roll(ring, -1, axis=0))
+        rings = tuple(doubled if k == r else x for k, x in enumerate(self.rings))
+        features = tuple(2 * f if k == r else f for k, f in enumerate(self.features))
+        return Region(rings, features)
+
     @property
     def num_holes(self) -> int:
         return len(self.rings) - 1

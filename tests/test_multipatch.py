@@ -1,0 +1,230 @@
+"""Faces with holes: the patch layout, the straight interfaces, the multi-patch result and its outputs."""
+
+from __future__ import annotations
+
+import collections
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import thbcad
+from thbcad.errors import BoundaryError, ParameterizationError
+from thbcad.layout import Region, snap_straight_sides, split_region
+
+from fixtures_path import gismo_file
+
+
+def _densified(poly: np.ndarray, per_edge: int = 12) -> np.ndarray:
+    t = np.arange(per_edge)[:, None] / per_edge
+    return np.vstack([poly[i] + (poly[(i + 1) % len(poly)] - poly[i]) * t for i in range(len(poly))])
+
+
+def _circle(cx: float, cy: float, r: float, n: int = 96) -> np.ndarray:
+    a = 2 * np.pi * np.arange(n) / n
+    return np.column_stack([cx + r * np.cos(a), cy + r * np.sin(a)])
+
+
+def _check_layout(layout) -> None:
+    """Properties every layout must have, checked independently of the layout code."""
+    import shapely
+
+    region = layout.region.polygon()
+    polys = [shapely.Polygon(p.ring()[0]) for p in layout.patches]
+    assert all(p.is_valid and p.area > 0 for p in polys)
+    assert sum(p.area for p in polys) == pytest.approx(region.area, rel=1e-9)
+    assert shapely.union_all(polys).symmetric_difference(region).area <= 1e-9 * region.area
+    # every straight side is the reversed straight side of exactly one other patch, point for point
+    straight = {(i, k): s.points for i, p in enumerate(layout.patches) for k, s in enumerate(p.sides) if s.straight}
+    assert 2 * len(layout.interfaces) == len(straight)
+    for f in layout.interfaces:
+        a, b = straight[(f.patch_a, f.side_a)], straight[(f.patch_b, f.side_b)]
+        assert f.patch_a != f.patch_b and np.array_equal(a, b[::-1])
+    # the boundary sides cover every ring sample exactly once
+    counts = collections.Counter()
+    for p in layout.patches:
+        for s in p.sides:
+            if not s.straight:
+                counts.update(map(tuple, s.points[:-1]))
+    assert sum(counts.values()) == sum(len(r) for r in layout.region.rings) and max(counts.values()) == 1
+    # patch corners are convex (a regular map cannot have a reflex parameter corner)
+    for p in layout.patches:
+        assert np.all(p.boundary().corner_angles < 180.0)
+
+
+@st.composite
+def _plates(draw):
+    w, h = draw(st.floats(1.0, 4.0)), draw(st.floats(1.0, 4.0))
+    holes = []
+    for _ in range(draw(st.integers(1, 3))):
+        r = draw(st.floats(0.05, 0.3)) * min(w, h)
+        cx, cy = draw(st.floats(r * 1.3, w - r * 1.3)), draw(st.floats(r * 1.3, h - r * 1.3))
+        if all(np.hypot(cx - x, cy - y) > 1.3 * (r + s) for x, y, s in holes):
+            holes.append((cx, cy, r))
+    outer = _densified(np.array([[0, 0], [w, 0], [w, h], [0, h]], float), 24)
+    return Region.from_rings(outer, [_circle(*c) for c in holes])
+
+
+@given(_plates())
+@settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+def test_layout_tiles_random_plates(region):
+    _check_layout(split_region(region))
+
+
+def test_layout_of_an_l_shape_with_a_square_hole():
+    outer = _densified(np.array([[0, 0], [4, 0], [4, 2], [2, 2], [2, 4], [0, 4]], float))
+    hole = np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5]])
+    layout = split_region(Region.from_rings(outer, [_densified(hole)]))
+    _check_layout(layout)
+    assert layout.region.num_holes == 1 and len(layout.region.features[0]) == 6  # the L's corners
+
+
+def test_region_refuses_a_hole_outside_and_overlapping_holes():
+    outer = _densified(np.array([[0, 0], [2, 0], [2, 2], [0, 2]], float))
+    with pytest.raises(BoundaryError, match="not inside"):
+        Region.from_rings(outer, [_circle(3, 3, 0.2)])
+    with pytest.raises(BoundaryError, match="overlap"):
+        Region.from_rings(outer, [_circle(1, 1, 0.3), _circle(1.2, 1, 0.3)])
+
+
+def test_snap_reproduces_a_segment_on_a_refined_space():
+    space = thbcad.THBSpace(degree=(3, 3), elements=(4, 4)).refine([[0, 0, 0], [0, 1, 0], [0, 1, 1]])
+    rng = np.random.default_rng(3)
+    spline = thbcad.THBSpline(space, rng.normal(size=(space.num_functions, 2)))
+    a, b = np.array([0.3, -1.0]), np.array([2.0, 0.5])
+    snapped = snap_straight_sides(spline, {0: (a, b)})
+    t = rng.uniform(0, 1, 200)
+    assert np.abs(snapped.evaluate(np.column_stack([t, np.zeros_like(t)])) - (a + t[:, None] * (b - a))).max() < 1e-12
+    changed = np.flatnonzero(np.any(snapped.coefficients != spline.coefficients, axis=1))
+    assert set(changed) <= set(space.edge_functions(0).tolist())
+    inside = np.column_stack([t, 0.5 + 0.5 * t])  # away from side 0 the map is untouched
+    assert np.array_equal(snapped.evaluate(inside), spline.evaluate(inside))
+
+
+@pytest.fixture(scope="module")
+def plate_result():
+    outer = _densified(np.array([[0, 0], [8, 0], [8, 5], [0, 5]], float), 32)
+    region = Region.from_rings(outer, [_circle(2, 2.5, 0.8), _circle(6, 3.5, 0.5)])
+    return thbcad.parameterize(region, tol=1e-4)
+
+
+def test_plate_with_two_holes_is_certified_and_conforming(plate_result):
+    r = plate_result
+    assert isinstance(r, thbcad.MultiPatchResult) and r.ok
+    assert all(p.quality.certified_regular for p in r.patches)
+    rep = r.report()
+    assert rep["holes"] == 2 and rep["patches"] == len(r.patches) and rep["certified_regular"]
+    assert rep["interface_gap_relative"] < 1e-12
+    assert rep["area"]["relative_gap"] < 1e-12
+    json.dumps(rep)
+    # the interfaces, checked here by evaluating both sides at random parameters
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 1, 50)
+    from thbcad.geometry.square import side_points
+
+    for f in r.layout.interfaces:
+        xa = r.patches[f.patch_a].spline.evaluate(side_points(f.side_a, t))
+        xb = r.patches[f.patch_b].spline.evaluate(side_points(f.side_b, 1 - t))
+        assert np.abs(xa - xb).max() < 1e-12 * r.diagonal
+
+
+def test_plate_mesh_has_no_duplicated_nodes(plate_result, tmp_path):
+    from scipy.spatial import cKDTree
+
+    mesh = plate_result.to_mesh(per_cell=2)
+    assert not cKDTree(mesh.points).query_pairs(1e-9 * plate_result.diagonal)
+    edges = collections.Counter(tuple(sorted((c[k], c[(k + 1) % 4]))) for c in mesh.cells for k in range(4))
+    assert max(edges.values()) == 2
+    boundary = [e for e, n in edges.items() if n == 1]
+    length = sum(np.linalg.norm(mesh.points[a] - mesh.points[b]) for a, b in boundary)
+    perimeter = plate_result.layout.region.polygon().length
+    assert length == pytest.approx(perimeter, rel=1e-3)
+    assert sorted(set(mesh.cell_data["patch"].tolist())) == list(map(float, range(len(plate_result.patches))))
+    assert (mesh.point_data["det_J"] > 0).all()
+    import meshio
+
+    mesh.write(tmp_path / "plate.vtu")
+    back = meshio.read(tmp_path / "plate.vtu")
+    assert back.points.shape[0] == mesh.num_points and "patch" in back.cell_data
+
+
+def test_plate_xml_and_json_round_trip(plate_result, tmp_path):
+    from thbcad.io.gismo import read_gismo_multipatch
+    from thbcad.splines.json_format import load_multipatch
+
+    plate_result.save(tmp_path / "p.xml")
+    plate_result.save(tmp_path / "p.json")
+    splines, interfaces, boundary = read_gismo_multipatch(tmp_path / "p.xml")
+    again, interfaces_json = load_multipatch(tmp_path / "p.json")
+    expected = [(f.patch_a, f.side_a, f.patch_b, f.side_b) for f in plate_result.layout.interfaces]
+    assert interfaces == expected and interfaces_json == expected
+    assert sorted(boundary) == sorted(plate_result.layout.boundary_sides())
+    for mine, xml, js in zip(plate_result.splines, splines, again):
+        assert np.array_equal(mine.coefficients, js.coefficients)
+        assert np.allclose(mine.coefficients, xml.coefficients, rtol=1e-15, atol=0)
+
+
+def test_split_false_refuses_holes_and_split_true_splits_a_square():
+    outer = _densified(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float))
+    region = Region.from_rings(outer, [_circle(0.5, 0.5, 0.2)])
+    with pytest.raises(ParameterizationError, match="hole"):
+        thbcad.parameterize(region, split=False)
+    r = thbcad.parameterize(outer, split=True, tol=1e-4)
+    assert isinstance(r, thbcad.MultiPatchResult) and r.ok and r.layout.region.num_holes == 0
+
+
+@pytest.mark.slow
+def test_build123d_plate_with_holes_to_step(tmp_path):
+    bd = pytest.importorskip("build123d")
+    with bd.BuildPart() as part:
+        bd.Box(80, 50, 5)
+        with bd.Locations((-20, 0, 0)):
+            bd.Hole(8)
+        with bd.Locations((20, 10, 0)):
+            bd.Hole(5)
+    face = part.part.faces().sort_by(bd.Axis.Z)[-1]
+    r = thbcad.parameterize(face, tol=1e-4)
+    assert r.ok and r.layout.region.num_holes == 2
+    r.to_step(tmp_path / "plate.step")
+    back = bd.import_step(tmp_path / "plate.step")
+    assert len(back.faces()) == sum(len(thbcad.cad.surfaces.to_faces(s)) for s in r.splines)
+    assert back.area == pytest.approx(face.area, rel=1e-4)  # the edges' sampling tolerance, not the export
+
+
+def test_gismo_domain_with_hole_is_split(tmp_path):
+    path = gismo_file("paper-era/austria1_pdomain.xml")
+    from thbcad.geometry.curves import loop_samples
+    from thbcad.io.gismo_curves import read_curves
+
+    loops = read_curves(path).loops
+    layout = split_region(Region.from_rings(loop_samples(loops[0]), [loop_samples(h) for h in loops[1:]]))
+    _check_layout(layout)
+    assert layout.region.num_holes == 1
+
+
+def test_cli_parameterize_writes_a_multipatch_report(tmp_path):
+    outer = _densified(np.array([[0, 0], [3, 0], [3, 2], [0, 2]], float), 20)
+    hole = _circle(1.5, 1.0, 0.4)
+    xml = tmp_path / "plate.xml"
+    from thbcad.geometry.curves import BSplineCurve
+    from thbcad.io.gismo import write_gismo
+    from thbcad.geometry.curves import CurveSet
+
+    def polyline(points):
+        closed = np.vstack([points, points[:1]])
+        n = len(closed)
+        knots = np.concatenate([[0.0], np.linspace(0, 1, n), [1.0]])
+        return BSplineCurve(1, knots, closed)
+
+    write_gismo(CurveSet([[polyline(outer)], [polyline(hole)]]), xml)
+    out = tmp_path / "plate.vtu"
+    report = tmp_path / "r.json"
+    res = subprocess.run([sys.executable, "-m", "thbcad", "parameterize", str(xml), "--tol", "1e-4", "-o",
+                          str(out), "--report", str(report), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    rep = json.loads(report.read_text())
+    assert rep["holes"] == 1 and rep["certified_regular"] and out.exists()

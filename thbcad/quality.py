@@ -16,11 +16,14 @@ paper in ``shared/seed``):
   (2p-1, 2q-1).  Its Bernstein coefficients on the cell bound it from below (convex hull property): all of
   them positive proves det J > 0 on the closed cell.  Cells whose minimum coefficient is not positive are
   split by de Casteljau subdivision of the coefficients a few times; a corner coefficient of a (sub)cell is
-  the value of det J at that corner, so a non-positive one proves that the map is not regular.
+  the value of det J at that corner, so a non-positive one proves that the map is not regular;
+* on a certified map, a proved lower bound of the scaled Jacobian, per leaf cell and for the map
+  (``certified_min_scaled_jacobian``, :mod:`thbcad.quality_scaled`: Bernstein coefficients of det J,
+  |s_u|^2 and |s_v|^2 compared coefficient by coefficient, with subdivision and bounds of the round-off).
 
 How it is computed: :class:`CellPolynomials` evaluates s_u and s_v once, at (p+1) x (q+1) Chebyshev nodes
-inside every leaf cell (one ``spline.jacobian`` call), and writes them as tensor polynomials per cell; every
-later sample (the dense grid, Gauss nodes, the Bernstein nodes of det J) and s_uu, s_vv are small dense
+inside every leaf cell (one evaluation of the basis derivatives), and writes them as tensor polynomials per
+cell; every later sample (the dense grid, Gauss nodes, the Bernstein nodes of det J) and s_uu, s_vv are small dense
 tensor products from there.  Everything is vectorised over cells and points; the only Python loop is over
 subdivision rounds.
 
@@ -36,10 +39,17 @@ from math import comb
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import BoundaryError, SpaceError
 from .geometry.polygon import box_diagonal
 from .quality_boundary import BoundaryDistance, boundary_distance, square_order
+from .quality_scaled import (
+    ScaledJacobianBound,
+    certified_scaled_jacobian,
+    subdivision_matrices,
+    tensor_apply,
+)
 from .tolerances import CERTIFICATE_RTOL
 
 __all__ = [
@@ -57,6 +67,8 @@ __all__ = [
     "sample_jacobian",
     "functionals",
     "negative_jacobian_area_fraction",
+    "scaled_jacobian_bound",
+    "ScaledJacobianBound",
     "assess",
 ]
 
@@ -87,15 +99,22 @@ def _cell_points(bounds: np.ndarray, xu: np.ndarray, xv: np.ndarray) -> np.ndarr
     return np.clip(uv.reshape(-1, 2), 0.0, 1.0)
 
 
-def _first_derivatives(spline: Any, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(s_u, s_v), each (n, 2), from ``spline.jacobian``; raises SpaceError for a non-planar map."""
-    jac = np.asarray(spline.jacobian(uv), dtype=float)
-    if jac.ndim != 3 or jac.shape[1] != 2 or jac.shape[2] != 2:
+def _node_derivatives(spline: Any, uv: np.ndarray) -> tuple[np.ndarray, ...]:
+    """s_u, s_v (each (n, 2)) at the points, as ``spline.jacobian`` computes them (basis matrices times the
+    coefficients), with bounds sum_i |dB_i(x)| max_d |c_id| of the sums of absolute terms of each ((n,) each)
+    and the most nonzero terms in a row; raises SpaceError for a non-planar map."""
+    c = np.asarray(spline.coefficients, dtype=float)
+    if c.ndim != 2 or c.shape[1] != 2:
         raise SpaceError(
-            f"quality measures need a planar map with 2 coordinates; the spline's Jacobian has shape "
-            f"{jac.shape[1:]} per point. Project the geometry to its plane first."
+            f"quality measures need a planar map with 2 coordinates; the spline's coefficients have shape "
+            f"{c.shape[1:]} per function. Project the geometry to its plane first."
         )
-    return jac[:, :, 0], jac[:, :, 1]
+    mu, mv = spline.space.basis(uv, ((1, 0), (0, 1)))
+    c_abs = np.abs(c).max(axis=1)
+    scale_u, scale_v = (sp.csr_matrix((np.abs(m.data), m.indices, m.indptr), shape=m.shape) @ c_abs
+                        for m in (mu, mv))
+    terms = max(int(np.diff(m.indptr).max(initial=0)) for m in (mu, mv))
+    return mu @ c, mv @ c, scale_u, scale_v, terms
 
 
 def _det(su: np.ndarray, sv: np.ndarray) -> np.ndarray:
@@ -186,16 +205,6 @@ def bernstein_collocation(x: np.ndarray, n: int) -> np.ndarray:
     return binom * x**m * (1.0 - x) ** (n - m)
 
 
-def _subdivision_matrices(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """de Casteljau at t = 1/2: coefficients on [0, 1/2] = L @ c, on [1/2, 1] = R @ c."""
-    L = np.zeros((n + 1, n + 1))
-    for i in range(n + 1):
-        for j in range(i + 1):
-            L[i, j] = comb(i, j) / 2.0**i
-    R = L[::-1, ::-1].copy()
-    return L, R
-
-
 def _det_degree(space: Any) -> tuple[int, int]:
     p, q = (int(d) for d in space.degree)
     if p < 1 or q < 1:
@@ -214,22 +223,18 @@ def _bernstein_derivative(x: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def _tensor_apply(eu: np.ndarray, values: np.ndarray, ev: np.ndarray) -> np.ndarray:
-    """out[c, a, b, :] = sum_ij eu[a, i] values[c, i, j, :] ev[b, j]  (two batched matrix products)."""
-    c, i, j, d = values.shape
-    x = np.matmul(eu, values.reshape(c, i, j * d)).reshape(c, eu.shape[0], j, d)
-    return np.matmul(ev, x)
-
-
 class CellPolynomials:
     """s_u and s_v of the map on every leaf cell, each as one tensor polynomial of bidegree (p, q).
 
     On a leaf cell the map is one polynomial of bidegree (p, q), so s_u (bidegree (p-1, q)) and s_v
     (bidegree (p, q-1)) are determined by their values at (p+1) x (q+1) Chebyshev nodes inside the cell.
-    Those values come from one call of ``spline.jacobian`` for all cells; every later sample (dense grid,
-    Gauss nodes, Bernstein nodes of det J) and the second derivatives s_uu = d s_u / du, s_vv = d s_v / dv are
-    then dense tensor products with small matrices, vectorised over all cells.  Working with derivatives only
-    keeps a translation of the geometry out of the arithmetic.
+    Those values come from one evaluation of the basis derivatives for all cells (as ``spline.jacobian``
+    computes them), with the sums of absolute terms that bound their round-off (:attr:`roundoff_scales`);
+    every later sample (dense grid, Gauss nodes, Bernstein nodes of det J) and the second derivatives
+    s_uu = d s_u / du, s_vv = d s_v / dv are then dense tensor products with small matrices, vectorised over
+    all cells.  Working with derivatives only
+    keeps a translation of the geometry out of the arithmetic.  ``collocation`` holds the two Bernstein
+    collocation matrices at the nodes (degrees p and q), :attr:`inverse_collocation` their computed inverses.
     """
 
     def __init__(self, spline: Any, cells: np.ndarray | None = None):
@@ -244,11 +249,35 @@ class CellPolynomials:
         self.cells, self.bounds = cells, bounds
         p, q = self.degree
         self._nodes = (bernstein_nodes(p), bernstein_nodes(q))
-        self._ainv = tuple(np.linalg.inv(bernstein_collocation(x, n)) for x, n in zip(self._nodes, (p, q)))
-        su, sv = _first_derivatives(spline, _cell_points(bounds, *self._nodes))
+        self.collocation = (bernstein_collocation(self._nodes[0], p), bernstein_collocation(self._nodes[1], q))
+        self._ainv = tuple(np.linalg.inv(a) for a in self.collocation)
+        su, sv, scale_u, scale_v, self._terms = _node_derivatives(spline, _cell_points(bounds, *self._nodes))
         shape = (bounds.shape[0], p + 1, q + 1, 2)
         self._su, self._sv = su.reshape(shape), sv.reshape(shape)
+        self._scales = (scale_u.reshape(shape[:3]), scale_v.reshape(shape[:3]))
         self._h = (bounds[:, 1] - bounds[:, 0], bounds[:, 3] - bounds[:, 2])
+
+    @property
+    def nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reference nodes (in (0, 1)) of the samples of s_u and s_v: p + 1 and q + 1 Chebyshev nodes."""
+        return self._nodes
+
+    @property
+    def inverse_collocation(self) -> tuple[np.ndarray, np.ndarray]:
+        """The computed inverses of :attr:`collocation` (node values -> Bernstein coefficients)."""
+        return self._ainv
+
+    @property
+    def node_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """s_u and s_v at the nodes :attr:`nodes` of every cell: two arrays (cells, p + 1, q + 1, 2)."""
+        return self._su, self._sv
+
+    @property
+    def roundoff_scales(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """Bounds sum_i |dB_i/du(x)| max_d |c_id| and sum_i |dB_i/dv(x)| max_d |c_id| of the sums of absolute
+        terms of the node values of s_u and s_v (arrays (cells, p + 1, q + 1)), and the most nonzero terms in
+        one sum."""
+        return self._scales[0], self._scales[1], self._terms
 
     @property
     def num_cells(self) -> int:
@@ -262,11 +291,11 @@ class CellPolynomials:
         """s_u, s_v (and s_uu, s_vv) at reference nodes au x av of every cell: arrays (cells, a, b, 2)."""
         (p, q), (iu, iv) = self.degree, self._ainv
         eu, ev = bernstein_collocation(au, p) @ iu, bernstein_collocation(av, q) @ iv
-        out = {"su": _tensor_apply(eu, self._su, ev), "sv": _tensor_apply(eu, self._sv, ev)}
+        out = {"su": tensor_apply(eu, self._su, ev), "sv": tensor_apply(eu, self._sv, ev)}
         if second:
             du, dv = _bernstein_derivative(au, p) @ iu, _bernstein_derivative(av, q) @ iv
-            out["suu"] = _tensor_apply(du, self._su, ev) / self._h[0][:, None, None, None]
-            out["svv"] = _tensor_apply(eu, self._sv, dv) / self._h[1][:, None, None, None]
+            out["suu"] = tensor_apply(du, self._su, ev) / self._h[0][:, None, None, None]
+            out["svv"] = tensor_apply(eu, self._sv, dv) / self._h[1][:, None, None, None]
         return out
 
     def det_samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -378,7 +407,7 @@ def certify_regularity(
 
     Args:
         spline: a planar THB map (``space.degree``, ``space.leaf_cells()``, ``space.cell_bounds()``,
-            ``jacobian(uv)``).
+            ``space.basis(uv, orders)``, ``coefficients``).
         max_subdivisions: subdivision rounds before a cell is given up as undecided.
         rtol: relative round-off threshold (see above).
         max_subcells: stop subdividing early when more than this many subcells would be active.
@@ -422,8 +451,8 @@ def certify_regularity(
     c = coef[active]
     box = np.tile(np.array([0.0, 1.0, 0.0, 1.0]), (active.size, 1))  # reference sub-box in the cell
     owner = active.copy()
-    Lu, Ru = _subdivision_matrices(nu)
-    Lv, Rv = _subdivision_matrices(nv)
+    Lu, Ru = subdivision_matrices(nu)
+    Lv, Rv = subdivision_matrices(nv)
     rounds = 0
     while owner.size and rounds < max_subdivisions and 4 * owner.size <= max_subcells:
         rounds += 1
@@ -606,6 +635,10 @@ class QualityReport:
     subcell corners) is <= 0; ``certified_regular`` is True when det J > 0 is proved on every leaf cell.
     (regular, not certified) therefore means: no fold found, none excluded either.
 
+    ``certified_min_scaled_jacobian`` is a proved lower bound of min det J / (|s_u| |s_v|) beside the sampled
+    ``min_scaled_jacobian`` (None when the map is not certified regular; ``scaled_jacobian_bound`` holds the
+    per-cell bounds and the reason).
+
     ``boundary_error`` is max_i |s(t_i) - b_i| / diagonal at the input samples (``boundary_error_argmax`` the
     worst sample); ``geometric_boundary_error`` (relative) and ``geometric_boundary_error_absolute`` are the
     rigorous upper bound of the Hausdorff distance between the map's boundary and the input boundary
@@ -630,6 +663,13 @@ class QualityReport:
     certificate: Certificate = field(repr=False)
     samples: SampleStatistics = field(repr=False)
     boundary_distance: BoundaryDistance | None = field(default=None, repr=False)
+    scaled_jacobian_bound: ScaledJacobianBound | None = field(default=None, repr=False)
+
+    @property
+    def certified_min_scaled_jacobian(self) -> float | None:
+        """Proved lower bound of min det J / (|s_u| |s_v|) (:mod:`thbcad.quality_scaled`); None when the map
+        is not certified regular (``scaled_jacobian_bound.reason``)."""
+        return None if self.scaled_jacobian_bound is None else self.scaled_jacobian_bound.value
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
@@ -642,6 +682,9 @@ class QualityReport:
             "certified_regular": bool(self.certified_regular),
             "min_det_j": float(self.min_det_j),
             "min_scaled_jacobian": float(self.min_scaled_jacobian),
+            "certified_min_scaled_jacobian": self.certified_min_scaled_jacobian,
+            "scaled_jacobian_bound": None if self.scaled_jacobian_bound is None
+            else self.scaled_jacobian_bound.to_dict(),
             "mean_scaled_jacobian": float(self.mean_scaled_jacobian),
             "negative_jacobian_area_fraction": float(self.negative_jacobian_area_fraction),
             "orthogonality": float(self.orthogonality),
@@ -654,6 +697,22 @@ class QualityReport:
         d["undecided_cells"] = cert["undecided_cells"]
         d["uncertified_cell_list"] = cert["uncertified_cell_list"]
         return d
+
+
+def _uncertified_reason(cert: Certificate) -> str | None:
+    if cert.certified_regular:
+        return None
+    proven = int(np.count_nonzero(cert.proven_singular))
+    return (f"not certified regular: {proven} leaf cells with det J <= 0 found, "
+            f"{cert.num_uncertified - proven} undecided")
+
+
+def scaled_jacobian_bound(spline: Any, **settings: Any) -> ScaledJacobianBound:
+    """The certified lower bound of the scaled Jacobian of a map, after :func:`certify_regularity`
+    (:func:`thbcad.quality_scaled.certified_scaled_jacobian`, whose keyword settings are passed on)."""
+    poly = CellPolynomials(spline)
+    cert = certify_regularity(spline, poly=poly)
+    return certified_scaled_jacobian(poly, cert.certified_regular, _uncertified_reason(cert), **settings)
 
 
 def assess(
@@ -709,6 +768,7 @@ def assess(
     quad = _quadrature_values(spline, order, second=True, poly=poly)
     f = _functionals_from(quad)
     cert = certify_regularity(spline, max_subdivisions=max_subdivisions, rtol=rtol, poly=poly)
+    scaled = certified_scaled_jacobian(poly, cert.certified_regular, _uncertified_reason(cert))
 
     det, w = quad["det"], quad["w"]
     sj = _scaled_jacobian(det, quad["su"], quad["sv"])
@@ -733,4 +793,5 @@ def assess(
         certificate=cert,
         samples=dense,
         boundary_distance=geo,
+        scaled_jacobian_bound=scaled,
     )

@@ -64,7 +64,8 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
         assert r["boundary_error"] <= TOL and r["tolerance_met"], r["index"]
         assert r["files"] == sorted(f"face_{r['index']}{e}" for e in (".step", ".vtu", ".json", ".report.json"))
         assert all((out / f).is_file() for f in r["files"])
-        assert r["coons_min_scaled_jacobian"] is not None
+        assert r["coons_min_scaled_jacobian"] is None  # the Coons comparison is opt-in (--compare coons)
+        assert 0 < r["min_scaled_jacobian"] <= r["mean_scaled_jacobian"] <= 1
     assert {r["method_used"] for r in done} == {"linear"}
     assert all(r["status"] == "ok" and r["certified_regular"] for r in done)  # every one of the 58
     for i in AS1_SIX_LINES:

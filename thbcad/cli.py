@@ -131,11 +131,11 @@ def cmd_convert(args) -> int:
         raise FormatError(f"--workers {args.workers}: give a positive number")
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
-                             sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"), exact=not args.no_exact, coons=not args.no_coons,
-                             kinks=not args.no_kinks)
+                             sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
+                             exact=not args.no_exact, coons="coons" in args.compare, kinks=not args.no_kinks)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
                   progress=not args.quiet, face_timeout=_timeout(args.face_timeout, "--face-timeout"),
-                  overwrite=args.overwrite)
+                  overwrite=args.overwrite, plot=args.plot)
     print(format_table(run))
     return EXIT_OK if run.ok else EXIT_MISSED
 
@@ -229,14 +229,17 @@ def cmd_parameterize(args) -> int:
         check_output(out)
     if args.report is not None and not args.report.lower().endswith(".json"):
         raise FormatError(f"--report {args.report}: the report is JSON; give a .json path")
-    targets = [*args.output, *([args.report] if args.report is not None else [])]
+    if args.plot is not None and not args.plot.lower().endswith(".png"):
+        raise FormatError(f"--plot {args.plot}: the figure is a PNG; give a .png path")
+    targets = [*args.output, *(x for x in (args.report, args.plot) if x is not None)]
     seen: set[str] = set()
     for target in targets:
         key = os.path.realpath(target)
         if key in seen or key == os.path.realpath(args.input):
             raise FormatError(f"{target}: given twice (or it is the input); give each output its own path")
         seen.add(key)
-        check_writable(target, f"--report {target}" if target is args.report else target)
+        option = "--report " if target is args.report else ("--plot " if target is args.plot else "")
+        check_writable(target, option + target)
     if args.max_levels is None:
         args.max_levels = DEFAULT_MAX_LEVELS
     FitOptions(degree=args.degree, tol=args.tol, max_levels=args.max_levels, box=args.box)  # refuses bad ones
@@ -269,6 +272,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     status, the summary line or None with --quiet). The progress bar starts with the first solve, so that an
     error found in the input is the only line on stderr."""
     import json
+    import os
     import warnings
 
     from .api import parameterize
@@ -307,6 +311,10 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
         from .atomic import write_text
 
         write_text(temps[args.report], json.dumps(result.report(), indent=2))
+    if args.plot is not None:
+        from .plot import result_figure
+
+        result_figure(result, os.path.basename(args.input)).savefig(temps[args.plot], format="png", dpi=100)
     code = EXIT_OK if result.ok else EXIT_MISSED
     if args.quiet:
         return code, None
@@ -372,6 +380,10 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
                      help="stop the computation after this many seconds (exit 3, nothing written); default no limit")
     par.add_argument("--report", default=None, metavar="REPORT.json", help="write the JSON report here")
+    par.add_argument("--plot", default=None, metavar="FIGURE.png",
+                     help="write a PNG of the map: parameter lines and the scaled Jacobian (colour scale from the "
+                          "values; 0 marked if some are not positive), in the face plane's local coordinates for "
+                          "a CAD face")
     par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
     par.add_argument("--no-kinks", action="store_true",
@@ -390,8 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "interrupted).")
     con.add_argument("input", help="a .step/.stp/.brep model")
     con.add_argument("-o", "--output", required=True, metavar="OUTDIR",
-                     help="folder for face_<i>.* files, timings.json and summary.json (written last, listing "
-                          "this run's files); created if absent, refused if not empty unless --overwrite")
+                     help="folder for face_<i>.* files, MODEL.vtm (a ParaView collection of the faces' VTU "
+                          "files), timings.json and summary.json (written last, listing this run's files); created "
+                          "if absent, refused if not empty unless --overwrite")
     con.add_argument("--faces", default="all", help="all (default), planar, largest, or indices N,M,...")
     con.add_argument("--format", default="step,vtu,json",
                      help="outputs per face: step,vtu,vtk,xdmf,msh,ply,obj,glb,json,xml (default step,vtu,json)")
@@ -407,7 +420,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="sample every side, even where the CAD edges are lines or B-splines the map could keep "
                           "exactly")
     con.add_argument("--mesh-kind", choices=["quad", "triangle"], default="quad", help="mesh elements")
-    con.add_argument("--no-coons", action="store_true", help="skip OCC's Coons patch comparison")
+    con.add_argument("--compare", action="append", default=[], choices=["coons"],
+                     help="also compare each map with OCC's Coons patch of the same boundary curves (columns "
+                          "'Coons min SJ', 'Coons mean SJ'; off by default: it can take 40%% of a run)")
+    con.add_argument("--plot", default=None, metavar="SHEET.png",
+                     help="write one overview sheet of all faces with a map: a small panel per face (its scaled "
+                          "Jacobian, face number, min SJ) on one colour scale")
     con.add_argument("--no-kinks", action="store_true",
                      help=NO_KINKS_HELP)
     con.add_argument("--workers", type=int, default=1, help="processes (default 1)")

@@ -8,18 +8,27 @@ The flow:
    -- child processes, ``dask.distributed`` -- hands the same bytes to the same function, so the results cannot
    depend on how the faces were scheduled (and remote workers need neither the model file nor a shared folder).
 2. :func:`process_face` (never raises): BREP bytes -> face -> :func:`thbcad.cad.face_boundary` (refusals:
-   holes, non-planar, bad samples) -> :func:`thbcad.parameterize` -> Coons-patch comparison
-   (:func:`thbcad.cad.surfaces.coons_patch_quality`) -> output files written in a private temporary folder and
-   returned as bytes. It returns a :class:`FaceOutcome`: a deterministic ``record`` (what goes into
-   ``summary.json``), the run-dependent ``timings`` (OCP sampling, method, Coons patch, export, peak memory of
-   the worker) and the files.
+   holes, non-planar, bad samples) -> :func:`thbcad.parameterize` -> (with ``--compare coons`` only) a
+   comparison with OCC's Coons patch of the same boundary (:func:`thbcad.cad.surfaces.coons_patch_quality`) ->
+   output files written in a private temporary folder and returned as bytes (and, for ``--plot``, the small
+   picture of the map the overview sheet shows, :func:`thbcad.plot.face_panel`). It returns a
+   :class:`FaceOutcome`: a deterministic ``record`` (what goes into ``summary.json``), the run-dependent
+   ``timings`` (OCP sampling, method, Coons patch, export, peak memory of the worker) and the files.
 3. :func:`convert` checks everything first (options, the output folder: new or empty unless ``overwrite``,
    writable, not used by another convert), runs the faces (:class:`Child`: forked from a fork server that has
    imported the heavy modules once; a face still running after ``face_timeout`` seconds is killed and recorded
    as "timeout"; SIGINT/SIGTERM kill the children and the fork server, and the faces not done are recorded as
-   "interrupted"), writes each face's files into the output folder as it is done (atomically), then
-   ``timings.json`` and, last, ``summary.json`` (deterministic: no times, no worker ids; its ``files`` are
-   exactly this run's); :func:`format_table` is the stdout table, its last line the counts.
+   "interrupted"), writes each face's files into the output folder as it is done (atomically), then the
+   ParaView collection ``<model>.vtm`` of this run's VTU files (when VTU is among the formats), the overview
+   sheet (``plot=``, a PNG: one small panel per face with a map), ``timings.json`` and, last, ``summary.json``
+   (deterministic: no times, no worker ids; its ``files`` are exactly this run's); :func:`format_table` is the
+   stdout table, its last line the counts.
+
+The collection is a VTK multiblock file (``.vtm``), not a ``.pvd``: ParaView (and VTK's
+``vtkXMLMultiBlockDataReader``, pyvista.read) opens it as one dataset with one *named* block per face
+("face_3"), which the Multiblock Inspector lists, hides and colours by block; a ``.pvd`` is ParaView's
+time-series collection, whose parts carry no names. Blocks must be VTK XML files, so the collection lists the
+``.vtu`` files (not legacy ``.vtk``).
 """
 
 from __future__ import annotations
@@ -47,7 +56,8 @@ from .outputs import MESH_TYPES, SPLINE_TYPES, STEP_TYPES
 
 __all__ = ["ConvertOptions", "FaceOutcome", "ConvertRun", "FORMATS", "parse_formats", "prepare_faces",
            "process_face", "convert", "format_table", "face_to_bytes", "face_from_bytes", "Interrupted",
-           "interrupts_raise", "Child", "run_in_child", "check_outdir", "DEFAULT_FACE_TIMEOUT", "STATUSES"]
+           "interrupts_raise", "Child", "run_in_child", "check_outdir", "check_plot_path", "write_collection",
+           "DEFAULT_FACE_TIMEOUT", "STATUSES", "COMPARISONS"]
 
 #: seconds one face may take (``--face-timeout``) unless asked otherwise
 DEFAULT_FACE_TIMEOUT = 300.0
@@ -58,7 +68,9 @@ STATUSES = ("ok", "missed", "refused", "failed", "timeout", "interrupted")
 #: the lock file a running convert keeps in its output folder
 LOCK_NAME = ".thbcad-convert.lock"
 #: names of files convert writes (``--overwrite`` removes those of an earlier run that this run did not write)
-_OUTPUT_NAME = re.compile(r"^(face_\d+\..+|summary\.json|timings\.json)$")
+_OUTPUT_NAME = re.compile(r"^(face_\d+\..+|[^/]+\.vtm|summary\.json|timings\.json)$")
+#: ``--compare`` names: "coons" compares each map with OCC's Coons patch of the same four boundary curves
+COMPARISONS = ("coons",)
 
 #: --format names -> file ending: every ending :mod:`thbcad.outputs` writes; "json" is the lossless THB file
 #: (the report is face_<i>.report.json).
@@ -84,8 +96,9 @@ class ConvertOptions:
     mesh files; sample_tolerance: chord deviation of the boundary samples relative to the face size
     (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.sampling.check_sample_tolerance`); exact: keep
     side curves exactly where all four sides are single line/B-spline edges
-    (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compute OCC's Coons patch
-    quality beside the map's.
+    (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compare each map with
+    OCC's Coons patch of the same boundary curves (``--compare coons``; off by default, it can take 40 % of a
+    run).
     """
 
     method: str = "auto"
@@ -97,7 +110,7 @@ class ConvertOptions:
     per_cell: int = 4
     sample_tolerance: float = 1e-3
     exact: bool = True
-    coons: bool = True
+    coons: bool = False
     kinks: bool = True
 
     def __post_init__(self) -> None:
@@ -120,12 +133,14 @@ class ConvertOptions:
 
 @dataclass
 class FaceOutcome:
-    """What :func:`process_face` returns: ``record`` (deterministic), ``timings`` (this run's), ``files``."""
+    """What :func:`process_face` returns: ``record`` (deterministic), ``timings`` (this run's), ``files``, and
+    ``panel`` (:func:`thbcad.plot.face_panel` of the map, for the overview sheet; None unless asked)."""
 
     index: int
     record: dict
     timings: dict = field(default_factory=dict)
     files: dict[str, bytes] = field(default_factory=dict)
+    panel: dict | None = None
 
 
 # ------------------------------------------------------------------------------------------ face transport
@@ -199,8 +214,9 @@ def _write_outputs(result: Any, index: int, options: ConvertOptions, report: dic
     return files
 
 
-def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcome:
+def process_face(index: int, data: bytes, options: ConvertOptions, panel: bool = False) -> FaceOutcome:
     """Parameterize one serialized face; never raises (a refused or failed face is a record with its reason).
+    ``panel``: also draw-ready data of the map for the overview sheet (:func:`thbcad.plot.face_panel`).
 
     Record keys: index, status ("ok": tolerance met and certified regular; "missed": a result was written but
     misses that; "refused": the face is not a single-patch candidate, ``reason`` says why; "failed": an error),
@@ -208,22 +224,26 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
     boundary_points, sides (per side: edges, curve type, exact or the reason why not), exact_sides (four bools),
     exact_boundary (the method kept the exact side curves), method, method_used, degree, levels, dofs,
     boundary_error, tolerance_met, regular,
-    certified_regular, min_det_j, min_scaled_jacobian, coons_min_scaled_jacobian, coons_nonpositive_fraction,
-    mean_scaled_jacobian and coons_mean_scaled_jacobian (on the Coons comparison's grid; the minima often agree,
-    both at a corner where the two surfaces share the boundary tangents), frame (origin, x_axis, y_axis, normal), files, notes.
+    certified_regular, min_det_j, min_scaled_jacobian, mean_scaled_jacobian (the map's, over the parameter
+    square: its quality report), coons_min_scaled_jacobian, coons_mean_scaled_jacobian and
+    coons_nonpositive_fraction (OCC's Coons patch on a uniform grid, with ``options.coons`` only, else None; the
+    minima often agree with the map's, both at a corner where the two surfaces share the boundary tangents),
+    frame (origin, x_axis, y_axis, normal), files, notes.
     """
     t_all = time.perf_counter()
     rec: dict[str, Any] = {"index": int(index), "status": "failed", "reason": None, "error": None,
                            "method": options.method, "method_used": None, "files": [], "notes": []}
     timings: dict[str, float] = {}
     files: dict[str, bytes] = {}
+    picture = None
     try:
         fb = _sample_face(index, data, options, rec, timings)
         result = None if fb is None else _parameterize_face(fb, options, rec, timings)
         if result is not None:
             rec.update(_result_record(result, options))
-            rec.update(_coons_record(result, rec["notes"], timings) if options.coons
-                       else dict.fromkeys((*_COONS_KEYS, "mean_scaled_jacobian")))
+            rec.update(_coons_record(result, rec["notes"], timings) if options.coons else dict.fromkeys(_COONS_KEYS))
+            if panel:
+                picture = _panel(result, rec["notes"], timings)
             t0 = time.perf_counter()
             report = {**result.report(), "face": rec}
             try:
@@ -239,7 +259,21 @@ def process_face(index: int, data: bytes, options: ConvertOptions) -> FaceOutcom
         timings["total"] = time.perf_counter() - t_all
         timings["peak_rss_mb"] = _peak_rss_mb()
         timings["pid"] = os.getpid()
-    return FaceOutcome(index, rec, timings, files)
+    return FaceOutcome(index, rec, timings, files, picture)
+
+
+def _panel(result: Any, notes: list, timings: dict) -> dict | None:
+    """The map's panel of the overview sheet (None, with a note, if it could not be made)."""
+    t0 = time.perf_counter()
+    try:
+        from .plot import face_panel
+
+        return face_panel(result.spline)
+    except Exception as exc:  # the picture must not cost the face its result
+        notes.append(f"overview panel: {type(exc).__name__}: {exc}")
+        return None
+    finally:
+        timings["panel"] = time.perf_counter() - t0
 
 
 def _sample_face(index: int, data: bytes, options: ConvertOptions, rec: dict, timings: dict) -> Any:
@@ -286,7 +320,8 @@ def _result_record(result: Any, options: ConvertOptions) -> dict:
                exact_boundary=bool(result.exact_boundary), boundary_error=_f(q.boundary_error),
                tolerance_met=bool(result.tolerance_met), regular=bool(q.regular),
                certified_regular=bool(q.certified_regular), min_det_j=_f(q.min_det_j),
-               min_scaled_jacobian=_f(q.min_scaled_jacobian), stopped_by=result.stopped_by,
+               min_scaled_jacobian=_f(q.min_scaled_jacobian), mean_scaled_jacobian=_f(q.mean_scaled_jacobian),
+               stopped_by=result.stopped_by,
                status="ok" if result.ok else "missed")
     if not result.ok:
         why = []
@@ -302,21 +337,21 @@ _COONS_KEYS = ("coons_min_scaled_jacobian", "coons_nonpositive_fraction", "coons
 
 
 def _coons_record(result: Any, notes: list, timings: dict) -> dict:
-    """OCC's Coons patch of the map's boundary curves against the map (None where it could not be made)."""
-    rec: dict[str, Any] = {key: None for key in (*_COONS_KEYS, "mean_scaled_jacobian")}
+    """OCC's Coons patch of the map's boundary curves: its scaled Jacobian (None where it could not be made)."""
+    rec: dict[str, Any] = dict.fromkeys(_COONS_KEYS)
     t0 = time.perf_counter()
     try:
         from .cad.surfaces import coons_patch_quality
 
         cq = coons_patch_quality(result.spline)
-        rec.update({key: cq[key] for key in _COONS_KEYS}, mean_scaled_jacobian=cq["thb_mean_scaled_jacobian"])
+        rec.update({key: cq[key] for key in _COONS_KEYS})
     except Exception as exc:  # the comparison must not cost the face its result
         notes.append(f"Coons patch: {type(exc).__name__}: {exc}")
     timings["coons"] = time.perf_counter() - t0
     return rec
 
 
-def _process_star(args: tuple[int, bytes, ConvertOptions]) -> FaceOutcome:
+def _process_star(args: tuple[int, bytes, ConvertOptions, bool]) -> FaceOutcome:
     return process_face(*args)
 
 
@@ -548,6 +583,12 @@ class ConvertRun:
     interrupted: str | None = None
     #: every file this run wrote into the output folder (summary.json and timings.json included), sorted
     files: list[str] = field(default_factory=list)
+    #: the ParaView collection of this run's VTU files (its name in the output folder), None if none written
+    collection: str | None = None
+    #: the overview sheet's path (``plot=``), None if none was asked for or written (interrupted)
+    plot: str | None = None
+    #: seconds spent drawing the overview sheet
+    plot_seconds: float = 0.0
 
     @property
     def records(self) -> list[dict]:
@@ -569,16 +610,16 @@ class ConvertRun:
         return {"source": os.path.basename(self.source), "faces_total": self.faces_total,
                 "faces_selected": len(self.outcomes), "options": asdict(self.options),
                 "face_timeout": self.face_timeout, "interrupted": self.interrupted, "counts": self.counts(),
-                "files": list(self.files), "faces": self.records}
+                "collection": self.collection, "files": list(self.files), "faces": self.records}
 
     def timing_report(self) -> dict:
         per_worker: dict[str, float] = {}
         for o in self.outcomes:  # by worker slot (each face has a process of its own), dask: by process
             key = str(o.timings.get("worker", o.timings.get("pid")))
             per_worker[key] = max(per_worker.get(key, 0.0), float(o.timings.get("peak_rss_mb", 0.0)))
-        stages = ("sampling", "method", "coons", "export", "total")
+        stages = ("sampling", "method", "coons", "panel", "export", "total")
         return {"workers": self.workers, "scheduler": self.scheduler, "wall_seconds": self.seconds,
-                "read_seconds": self.read_seconds,
+                "read_seconds": self.read_seconds, "plot_seconds": self.plot_seconds,
                 "stage_seconds": {s: float(sum(o.timings.get(s, 0.0) for o in self.outcomes)) for s in stages},
                 "peak_rss_mb_per_worker": per_worker,
                 "faces": [{"index": o.index, "boundary_points": o.record.get("boundary_points"), **o.timings}
@@ -637,6 +678,97 @@ def check_outdir(outdir: str | os.PathLike, overwrite: bool = False) -> Path:
     return out
 
 
+def check_plot_path(plot: str | os.PathLike, outdir: str | os.PathLike) -> str:
+    """The overview sheet's path, checked before any computing (:class:`FormatError`): a ``.png`` file that can
+    be written (inside OUTDIR, which convert creates, or in an existing writable folder). Returns it."""
+    from .atomic import check_writable
+
+    path = os.fspath(plot)
+    what = f"--plot {path}"
+    if not path.lower().endswith(".png"):
+        raise FormatError(f"{what}: the overview sheet is a PNG; give a .png path")
+    if os.path.isdir(path):
+        raise FormatError(f"{what}: is an existing folder; give a file name")
+    if os.path.realpath(os.path.dirname(os.path.abspath(path))) == os.path.realpath(outdir):
+        if _OUTPUT_NAME.match(os.path.basename(path)):
+            raise FormatError(f"{what}: convert writes a file of this name itself; give another name")
+        return path  # the output folder is checked (and made) by check_outdir / convert
+    check_writable(path, what)
+    return path
+
+
+def write_collection(path: str | os.PathLike, blocks: Sequence[tuple[str, str]]) -> str:
+    """A VTK multiblock collection (``.vtm``, ParaView opens it as one dataset) of ``blocks`` (name, file
+    relative to the collection's folder), written atomically; returns the path."""
+    from xml.sax.saxutils import quoteattr
+
+    from .atomic import write_text
+
+    lines = ['<?xml version="1.0"?>',
+             '<VTKFile type="vtkMultiBlockDataSet" version="1.0" byte_order="LittleEndian">',
+             "  <vtkMultiBlockDataSet>"]
+    lines += [f"    <DataSet index={quoteattr(str(i))} name={quoteattr(name)} file={quoteattr(file)}/>"
+              for i, (name, file) in enumerate(blocks)]
+    lines += ["  </vtkMultiBlockDataSet>", "</VTKFile>", ""]
+    write_text(path, "\n".join(lines))
+    return os.fspath(path)
+
+
+def _collection_name(source: Any) -> str:
+    """``<model>.vtm`` for a model file ``<model>.step``; ``model.vtm`` for a shape given in Python."""
+    if isinstance(source, (str, os.PathLike)):
+        stem = Path(os.fspath(source)).stem
+        if stem and stem not in (".", ".."):
+            return f"{stem}.vtm"
+    return "model.vtm"
+
+
+def _sheet(run: "ConvertRun", outcomes: list[FaceOutcome]) -> Any:
+    """The overview sheet of a run: a panel per face with a map (:func:`thbcad.plot.overview_sheet`)."""
+    from .plot import overview_sheet
+
+    panels = []
+    for o in outcomes:
+        if o.panel is None:
+            continue
+        r = o.record
+        panels.append({**o.panel, "label": f"face {o.index}", "min_scaled_jacobian": r.get("min_scaled_jacobian"),
+                       "ok": r["status"] == "ok"})
+    c = run.counts()
+    without = len(outcomes) - len(panels)
+    missing = ", ".join(f"{c[k]} {name}" for k, name in (("refused", "refused"), ("failed", "failed"),
+                                                          ("timeout", "timed out")) if c[k])
+    heading = (f"{os.path.basename(run.source)}: scaled Jacobian of {len(panels)} face map"
+               f"{'s' if len(panels) != 1 else ''} ({c['ok']} ok, {c['missed']} missed: red title), one colour "
+               "scale; each panel in its face plane's local coordinates"
+               + (f"; {without} selected face{'s' if without != 1 else ''} without a map ({missing}): see "
+                  "summary.json" if without else ""))
+    return overview_sheet(panels, heading)
+
+
+def _write_sheet(run: "ConvertRun", outcomes: list[FaceOutcome], plot: str, out: Path,
+                 written: list[str]) -> int | None:
+    """Draw and write the overview sheet (atomically); an interrupt while drawing skips it (the run's
+    interrupted, the summary still written): returns that signal, else None."""
+    from .plot import save
+
+    t0 = time.perf_counter()
+    try:
+        with interrupts_raise():
+            save(_sheet(run, outcomes), plot, dpi=100)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        signum = int(getattr(exc, "signum", signal.SIGINT))
+        run.interrupted = signal.Signals(signum).name
+        return signum
+    finally:
+        for o in outcomes:
+            o.panel = None  # drawn: keep the memory of the run small
+    run.plot, run.plot_seconds = plot, time.perf_counter() - t0
+    if os.path.realpath(os.path.dirname(os.path.abspath(plot))) == os.path.realpath(out):
+        written.append(os.path.basename(plot))
+    return None
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -681,9 +813,10 @@ def _remove_stale(out: Path, written: list[str]) -> None:
 def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = "all",
             options: ConvertOptions | None = None, workers: int = 1, scheduler: Any = None,
             progress: bool = True, face_timeout: float | None = DEFAULT_FACE_TIMEOUT,
-            overwrite: bool = False) -> ConvertRun:
-    """Run every selected face of a STEP/BREP model and write OUTDIR/face_<i>.* , timings.json and, last,
-    summary.json (which lists exactly the files of this run).
+            overwrite: bool = False, plot: str | os.PathLike | None = None) -> ConvertRun:
+    """Run every selected face of a STEP/BREP model and write OUTDIR/face_<i>.* , the ParaView collection
+    OUTDIR/<model>.vtm of the VTU files (when "vtu" is among the formats), the overview sheet ``plot`` (if
+    given), timings.json and, last, summary.json (which lists exactly the files of this run in OUTDIR).
 
     Args:
         source: the model file; select: "all", "planar", "largest", an index or "i,j,k" (see
@@ -695,10 +828,14 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
             (no face timeout there).
         progress: a tqdm bar over the faces on stderr.
         overwrite: write into a folder that is not empty, replacing the files of an earlier convert.
+        plot: a .png path: one overview sheet of all faces with a map (a small panel per face: its scaled
+            Jacobian, face number and min SJ), written atomically after the faces; not drawn when the run is
+            interrupted.
 
     Raises:
         FormatError: unreadable model, bad selection, an output folder that is a file, cannot be written, is
-        not empty (without ``overwrite``) or is being written by another convert. BoundaryError: a sample
+        not empty (without ``overwrite``) or is being written by another convert, a ``plot`` path that is not a
+        .png or cannot be written. BoundaryError: a sample
         tolerance outside :data:`thbcad.cad.sampling.SAMPLE_TOLERANCE_RANGE`. Interrupted: SIGINT/SIGTERM
         stopped the run; its ``run`` holds the faces done (the summary is written, no child process is
         left). Single faces never raise (their records say why).
@@ -709,6 +846,8 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
     if face_timeout is not None and not (float(face_timeout) > 0):  # NaN refused too
         raise FormatError(f"--face-timeout {face_timeout}: give a positive number of seconds")
     out = check_outdir(outdir, overwrite)
+    if plot is not None:
+        plot = check_plot_path(plot, out)
     if scheduler is None:  # the fork server imports its preload while the model is read
         from multiprocessing import forkserver
 
@@ -721,20 +860,30 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
     lock = _lock(out)
     try:
         check_outdir(out, overwrite)  # another run may have written into it meanwhile
-        jobs = [(i, blob, options) for i, blob in faces]
+        jobs = [(i, blob, options, plot is not None) for i, blob in faces]
         written: list[str] = []
         done, signum = _run_faces(jobs, out, options, workers, scheduler, progress, face_timeout, written)
         outcomes = [done.get(i) or FaceOutcome(i, _stub_record(
             i, options, "interrupted", f"not finished: the run was interrupted by {signal.Signals(signum).name}",
             "Interrupted")) for i, _ in faces]
+        collection = None
+        if "vtu" in options.formats:  # the faces' VTU files of this run, in model order
+            blocks = [(f"face_{o.index}", f"face_{o.index}.vtu") for o in outcomes
+                      if f"face_{o.index}.vtu" in o.record.get("files", ())]
+            collection = _collection_name(source)
+            write_collection(out / collection, blocks)
+            written.append(collection)
         if overwrite:
             _remove_stale(out, written)
         run = ConvertRun(os.fspath(source), os.fspath(out), total, outcomes, options, int(workers),
                          None if scheduler is None else str(getattr(getattr(scheduler, "scheduler", None),
                                                                      "address", scheduler)),
                          time.perf_counter() - t0, read_seconds, face_timeout,
-                         None if signum is None else signal.Signals(signum).name,
-                         sorted({*written, "summary.json", "timings.json"}))
+                         None if signum is None else signal.Signals(signum).name, [], collection)
+        if plot is not None and signum is None:
+            signum = _write_sheet(run, outcomes, plot, out, written)
+            run.seconds = time.perf_counter() - t0
+        run.files = sorted({*written, "summary.json", "timings.json"})
         from .atomic import write_text
 
         write_text(out / "timings.json", json.dumps(run.timing_report(), indent=2))
@@ -793,10 +942,13 @@ def _g(x: Any, fmt: str = ".2e") -> str:
 
 
 def format_table(run: ConvertRun) -> str:
-    """The stdout table: face, corners, method, DOFs, boundary error, certified, min scaled Jacobian of the map
-    and of OCC's Coons patch, status; then the refused and failed faces with their reasons."""
+    """The stdout table: face, corners, method, DOFs, boundary error, certified, min and mean scaled Jacobian of
+    the map (and, with ``--compare coons``, of OCC's Coons patch of the same boundary), status; then the
+    refused and failed faces with their reasons."""
+    coons = bool(run.options.coons)
     head = f"{'face':>5} {'corners':<13} {'method':<8} {'dofs':>6} {'bnd err':>9} {'certified':<9} " \
-           f"{'min SJ':>9} {'Coons SJ':>9} {'mean SJ':>9} {'Coons':>9}  status"
+           f"{'min SJ':>9} {'mean SJ':>9}" + (f" {'Coons min SJ':>12} {'Coons mean SJ':>13}" if coons else "") \
+           + "  status"
     lines = [head, "-" * len(head)]
     for r in run.records:
         if r["status"] in _NO_RESULT and r.get("dofs") is None:
@@ -804,9 +956,10 @@ def format_table(run: ConvertRun) -> str:
         cert = "-" if r.get("certified_regular") is None else ("yes" if r["certified_regular"] else "NO")
         lines.append(f"{r['index']:>5} {str(r.get('corners', '-')):<13} {str(r.get('method_used') or '-'):<8} "
                      f"{r.get('dofs', 0) or 0:>6} {_g(r.get('boundary_error')):>9} {cert:<9} "
-                     f"{_g(r.get('min_scaled_jacobian'), '.3f'):>9} {_g(r.get('coons_min_scaled_jacobian'), '.3f'):>9}"
-                     f" {_g(r.get('mean_scaled_jacobian'), '.3f'):>9} {_g(r.get('coons_mean_scaled_jacobian'), '.3f'):>9}"
-                     f"  {r['status']}" + (f" ({r['reason']})" if r["status"] == "missed" else ""))
+                     f"{_g(r.get('min_scaled_jacobian'), '.3f'):>9} {_g(r.get('mean_scaled_jacobian'), '.3f'):>9}"
+                     + (f" {_g(r.get('coons_min_scaled_jacobian'), '.3f'):>12}"
+                        f" {_g(r.get('coons_mean_scaled_jacobian'), '.3f'):>13}" if coons else "")
+                     + f"  {r['status']}" + (f" ({r['reason']})" if r["status"] == "missed" else ""))
     others = [r for r in run.records if r["status"] in _NO_RESULT[:3] and r.get("dofs") is None]
     for r in others:
         lines.append(f"face {r['index']}: {r['status']}: {r['reason']}")

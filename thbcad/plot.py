@@ -10,6 +10,16 @@ The figures of Falini, Speh & Juttler (2015) show four kinds of picture, each av
 - :func:`jacobian`: det J = det [s_u, s_v] or the scaled Jacobian det J / (|s_u| |s_v|) as colour on the domain;
 - :func:`field`: a scalar field (an IGA solution, a THB function) as colour on the domain (Figs. 3, 12).
 
+For a :class:`thbcad.Result`: :func:`result_figure` (parameter lines and scaled Jacobian side by side; what
+``Result.plot()`` returns) and :func:`result_png` (the same figure as PNG bytes, for Jupyter's ``_repr_png_``);
+:func:`face_panel` and :func:`overview_sheet` draw the one-sheet overview of ``thbcad convert --plot``.
+
+Colour scales follow the data: :func:`colour_scale` spans the values' own range with a sequential map when all
+are positive, and only when some are zero or negative a diverging map centred on 0, with 0 marked on the colour
+bar (so a 0.05..1 scaled Jacobian is not painted one colour by a fixed -1..1 scale, and a fold stands out).
+The axes of a map of a CAD face (``Result.frame`` set) are the face plane's local coordinates, and say so
+(:func:`axis_labels`).
+
 Colour pictures are drawn with ``tripcolor`` on the conforming triangle mesh of :func:`thbcad.export.mesh.mesh`
 (per-leaf sample grids), so finely refined boundary cells are resolved. Every picture has equal axes, a colour
 bar labelled with the field's name and a title; :func:`title` builds the title from the case, the method and
@@ -39,6 +49,12 @@ __all__ = [
     "overview",
     "compare",
     "save",
+    "axis_labels",
+    "colour_scale",
+    "result_figure",
+    "result_png",
+    "face_panel",
+    "overview_sheet",
 ]
 
 
@@ -175,48 +191,61 @@ def _edge_uv(bounds: np.ndarray, m: int) -> np.ndarray:
     return np.concatenate([bottom, right, top, left], axis=1)
 
 
+def _parts(spline: Any) -> list:
+    """A map or the patches of one face (a list or tuple of maps) as a list."""
+    return list(spline) if isinstance(spline, (list, tuple)) else [spline]
+
+
 def parameter_lines(spline: Any, ax: Any = None, title_text: str | None = None, lines: int | str = "cells",
-                    points: np.ndarray | None = None, samples: int | None = None, fill: bool = True) -> Any:
+                    points: np.ndarray | None = None, samples: int | None = None, fill: bool = True,
+                    labels: tuple[str, str] = ("x", "y")) -> Any:
     """The parameterization on the domain: images s(edge) of the leaf-cell edges (``lines="cells"``, the
     physical hierarchical mesh, cells filled by level) or of ``lines`` uniformly spaced iso-parameter lines
     u = const and v = const over the level-filled cells; ``points`` (n, 2) input boundary points drawn in red
-    on top. Colour bar "level". Returns the Axes."""
+    on top. ``spline`` may be a list of maps (the patches of one face; ``points`` then a list too), drawn
+    together. Colour bar "level"; ``labels``: the axes' (see :func:`axis_labels`). Returns the Axes."""
     ax = _axes(ax)
     from matplotlib.collections import LineCollection, PolyCollection
 
-    space = spline.space
-    cells = space.leaf_cells()
-    bounds = space.cell_bounds(cells)
-    n = len(cells)
-    m = samples or (8 if n < 500 else (4 if n < 4000 else 3))
-    xy = spline.evaluate(_edge_uv(bounds, m).reshape(-1, 2)).reshape(n, 4 * m, 2)
-    levels = int(space.num_levels)
+    splines = _parts(spline)
+    rings = points if isinstance(points, (list, tuple)) else [points]
+    levels = max(int(sp.space.num_levels) for sp in splines)
     cmap, norm = _level_colours(levels)
-    if fill:
-        pc = PolyCollection(xy, array=cells[:, 0], cmap=cmap, norm=norm, alpha=0.45, edgecolors="none")
-        ax.add_collection(pc)
-    lw = 0.5 if n < 400 else (0.3 if n < 3000 else 0.15)
-    if lines == "cells":
-        closed = np.concatenate([xy, xy[:, :1]], axis=1)
-        ax.add_collection(LineCollection(closed, colors="k", linewidths=lw))
-    else:
-        k = int(lines)
-        c = np.linspace(0.0, 1.0, k)
-        s = np.linspace(0.0, 1.0, 200)
-        uu = np.stack([np.repeat(c, s.size), np.tile(s, k)], axis=1)
-        vv = uu[:, ::-1]
-        pu = spline.evaluate(uu).reshape(k, s.size, 2)
-        pv = spline.evaluate(vv).reshape(k, s.size, 2)
-        ax.add_collection(LineCollection(np.concatenate([pu, pv]), colors="k", linewidths=0.5))
-    if points is not None:
-        p = np.asarray(points, dtype=float)
-        ax.plot(np.append(p[:, 0], p[0, 0]), np.append(p[:, 1], p[0, 1]), "r-", lw=0.8, label="input boundary")
-    allxy = xy.reshape(-1, 2)
+    every = []
+    for sp in splines:
+        space = sp.space
+        cells = space.leaf_cells()
+        bounds = space.cell_bounds(cells)
+        n = len(cells)
+        m = samples or (8 if n < 500 else (4 if n < 4000 else 3))
+        xy = sp.evaluate(_edge_uv(bounds, m).reshape(-1, 2)).reshape(n, 4 * m, 2)
+        every.append(xy.reshape(-1, 2))
+        if fill:
+            pc = PolyCollection(xy, array=cells[:, 0], cmap=cmap, norm=norm, alpha=0.45, edgecolors="none")
+            ax.add_collection(pc)
+        lw = 0.5 if n < 400 else (0.3 if n < 3000 else 0.15)
+        if lines == "cells":
+            closed = np.concatenate([xy, xy[:, :1]], axis=1)
+            ax.add_collection(LineCollection(closed, colors="k", linewidths=lw))
+        else:
+            k = int(lines)
+            c = np.linspace(0.0, 1.0, k)
+            t = np.linspace(0.0, 1.0, 200)
+            uu = np.stack([np.repeat(c, t.size), np.tile(t, k)], axis=1)
+            vv = uu[:, ::-1]
+            pu = sp.evaluate(uu).reshape(k, t.size, 2)
+            pv = sp.evaluate(vv).reshape(k, t.size, 2)
+            ax.add_collection(LineCollection(np.concatenate([pu, pv]), colors="k", linewidths=0.5))
+    for ring in rings:
+        if ring is not None:
+            p = np.asarray(ring, dtype=float)
+            ax.plot(np.append(p[:, 0], p[0, 0]), np.append(p[:, 1], p[0, 1]), "r-", lw=0.8, label="input boundary")
+    allxy = np.concatenate(every)
     lo, hi = allxy.min(axis=0), allxy.max(axis=0)
     pad = 0.03 * float(np.max(hi - lo))
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    _level_colourbar(ax, levels, cmap, norm, title_text, "x", "y")
+    _level_colourbar(ax, levels, cmap, norm, title_text, *labels)
     return ax
 
 
@@ -239,39 +268,105 @@ def _outline(ax: Any, spline: Any, m: int = 400) -> None:
     ax.plot(xy[:, 0], xy[:, 1], color="0.35", lw=0.6)
 
 
-def _colour(ax, tri, values, name, title_text, cmap, vmin, vmax, contours):
-    pm = ax.tripcolor(tri, values, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
+def _colour(ax, tri, values, name, title_text, cmap, vmin, vmax, contours, labels=("x", "y"), norm=None,
+            colourbar=True):
+    if norm is not None:
+        pm = ax.tripcolor(tri, values, shading="gouraud", cmap=cmap, norm=norm)
+    else:
+        pm = ax.tripcolor(tri, values, shading="gouraud", cmap=cmap, vmin=vmin, vmax=vmax)
     if contours is not None and np.size(contours) and np.ptp(values) > 0:
         ax.tricontour(tri, values, levels=contours, colors="k", linewidths=0.4)
     ax.autoscale_view()
-    _finish(ax, pm, name, title_text, "x", "y")
-    return ax
+    return _finish(ax, pm, name, title_text, *labels) if colourbar else None
+
+
+def colour_scale(values: Any, cmap: str | None = None) -> tuple[Any, Any, bool]:
+    """The colour map and norm for a field such as det J or the scaled Jacobian: (cmap, norm, zero_marked).
+
+    All values positive: a sequential map ("viridis" unless ``cmap``) over [min, max] of the values (a constant
+    field gets a small range below its value), so the colours resolve where the values are. Some values zero or
+    negative: a diverging map ("RdBu": red below 0, blue above) centred on 0 over [min, max] (``zero_marked``
+    True: the caller marks 0 on the colour bar)."""
+    from matplotlib import colormaps
+    from matplotlib.colors import Normalize, TwoSlopeNorm
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    lo, hi = (float(v.min()), float(v.max())) if v.size else (0.0, 1.0)
+    if lo > 0:
+        if hi - lo <= 1e-9 * hi:
+            lo = hi * (1.0 - 1e-3) if hi > 0 else hi - 1.0
+        return colormaps[cmap or "viridis"], Normalize(lo, hi), False
+    span = max(abs(lo), abs(hi), 1e-300)
+    lo = min(lo, -1e-3 * span)  # TwoSlopeNorm needs lo < 0 < hi
+    hi = max(hi, 1e-3 * span)
+    return colormaps[cmap or "RdBu"], TwoSlopeNorm(0.0, lo, hi), True
+
+
+def _mark_zero(cb: Any) -> None:
+    """A black line and a tick at 0 on a vertical colour bar."""
+    cb.ax.axhline(0.0, color="k", lw=1.4)
+    ticks = [float(t) for t in cb.get_ticks() if cb.norm.vmin <= t <= cb.norm.vmax]
+    cb.set_ticks(sorted({*(t for t in ticks if abs(t) > 1e-12), 0.0}))
+
+
+def axis_labels(result: Any = None) -> tuple[str, str]:
+    """Axis labels of a map's picture: the face plane's local coordinates when ``result`` (a
+    :class:`thbcad.Result`, or a plane frame) has a CAD frame, else "x" and "y"."""
+    frame = getattr(result, "frame", result) if result is not None else None
+    if frame is None or not hasattr(frame, "x_axis"):
+        return "x", "y"
+    return "local x in the face plane", "local y in the face plane"
+
+
+def _frame_text(frame: Any) -> str:
+    """One line naming the face plane: origin and local axes in model coordinates."""
+    def vec(a: Any) -> str:
+        a = np.asarray(a, dtype=float)
+        a = np.where(np.abs(a) <= 1e-12 * max(float(np.abs(a).max()), 1.0), 0.0, a) + 0.0  # no -0, no 1e-33
+        return "(" + ", ".join(f"{x:.3g}" for x in a) + ")"
+
+    return (f"face plane: origin {vec(frame.origin)}, local x axis {vec(frame.x_axis)}, "
+            f"local y axis {vec(frame.y_axis)}")
 
 
 def jacobian(spline: Any, ax: Any = None, title_text: str | None = None, kind: str = "scaled_jacobian",
-             per_cell: int | None = None, cmap: str = "RdYlBu") -> Any:
+             per_cell: int | None = None, cmap: str | None = None, labels: tuple[str, str] = ("x", "y"),
+             mark_min: bool = True) -> Any:
     """det J (``kind="det_J"``) or the scaled Jacobian det J / (|s_u| |s_v|) (``"scaled_jacobian"``, in
-    [-1, 1]) as colour on the domain; the colour scale is centred on 0 so folds (< 0) show red."""
+    [-1, 1]) as colour on the domain, on the scale of :func:`colour_scale`: the values' own range, sequential
+    when all are positive; diverging around 0 (marked on the colour bar, a black contour on the domain) when
+    some are not. ``spline`` may be a list of maps (the patches of one face: one scale for all).
+    ``mark_min``: a marker at the smallest sampled value. Returns the Axes."""
     if kind not in ("det_J", "scaled_jacobian"):
         from .errors import ThbcadError
 
         raise ThbcadError(f"jacobian kind must be 'det_J' or 'scaled_jacobian', not {kind!r}")
     ax = _axes(ax)
-    msh, tri = _triangulation(spline, per_cell)
-    values = msh.point_data[kind]
-    if kind == "scaled_jacobian":
-        vmin, vmax = -1.0, 1.0
-    else:
-        a = float(np.max(np.abs(values)))
-        vmin, vmax = -a, a
+    splines = _parts(spline)
+    meshes = [_triangulation(sp, per_cell) for sp in splines]
+    values = np.concatenate([msh.point_data[kind] for msh, _ in meshes])
+    cmap_, norm, zero = colour_scale(values, cmap)
     name = "scaled Jacobian det J / (|s_u| |s_v|)" if kind == "scaled_jacobian" else "det J"
-    _outline(ax, spline)
-    return _colour(ax, tri, values, name, title_text, cmap, vmin, vmax, [0.0] if values.min() < 0 else None)
+    for sp, (msh, tri) in zip(splines, meshes):
+        _outline(ax, sp)
+        v = msh.point_data[kind]
+        cb = _colour(ax, tri, v, name, title_text, cmap_, None, None, [0.0] if zero and v.min() < 0 else None,
+                     labels, norm, colourbar=sp is splines[-1])
+    if zero:
+        _mark_zero(cb)
+    if mark_min and values.size:
+        msh = min((m for m, _ in meshes), key=lambda m: float(m.point_data[kind].min()))
+        i = int(np.argmin(msh.point_data[kind]))
+        ax.plot(msh.points[i, 0], msh.points[i, 1], marker="o", ms=8, mfc="none", mec="m", mew=1.5, ls="none")
+        ax.set_title((title_text + "\n" if title_text else "") + f"sampled min {values.min():.3g} (magenta circle)",
+                     fontsize=9)
+    return ax
 
 
 def field(spline: Any, values: Any, ax: Any = None, title_text: str | None = None, name: str = "u",
           per_cell: int | None = None, cmap: str = "inferno", vmin: float | None = None,
-          vmax: float | None = None, contours: Any = 10) -> Any:
+          vmax: float | None = None, contours: Any = 10, labels: tuple[str, str] = ("x", "y")) -> Any:
     """A scalar field on the domain s([0, 1]^2): ``values`` is a scalar THBSpline on the parameter square (an
     IGA solution u_h(s(u, v))), or a callable f(x, y) of the physical coordinates. Colour bar ``name``."""
     ax = _axes(ax)
@@ -281,7 +376,8 @@ def field(spline: Any, values: Any, ax: Any = None, title_text: str | None = Non
     else:
         v = values.evaluate(msh.uv)[:, 0]
     _outline(ax, spline)
-    return _colour(ax, tri, v, name, title_text, cmap, vmin, vmax, contours)
+    _colour(ax, tri, v, name, title_text, cmap, vmin, vmax, contours, labels)
+    return ax
 
 
 def basis_functions(space: Any, indices: Sequence[int], ax: Any = None, title_text: str | None = None,
@@ -322,11 +418,15 @@ def overview(result: Any, case: str, path: str | os.PathLike | None = None, poin
     """Three panels of a :class:`thbcad.Result`: hierarchical mesh, parameter lines with the input boundary,
     scaled Jacobian; the figure title names the case, the method and the key figures. Saved to ``path``."""
     fig, axes = new_axes(3, size=4.4)
+    labels = axis_labels(result)
     hierarchical_mesh(result.spline.space, axes[0], "hierarchical mesh")
     parameter_lines(result.spline, axes[1], "parameterization", lines=lines,
-                    points=result.boundary.points if points else None)
-    jacobian(result.spline, axes[2], title_text="scaled Jacobian")
-    fig.suptitle(title(case, result.method, result), fontsize=10)
+                    points=result.boundary.points if points else None, labels=labels)
+    jacobian(result.spline, axes[2], title_text="scaled Jacobian", labels=labels)
+    head = title(case, result.method, result)
+    if getattr(result, "frame", None) is not None:
+        head += "\n" + _frame_text(result.frame)
+    fig.suptitle(head, fontsize=10)
     fig.tight_layout()
     if path is not None:
         save(fig, path)
@@ -343,9 +443,10 @@ def compare(results: dict[str, Any], case: str, path: str | os.PathLike | None =
     for row, (name, r) in enumerate(results.items()):
         a = axes[3 * row:3 * row + 3]
         hierarchical_mesh(r.spline.space, a[0], title(f"{name}: hierarchical mesh", None, r, width=48))
+        labels = axis_labels(r)
         parameter_lines(r.spline, a[1], f"{name}: parameter lines", lines=lines,
-                        points=r.boundary.points if points else None)
-        jacobian(r.spline, a[2], title_text=f"{name}: scaled Jacobian")
+                        points=r.boundary.points if points else None, labels=labels)
+        jacobian(r.spline, a[2], title_text=f"{name}: scaled Jacobian", labels=labels)
     head = case
     if failures:
         head += "\n" + "; ".join(f"{k}: {v}" for k, v in failures.items())
@@ -356,8 +457,112 @@ def compare(results: dict[str, Any], case: str, path: str | os.PathLike | None =
     return fig
 
 
+def result_figure(result: Any, case: str | None = None, lines: int | str = "cells", points: bool = True) -> Any:
+    """The picture of a :class:`thbcad.Result` (what ``Result.plot()`` returns): the parameter lines (images of
+    the leaf-cell edges, cells filled by level, the input boundary in red) and the scaled Jacobian side by side.
+    The title names ``case`` (default "thbcad map"), the method and the key figures (DOFs, levels, boundary
+    error, min scaled Jacobian, regularity); for a CAD face (``result.frame``) the axes are the face plane's
+    local coordinates and the title names the plane. A face split into patches (a result with ``patches``, e.g.
+    :class:`thbcad.multipatch.MultiPatchResult`) is drawn whole: every patch, one colour scale. A
+    :class:`matplotlib.figure.Figure` (no pyplot)."""
+    fig, axes = new_axes(2, size=4.4)
+    labels = axis_labels(result)
+    parts = list(getattr(result, "patches", None) or [result])  # a face split into patches: all of them
+    rings = [p.boundary.points if points and getattr(p, "boundary", None) is not None else None for p in parts]
+    parameter_lines([p.spline for p in parts], axes[0], "parameter lines" if len(parts) == 1 else
+                    f"parameter lines of {len(parts)} patches", lines=lines, points=rings, labels=labels)
+    jacobian([p.spline for p in parts], axes[1], title_text="scaled Jacobian", labels=labels)
+    if len(parts) == 1:
+        head = title(case or "thbcad map", result.method, result, width=90)
+    else:
+        head = title(case or "thbcad map", result.method, None, width=90, patches=len(parts),
+                     dofs=int(result.dofs), boundary_error=float(result.boundary_error),
+                     min_scaled_jacobian=float(result.min_scaled_jacobian),
+                     regular="certified" if result.certified_regular else "NO certificate")
+    if getattr(result, "frame", None) is not None:
+        head += "\n" + _frame_text(result.frame)
+    fig.suptitle(head, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def result_png(result: Any, dpi: int = 90, **kwargs: Any) -> bytes:
+    """:func:`result_figure` as PNG bytes (for Jupyter's ``Result._repr_png_``); ``kwargs`` go to it."""
+    import io
+
+    buf = io.BytesIO()
+    result_figure(result, **kwargs).savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+# ---------------------------------------------------------------------------------- overview of many faces
+def face_panel(spline: Any, per_cell: int | None = None) -> dict[str, np.ndarray]:
+    """What :func:`overview_sheet` draws of one map, small and picklable (``thbcad convert`` makes it in the
+    face's own process): ``xy`` (n, 2) mesh points, ``triangles`` (m, 3), ``sj`` (n,) scaled Jacobian at the
+    points, ``outline`` (k, 2) the image of the square's boundary. No matplotlib needed."""
+    from .export.mesh import mesh
+
+    n = spline.space.num_leaf_cells
+    k = per_cell or (3 if n < 300 else (2 if n < 3000 else 1))
+    msh = mesh(spline, kind="quad", per_cell=k, refine_inverted=False)
+    uv = _edge_uv(np.array([[0.0, 1.0, 0.0, 1.0]]), 100).reshape(-1, 2)
+    outline = spline.evaluate(np.concatenate([uv, uv[:1]]))
+    return {"xy": msh.points[:, :2].astype(np.float32), "triangles": msh.triangles().astype(np.int32),
+            "sj": msh.point_data["scaled_jacobian"].astype(np.float32), "outline": outline.astype(np.float32)}
+
+
+def overview_sheet(panels: Sequence[dict], heading: str = "", size: float = 2.0) -> Any:
+    """One sheet of small panels, one per face: each its map's scaled Jacobian on the face (local coordinates of
+    its plane), titled with its ``label`` (e.g. "face 3") and min SJ; one colour scale for all
+    (:func:`colour_scale` of all panels' values), so the faces compare at a glance. A panel is a dict of
+    :func:`face_panel` plus ``label`` (str), ``min_scaled_jacobian`` (float, the map's certified figure; shown
+    in the title) and optionally ``ok`` (False: title in red). Returns a Figure."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.tri import Triangulation
+
+    n = max(len(panels), 1)
+    ncols = int(np.ceil(np.sqrt(n * 1.4)))
+    nrows = int(np.ceil(n / ncols))
+    size = min(size, 22.0 / ncols) if ncols > 8 else size
+    fig = _figure((size * ncols + 1.2, size * nrows + 0.9))
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    values = np.concatenate([np.asarray(p["sj"], dtype=float) for p in panels]) if panels else np.ones(1)
+    cmap, norm, zero = colour_scale(values)
+    for ax in axes:
+        ax.set_axis_off()
+    for ax, p in zip(axes, panels):
+        xy = np.asarray(p["xy"], dtype=float)
+        tri = Triangulation(xy[:, 0], xy[:, 1], np.asarray(p["triangles"]))
+        ax.tripcolor(tri, np.asarray(p["sj"], dtype=float), shading="gouraud", cmap=cmap, norm=norm)
+        o = np.asarray(p["outline"], dtype=float)
+        ax.plot(o[:, 0], o[:, 1], color="0.35", lw=0.5)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        msj = p.get("min_scaled_jacobian")
+        head = p.get("label", "") + ("" if msj is None else f"\nmin SJ {msj:.3f}")
+        ax.set_title(head, fontsize=7, color="k" if p.get("ok", True) else "tab:red", pad=2)
+    import textwrap
+
+    width = max(size * ncols + 1.7, 6.5)
+    lines = textwrap.wrap(heading, max(40, int(width * 13)), break_on_hyphens=False) if heading else []
+    height = size * nrows + 0.4 + 0.2 * len(lines)
+    fig.set_size_inches(width, height)
+    bottom, top = 0.15 / height, 1 - (0.4 + 0.2 * len(lines)) / height
+    fig.subplots_adjust(left=0.1 / width, right=1 - 1.6 / width, bottom=bottom, top=top, wspace=0.08, hspace=0.35)
+    cax = fig.add_axes((1 - 1.35 / width, bottom + 0.05 * (top - bottom), 0.16 / width, 0.85 * (top - bottom)))
+    sm = ScalarMappable(norm=norm, cmap=cmap)
+    sm.set_array([])
+    cb = fig.colorbar(sm, cax=cax, label="scaled Jacobian")
+    if zero:
+        _mark_zero(cb)
+    if lines:
+        fig.suptitle("\n".join(lines), fontsize=9, y=1 - 0.06 / height, va="top")
+    return fig
+
+
 def save(fig_or_ax: Any, path: str | os.PathLike, dpi: int = 110) -> str:
-    """Write a figure (or the figure of an Axes) as PNG, atomically, and close it; returns the path.
+    """Write a figure (or the figure of an Axes) as PNG, atomically (:func:`thbcad.atomic.atomic_path`: a
+    temporary beside the target, renamed over it), and close it; returns the path.
 
     A figure of this module is a plain ``Figure`` and needs no closing; one that pyplot manages (a script's
     ``plt.figure()``) is closed there, so that pyplot does not keep it alive."""
@@ -365,13 +570,14 @@ def save(fig_or_ax: Any, path: str | os.PathLike, dpi: int = 110) -> str:
 
     from matplotlib.figure import Figure
 
+    from .atomic import atomic_path
+
     fig = fig_or_ax if isinstance(fig_or_ax, Figure) else fig_or_ax.figure
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    tmp = path + ".part.png"
-    fig.savefig(tmp, dpi=dpi, format="png")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
     pyplot = sys.modules.get("matplotlib.pyplot")  # loaded only if the caller uses pyplot: never import it here
     if pyplot is not None:
         pyplot.close(fig)

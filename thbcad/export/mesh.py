@@ -19,7 +19,8 @@ cross(e1, e2) / (|e1| |e2|), times 2 / sqrt(3) for triangles so that an equilate
 (index into ``space.leaf_cells()``). Coordinates are 3-D: z = 0, or placed by an affine frame (see
 :func:`thbcad.geometry.frame.make_frame`); the fields are those of the planar map, which a rigid placement keeps.
 
-Files: meshio for VTU, VTK, XDMF (XML data) and Gmsh MSH 4.1 (binary) with all fields; trimesh for PLY (with the point
+Files: meshio for VTU, VTK, XDMF (XML data) and Gmsh MSH 4.1 (binary) with all fields (and only those: the
+element tags ``gmsh:physical``/``gmsh:geometrical``, constant for one face, go into MSH files only); trimesh for PLY (with the point
 fields), OBJ and GLB (geometry only). Every file is written atomically.
 """
 
@@ -74,17 +75,18 @@ class Mesh:
         return np.vstack([c[:, [0, 1, 2]], c[:, [0, 2, 3]]])
 
     def to_meshio(self, gmsh: bool = False) -> Any:
-        """A ``meshio.Mesh`` with the point and cell data (and gmsh's physical/geometrical tags). ``gmsh``: pad
-        ``uv`` to 3 components (u, v, 0), as Gmsh fields have 1, 3 or 9 components."""
+        """A ``meshio.Mesh`` with the point and cell data of the mesh and nothing else (VTU, VTK and XDMF files
+        carry only these fields). ``gmsh``: for a Gmsh MSH file, pad ``uv`` to 3 components (u, v, 0), as Gmsh
+        fields have 1, 3 or 9 components, and add the element tags MSH needs (every element in physical group
+        1 and geometrical entity 1: the one face)."""
         import meshio
 
         point_data = dict(self.point_data)
+        cell_data = {k: [np.asarray(v, dtype=float)] for k, v in self.cell_data.items()}
         if gmsh:
             point_data["uv"] = np.column_stack([self.uv, np.zeros(self.num_points)])
-
-        cell_data = {k: [np.asarray(v, dtype=float)] for k, v in self.cell_data.items()}
-        cell_data["gmsh:physical"] = [np.ones(self.num_cells, dtype=int)]
-        cell_data["gmsh:geometrical"] = [np.ones(self.num_cells, dtype=int)]
+            cell_data["gmsh:physical"] = [np.ones(self.num_cells, dtype=int)]
+            cell_data["gmsh:geometrical"] = [np.ones(self.num_cells, dtype=int)]
         return meshio.Mesh(self.points, [(self.kind, self.cells)], point_data=point_data,
                            cell_data=cell_data)
 
@@ -114,8 +116,11 @@ class Mesh:
                 kwargs: dict[str, Any] = {"data_format": "XML"} if fmt == "xdmf" else {}
                 if fmt == "gmsh":
                     kwargs = {"binary": True}  # meshio cannot read back its own ASCII MSH with fields
+                out = self.to_meshio(gmsh=fmt == "gmsh")
+                if fmt == "vtk":  # legacy VTK vectors have 3 components (meshio would pad uv and print a warning)
+                    out.point_data["uv"] = np.column_stack([self.uv, np.zeros(self.num_points)])
                 try:
-                    meshio.write(tmp, self.to_meshio(gmsh=fmt == "gmsh"), file_format=fmt, **kwargs)
+                    meshio.write(tmp, out, file_format=fmt, **kwargs)
                 except ImportError as exc:  # meshio's XDMF writer imports h5py even for XML data
                     raise ThbcadError(f"writing {ext} needs the '{exc.name}' package: pip install {exc.name}") from exc
             else:

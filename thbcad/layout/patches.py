@@ -38,7 +38,7 @@ MAX_LAYOUT_ROUNDS = 8
 #: and this (degrees).
 MAX_QUAD_ANGLE_DEG = 160.0
 #: Samples on a straight cut: its length over the region's median sample spacing, within these bounds.
-CUT_SAMPLES = (4, 64)
+CUT_SAMPLES = (4, 16)
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,34 +221,81 @@ class _Builder:
         pts[0], pts[-1] = p0, p1
         return PatchSide(pts[::-1] if flip else pts, True)
 
-    def build(self, cells: list[tuple[int, ...]], split: bool) -> tuple[list[Patch], np.ndarray]:
-        """Patches of ``cells`` (triangles and quadrilaterals of coarse vertices, counter-clockwise): every
-        quadrilateral as one patch (``split=False``, all cells must be quadrilaterals), or every cell split at
-        its edge midpoints and centroid into as many patches as it has corners."""
+    def build(self, cells: list[tuple[int, ...]]) -> tuple[list[Patch], np.ndarray]:
+        """Patches of ``cells`` (quadrilaterals and unpaired triangles of coarse vertices, counter-clockwise):
+        see :func:`_split_edges` for which edges are split at their midpoints. A cell with no split edge is one
+        patch; a quadrilateral split across one pair of opposite edges gives two; a triangle, or a
+        quadrilateral split across both pairs, gives one patch per corner around its centroid."""
         tri = self.tri
         for v in range(len(tri.vertices)):
             self.node(("v", v), tri.vertices[v])
+        split = _split_edges(cells)
         patches = []
         for c, cell in enumerate(cells):
             n = len(cell)
-            if not split:
-                sides = tuple(self.whole_edge(cell[k], cell[(k + 1) % n]) for k in range(4))
+            edges = [(cell[k], cell[(k + 1) % n]) for k in range(n)]
+            cut = [frozenset(e) in split for e in edges]
+            if not any(cut):
+                sides = tuple(self.whole_edge(*e) for e in edges)
                 patches.append(Patch(sides, tuple(self.node_index[("v", v)] for v in cell)))
-                continue
-            halves = {(cell[k], cell[(k + 1) % n]): self.edge_halves(cell[k], cell[(k + 1) % n]) for k in range(n)}
-            g = tri.vertices[list(cell)].mean(axis=0)
-            gk = ("g", c)
-            gn = self.node(gk, g)
-            for k in range(n):
-                prev, v, nxt = cell[k - 1], cell[k], cell[(k + 1) % n]
-                out_half, _, m_out = halves[(v, nxt)]  # v -> m(v, nxt)
-                _, in_half, m_in = halves[(prev, v)]  # m(prev, v) -> v
-                sides = (out_half,
-                         self.cut(("m", m_out), out_half.end, gk, g),
-                         self.cut(gk, g, ("m", m_in), in_half.start),
-                         in_half)
-                patches.append(Patch(sides, (self.node_index[("v", v)], m_out, gn, m_in)))
+            elif n == 4 and cut[0] == cut[2] and cut[1] == cut[3] and cut[0] != cut[1]:
+                patches.extend(self._strip(cell if cut[0] else cell[1:] + cell[:1]))
+            else:
+                patches.extend(self._fan(c, cell))
         return patches, np.array(self.node_points)
+
+    def _strip(self, cell: tuple[int, ...]) -> list[Patch]:
+        """Quadrilateral a, b, c, d split across edges ab and cd: patches a m1 m2 d and m1 b c m2."""
+        a, b, c, d = cell
+        a_m1, m1_b, n1 = self.edge_halves(a, b)
+        c_m2, m2_d, n2 = self.edge_halves(c, d)
+        across = self.cut(("m", n1), a_m1.end, ("m", n2), m2_d.start)
+        back = PatchSide(across.points[::-1], True)
+        v = self.node_index
+        return [Patch((a_m1, across, m2_d, self.whole_edge(d, a)), (v[("v", a)], n1, n2, v[("v", d)])),
+                Patch((m1_b, self.whole_edge(b, c), c_m2, back), (n1, v[("v", b)], v[("v", c)], n2))]
+
+    def _fan(self, c: int, cell: tuple[int, ...]) -> list[Patch]:
+        """A cell split at its edge midpoints and centroid: one patch per corner."""
+        n = len(cell)
+        halves = {(cell[k], cell[(k + 1) % n]): self.edge_halves(cell[k], cell[(k + 1) % n]) for k in range(n)}
+        g = self.tri.vertices[list(cell)].mean(axis=0)
+        gk = ("g", c)
+        gn = self.node(gk, g)
+        out = []
+        for k in range(n):
+            prev, v, nxt = cell[k - 1], cell[k], cell[(k + 1) % n]
+            out_half, _, m_out = halves[(v, nxt)]  # v -> m(v, nxt)
+            _, in_half, m_in = halves[(prev, v)]  # m(prev, v) -> v
+            sides = (out_half,
+                     self.cut(("m", m_out), out_half.end, gk, g),
+                     self.cut(gk, g, ("m", m_in), in_half.start),
+                     in_half)
+            out.append(Patch(sides, (self.node_index[("v", v)], m_out, gn, m_in)))
+        return out
+
+
+def _split_edges(cells: list[tuple[int, ...]]) -> set[frozenset]:
+    """Edges to split at their midpoints so that the patches stay conforming: every edge of an unpaired
+    triangle, and, closed under the rule that a quadrilateral with a split edge has its opposite edge split too,
+    the sheets of quadrilaterals they run through, each ending at the region's boundary or at a triangle."""
+    opposite: dict[frozenset, list[frozenset]] = {}
+    start = []
+    for cell in cells:
+        n = len(cell)
+        edges = [frozenset((cell[k], cell[(k + 1) % n])) for k in range(n)]
+        if n == 3:
+            start.extend(edges)
+        else:
+            for k in range(4):
+                opposite.setdefault(edges[k], []).append(edges[(k + 2) % 4])
+    split, todo = set(start), list(start)
+    while todo:
+        for other in opposite.get(todo.pop(), ()):
+            if other not in split:
+                split.add(other)
+                todo.append(other)
+    return split
 
 
 def _corner_angles(points: np.ndarray) -> np.ndarray:
@@ -259,11 +306,10 @@ def _corner_angles(points: np.ndarray) -> np.ndarray:
     return 180.0 - np.degrees(turn)
 
 
-def _pair_triangles(tri: Triangulation, chords: dict) -> tuple[list[tuple[int, ...]], bool]:
+def _pair_triangles(tri: Triangulation, chords: dict) -> list[tuple[int, ...]]:
     """Cells for the patches: triangles paired across cuts into convex quadrilaterals by a maximum-weight
     matching of the dual graph (networkx; Blossom-quad, Remacle et al. 2012), the weight of a pair its worst
-    corner's sin(angle). Returns (cells, all paired): with every triangle paired the quadrilaterals are the
-    patches; otherwise the unpaired triangles stay and every cell is split."""
+    corner's sin(angle). Returns the quadrilaterals and the unpaired triangles."""
     import networkx as nx
 
     owner: dict[tuple[int, int], int] = {}
@@ -291,7 +337,7 @@ def _pair_triangles(tri: Triangulation, chords: dict) -> tuple[list[tuple[int, .
         cells.append(quads[(min(t1, t2), max(t1, t2))])
         paired.update((t1, t2))
     cells.extend(tuple(int(v) for v in tri.triangles[t]) for t in range(len(tri.triangles)) if t not in paired)
-    return cells, len(paired) == len(tri.triangles)
+    return cells
 
 
 class _ArcTooCoarse(Exception):
@@ -340,9 +386,9 @@ def split_region(region: Region) -> PatchLayout:
     for _ in range(MAX_LAYOUT_ROUNDS):
         tri = triangulate(coarse)
         builder = _Builder(coarse, tri)
-        cells, all_paired = _pair_triangles(tri, builder.chords)
+        cells = _pair_triangles(tri, builder.chords)
         try:
-            patches, nodes = builder.build(cells, split=not all_paired)
+            patches, nodes = builder.build(cells)
         except _ArcTooCoarse as exc:  # an arc of one segment needs a middle: insert samples (same curve)
             region = region.densified(exc.ring)
             coarse.region = region

@@ -1,11 +1,11 @@
-"""A coarse triangulation of a region whose vertices are samples of its rings.
+"""A coarse triangulation of a region whose boundary vertices are samples of its rings.
 
 Every ring is cut into arcs at chosen samples (the coarse vertices): the features (sharp turns) first, then, by
-bisection in arc length, wherever an arc turns by more than :data:`MAX_ARC_TURN_DEG` or strays from its chord by
-more than :data:`MAX_ARC_BULGE` of the chord's length. The polygon of the chords (with holes) is triangulated by
-a constrained Delaunay triangulation (shapely / GEOS, ``constrained_delaunay_triangles``), which maximises the
-smallest angle over the triangulations of those vertices. A triangle whose smallest angle is below
-:data:`MIN_TRIANGLE_DEG` has the longest of its chord edges bisected, and the triangulation is repeated.
+bisection in arc length, wherever an arc turns by more than :data:`MAX_ARC_TURN_DEG`, strays from its chord by
+more than :data:`MAX_ARC_BULGE` of the chord's length, or is longer than :data:`MAX_CHORD_TO_GAP` times its
+distance to the nearest other chord. The polygon of the chords (with holes) is triangulated by a conforming
+Delaunay triangulation with Steiner points inside, refined in the manner of Ruppert, "A Delaunay refinement
+algorithm for quality 2-dimensional mesh generation", J. Algorithms 18 (1995): see :func:`triangulate`.
 
 The caller (:mod:`thbcad.layout.patches`) replaces every chord by its arc; where an arc then crosses a cut, it
 asks for that arc to be bisected (:meth:`CoarseVertices.bisect`) and triangulates again.
@@ -27,13 +27,14 @@ __all__ = ["CoarseVertices", "Triangulation", "triangulate", "MAX_ARC_TURN_DEG",
 MAX_ARC_TURN_DEG = 90.0
 #: An arc strays from its chord by at most this fraction of the chord's length.
 MAX_ARC_BULGE = 0.15
-#: Triangles with a smaller angle (degrees) get a chord edge bisected when they have one.
+#: Triangles with a smaller angle (degrees) are refined (:func:`triangulate`).
 MIN_TRIANGLE_DEG = 20.0
 #: A chord is at most this many times as long as its distance to the nearest non-adjacent chord (the local
 #: feature size), so that the triangles between two loops are not thin.
 MAX_CHORD_TO_GAP = 3.0
-#: Rounds of bisection for thin triangles (each round bisects at most one chord per thin triangle).
-QUALITY_ROUNDS = 4
+#: The refinement adds at most this many vertices (Steiner points and bisections) per vertex it starts with,
+#: and at least 16: near small angles of the input, Delaunay refinement would otherwise never stop.
+REFINEMENT_BUDGET = 1.0
 
 
 def _arc_lengths(ring: np.ndarray) -> np.ndarray:
@@ -170,32 +171,45 @@ class Triangulation:
         return out
 
 
-def _constrained_delaunay(coarse: CoarseVertices) -> Triangulation:
+def _delaunay(coarse: CoarseVertices, steiner: list[np.ndarray]) -> tuple[Triangulation, list[tuple[int, int]]]:
+    """Delaunay triangulation (scipy / Qhull) of the coarse vertices and the Steiner points, restricted to the
+    chord polygon, and the arcs (ring, start) whose chord is not an edge of it (to be bisected)."""
     import shapely
+    from scipy.spatial import Delaunay
 
     rings = coarse.polygon_rings()
     poly = shapely.Polygon(rings[0], rings[1:])
     if not poly.is_valid:
         raise _InvalidCoarsePolygon(shapely.is_valid_reason(poly))
-    lookup = {}
-    vertices, vertex_of = [], []
-    for r, (ring, idx) in enumerate(zip(rings, coarse.indices)):
-        for point, i in zip(ring, idx):
-            lookup[(float(point[0]), float(point[1]))] = len(vertices)
-            vertices.append(point)
-            vertex_of.append((r, int(i)))
-    tris = []
-    for tri in shapely.constrained_delaunay_triangles(poly).geoms:
-        xy = np.asarray(tri.exterior.coords)[:3]
-        try:
-            ids = [lookup[(float(x), float(y))] for x, y in xy]
-        except KeyError:  # GEOS never adds points; guard against it all the same
-            raise BoundaryError("the triangulation of the face added a vertex; report this face") from None
-        a, b, c = (vertices[i] for i in ids)
-        if (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0:
-            ids = [ids[0], ids[2], ids[1]]
-        tris.append(ids)
-    return Triangulation(np.asarray(vertices, dtype=float), tuple(vertex_of), np.asarray(tris, dtype=int))
+    vertex_of = [(r, int(i)) for r, idx in enumerate(coarse.indices) for i in idx]
+    vertex_of += [(-1, k) for k in range(len(steiner))]
+    vertices = np.vstack([*rings, *(np.asarray(steiner).reshape(-1, 2),)])
+    simplices = Delaunay(vertices).simplices
+    p = vertices[simplices]
+    centre = p.mean(axis=1)
+    simplices = simplices[shapely.contains_xy(poly, centre[:, 0], centre[:, 1])]
+    p = vertices[simplices]
+    cw = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0]) < 0
+    simplices[cw] = simplices[cw][:, [0, 2, 1]]
+    edges = {(min(t[k], t[(k + 1) % 3]), max(t[k], t[(k + 1) % 3])) for t in simplices.tolist() for k in range(3)}
+    where = {v: k for k, v in enumerate(vertex_of)}
+    missing = []
+    for r in range(len(rings)):
+        for start, end in coarse.arcs(r):
+            a, b = where[(r, start)], where[(r, end)]
+            if (min(a, b), max(a, b)) not in edges:
+                missing.append((r, start))
+    return Triangulation(vertices, tuple(vertex_of), np.ascontiguousarray(simplices)), missing
+
+
+def _circumcentres(p: np.ndarray) -> np.ndarray:
+    """(t, 2) circumcentres of triangles p (t, 3, 2)."""
+    a, b, c = p[:, 0], p[:, 1], p[:, 2]
+    d = 2.0 * (a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1]) + c[:, 0] * (a[:, 1] - b[:, 1]))
+    sa, sb, sc = (np.sum(x * x, axis=1) for x in (a, b, c))
+    ux = (sa * (b[:, 1] - c[:, 1]) + sb * (c[:, 1] - a[:, 1]) + sc * (a[:, 1] - b[:, 1])) / d
+    uy = (sa * (c[:, 0] - b[:, 0]) + sb * (a[:, 0] - c[:, 0]) + sc * (b[:, 0] - a[:, 0])) / d
+    return np.column_stack([ux, uy])
 
 
 class _InvalidCoarsePolygon(Exception):
@@ -225,46 +239,58 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
     return any([coarse.bisect(*owners[k]) for k in sorted(bad)])
 
 
-def _chord_edges(tri: Triangulation, coarse: CoarseVertices) -> dict[tuple[int, int], tuple[int, int]]:
-    """(vertex a, vertex b) -> (ring, start sample) for every triangle edge that is the chord of an arc, with
-    a -> b the ring's direction."""
-    out = {}
-    for r in range(len(coarse.region.rings)):
-        for start, end in coarse.arcs(r):
-            out[(start, end, r)] = (r, start)
-    where = {v: k for k, v in enumerate(tri.vertex_of)}
-    edges = {}
-    for (start, end, r), owner in out.items():
-        a, b = where.get((r, start)), where.get((r, end))
-        if a is not None and b is not None:
-            edges[(a, b)] = owner
-    return edges
+def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
+    """A conforming Delaunay triangulation of the coarse polygon refined in the manner of Ruppert (1995): the
+    circumcentre of a triangle with an angle below :data:`MIN_TRIANGLE_DEG` becomes a Steiner point, unless it
+    encroaches on a chord (lies in the chord's diametral circle), which is then bisected instead; chords that
+    are no Delaunay edge are bisected too, and arcs whose chords cross are bisected before anything else.
+    At most :data:`REFINEMENT_BUDGET` new vertices per initial vertex; an odd number of triangles gets its longest chord bisected, so
+    that the triangles can be paired into quadrilaterals. ``coarse`` is updated in place."""
+    import shapely
 
-
-def triangulate(coarse: CoarseVertices, max_rounds: int = 12) -> Triangulation:
-    """Constrained Delaunay triangulation of the coarse polygon, with arcs bisected where the chord polygon
-    crosses itself and where a triangle is thinner than :data:`MIN_TRIANGLE_DEG` (see the module docstring).
-    ``coarse`` is updated in place."""
-    quality_rounds = 0
+    steiner: list[np.ndarray] = []
+    tri = None
+    initial = sum(idx.size for idx in coarse.indices)
+    budget = initial + max(16, int(REFINEMENT_BUDGET * initial))
     for _ in range(max_rounds):
         try:
-            tri = _constrained_delaunay(coarse)
+            tri, missing = _delaunay(coarse, steiner)
         except _InvalidCoarsePolygon as exc:
             if not _repair_invalid(coarse):
                 raise BoundaryError(f"the face's loops are too close to be cut into patches ({exc})") from None
             continue
-        if quality_rounds >= QUALITY_ROUNDS:
-            return tri
-        quality_rounds += 1
-        chords = _chord_edges(tri, coarse)
-        angles = tri.angles()
-        split = False
-        for t in np.flatnonzero(angles.min(axis=1) < MIN_TRIANGLE_DEG):
-            ids = tri.triangles[t]
-            edges = [(ids[k], ids[(k + 1) % 3]) for k in range(3)]
-            longest = max(edges, key=lambda e: float(np.linalg.norm(tri.vertices[e[0]] - tri.vertices[e[1]])))
-            if longest in chords:  # longest-edge bisection, where that edge is on a loop
-                split |= coarse.bisect(*chords[longest])
-        if not split:
-            return tri
-    return _constrained_delaunay(coarse)
+        if missing:
+            if not any([coarse.bisect(r, start) for r, start in missing]):
+                raise BoundaryError("a loop of the face is too coarsely sampled to be triangulated; sample it "
+                                    "more densely")
+            continue
+        bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
+        changed = False
+        if bad.size and sum(idx.size for idx in coarse.indices) + len(steiner) < budget:
+            rings = coarse.polygon_rings()
+            ends = np.vstack([np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings])  # chords a -> b
+            owners = [(k, int(start)) for k, idx in enumerate(coarse.indices) for start in idx]
+            mid, half = 0.5 * (ends[:, :2] + ends[:, 2:]), 0.5 * np.linalg.norm(ends[:, 2:] - ends[:, :2], axis=1)
+            poly = shapely.Polygon(rings[0], rings[1:])
+            spacing = 1e-3 * coarse.region.diagonal
+            for c in _circumcentres(tri.vertices[tri.triangles[bad]]):
+                enc = np.flatnonzero(np.linalg.norm(mid - c, axis=1) < half)
+                if enc.size:
+                    changed |= any([coarse.bisect(*owners[k]) for k in enc])
+                elif (shapely.contains_xy(poly, c[0], c[1])
+                      and np.linalg.norm(np.vstack([tri.vertices, *steiner]) - c, axis=1).min() > spacing):
+                    steiner.append(c)
+                    changed = True
+                if sum(idx.size for idx in coarse.indices) + len(steiner) >= budget:
+                    break
+        if changed:
+            continue
+        if len(tri.triangles) % 2:
+            longest = max(((float(np.linalg.norm(coarse.region.rings[r][e] - coarse.region.rings[r][s])), r, s)
+                           for r in range(len(coarse.region.rings)) for s, e in coarse.arcs(r)))
+            if coarse.bisect(longest[1], longest[2]):
+                continue
+        return tri
+    if tri is None:
+        raise BoundaryError("the face's loops could not be triangulated; report this face")
+    return tri

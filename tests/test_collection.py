@@ -32,7 +32,7 @@ def one_line(res, *words):
 @pytest.fixture(scope="module")
 def model(tmp_path_factory):
     """A BREP compound of three planar faces: a general quadrilateral, a plate with a spline side, a square with
-    a hole (refused: no map, no VTU)."""
+    a hole (split into patches: one conforming mesh)."""
     from OCP.BRepTools import BRepTools
 
     quad = bd.Polygon((0, 0), (3, 0.5), (2.5, 2), (0.2, 1.5), align=None).faces()[0]
@@ -50,7 +50,7 @@ def converted(model, tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "out"
     res = run("convert", model, "-o", out, "--format", "vtu,json", "--method", "linear", "--tol", "1e-4",
               "--plot", out / "sheet.png", "--quiet")
-    assert res.returncode in (0, 3), res.stdout + res.stderr  # 3: the holed face refused (one patch per face)
+    assert res.returncode in (0, 3), res.stdout + res.stderr  # 3: a face missed the tolerance
     return out, res, json.loads((out / "summary.json").read_text())
 
 
@@ -71,7 +71,9 @@ def test_collection_lists_exactly_this_runs_vtu_files(converted):
     for b in blocks:
         m = meshio.read(out / b.get("file"))
         # only the fields that mean something: no constant gmsh:* tags
-        assert set(m.point_data) == POINT_FIELDS and set(m.cell_data) == CELL_FIELDS, (m.point_data, m.cell_data)
+        multipatch = "patch" in m.cell_data  # a face with holes: one conforming mesh of its patches
+        cells = CELL_FIELDS - {"leaf"} | {"patch"} if multipatch else CELL_FIELDS
+        assert set(m.point_data) == POINT_FIELDS and set(m.cell_data) == cells, (m.point_data, m.cell_data)
         assert len(m.points) > 50 and m.point_data["det_J"].min() > 0
         for name in ("det_J", "scaled_jacobian"):
             assert np.ptp(m.point_data[name]) > 0, name  # not a constant array (the faces are not affine images)

@@ -247,7 +247,10 @@ def test_info_and_parameterize_step(tmp_path, capsys):
     d_mesh = np.linalg.norm(m.points[pick[:, 0]] - m.points[pick[:, 1]], axis=1)
     d_map = np.linalg.norm(xy[pick[:, 0]] - xy[pick[:, 1]], axis=1)
     assert np.abs(d_mesh - d_map).max() <= 1e-9 * size
-    assert main(["parameterize", str(COMPONENT8), "--face", "0", "-o", str(tmp_path / "h.json"), "--quiet"]) == 2
+    # face 0 has a hole: split into patches by default, refused with --no-split
+    assert main(["parameterize", str(COMPONENT8), "--face", "0", "-o", str(tmp_path / "h.json"), "--quiet"]) in (0, 3)
+    assert main(["parameterize", str(COMPONENT8), "--face", "0", "--no-split", "-o", str(tmp_path / "n.json"),
+                 "--quiet"]) == 2 and not (tmp_path / "n.json").exists()
 
 
 # --------------------------------------------------------------------------------------------- build123d faces
@@ -283,9 +286,12 @@ def test_rounded_rectangle_certified():
     assert (r.spline.det_jacobian(np.array([[0.0, 0.0], [1, 0], [1, 1], [0, 1]])) > 0).all()
 
 
-def test_hole_and_cylinder_refused():
-    with pytest.raises(UnsupportedFaceError, match="1 hole .*simply connected"):
-        thbcad.parameterize((bd.Rectangle(4, 4) - bd.Circle(1)).faces()[0])
+def test_hole_split_or_refused_and_cylinder_refused():
+    holed = (bd.Rectangle(4, 4) - bd.Circle(1)).faces()[0]
+    with pytest.raises(thbcad.ParameterizationError, match="1 hole"):
+        thbcad.parameterize(holed, split=False)
+    r = thbcad.parameterize(holed, tol=1e-3)
+    assert isinstance(r, thbcad.MultiPatchResult) and r.ok and r.layout.region.num_holes == 1
     with pytest.raises(UnsupportedFaceError, match="not planar"):
         thbcad.parameterize(bd.Cylinder(1, 2).faces().filter_by(bd.GeomType.CYLINDER)[0])
 
@@ -294,8 +300,11 @@ def test_cadquery_face():
     cq = pytest.importorskip("cadquery", reason="CadQuery is not installed in this environment (see the cad extra)")
     r = thbcad.parameterize(cq.Workplane("XY").rect(4, 2).extrude(1).faces(">Z"), tol=TOL)
     assert r.ok and np.allclose(r.frame.normal, [0, 0, 1])
-    with pytest.raises(UnsupportedFaceError, match="1 hole"):
-        thbcad.parameterize(cq.Workplane("XY").rect(4, 4).extrude(1).faces(">Z").workplane().hole(1).faces(">Z"))
+    holed = cq.Workplane("XY").rect(4, 4).extrude(1).faces(">Z").workplane().hole(1).faces(">Z")
+    with pytest.raises(thbcad.ParameterizationError, match="1 hole"):
+        thbcad.parameterize(holed, split=False)
+    r = thbcad.parameterize(holed, tol=1e-3)
+    assert r.ok and r.layout.region.num_holes == 1 and np.allclose(r.frame.normal, [0, 0, 1])
 
 
 # ------------------------------------------------------------------ exact CAD sides (Remark 1), sampling tolerance

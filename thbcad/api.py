@@ -256,8 +256,8 @@ def _region_from(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         region, frame = found
     if inputs.split is False and region.num_holes:
         raise ParameterizationError(
-            f"the face has {region.num_holes} hole(s) and split=False asks for one patch; allow the split "
-            "(split=None, the default) or remove the holes")
+            f"the face has {region.num_holes} hole(s) and one patch was asked for (--no-split, split=False); "
+            "allow the split into patches (the default) or remove the holes")
     if inputs.corners is not None and inputs.corners != "auto":
         raise ParameterizationError("corners= applies to one patch; a split face gets its patch corners from "
                                     "its layout")

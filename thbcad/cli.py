@@ -132,7 +132,8 @@ def cmd_convert(args) -> int:
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
                              sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
-                             exact=not args.no_exact, coons="coons" in args.compare, kinks=not args.no_kinks)
+                             exact=not args.no_exact, coons="coons" in args.compare, kinks=not args.no_kinks,
+                             split=not args.no_split)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
                   progress=not args.quiet, face_timeout=_timeout(args.face_timeout, "--face-timeout"),
                   overwrite=args.overwrite, plot=args.plot)
@@ -209,6 +210,8 @@ def cmd_demo(args) -> int:
 
 
 NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the linear method follows each one)"
+NO_SPLIT_HELP = ("refuse a face with holes (exit 2) instead of splitting it into conforming four-sided patches, "
+                 "each its own THB map (the default)")
 
 
 def cmd_parameterize(args) -> int:
@@ -301,7 +304,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
                 lam=args.lam, functional=args.functional, corners=args.corners, force=args.force,
                 callback=None if args.quiet else show_progress, face=args.face, weights=args.weights,
                 max_iter=args.max_iter, untangle=args.untangle, bem_elements=args.bem_elements,
-                kinks=not args.no_kinks, box=args.box)
+                kinks=not args.no_kinks, box=args.box, split=False if args.no_split else None)
     finally:
         if bar is not None:
             bar.close()
@@ -318,6 +321,8 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     code = EXIT_OK if result.ok else EXIT_MISSED
     if args.quiet:
         return code, None
+    if getattr(result, "is_multipatch", False):
+        return code, "thbcad: " + result.summary()
     q = result.quality
     box = "axis-aligned" if result.box == "axis" else "oriented"
     return code, (
@@ -388,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
     par.add_argument("--no-kinks", action="store_true",
                      help=NO_KINKS_HELP)
+    par.add_argument("--no-split", action="store_true", help=NO_SPLIT_HELP)
     par.set_defaults(func=cmd_parameterize)
 
     demo = sub.add_parser("demo", help="the whole pipeline on a built-in build123d face; no input file")
@@ -428,6 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "Jacobian, face number, min SJ) on one colour scale")
     con.add_argument("--no-kinks", action="store_true",
                      help=NO_KINKS_HELP)
+    con.add_argument("--no-split", action="store_true", help=NO_SPLIT_HELP)
     con.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     con.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run the faces on a dask.distributed scheduler (pip install 'thbcad[dask]')")

@@ -98,7 +98,8 @@ class ConvertOptions:
     side curves exactly where all four sides are single line/B-spline edges
     (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compare each map with
     OCC's Coons patch of the same boundary curves (``--compare coons``; off by default, it can take 40 % of a
-    run).
+    run); split: a face with holes is split into conforming patches (:mod:`thbcad.multipatch`; ``--no-split``
+    refuses it instead).
     """
 
     method: str = "auto"
@@ -112,6 +113,7 @@ class ConvertOptions:
     exact: bool = True
     coons: bool = False
     kinks: bool = True
+    split: bool = True
 
     def __post_init__(self) -> None:
         """The same checks as :func:`thbcad.parameterize` (:class:`~thbcad.methods.options.FitOptions`), so a
@@ -190,11 +192,17 @@ def _f(x: Any) -> float | None:
     return None if x is None else float(x)
 
 
-def _run_method(boundary: Any, options: ConvertOptions) -> Any:
+def _run_method(boundary: Any, options: ConvertOptions, **extra: Any) -> Any:
     from .api import parameterize
 
     return parameterize(boundary, method=options.method, degree=options.degree, tol=options.tol,
-                        max_levels=options.max_levels, kinks=options.kinks)
+                        max_levels=options.max_levels, kinks=options.kinks, **extra)
+
+
+def _record_failure(exc: Exception, rec: dict) -> None:
+    """A method's refusal (bad input) or failure, in the face's record."""
+    kind = "refused" if not isinstance(exc, ParameterizationError) else "failed"
+    rec.update(status=kind, reason=str(exc), error=type(exc).__name__)
 
 
 def _write_outputs(result: Any, index: int, options: ConvertOptions, report: dict) -> dict[str, bytes]:
@@ -237,12 +245,19 @@ def process_face(index: int, data: bytes, options: ConvertOptions, panel: bool =
     files: dict[str, bytes] = {}
     picture = None
     try:
-        fb = _sample_face(index, data, options, rec, timings)
-        result = None if fb is None else _parameterize_face(fb, options, rec, timings)
-        if result is not None:
+        face = face_from_bytes(data)
+        if options.split and _has_holes(face):
+            result = _parameterize_holed_face(face, options, rec, timings)
+        else:
+            fb = _sample_face(index, face, options, rec, timings)
+            result = None if fb is None else _parameterize_face(fb, options, rec, timings)
+        if result is not None and getattr(result, "is_multipatch", False):
+            rec.update(_multipatch_record(result, options), **dict.fromkeys(_COONS_KEYS))
+        elif result is not None:
             rec.update(_result_record(result, options))
             rec.update(_coons_record(result, rec["notes"], timings) if options.coons else dict.fromkeys(_COONS_KEYS))
-            if panel:
+        if result is not None:
+            if panel and not getattr(result, "is_multipatch", False):
                 picture = _panel(result, rec["notes"], timings)
             t0 = time.perf_counter()
             report = {**result.report(), "face": rec}
@@ -276,13 +291,57 @@ def _panel(result: Any, notes: list, timings: dict) -> dict | None:
         timings["panel"] = time.perf_counter() - t0
 
 
-def _sample_face(index: int, data: bytes, options: ConvertOptions, rec: dict, timings: dict) -> Any:
+def _has_holes(face: Any) -> bool:
+    from .cad.occ import count_holes
+
+    return count_holes(face) > 0
+
+
+def _parameterize_holed_face(face: Any, options: ConvertOptions, rec: dict, timings: dict) -> Any:
+    """The :class:`~thbcad.multipatch.MultiPatchResult` of a face with holes; None (reason in ``rec``) if it
+    was refused or failed."""
+    t0 = time.perf_counter()
+    try:
+        return _run_method(face, options, sample_tol=options.sample_tolerance)
+    except ThbcadError as exc:
+        _record_failure(exc, rec)
+        return None
+    finally:
+        timings["method"] = time.perf_counter() - t0
+
+
+def _multipatch_record(result: Any, options: ConvertOptions) -> dict:
+    """The record's entries of a multi-patch result (the whole face's figures; ``patches`` their number)."""
+    patches = result.patches
+    mean = sum(float(p.quality.mean_scaled_jacobian) for p in patches) / len(patches)
+    rec = dict(method_used=result.method, degree=[options.degree, options.degree], corners=f"{len(patches)} patches",
+               patches=len(patches), holes=result.layout.region.num_holes,
+               levels=max(p.levels for p in patches), dofs=result.dofs, exact_boundary=False,
+               boundary_error=_f(result.boundary_error), tolerance_met=bool(result.tolerance_met),
+               regular=all(bool(p.quality.regular) for p in patches), certified_regular=result.certified_regular,
+               min_det_j=_f(min(p.quality.min_det_j for p in patches)),
+               min_scaled_jacobian=_f(result.min_scaled_jacobian), mean_scaled_jacobian=mean,
+               stopped_by=result.stopped_by, frame={k: [float(x) for x in getattr(result.frame, k)]
+                                                    for k in ("origin", "x_axis", "y_axis", "normal")},
+               status="ok" if result.ok else "missed")
+    if not result.ok:
+        why = []
+        if not result.tolerance_met:
+            why.append(f"boundary error {result.boundary_error:.3g} above tol {options.tol:g}")
+        bad = sum(not p.quality.certified_regular for p in patches)
+        if bad:
+            why.append(f"{bad} of {len(patches)} patches not certified regular")
+        rec["reason"] = "; ".join(why)
+    return rec
+
+
+def _sample_face(index: int, face: Any, options: ConvertOptions, rec: dict, timings: dict) -> Any:
     """The face's :class:`~thbcad.cad.faces.FaceBoundary`, its facts recorded in ``rec``; None if refused."""
     from .cad.faces import face_boundary
 
     t0 = time.perf_counter()
     try:
-        fb = face_boundary(face_from_bytes(data), tolerance=options.sample_tolerance, index=index)
+        fb = face_boundary(face, tolerance=options.sample_tolerance, index=index)
     except ThbcadError as exc:
         rec.update(status="refused", reason=str(exc), error=type(exc).__name__)
         return None
@@ -305,8 +364,7 @@ def _parameterize_face(fb: Any, options: ConvertOptions, rec: dict, timings: dic
                    exact_sides=[sd.exact for sd in sides] if options.exact else None)
         result = _run_method(boundary, options)
     except ThbcadError as exc:
-        kind = "refused" if not isinstance(exc, ParameterizationError) else "failed"
-        rec.update(status=kind, reason=str(exc), error=type(exc).__name__)
+        _record_failure(exc, rec)
         return None
     finally:
         timings["method"] = time.perf_counter() - t0

@@ -143,6 +143,16 @@ class MultiPatchResult:
             **self.details,
         }
 
+    def summary(self) -> str:
+        """One line: patches, DOFs, errors, certificate, minimum scaled Jacobian, time."""
+        bad = sum(not p.quality.certified_regular for p in self.patches)
+        return (f"{self.method}: {len(self.patches)} patches ({self.layout.region.num_holes} hole(s), "
+                f"{len(self.layout.interfaces)} interfaces, gap {self.interface_gap:.1e}), dofs {self.dofs}, "
+                f"boundary error {self.boundary_error:.3g} of the box diagonal (tol {self.tol:g}, "
+                f"{'met' if self.tolerance_met else 'NOT met'}), "
+                + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
+                + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s")
+
     def __repr__(self) -> str:
         return (f"MultiPatchResult({len(self.patches)} patches, {self.layout.region.num_holes} hole(s), "
                 f"{self.dofs} DOFs, certified={self.certified_regular}, boundary error {self.boundary_error:.2e})")

@@ -155,6 +155,19 @@ class Result:
 
             write_gismo(self.spline, path)
 
+    # --- looking at it ---------------------------------------------------------------------------------
+    def plot(self, case: str | None = None) -> Any:
+        """A matplotlib Figure: the parameter lines and the scaled Jacobian (:func:`thbcad.plot.result_figure`)."""
+        from .plot import result_figure
+
+        return result_figure(self, case)
+
+    def _repr_png_(self) -> bytes:
+        """Jupyter shows the result as :meth:`plot`'s figure."""
+        from .plot import result_png
+
+        return result_png(self)
+
     # --- CAD out: the result's frame places it in 3-D ------------------------------------------------
     def to_faces(self, single_patch: bool = False, tol: float = 1e-6) -> list:
         """build123d Faces of the exact B-spline patches (or one fitted patch), in the face's original plane."""

@@ -157,6 +157,19 @@ class MultiPatchResult:
         return (f"MultiPatchResult({len(self.patches)} patches, {self.layout.region.num_holes} hole(s), "
                 f"{self.dofs} DOFs, certified={self.certified_regular}, boundary error {self.boundary_error:.2e})")
 
+    # --- looking at it ---------------------------------------------------------------------------------
+    def plot(self, case: str | None = None) -> Any:
+        """A matplotlib Figure: the parameter lines and the scaled Jacobian (:func:`thbcad.plot.result_figure`)."""
+        from .plot import result_figure
+
+        return result_figure(self, case)
+
+    def _repr_png_(self) -> bytes:
+        """Jupyter shows the result as :meth:`plot`'s figure."""
+        from .plot import result_png
+
+        return result_png(self)
+
     # ------------------------------------------------------------------------------------------ outputs
     @property
     def splines(self) -> list:

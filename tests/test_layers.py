@@ -45,7 +45,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("thbcad.quality", "thbcad.quality_boundary", "thbcad.quality_scaled"),  # 5
     ("thbcad.methods",),  # 6, thbcad.methods.bem included
     ("thbcad.layout",),  # 7: splitting a face into four-sided patches
-    ("thbcad.export", "thbcad.iga"),  # 8
+    ("thbcad.export", "thbcad.iga", "thbcad.iga_multipatch"),  # 8
     ("thbcad.cad",),  # 9
     ("thbcad.plot", "thbcad.domains"),  # 10
     ("thbcad.outputs",),  # 11

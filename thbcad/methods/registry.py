@@ -1,6 +1,6 @@
 """The methods by name: each takes a :class:`~thbcad.boundary.Boundary` and :class:`MethodSettings` and
 returns a :class:`MethodOutcome` (Falini, Speh, Juttler 2015: linear section 3, nonlinear section 4, indirect
-section 5; ``auto`` tries them in turn)."""
+section 5; ``auto`` tries them in turn and keeps the best certified map)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,15 @@ import time
 from dataclasses import replace
 from typing import Any, Callable
 
+import numpy as np
+
 from ..errors import ParameterizationError
 from .adaptive import Iteration, refine_loop
 from .boundary_fit import BoundaryFit
 from .options import MethodSettings
 from .outcome import MethodOutcome
 
-__all__ = ["METHODS", "linear", "nonlinear", "indirect", "auto"]
+__all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "linear", "nonlinear", "indirect", "auto"]
 
 
 def linear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
@@ -85,12 +87,47 @@ def indirect(boundary: Any, settings: MethodSettings) -> MethodOutcome:
                          quality=res.quality if fit.box == "axis" else None)
 
 
+#: ``auto`` gives a certified linear map the nonlinear step when the map's certified minimum scaled Jacobian
+#: is below this, or below half the sine of the boundary's smallest corner angle when that is lower (at a
+#: corner the scaled Jacobian cannot exceed the sine of its angle).
+AUTO_SCALED_JACOBIAN_TARGET = 0.05
+
+
+def _scaled_jacobian_target(boundary: Any) -> float:
+    """min(AUTO_SCALED_JACOBIAN_TARGET, sin(smallest corner angle) / 2), 0 for a corner at 0 or 180+ degrees."""
+    angles = np.radians(np.asarray(boundary.corner_angles, dtype=float))
+    return float(min(AUTO_SCALED_JACOBIAN_TARGET, 0.5 * max(0.0, float(np.sin(angles).min()))))
+
+
+def _rank(outcome: MethodOutcome, tol: float) -> tuple[float, float, float, float]:
+    """What ``auto`` maximises: certified first, then the tolerance met, then the certified minimum scaled
+    Jacobian, then the sampled one; among uncertified maps the least folded parameter area."""
+    q = outcome.quality
+    if q.certified_regular:
+        met = q.boundary_error is not None and q.boundary_error <= tol
+        return (1.0, float(met), float(q.certified_min_scaled_jacobian), float(q.min_scaled_jacobian))
+    return (0.0, 0.0, -float(q.negative_jacobian_area_fraction), float(q.min_scaled_jacobian))
+
+
 def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
-    """Linear, then nonlinear (the ``auto`` weight schedule) if the map is not certified regular, then indirect
-    if it still is not; keeps the first certified result that meets the tolerance, else the first certified
-    one, else the one folding on the least parameter area. Every attempt is listed in ``details["attempts"]``:
-    an attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal error of the method) is an
-    entry with its ``error`` and the next method is tried; the best result of the others is returned.
+    """Linear, then the nonlinear improvement of the linear map (the ``auto`` weight schedule), then indirect,
+    keeping the best map found (:func:`_rank`: certified regular, then the tolerance met, then the certified
+    minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum; if none is certified,
+    the one folding on the least parameter area).
+
+    Which methods run: the nonlinear step unless the linear map is certified with a certified minimum scaled
+    Jacobian of at least :data:`AUTO_SCALED_JACOBIAN_TARGET` (or half the sine of the smallest corner angle,
+    when lower); the indirect method only when neither gave a certified map.  A certified map of good quality
+    thus ends auto at once (the common case) and a certified one of poor quality costs one Gauss-Newton run
+    more.  The indirect method is not tried after a certified map: its time is not known in advance and can
+    be far above the others' (195 s against 1.6 s on the L-shaped polygon of tests/test_kinks.py, where it
+    folds).  ``details["attempts"]`` lists every attempt with its figures (method, certified_regular,
+    certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error, geometric_boundary_error,
+    negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its assessment, the
+    nonlinear step's without the linear map it starts from); ``details["auto_stopped_by"]`` says why no
+    further method was tried ("target": the linear map is good enough; "certified": a certified map was
+    found; "methods tried").  An attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal
+    error of the method) is an entry with its ``error`` and the next method is tried.
 
     Raises:
         ParameterizationError: no attempt gave a result (the message lists every attempt's reason).
@@ -98,46 +135,50 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     from ..quality import assess
 
     fit = settings.fit
+    target = _scaled_jacobian_target(boundary)
     attempts: list[dict] = []
     candidates: list[tuple[str, MethodOutcome]] = []
 
     def attempt(name: str, run: Callable[[], MethodOutcome]) -> MethodOutcome | None:
+        t0 = time.perf_counter()
         try:
             outcome = run()
             # an outcome assessed already (indirect's, on the same box) is not assessed again
             q = outcome.quality or assess(outcome.spline, boundary, box=fit.box, tol=fit.tol)
         except Exception as exc:  # noqa: BLE001 -- one method's failure must not cost the others' results
-            attempts.append({"method": name, "error": f"{type(exc).__name__}: {exc}"})
+            attempts.append({"method": name, "error": f"{type(exc).__name__}: {exc}",
+                             "seconds": time.perf_counter() - t0})
             return None
         attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
-                         "boundary_error": q.boundary_error, "geometric_boundary_error": q.geometric_boundary_error,
+                         "certified_min_scaled_jacobian": q.certified_min_scaled_jacobian,
                          "min_scaled_jacobian": q.min_scaled_jacobian,
+                         "boundary_error": q.boundary_error, "geometric_boundary_error": q.geometric_boundary_error,
                          "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
-                         "dofs": int(outcome.spline.space.num_functions)})
+                         "dofs": int(outcome.spline.space.num_functions), "seconds": time.perf_counter() - t0})
         judged = replace(outcome, quality=q)
         candidates.append((name, judged))
         return judged
 
-    def certified(c: MethodOutcome | None) -> bool:
-        return c is not None and bool(c.quality.certified_regular)
-
     first = attempt("linear", lambda: linear(boundary, settings))
-    latest = first
-    if first is not None and not certified(first):
+    good = (first is not None and first.quality.certified_regular
+            and first.quality.certified_min_scaled_jacobian >= target)
+    stopped_by = "target" if good else "methods tried"
+    if not good and first is not None:
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
-        latest = attempt("nonlinear", lambda: improve_nonlinear(first, schedule)) or first
-    if not certified(latest):
+        attempt("nonlinear", lambda: improve_nonlinear(first, schedule))
+    if not good and any(c.quality.certified_regular for _, c in candidates):
+        stopped_by = "certified"
+    elif not good:
         attempt("indirect", lambda: indirect(boundary, settings))
     if not candidates:
         reasons = "; ".join(f"{a['method']}: {a['error']}" for a in attempts)
         raise ParameterizationError(f"method auto: no method gave a map ({reasons}); check the boundary "
                                     "(corners, kinks, narrow parts) or try another --method with other settings")
-    good = [c for c in candidates if certified(c[1]) and c[1].quality.boundary_error <= fit.tol]
-    good = good or [c for c in candidates if certified(c[1])]
-    chosen, best = good[0] if good else min(candidates, key=lambda c: c[1].quality.negative_jacobian_area_fraction)
+    chosen, best = max(candidates, key=lambda c: _rank(c[1], fit.tol))
     # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
     kink_lines = (first or best).details.get("kink_lines")
-    details = {**best.details, "attempts": attempts, "chosen_method": chosen, "kink_lines": kink_lines}
+    details = {**best.details, "attempts": attempts, "chosen_method": chosen, "kink_lines": kink_lines,
+               "auto_stopped_by": stopped_by, "auto_scaled_jacobian_target": target}
     return replace(best, details=details)
 
 

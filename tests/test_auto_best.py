@@ -1,0 +1,111 @@
+"""``auto`` keeps the best certified map it found (certified min scaled Jacobian, then the sampled one), not the
+first; which methods it runs; what its report lists for each attempt."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from thbcad import THBSpline, domains, parameterize
+from thbcad.methods import registry
+
+ATTEMPT_FIGURES = {"method", "certified_regular", "certified_min_scaled_jacobian", "min_scaled_jacobian",
+                   "boundary_error", "geometric_boundary_error", "negative_jacobian_area_fraction", "dofs",
+                   "seconds"}
+
+
+def outcome(certified: bool, bound: float | None = None, sampled: float = 0.5, error: float = 1e-5,
+            folded: float = 0.0) -> SimpleNamespace:
+    q = SimpleNamespace(certified_regular=certified, certified_min_scaled_jacobian=bound, min_scaled_jacobian=sampled,
+                        boundary_error=error, negative_jacobian_area_fraction=folded)
+    return SimpleNamespace(quality=q)
+
+
+def test_rank_orders_certified_then_tolerance_then_certified_bound_then_samples():
+    tol = 1e-4
+    ordered = [  # worst first
+        outcome(False, folded=0.2),
+        outcome(False, folded=0.01),
+        outcome(True, 0.9, error=1e-3),  # certified, misses the tolerance
+        outcome(True, 0.01, sampled=0.9),
+        outcome(True, 0.3, sampled=0.31),
+        outcome(True, 0.3, sampled=0.4),  # same bound: the sampled minimum decides
+    ]
+    ranks = [registry._rank(o, tol) for o in ordered]
+    assert ranks == sorted(ranks) and len(set(ranks)) == len(ranks)
+
+
+@pytest.mark.parametrize("angles, target", [([90, 90, 90, 90], 0.05), ([90, 90, 90, 4], 0.5 * np.sin(np.radians(4))),
+                                            ([176.5] * 4, 0.5 * np.sin(np.radians(176.5))), ([90, 90, 90, 180], 0.0)])
+def test_target_is_capped_by_the_sharpest_corner(angles, target):
+    assert registry._scaled_jacobian_target(SimpleNamespace(corner_angles=angles)) == pytest.approx(target, abs=1e-15)
+
+
+def test_a_good_certified_linear_map_ends_auto_at_once():
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    rep = r.report()
+    assert [a["method"] for a in rep["attempts"]] == ["linear"] and rep["auto_stopped_by"] == "target"
+    (a,) = rep["attempts"]
+    assert set(a) == ATTEMPT_FIGURES and a["seconds"] > 0
+    assert rep["auto_scaled_jacobian_target"] <= a["certified_min_scaled_jacobian"] <= a["min_scaled_jacobian"]
+    assert a["certified_min_scaled_jacobian"] == r.quality.certified_min_scaled_jacobian
+
+
+def _squeezed(spline: THBSpline) -> THBSpline:
+    """The map with its inner control points pulled 3 % of the way towards one corner: on the quarter annulus
+    still certified regular, with a lower scaled Jacobian (once 0.78, twice 0.22; linear: 0.94)."""
+    inner = np.setdiff1d(np.arange(spline.space.num_functions), spline.space.boundary_functions())
+    c = spline.coefficients.copy()
+    c[inner] += 0.03 * (c[0] - c[inner])
+    return THBSpline(spline.space, c)
+
+
+@pytest.fixture
+def squeezed_linear(monkeypatch):
+    """linear gives the squeezed map (worse, certified), the 'nonlinear step' gives the linear map itself
+    (better); the indirect method must not run after a certified map."""
+    real_linear, seen = registry.linear, {}
+
+    def linear(boundary, settings):
+        out = real_linear(boundary, settings)
+        seen["good"] = out
+        return replace(out, spline=_squeezed(out.spline))
+
+    def improve(start, settings):
+        return replace(seen["good"], quality=None)
+
+    def indirect(boundary, settings):
+        raise AssertionError("auto ran the indirect method after a certified map")
+
+    monkeypatch.setattr(registry, "linear", linear)
+    monkeypatch.setattr(registry, "improve_nonlinear", improve)
+    monkeypatch.setattr(registry, "indirect", indirect)
+    monkeypatch.setattr(registry, "_scaled_jacobian_target", lambda boundary: 0.999)  # the squeezed map is below
+
+
+def test_auto_keeps_the_better_later_map_not_the_first(squeezed_linear):
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    rep = r.report()
+    lin, non = rep["attempts"]
+    assert (lin["method"], non["method"]) == ("linear", "nonlinear") and rep["auto_stopped_by"] == "certified"
+    assert lin["certified_regular"] and non["certified_regular"]
+    assert lin["certified_min_scaled_jacobian"] < non["certified_min_scaled_jacobian"]
+    assert rep["chosen_method"] == "nonlinear"
+    assert r.quality.certified_min_scaled_jacobian == non["certified_min_scaled_jacobian"]
+    for a in (lin, non):
+        assert set(a) == ATTEMPT_FIGURES and a["certified_min_scaled_jacobian"] <= a["min_scaled_jacobian"]
+
+
+def test_auto_keeps_the_first_map_when_the_later_one_is_worse(monkeypatch, squeezed_linear):
+    monkeypatch.setattr(registry, "improve_nonlinear", lambda start, settings: replace(
+        start, spline=_squeezed(start.spline), quality=None))  # squeezed twice: worse again
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    rep = r.report()
+    lin, non = rep["attempts"]
+    assert lin["certified_regular"] and non["certified_regular"]
+    assert lin["certified_min_scaled_jacobian"] > non["certified_min_scaled_jacobian"]
+    assert rep["chosen_method"] == "linear"
+    assert r.quality.certified_min_scaled_jacobian == lin["certified_min_scaled_jacobian"]

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BoundaryError
-from ..geometry.polygon import signed_area
+from ..geometry.polygon import angle_between, signed_area
 from .region import Region
 from .triangulation import CoarseVertices, Triangulation, triangulate
 
@@ -298,15 +298,27 @@ def _split_edges(cells: list[tuple[int, ...]]) -> set[frozenset]:
     return split
 
 
-def _corner_angles(points: np.ndarray) -> np.ndarray:
-    """Interior angles (degrees) of a counter-clockwise polygon; above 180 at a reflex vertex."""
-    d_in = points - np.roll(points, 1, axis=0)
-    d_out = np.roll(points, -1, axis=0) - points
-    turn = np.arctan2(d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0], np.sum(d_in * d_out, axis=1))
-    return 180.0 - np.degrees(turn)
+def _cell_angles(cell: tuple[int, ...], builder: "_Builder") -> np.ndarray:
+    """Interior angles (degrees) of a cell as its patch will have them: at the ends of an arc the direction
+    of the arc's first or last segment, not of its chord (two arcs of a smooth ring meet at about 180)."""
+    n = len(cell)
+    outgoing, incoming = [], []
+    for k in range(n):
+        a, b = cell[k], cell[(k + 1) % n]
+        found = builder.arc(a, b)
+        if found is None:
+            d = builder.tri.vertices[b] - builder.tri.vertices[a]
+            outgoing.append(d), incoming.append(d)
+        else:
+            r, ids, _ = found
+            ring = builder.coarse.region.rings[r]
+            outgoing.append(ring[ids[1]] - ring[ids[0]]), incoming.append(ring[ids[-1]] - ring[ids[-2]])
+    d_in = np.roll(np.array(incoming), 1, axis=0)
+    d_out = np.array(outgoing)
+    return 180.0 - np.degrees(angle_between(d_in, d_out))
 
 
-def _pair_triangles(tri: Triangulation, chords: dict) -> list[tuple[int, ...]]:
+def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, ...]]:
     """Cells for the patches: triangles paired across cuts into convex quadrilaterals by a maximum-weight
     matching of the dual graph (networkx; Blossom-quad, Remacle et al. 2012), the weight of a pair its worst
     corner's sin(angle). Returns the quadrilaterals and the unpaired triangles."""
@@ -321,12 +333,12 @@ def _pair_triangles(tri: Triangulation, chords: dict) -> list[tuple[int, ...]]:
     quads = {}
     for (x, y), t1 in owner.items():
         t2 = owner.get((y, x))
-        if t2 is None or t1 > t2 or (x, y) in chords:
+        if t2 is None or t1 > t2 or (x, y) in builder.chords:
             continue
         p = next(v for v in tri.triangles[t1] if v not in (x, y))
         q = next(v for v in tri.triangles[t2] if v not in (x, y))
         quad = (x, q, y, p)
-        angles = _corner_angles(tri.vertices[list(quad)])
+        angles = _cell_angles(quad, builder)
         if angles.max() >= MAX_QUAD_ANGLE_DEG or angles.min() <= 180.0 - MAX_QUAD_ANGLE_DEG:
             continue
         graph.add_edge(t1, t2, weight=float(np.sin(np.radians(angles)).min()))
@@ -386,7 +398,7 @@ def split_region(region: Region) -> PatchLayout:
     for _ in range(MAX_LAYOUT_ROUNDS):
         tri = triangulate(coarse)
         builder = _Builder(coarse, tri)
-        cells = _pair_triangles(tri, builder.chords)
+        cells = _pair_triangles(tri, builder)
         try:
             patches, nodes = builder.build(cells)
         except _ArcTooCoarse as exc:  # an arc of one segment needs a middle: insert samples (same curve)

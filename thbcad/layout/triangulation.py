@@ -29,6 +29,8 @@ MAX_ARC_TURN_DEG = 90.0
 MAX_ARC_BULGE = 0.15
 #: Triangles with a smaller angle (degrees) are refined (:func:`triangulate`).
 MIN_TRIANGLE_DEG = 20.0
+#: A triangle made of two consecutive arcs meeting at a larger interior angle (degrees) gets a Steiner point.
+MAX_EAR_ANGLE_DEG = 150.0
 #: A chord is at most this many times as long as its distance to the nearest non-adjacent chord (the local
 #: feature size), so that the triangles between two loops are not thin.
 MAX_CHORD_TO_GAP = 3.0
@@ -239,6 +241,40 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
     return any([coarse.bisect(*owners[k]) for k in sorted(bad)])
 
 
+def _split_flat_ears(coarse: CoarseVertices, tri: Triangulation, steiner: list[np.ndarray]) -> bool:
+    """Add a Steiner point inside every triangle made of two consecutive arcs of a ring that meet at an interior
+    angle above :data:`MAX_EAR_ANGLE_DEG` (measured along the ring's samples: on a smooth ring about 180), so
+    that no patch gets a flat corner there. Returns whether a point was added."""
+    import shapely
+
+    rings = coarse.region.rings
+    chord_rings = coarse.polygon_rings()
+    poly = shapely.Polygon(chord_rings[0], chord_rings[1:])
+    added = False
+    for t in tri.triangles:
+        for k in range(3):
+            a, v, b = tri.vertex_of[t[k - 1]], tri.vertex_of[t[k]], tri.vertex_of[t[(k + 1) % 3]]
+            if v[0] < 0 or a[0] != v[0] or b[0] != v[0]:
+                continue
+            r, i = v
+            idx = coarse.indices[r]
+            pos = int(np.searchsorted(idx, i))
+            if idx[pos - 1] != a[1] or idx[(pos + 1) % idx.size] != b[1]:
+                continue  # not the two arcs that meet at v
+            ring = rings[r]
+            n = ring.shape[0]
+            d_in, d_out = ring[i] - ring[(i - 1) % n], ring[(i + 1) % n] - ring[i]
+            interior = 180.0 - np.degrees(np.arctan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], d_in @ d_out))
+            if interior <= MAX_EAR_ANGLE_DEG:
+                continue
+            pa, pv, pb = tri.vertices[t[k - 1]], tri.vertices[t[k]], tri.vertices[t[(k + 1) % 3]]
+            point = 0.5 * pv + 0.25 * (pa + pb)
+            if shapely.contains_xy(poly, point[0], point[1]):
+                steiner.append(point)
+                added = True
+    return added
+
+
 def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
     """A conforming Delaunay triangulation of the coarse polygon refined in the manner of Ruppert (1995): the
     circumcentre of a triangle with an angle below :data:`MIN_TRIANGLE_DEG` becomes a Steiner point, unless it
@@ -265,7 +301,7 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
                                     "more densely")
             continue
         bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
-        changed = False
+        changed = _split_flat_ears(coarse, tri, steiner)
         if bad.size and sum(idx.size for idx in coarse.indices) + len(steiner) < budget:
             rings = coarse.polygon_rings()
             ends = np.vstack([np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings])  # chords a -> b

@@ -97,7 +97,8 @@ class Result:
         return bool(self.tolerance_met and self.quality.certified_regular)
 
     def report(self) -> dict:
-        """The JSON-ready report with the keys of ``shared/DESIGN.md`` and more."""
+        """The JSON-ready report: sizes, boundary errors, regularity and scaled Jacobian, the settings, the
+        adaptive loop's history, timings and notes (the guide's "Report keys" page lists them)."""
         q = self.quality.to_dict()
         d = {
             "method": self.method,

@@ -1,4 +1,4 @@
-"""The ``thbcad`` command line (see README and ../shared/DESIGN.md for the contract).
+"""The ``thbcad`` command line: ``parameterize``, ``convert``, ``info``, ``demo`` (see the README).
 
 Exit status: 0 success, 2 bad input or usage or an output that cannot be written (one line on stderr, checked
 before computing, nothing written), 3 a result was written but misses what was asked (convert: some face missed,

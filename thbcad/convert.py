@@ -892,11 +892,11 @@ def convert(source: str | os.PathLike, outdir: str | os.PathLike, select: Any = 
 
     Raises:
         FormatError: unreadable model, bad selection, an output folder that is a file, cannot be written, is
-        not empty (without ``overwrite``) or is being written by another convert, a ``plot`` path that is not a
-        .png or cannot be written. BoundaryError: a sample
-        tolerance outside :data:`thbcad.cad.sampling.SAMPLE_TOLERANCE_RANGE`. Interrupted: SIGINT/SIGTERM
-        stopped the run; its ``run`` holds the faces done (the summary is written, no child process is
-        left). Single faces never raise (their records say why).
+            not empty (without ``overwrite``) or is being written by another convert, a ``plot`` path that is
+            not a .png or cannot be written.
+        BoundaryError: a sample tolerance outside :data:`thbcad.cad.sampling.SAMPLE_TOLERANCE_RANGE`.
+        Interrupted: SIGINT/SIGTERM stopped the run; its ``run`` holds the faces done (the summary is written,
+            no child process is left). Single faces never raise (their records say why).
     """
     options = options or ConvertOptions()
     if not isinstance(workers, int) or workers < 1:

@@ -6,7 +6,7 @@
 3. parameterize it (:func:`thbcad.parameterize`, method "auto" when it is available, otherwise "linear");
 4. write ``demo.step`` (exact B-spline patches, :func:`thbcad.cad.surfaces.to_step`), ``demo.vtu`` (triangle
    mesh with det_J / scaled_jacobian, :func:`thbcad.export.mesh.mesh`), ``demo.png`` (:func:`thbcad.plot.overview`),
-   ``demo.json`` (the map) and ``report.json`` (the parameterization report of ``shared/DESIGN.md``);
+   ``demo.json`` (the map) and ``report.json`` (the parameterization report, :meth:`thbcad.Result.report`);
 5. print a short summary.
 
 Helpers shared with the samples: :func:`available_methods` (the methods of :data:`thbcad.api.METHODS` that are

@@ -8,7 +8,7 @@ when there are any.  The figure is the two-sided Hausdorff distance
 
     H(S, B) = max( sup_{x in S} d(x, B), sup_{y in B} d(y, S) ),
 
-the measure of issue 15 (item 1): the fit residual max_i |s(t_i) - b_i| at the input samples only says how
+the honest boundary error: the fit residual max_i |s(t_i) - b_i| at the input samples only says how
 well the samples are hit, not how far the curve strays between them (a 522-point star: residual 3.7e-4,
 distance 5.4e-3).
 

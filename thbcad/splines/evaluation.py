@@ -1,4 +1,4 @@
-"""Evaluation of all functions of a THB space at points, by per-cell extraction (DESIGN.md, "Speed").
+"""Evaluation of all functions of a THB space at points, by per-cell extraction.
 
 A point whose representation level is m (the finest level whose domain F_m holds its level-m cell) sees every
 THB function as sum_k c^m_k B^m_k, a combination of the (p+1)(q+1) level-m tensor B-splines that do not

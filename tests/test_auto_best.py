@@ -3,6 +3,7 @@ first; which methods it runs; what its report lists for each attempt."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -11,6 +12,7 @@ import pytest
 
 from thbcad import THBSpline, domains, parameterize
 from thbcad.methods import registry
+from thbcad.methods.options import MethodSettings
 
 ATTEMPT_FIGURES = {"method", "certified_regular", "certified_min_scaled_jacobian", "min_scaled_jacobian",
                    "boundary_error", "geometric_boundary_error", "negative_jacobian_area_fraction", "dofs",
@@ -47,7 +49,7 @@ def test_target_is_capped_by_the_sharpest_corner(angles, target):
 def test_a_good_certified_linear_map_ends_auto_at_once():
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
     rep = r.report()
-    assert [a["method"] for a in rep["attempts"]] == ["linear"] and rep["auto_stopped_by"] == "target"
+    assert [a["method"] for a in rep["attempts"]] == ["linear"] and rep["chosen_method"] == "linear"
     (a,) = rep["attempts"]
     assert set(a) == ATTEMPT_FIGURES and a["seconds"] > 0
     assert rep["auto_scaled_jacobian_target"] <= a["certified_min_scaled_jacobian"] <= a["min_scaled_jacobian"]
@@ -66,7 +68,8 @@ def _squeezed(spline: THBSpline) -> THBSpline:
 @pytest.fixture
 def squeezed_linear(monkeypatch):
     """linear gives the squeezed map (worse, certified), the 'nonlinear step' gives the linear map itself
-    (better); the indirect method must not run after a certified map."""
+    (better), both below a target of 0.999; the indirect method, tried after them under a time budget, is
+    made to spend it (an iteration of 0.1 s each, reported through the progress callback)."""
     real_linear, seen = registry.linear, {}
 
     def linear(boundary, settings):
@@ -78,7 +81,10 @@ def squeezed_linear(monkeypatch):
         return replace(seen["good"], quality=None)
 
     def indirect(boundary, settings):
-        raise AssertionError("auto ran the indirect method after a certified map")
+        for k in range(1000):
+            time.sleep(0.1)
+            settings.callback(SimpleNamespace(iteration=k))
+        raise AssertionError("the time budget did not stop the indirect method")
 
     monkeypatch.setattr(registry, "linear", linear)
     monkeypatch.setattr(registry, "improve_nonlinear", improve)
@@ -87,16 +93,23 @@ def squeezed_linear(monkeypatch):
 
 
 def test_auto_keeps_the_better_later_map_not_the_first(squeezed_linear):
+    t0 = time.perf_counter()
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    seconds = time.perf_counter() - t0
     rep = r.report()
-    lin, non = rep["attempts"]
-    assert (lin["method"], non["method"]) == ("linear", "nonlinear") and rep["auto_stopped_by"] == "certified"
+    lin, non, ind = rep["attempts"]
+    assert [a["method"] for a in rep["attempts"]] == ["linear", "nonlinear", "indirect"]
     assert lin["certified_regular"] and non["certified_regular"]
     assert lin["certified_min_scaled_jacobian"] < non["certified_min_scaled_jacobian"]
     assert rep["chosen_method"] == "nonlinear"
     assert r.quality.certified_min_scaled_jacobian == non["certified_min_scaled_jacobian"]
     for a in (lin, non):
         assert set(a) == ATTEMPT_FIGURES and a["certified_min_scaled_jacobian"] <= a["min_scaled_jacobian"]
+    # the indirect attempt was stopped by its budget: twice the time before it, plus one iteration
+    assert ind["error"].startswith("AutoTimeBudget: stopped after iteration") and set(ind) == {"method", "error",
+                                                                                               "seconds"}
+    before = lin["seconds"] + non["seconds"]
+    assert ind["seconds"] <= registry.AUTO_INDIRECT_TIME_FACTOR * before + 0.1 + 1.0 and seconds < 10
 
 
 def test_auto_keeps_the_first_map_when_the_later_one_is_worse(monkeypatch, squeezed_linear):
@@ -104,8 +117,43 @@ def test_auto_keeps_the_first_map_when_the_later_one_is_worse(monkeypatch, squee
         start, spline=_squeezed(start.spline), quality=None))  # squeezed twice: worse again
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
     rep = r.report()
-    lin, non = rep["attempts"]
+    lin, non, _ = rep["attempts"]
     assert lin["certified_regular"] and non["certified_regular"]
     assert lin["certified_min_scaled_jacobian"] > non["certified_min_scaled_jacobian"]
     assert rep["chosen_method"] == "linear"
     assert r.quality.certified_min_scaled_jacobian == lin["certified_min_scaled_jacobian"]
+
+
+def test_deadline_callback_passes_every_iteration_on_and_raises_when_the_time_is_spent():
+    seen = []
+    settings = registry._with_deadline(MethodSettings(callback=seen.append), 0.2)
+    settings.callback(SimpleNamespace(iteration=0))  # in time
+    time.sleep(0.25)
+    with pytest.raises(registry.AutoTimeBudget, match="after iteration 2: its time budget of 0.2 s"):
+        settings.callback(SimpleNamespace(iteration=1))
+    assert [e.iteration for e in seen] == [0, 1]
+
+
+def test_without_a_certified_map_the_indirect_method_has_no_deadline(monkeypatch):
+    """A fold everywhere (linear and nonlinear made uncertified): indirect runs with the caller's settings."""
+    seen = {}
+
+    def indirect(boundary, settings):
+        seen["callback"] = settings.callback
+        raise registry.ParameterizationError("indirect (test)")
+
+    monkeypatch.setattr(registry, "improve_nonlinear", lambda start, settings: replace(start, quality=None))
+    monkeypatch.setattr(registry, "indirect", indirect)
+    real_linear = registry.linear
+    monkeypatch.setattr(registry, "linear", lambda b, s: _folded(real_linear, b, s))
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    assert [a["method"] for a in r.report()["attempts"]] == ["linear", "nonlinear", "indirect"]
+    assert not r.quality.certified_regular and seen["callback"] is None
+
+
+def _folded(linear, boundary, settings):
+    """The linear map with two corner coefficients swapped: folded."""
+    out = linear(boundary, settings)
+    c = out.spline.coefficients.copy()
+    c[[0, -1]] = c[[-1, 0]]  # two corners swapped: folded
+    return replace(out, spline=THBSpline(out.spline.space, c))

@@ -16,7 +16,8 @@ from .boundary_fit import BoundaryFit
 from .options import MethodSettings
 from .outcome import MethodOutcome
 
-__all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "linear", "nonlinear", "indirect", "auto"]
+__all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "AUTO_INDIRECT_TIME_FACTOR", "AutoTimeBudget", "linear",
+           "nonlinear", "indirect", "auto"]
 
 
 def linear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
@@ -93,6 +94,32 @@ def indirect(boundary: Any, settings: MethodSettings) -> MethodOutcome:
 AUTO_SCALED_JACOBIAN_TARGET = 0.05
 
 
+#: After a certified map below the target, ``auto`` still tries the indirect method, stopped after the adaptive
+#: iteration that ends more than this many times the time auto had spent before it (indirect's time is not
+#: known in advance: 25 s on puzzle3, where it lifts the certified bound from 0.031 to 0.17, but 195 s on the
+#: L-shaped polygon of tests/test_kinks.py, where it folds).
+AUTO_INDIRECT_TIME_FACTOR = 2.0
+
+
+class AutoTimeBudget(ParameterizationError):
+    """An attempt of ``auto`` stopped because its time budget was spent (listed as that attempt's error)."""
+
+
+def _with_deadline(settings: MethodSettings, seconds: float) -> MethodSettings:
+    """The settings with a progress callback that raises :class:`AutoTimeBudget` after the adaptive iteration
+    that ends past ``seconds`` from now (the caller's own callback still sees every iteration)."""
+    deadline, user = time.perf_counter() + seconds, settings.callback
+
+    def callback(entry: Any) -> None:
+        if user is not None:
+            user(entry)
+        if time.perf_counter() > deadline:
+            raise AutoTimeBudget(f"stopped after iteration {entry.iteration + 1}: its time budget of {seconds:.1f} s "
+                                 f"({AUTO_INDIRECT_TIME_FACTOR:g} x auto's time before it) was spent")
+
+    return replace(settings, callback=callback)
+
+
 def _scaled_jacobian_target(boundary: Any) -> float:
     """min(AUTO_SCALED_JACOBIAN_TARGET, sin(smallest corner angle) / 2), 0 for a corner at 0 or 180+ degrees."""
     angles = np.radians(np.asarray(boundary.corner_angles, dtype=float))
@@ -115,19 +142,19 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum; if none is certified,
     the one folding on the least parameter area).
 
-    Which methods run: the nonlinear step unless the linear map is certified with a certified minimum scaled
-    Jacobian of at least :data:`AUTO_SCALED_JACOBIAN_TARGET` (or half the sine of the smallest corner angle,
-    when lower); the indirect method only when neither gave a certified map.  A certified map of good quality
-    thus ends auto at once (the common case) and a certified one of poor quality costs one Gauss-Newton run
-    more.  The indirect method is not tried after a certified map: its time is not known in advance and can
-    be far above the others' (195 s against 1.6 s on the L-shaped polygon of tests/test_kinks.py, where it
-    folds).  ``details["attempts"]`` lists every attempt with its figures (method, certified_regular,
-    certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error, geometric_boundary_error,
-    negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its assessment, the
-    nonlinear step's without the linear map it starts from); ``details["auto_stopped_by"]`` says why no
-    further method was tried ("target": the linear map is good enough; "certified": a certified map was
-    found; "methods tried").  An attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal
-    error of the method) is an entry with its ``error`` and the next method is tried.
+    Which methods run: each in turn until one gives a map that is good enough, certified with a certified
+    minimum scaled Jacobian of at least :data:`AUTO_SCALED_JACOBIAN_TARGET` (or half the sine of the smallest
+    corner angle, when lower): a certified linear map of good quality ends auto at once (the common case).
+    When the linear or nonlinear map is certified (but below the target), the indirect method gets a
+    time budget of :data:`AUTO_INDIRECT_TIME_FACTOR` times the time auto has spent so far: it is stopped
+    after the adaptive iteration that ends past it (:class:`AutoTimeBudget`, listed as its error), so auto
+    takes at most about 3 times as long as the certified map it already has, plus one indirect iteration;
+    with no certified map it runs to its end.  ``details["attempts"]`` lists every attempt with its figures
+    (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error,
+    geometric_boundary_error, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
+    assessment, the nonlinear step's without the linear map it starts from), ``details["chosen_method"]``
+    the one returned.  An attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal error of
+    the method) is an entry with its ``error`` and its ``seconds``, and the next method is tried.
 
     Raises:
         ParameterizationError: no attempt gave a result (the message lists every attempt's reason).
@@ -135,6 +162,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     from ..quality import assess
 
     fit = settings.fit
+    started = time.perf_counter()
     target = _scaled_jacobian_target(boundary)
     attempts: list[dict] = []
     candidates: list[tuple[str, MethodOutcome]] = []
@@ -159,17 +187,19 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         candidates.append((name, judged))
         return judged
 
+    def good() -> bool:
+        return any(c.quality.certified_regular and c.quality.certified_min_scaled_jacobian >= target
+                   for _, c in candidates)
+
     first = attempt("linear", lambda: linear(boundary, settings))
-    good = (first is not None and first.quality.certified_regular
-            and first.quality.certified_min_scaled_jacobian >= target)
-    stopped_by = "target" if good else "methods tried"
-    if not good and first is not None:
+    if first is not None and not good():
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
         attempt("nonlinear", lambda: improve_nonlinear(first, schedule))
-    if not good and any(c.quality.certified_regular for _, c in candidates):
-        stopped_by = "certified"
-    elif not good:
-        attempt("indirect", lambda: indirect(boundary, settings))
+    if not good():
+        # after a certified map the indirect method gets a time budget; without one, all the time it needs
+        certified = any(c.quality.certified_regular for _, c in candidates)
+        budget = AUTO_INDIRECT_TIME_FACTOR * (time.perf_counter() - started)
+        attempt("indirect", lambda: indirect(boundary, _with_deadline(settings, budget) if certified else settings))
     if not candidates:
         reasons = "; ".join(f"{a['method']}: {a['error']}" for a in attempts)
         raise ParameterizationError(f"method auto: no method gave a map ({reasons}); check the boundary "
@@ -178,7 +208,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
     kink_lines = (first or best).details.get("kink_lines")
     details = {**best.details, "attempts": attempts, "chosen_method": chosen, "kink_lines": kink_lines,
-               "auto_stopped_by": stopped_by, "auto_scaled_jacobian_target": target}
+               "auto_scaled_jacobian_target": target}
     return replace(best, details=details)
 
 

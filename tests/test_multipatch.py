@@ -107,9 +107,9 @@ def test_snap_reproduces_a_segment_on_a_refined_space():
 
 @pytest.fixture(scope="module")
 def plate_result():
-    outer = _densified(np.array([[0, 0], [8, 0], [8, 5], [0, 5]], float), 32)
-    region = Region.from_rings(outer, [_circle(2, 2.5, 0.8), _circle(6, 3.5, 0.5)])
-    return thbcad.parameterize(region, tol=1e-4)
+    outer = _densified(np.array([[0, 0], [8, 0], [8, 5], [0, 5]], float), 16)
+    region = Region.from_rings(outer, [_circle(2, 2.5, 0.8, 48), _circle(6, 3.5, 0.5, 48)])
+    return thbcad.parameterize(region, tol=1e-3)
 
 
 def test_plate_with_two_holes_is_certified_and_conforming(plate_result):

@@ -31,6 +31,8 @@ MAX_ARC_BULGE = 0.15
 MIN_TRIANGLE_DEG = 20.0
 #: A triangle made of two consecutive arcs meeting at a larger interior angle (degrees) gets a Steiner point.
 MAX_EAR_ANGLE_DEG = 150.0
+#: An arc meets a cut at no smaller angle than this (degrees), else the arc is bisected.
+MIN_ARC_CORNER_DEG = 15.0
 #: A chord is at most this many times as long as its distance to the nearest non-adjacent chord (the local
 #: feature size), so that the triangles between two loops are not thin.
 MAX_CHORD_TO_GAP = 3.0
@@ -241,38 +243,55 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
     return any([coarse.bisect(*owners[k]) for k in sorted(bad)])
 
 
-def _split_flat_ears(coarse: CoarseVertices, tri: Triangulation, steiner: list[np.ndarray]) -> bool:
-    """Add a Steiner point inside every triangle made of two consecutive arcs of a ring that meet at an interior
-    angle above :data:`MAX_EAR_ANGLE_DEG` (measured along the ring's samples: on a smooth ring about 180), so
-    that no patch gets a flat corner there. Returns whether a point was added."""
+def _ccw_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle in degrees turning direction a counter-clockwise into direction b, in (-180, 180]."""
+    return float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)))
+
+
+def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[np.ndarray]) -> bool:
+    """Repair the triangle corners whose patch would get a bad angle where an arc meets it (angles measured
+    along the ring's samples, not the chords):
+
+    * two consecutive arcs of a ring meeting at an interior angle above :data:`MAX_EAR_ANGLE_DEG` (on a smooth
+      ring about 180): a Steiner point inside the triangle;
+    * an arc leaving the corner at less than :data:`MIN_ARC_CORNER_DEG` from the triangle's other edge there
+      (a cut nearly tangent to a circle): the arc is bisected, so its chord follows it more closely.
+
+    Returns whether anything was changed."""
     import shapely
 
     rings = coarse.region.rings
     chord_rings = coarse.polygon_rings()
     poly = shapely.Polygon(chord_rings[0], chord_rings[1:])
-    added = False
+    changed = False
+    arcs: set[tuple[int, int]] = set()  # bisected after the pass, which reads the current arcs
     for t in tri.triangles:
         for k in range(3):
-            a, v, b = tri.vertex_of[t[k - 1]], tri.vertex_of[t[k]], tri.vertex_of[t[(k + 1) % 3]]
-            if v[0] < 0 or a[0] != v[0] or b[0] != v[0]:
+            u, v, w = t[k - 1], t[k], t[(k + 1) % 3]
+            (ru, iu), (r, i), (rw, iw) = tri.vertex_of[u], tri.vertex_of[v], tri.vertex_of[w]
+            if r < 0:
                 continue
-            r, i = v
             idx = coarse.indices[r]
             pos = int(np.searchsorted(idx, i))
-            if idx[pos - 1] != a[1] or idx[(pos + 1) % idx.size] != b[1]:
-                continue  # not the two arcs that meet at v
-            ring = rings[r]
-            n = ring.shape[0]
-            d_in, d_out = ring[i] - ring[(i - 1) % n], ring[(i + 1) % n] - ring[i]
-            interior = 180.0 - np.degrees(np.arctan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], d_in @ d_out))
-            if interior <= MAX_EAR_ANGLE_DEG:
+            prev_i, next_i = int(idx[pos - 1]), int(idx[(pos + 1) % idx.size])
+            arc_out = rw == r and iw == next_i  # v -> w is the chord of the arc that leaves v
+            arc_in = ru == r and iu == prev_i  # u -> v is the chord of the arc that arrives at v
+            ring, n = rings[r], rings[r].shape[0]
+            tangent_out = ring[(i + 1) % n] - ring[i]  # along the ring, away from v
+            tangent_back = ring[(i - 1) % n] - ring[i]  # against the ring, away from v
+            pv, pu, pw = tri.vertices[v], tri.vertices[u], tri.vertices[w]
+            if arc_out and arc_in:
+                if _ccw_angle(tangent_out, tangent_back) > MAX_EAR_ANGLE_DEG:
+                    point = 0.5 * pv + 0.25 * (pu + pw)
+                    if shapely.contains_xy(poly, point[0], point[1]):
+                        steiner.append(point)
+                        changed = True
                 continue
-            pa, pv, pb = tri.vertices[t[k - 1]], tri.vertices[t[k]], tri.vertices[t[(k + 1) % 3]]
-            point = 0.5 * pv + 0.25 * (pa + pb)
-            if shapely.contains_xy(poly, point[0], point[1]):
-                steiner.append(point)
-                added = True
-    return added
+            if arc_out and _ccw_angle(tangent_out, pu - pv) < MIN_ARC_CORNER_DEG:
+                arcs.add((r, i))
+            if arc_in and _ccw_angle(pw - pv, tangent_back) < MIN_ARC_CORNER_DEG:
+                arcs.add((r, prev_i))
+    return any([coarse.bisect(r, start) for r, start in sorted(arcs)]) or changed
 
 
 def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
@@ -301,7 +320,7 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
                                     "more densely")
             continue
         bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
-        changed = _split_flat_ears(coarse, tri, steiner)
+        changed = _fix_arc_corners(coarse, tri, steiner)
         if bad.size and sum(idx.size for idx in coarse.indices) + len(steiner) < budget:
             rings = coarse.polygon_rings()
             ends = np.vstack([np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings])  # chords a -> b

@@ -304,7 +304,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
                 lam=args.lam, functional=args.functional, corners=args.corners, force=args.force,
                 callback=None if args.quiet else show_progress, face=args.face, weights=args.weights,
                 max_iter=args.max_iter, untangle=args.untangle, bem_elements=args.bem_elements,
-                kinks=not args.no_kinks, box=args.box, split=False if args.no_split else None)
+                kinks=not args.no_kinks, box=args.box, split=False if args.no_split else (True if args.split else None))
     finally:
         if bar is not None:
             bar.close()
@@ -393,7 +393,11 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
     par.add_argument("--no-kinks", action="store_true",
                      help=NO_KINKS_HELP)
-    par.add_argument("--no-split", action="store_true", help=NO_SPLIT_HELP)
+    splitting = par.add_mutually_exclusive_group()
+    splitting.add_argument("--no-split", action="store_true", help=NO_SPLIT_HELP)
+    splitting.add_argument("--split", action="store_true",
+                           help="split any face into conforming four-sided patches, holes or not (a face whose "
+                                "single patch folds, a boundary with many sharp corners)")
     par.set_defaults(func=cmd_parameterize)
 
     demo = sub.add_parser("demo", help="the whole pipeline on a built-in build123d face; no input file")

@@ -237,9 +237,11 @@ def test_cli_split_and_no_split(tmp_path, capsys):
     outer = _densified(np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float), 8)
     points.write_text("\n".join(f"{x},{y}" for x, y in outer))
     report = tmp_path / "r.json"
-    assert main(["parameterize", str(points), "--split", "--tol", "1e-3", "--report", str(report)]) == 0
+    out = tmp_path / "l.json"
+    assert main(["parameterize", str(points), "--split", "--tol", "1e-3", "-o", str(out), "--report", str(report)]) == 0
+    assert out.is_file()
     rep = json.loads(report.read_text())
     assert rep["patches"] > 1 and rep["holes"] == 0 and rep["certified_regular"]
     assert "patches" in capsys.readouterr().err  # the summary line names them
     with pytest.raises(SystemExit):
-        main(["parameterize", str(points), "--split", "--no-split"])
+        main(["parameterize", str(points), "--split", "--no-split", "-o", str(out)])

@@ -42,8 +42,11 @@ def as1_run(tmp_path_factory):
     if not AS1.is_file():
         pytest.skip(f"gmsh's example STEP file is absent ({AS1}); pip install gmsh")
     out = tmp_path_factory.mktemp("as1")
-    # linear: "auto" would try the nonlinear and indirect methods on the 18 faces below (minutes on 2 cores)
-    return out, run_convert(AS1, out, "--workers", "2", "--format", "step,vtu,json", "--method", "linear", code=3)
+    # linear: "auto" would try the nonlinear and indirect methods on the 18 faces below (minutes on 2 cores);
+    # --no-split: the 32 faces with holes stay refused here (split, they take 3 minutes more; tests of split
+    # faces: tests/test_multipatch*.py, the whole model split: BENCHMARKS.md "Faces with holes")
+    return out, run_convert(AS1, out, "--workers", "2", "--format", "step,vtu,json", "--method", "linear",
+                            "--no-split", code=3)
 
 
 @pytest.mark.slow

@@ -90,16 +90,21 @@ def _info_cad(path: str) -> int:
     from .cad import describe_faces
 
     rows = describe_faces(path)
-    print(f"{'face':>5} {'surface':<18} {'planar':<6} {'holes':>5} {'edges':>5} {'corners':>7} {'area':>12}  patch")
+    print(f"{'face':>5} {'surface':<18} {'planar':<6} {'holes':>5} {'edges':>5} {'corners':>7} {'area':>12}  plan")
     for r in rows:
         if "error" in r:
             print(f"{r['index']:>5} error: {r['error']}")
             continue
+        plan = ("candidate" if r["ok"] else f"split: {r['patches']} patches" if "patches" in r
+                else f"split refused: {r['layout_error']}" if "layout_error" in r else "-")
         print(f"{r['index']:>5} {r['surface']:<18} {'yes' if r['planar'] else 'no':<6} {r['holes']:>5} "
-              f"{r['edges']:>5} {r['corners']:>7} {r['area']:>12.6g}  {'candidate' if r['ok'] else '-'}")
+              f"{r['edges']:>5} {r['corners']:>7} {r['area']:>12.6g}  {plan}")
     ok = sum(bool(r.get("ok")) for r in rows)
+    split = [r for r in rows if "patches" in r]
     print(f"{len(rows)} faces, {sum(bool(r.get('planar')) for r in rows)} planar, "
-          f"{sum(r.get('holes', 0) > 0 for r in rows)} with holes, {ok} single-patch candidates")
+          f"{sum(r.get('holes', 0) > 0 for r in rows)} with holes, {ok} single-patch candidates, "
+          f"{len(split)} planar face{'s' if len(split) != 1 else ''} with holes to split into "
+          f"{sum(r['patches'] for r in split)} patches")
     return EXIT_OK
 
 

@@ -144,11 +144,26 @@ def face_boundaries(source: str | Path | Any, select: Any = None, **kwargs: Any)
     return out
 
 
+def _planned_layout(face: Any) -> dict[str, Any]:
+    """{"patches": n} of the face's planned multi-patch layout, or {"layout_error": why}."""
+    from ..errors import ThbcadError
+    from ..layout import split_region
+    from .loops import face_region
+
+    try:
+        return {"patches": len(split_region(face_region(face)[0]))}
+    except ThbcadError as exc:
+        return {"layout_error": str(exc)}
+
+
 def describe_faces(source: str | Path | Any, *, planar_tolerance: float = DEFAULT_PLANAR_TOLERANCE,
                    min_corner_deg: float = DEFAULT_MIN_CORNER_DEG) -> list[dict]:
     """One dict per face for ``thbcad info``: index, surface (type), planar, holes, edges (outer wire),
     edges_total, edge_types (counts over all the face's edges), corners (sharp corners of the outer wire,
-    turning >= ``min_corner_deg``), area, and ``ok`` (planar and hole-free, i.e. a patch candidate)."""
+    turning >= ``min_corner_deg``), area, ``ok`` (planar and hole-free, i.e. a patch candidate) and, for a
+    planar face with holes, ``patches``: the number of patches of its planned layout
+    (:func:`thbcad.layout.split_region` of :func:`thbcad.cad.loops.face_region`; ``layout_error`` if it cannot
+    be split)."""
     from OCP.BRepTools import BRepTools
 
     faces, _ = _model_faces(source)
@@ -165,6 +180,8 @@ def describe_faces(source: str | Path | Any, *, planar_tolerance: float = DEFAUL
                 edges_total=len(edges), edge_types=dict(Counter(curve_type_name(e) for e in edges)),
                 corners=count_sharp_corners(face, min_corner_deg), area=face_area(face), ok=planar and holes == 0,
             )
+            if planar and holes:
+                row.update(_planned_layout(face))
         except Exception as exc:  # describe must list every face, even a broken one
             row.update(ok=False, error=f"{type(exc).__name__}: {exc}")
         rows.append(row)

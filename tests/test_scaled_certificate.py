@@ -173,7 +173,7 @@ def test_report_shows_the_bound_beside_the_sampled_minimum():
     assert 0 < d["certified_min_scaled_jacobian"] <= d["min_scaled_jacobian"]
     info = d["scaled_jacobian_bound"]
     assert info["reason"] is None and info["value"] == d["certified_min_scaled_jacobian"]
-    assert d["certified_min_scaled_jacobian"] <= info["sampled_corners"] and 0 <= info["roundoff"] < 1e-6
+    assert d["certified_min_scaled_jacobian"] <= info["sampled"] and 0 <= info["roundoff"] < 1e-6
 
 
 # ------------------------------------------------------------------------------------- round-off terms

@@ -768,10 +768,11 @@ def assess(
     quad = _quadrature_values(spline, order, second=True, poly=poly)
     f = _functionals_from(quad)
     cert = certify_regularity(spline, max_subdivisions=max_subdivisions, rtol=rtol, poly=poly)
-    scaled = certified_scaled_jacobian(poly, cert.certified_regular, _uncertified_reason(cert))
+    sj = _scaled_jacobian(quad["det"], quad["su"], quad["sv"])
+    min_sj = min(dense.min_scaled_jacobian, float(sj.min()))
+    scaled = certified_scaled_jacobian(poly, cert.certified_regular, _uncertified_reason(cert), sampled=min_sj)
 
     det, w = quad["det"], quad["w"]
-    sj = _scaled_jacobian(det, quad["su"], quad["sv"])
     min_det = min(dense.min_det_j, float(det.min()), cert.min_sample)
     regular = dense.regular and bool(np.all(det > 0)) and cert.min_sample > 0
     return QualityReport(
@@ -783,7 +784,7 @@ def assess(
         regular=bool(regular),
         certified_regular=cert.certified_regular,
         min_det_j=min_det,
-        min_scaled_jacobian=min(dense.min_scaled_jacobian, float(sj.min())),
+        min_scaled_jacobian=min_sj,
         mean_scaled_jacobian=float(w @ sj / w.sum()),
         negative_jacobian_area_fraction=float(w[det <= 0].sum() / w.sum()),
         orthogonality=f["orthogonality"],

@@ -28,10 +28,10 @@ within O(h^2) of the minimum as the (sub)cell shrinks; the plain quotient min D 
 within O(h), since its three extremes need not lie at one point, and on the maps tried (1) was 3 to 200
 times closer to the sampled minimum at the same subdivision budget.  The cell's sampled value, the minimum
 of SJ at its (sub)cell corners (corner coefficients are values: U_00 = s_u(0, 0), ...), is an upper bound of
-the minimum; (sub)cells whose bound is below (1 - rel_gap) times the map's smallest corner value are split by
-de Casteljau subdivision at the midpoints, for at most ``max_rounds`` rounds and ``budget`` times the number
-of leaf cells (plus :data:`MIN_SUBCELLS`) of new subcells (the worst bounds first), so the cost stays a
-fraction of :func:`thbcad.quality.assess`.
+the minimum; (sub)cells whose bound is below (1 - rel_gap) times the smallest value seen (corners, and the
+caller's samples) are split by de Casteljau subdivision at the midpoints, for at most ``max_rounds`` rounds
+and ``budget`` times the number of leaf cells (plus :data:`MIN_SUBCELLS`) of new subcells (the worst bounds
+first), so the cost stays a fraction of :func:`thbcad.quality.assess`.
 
 This is the Bezier bounding of the Jacobian determinant of Johnen, Remacle & Geuzaine, "Geometrical validity
 of curvilinear finite elements", J. Comput. Phys. 233 (2013) 359-372, extended to the scaled Jacobian by
@@ -56,8 +56,9 @@ Everything after (E) is bounded, not modelled:
   edge), and s_u moves by at most 2 p^2 Lambda max|values| per unit of reference coordinate (Markov's
   inequality for the polynomial; Lambda below), 2 q^2 in b;
 * interpolation: U = A_p^-1 F A_q^-T from the node values F with the Bernstein collocation matrices A (whose
-  computed entries are within gamma_(n+4) relative of the exact ones); the computed inverse M is checked a
-  posteriori: r >= ||I - M A||_inf (the computed residual plus its own round-off) < 1 gives
+  computed entries are within gamma_(n+4) relative of the exact ones, libm's pow being within an ulp); the
+  computed inverse M is checked a posteriori: r >= ||I - M A||_inf (the computed residual plus its own
+  round-off) < 1 gives
   ||A^-1 - M||_inf <= d = ||M|| r / (1 - r) (Neumann series), so, with E_F the node values' error bound,
   e_U <= ||M_p|| ||M_q|| E_F + (F_max + E_F)(d_p (||M_q|| + d_q) + ||M_p|| d_q)
   + (gamma_(p+1) + gamma_(q+1) + gamma_(p+1) gamma_(q+1)) ||M_p|| ||M_q|| F_max,
@@ -68,7 +69,8 @@ Everything after (E) is bounded, not modelled:
   + 2 gamma_T max|U| max|V|, e_P = 2 (2 max|U| e_U + e_U^2) + 2 gamma_T max|U|^2 (e_Q alike), with
   T = (p+1)^2 (q+1)^2 + 6 (every term passes through at most that many roundings: weights, the products,
   the sums, the final sum or difference of the two coordinates' terms);
-* the bounds themselves are sums and products of nonnegative numbers: they are enlarged by (1 + gamma_16),
+* the bounds themselves are sums and products of nonnegative numbers: they are enlarged by (1 + gamma_16);
+  G's coefficients (which may be negative) get gamma_16 (lambda (|P| + e_P) + (|Q| + e_Q) / lambda) added,
   and the final quotient is reduced by (1 - gamma_8).
 
 ``roundoff`` reports how much of the bound the round-off terms take, 1 - t_cell / t_cell(e = 0), on the
@@ -218,7 +220,10 @@ def _bound(su: np.ndarray, sv: np.ndarray, eu: np.ndarray, ev: np.ndarray
     mean_u, mean_v = norm2_u.mean(axis=(1, 2)), norm2_v.mean(axis=(1, 2))
     positive = (det_low.min(axis=(1, 2)) > 0) & (mean_u > 0) & (mean_v > 0)
     lam = np.sqrt(np.where(positive, mean_v, 1.0) / np.where(positive, mean_u, 1.0))[:, None, None]
-    g_up = (lam * (norm2_u + e_u[:, None, None]) + (norm2_v + e_v[:, None, None]) / lam) * (0.5 * grow)
+    # rounding: the coefficients may be negative, so its bound is relative to their magnitudes
+    p_up, q_up = norm2_u + e_u[:, None, None], norm2_v + e_v[:, None, None]
+    slack = _gamma(16) * (lam * (np.abs(norm2_u) + e_u[:, None, None]) + (np.abs(norm2_v) + e_v[:, None, None]) / lam)
+    g_up = (lam * p_up + q_up / lam + slack) * (0.5 * (1.0 + _gamma(2)))
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(g_up > 0, det_low / g_up, np.inf).min(axis=(1, 2))
         plain = np.where(g_up > 0, det / g_up, np.inf).min(axis=(1, 2))
@@ -285,8 +290,8 @@ class ScaledJacobianBound:
         value: proved lower bound of min SJ over [0,1]^2, or None (``reason`` says why).
         reason: None when ``value`` is given, else why not (the map is not certified regular).
         cell_bounds: (n_leaf,) lower bound of SJ per leaf cell (NaN without ``value``).
-        sampled: smallest SJ at the leaf cells' and subcells' corners (an upper bound of the minimum; NaN
-            without ``value``).
+        sampled: smallest SJ seen, at the leaf cells' and subcells' corners and the caller's ``sampled``
+            (an upper bound of the minimum; NaN without ``value``).
         worst_cell: (level, i, j) of the leaf cell with the smallest bound, or None.
         rounds: subdivision rounds made.
         subcells: subcells made by subdivision.
@@ -304,7 +309,7 @@ class ScaledJacobianBound:
     roundoff: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"value": self.value, "reason": self.reason, "sampled_corners": None if self.value is None
+        return {"value": self.value, "reason": self.reason, "sampled": None if self.value is None
                 else float(self.sampled), "worst_cell": None if self.worst_cell is None else list(self.worst_cell),
                 "subdivision_rounds": int(self.rounds), "subcells": int(self.subcells),
                 "roundoff": float(self.roundoff)}
@@ -318,14 +323,15 @@ def certified_scaled_jacobian(
     rel_gap: float = 0.05,
     max_rounds: int = 4,
     budget: float = 1.0,
+    sampled: float = float("inf"),
 ) -> ScaledJacobianBound:
     """Proved lower bound of the scaled Jacobian det J / (|s_u| |s_v|) of a map, per leaf cell and overall.
 
     Formula (1) of the module docstring on every leaf cell, with the round-off bounds stated there, then
-    subdivision: while some (sub)cell's bound is below (1 - rel_gap) times the smallest corner value of SJ
-    seen (the map's sampled minimum, an upper bound of the true one), the lowest such (sub)cells are split in
-    four, at most ``max_rounds`` rounds and ``budget`` x (leaf cells) + :data:`MIN_SUBCELLS` new subcells in
-    all.
+    subdivision: while some (sub)cell's bound is below (1 - rel_gap) times the smallest value of SJ seen (at
+    the (sub)cell corners and ``sampled``: an upper bound of the true minimum), the lowest such (sub)cells are
+    split in four, at most ``max_rounds`` rounds and ``budget`` x (leaf cells) + :data:`MIN_SUBCELLS` new
+    subcells in all.
 
     Args:
         poly: the map's :class:`thbcad.quality.CellPolynomials` on all its leaf cells.
@@ -333,6 +339,8 @@ def certified_scaled_jacobian(
             bound is computed only then.
         reason: why the map is not certified (for the report), when it is not.
         rel_gap, max_rounds, budget: the subdivision's target and limits (see above).
+        sampled: a sampled value of SJ from elsewhere (:func:`thbcad.quality.assess` passes its dense
+            samples' minimum), taken into the map's sampled minimum that sets the target.
 
     Returns:
         A :class:`ScaledJacobianBound`; ``value`` <= the minimum of SJ over [0,1]^2.
@@ -351,7 +359,7 @@ def certified_scaled_jacobian(
     p, q = poly.degree
     mats = (subdivision_matrices(p), subdivision_matrices(q))
     done: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (lower, owner, roundoff) of pieces not split
-    sampled = float(pieces.sampled.min())
+    sampled = min(float(sampled), float(pieces.sampled.min()))
     left = int(budget * n_cells) + MIN_SUBCELLS
     rounds = subcells = 0
     while rounds < max_rounds:

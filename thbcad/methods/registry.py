@@ -95,10 +95,10 @@ AUTO_SCALED_JACOBIAN_TARGET = 0.05
 
 
 #: After a certified map below the target, ``auto`` still tries the indirect method, stopped after the adaptive
-#: iteration that ends more than this many times the time auto had spent before it (indirect's time is not
-#: known in advance: 25 s on puzzle3, where it lifts the certified bound from 0.031 to 0.17, but 195 s on the
-#: L-shaped polygon of tests/test_kinks.py, where it folds).
-AUTO_INDIRECT_TIME_FACTOR = 2.0
+#: iteration that ends more than this many times the time auto had spent before it.  Indirect's time is not
+#: known in advance: on puzzle3 it takes 53 s after auto's 17 s and lifts the certified bound from 0.031 to
+#: 0.173; on the L-shaped polygon of tests/test_kinks.py it takes 195 s after 1.6 s, and folds.
+AUTO_INDIRECT_TIME_FACTOR = 4.0
 
 
 class AutoTimeBudget(ParameterizationError):
@@ -148,7 +148,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     When the linear or nonlinear map is certified (but below the target), the indirect method gets a
     time budget of :data:`AUTO_INDIRECT_TIME_FACTOR` times the time auto has spent so far: it is stopped
     after the adaptive iteration that ends past it (:class:`AutoTimeBudget`, listed as its error), so auto
-    takes at most about 3 times as long as the certified map it already has, plus one indirect iteration;
+    takes at most about 5 times as long as the certified map it already has, plus one indirect iteration;
     with no certified map it runs to its end.  ``details["attempts"]`` lists every attempt with its figures
     (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error,
     geometric_boundary_error, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its

@@ -7,7 +7,7 @@ import pytest
 
 import thbcad
 from thbcad.errors import SpaceError
-from thbcad.iga_multipatch import analysis_space, multipatch_poisson
+from thbcad.iga_multipatch import MultiPatchProblem, analysis_space, multipatch_poisson
 from thbcad.layout import Region
 
 
@@ -41,7 +41,7 @@ def test_poisson_converges_at_the_optimal_rates_with_c0_interfaces(plate):
     errors, dofs = [], []
     for level in (deepest, deepest + 1):
         sol = multipatch_poisson(result.splines, interfaces, result.layout.boundary_sides(), f=f, g=u, level=level)
-        assert sol.interface_jump(interfaces) < 1e-13  # C0: the same trace from both patches
+        assert sol.interface_jump() < 1e-13  # C0: the same trace from both patches
         errors.append(sol.errors(u, grad))
         dofs.append(sol.num_dofs)
     assert dofs[1] > 3 * dofs[0]
@@ -53,10 +53,9 @@ def test_poisson_converges_at_the_optimal_rates_with_c0_interfaces(plate):
 
 def test_interfaces_are_shared_dofs(plate):
     result, interfaces = plate
-    sol = multipatch_poisson(result.splines, interfaces, result.layout.boundary_sides(), f=f, g=u)
-    # each patch has (4 + 2)^2 functions at level 0; shared ones are counted once
-    per_patch = [p.space.num_functions for p in sol.problems]
-    assert sol.num_global < sum(per_patch)
+    problem = MultiPatchProblem(result.splines, interfaces, result.layout.boundary_sides())
+    per_patch = [p.space.num_functions for p in problem.problems]
+    assert problem.num_functions < sum(per_patch)  # shared coefficients counted once
     sides = 2 * len(interfaces) + len(result.layout.boundary_sides())
     assert sides == 4 * len(result.patches)
 
@@ -67,3 +66,17 @@ def test_analysis_space_must_refine_the_map():
     with pytest.raises(SpaceError, match="coarser"):
         analysis_space(square, 0)
     assert analysis_space(square, 1).num_functions == 100
+
+
+def test_heat_reaches_the_poisson_solution_and_decays(plate):
+    result, interfaces = plate
+    problem = MultiPatchProblem(result.splines, interfaces, result.layout.boundary_sides())
+    steady = problem.solve_poisson(f=f, g=u)
+    late = problem.solve_heat(dt=1.0, steps=40, f=f, g=u, initial=0.0)  # implicit Euler: stable at any dt
+    diff = max(float(np.abs(a.coefficients - b.coefficients).max()) for a, b in zip(late.fields, steady.fields))
+    assert diff < 1e-8
+    bump = lambda x, y: np.sin(np.pi * x) * np.sin(np.pi * y)  # noqa: E731
+    norms = [problem.solve_heat(dt=0.01, steps=n, initial=bump, method="crank_nicolson").errors(lambda x, y: 0 * x).l2
+             for n in (0, 5, 10)]
+    assert norms[0] > norms[1] > norms[2] > 0
+    assert late.interface_jump() < 1e-13

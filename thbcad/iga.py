@@ -55,6 +55,7 @@ __all__ = [
     "poisson",
     "heat",
     "solution_at",
+    "march_theta",
 ]
 
 #: A datum of the PDE: a constant, or a vectorised callable of the physical coordinates f(x, y)
@@ -342,6 +343,11 @@ class IGAProblem:
         """Number of unknown (interior) coefficients."""
         return int(self.interior.size)
 
+    @property
+    def num_functions(self) -> int:
+        """Number of coefficients, boundary ones included."""
+        return int(self.space.num_functions)
+
     def load_vector(self, f: Datum | None, t: float | None = None) -> np.ndarray:
         """F_i = int_Omega f N_i dx (f a constant or f(x, y) / f(x, y, t) at physical points)."""
         uv, wd, B = self._quad
@@ -435,49 +441,8 @@ class IGAProblem:
         the boundary coefficients of g(0).  ``save``: the step numbers to keep (default: only the last; 0 is
         the initial state).
         """
-        theta = {"implicit_euler": 1.0, "euler": 1.0, "crank_nicolson": 0.5, "cn": 0.5}.get(method)
-        if theta is None:
-            raise ParameterizationError(f"unknown time scheme {method!r}: use 'implicit_euler' or 'crank_nicolson'")
-        dt = float(dt)
-        steps = int(steps)
-        if not dt > 0 or steps < 0:
-            raise ParameterizationError(f"need dt > 0 and steps >= 0; got dt={dt}, steps={steps}")
-        keep = sorted({int(s) for s in (save if save is not None else [steps])})
-        if keep and (keep[0] < 0 or keep[-1] > steps):
-            raise ParameterizationError(f"save steps must lie between 0 and {steps}; got {keep}")
-        Kii, Kib, Mii, Mib = self._blocks
-        I = self.interior
-        g_t, f_t = _time_dependent(g), _time_dependent(f)
-        cb = self.dirichlet_coefficients(g, 0.0)
-        c = self.project(initial, boundary=cb)
-        ci = c[I]
-        F = self.load_vector(f, 0.0)[I]
-        lhs = spla.splu((Mii + theta * dt * Kii).tocsc())
-        rhs_op = (Mii - (1.0 - theta) * dt * Kii).tocsr()
-        out, times = [], []
-
-        def snapshot(n: int, ci: np.ndarray, cb: np.ndarray) -> None:
-            full = np.empty(self.space.num_functions)
-            full[I], full[self.boundary] = ci, cb
-            out.append(self.field(full))
-            times.append(n * dt)
-
-        if keep and keep[0] == 0:
-            snapshot(0, ci, cb)
-        for n in range(1, steps + 1):
-            t = n * dt
-            cb_new = self.dirichlet_coefficients(g, t) if g_t else cb
-            F_new = self.load_vector(f, t)[I] if f_t else F
-            rhs = rhs_op @ ci + dt * (theta * F_new + (1.0 - theta) * F)
-            rhs -= dt * (Kib @ (theta * cb_new + (1.0 - theta) * cb))
-            if g_t:
-                rhs -= Mib @ (cb_new - cb)
-            ci = lhs.solve(rhs) if I.size else ci
-            cb, F = cb_new, F_new
-            if n in keep:
-                snapshot(n, ci, cb)
-        return HeatResult(self, np.array(times), np.array(keep, dtype=np.int64), out,
-                          "implicit_euler" if theta == 1.0 else "crank_nicolson")
+        states, times, keep, scheme = march_theta(self, dt, steps, f, g, initial, method, save)
+        return HeatResult(self, times, keep, [self.field(c) for c in states], scheme)
 
     # ---- error norms --------------------------------------------------------------------------------------
     def errors(
@@ -509,6 +474,55 @@ class IGAProblem:
 # --------------------------------------------------------------------------------------------------------
 # one-call front ends
 # --------------------------------------------------------------------------------------------------------
+
+
+def march_theta(problem, dt: float, steps: int, f: Datum | None, g: Datum | None, initial: Datum, method: str,
+                save: Sequence[int] | None) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, str]:
+    """The theta scheme of :meth:`IGAProblem.solve_heat` on any discretisation that offers ``_blocks`` (K_II,
+    K_IB, M_II, M_IB), ``interior``, ``boundary``, ``num_functions``, ``dirichlet_coefficients(g, t)``,
+    ``load_vector(f, t)`` and ``project(u0, boundary)``: (full coefficient vectors at the kept steps, their
+    times, the kept step numbers, the scheme's name)."""
+    theta = {"implicit_euler": 1.0, "euler": 1.0, "crank_nicolson": 0.5, "cn": 0.5}.get(method)
+    if theta is None:
+        raise ParameterizationError(f"unknown time scheme {method!r}: use 'implicit_euler' or 'crank_nicolson'")
+    dt = float(dt)
+    steps = int(steps)
+    if not dt > 0 or steps < 0:
+        raise ParameterizationError(f"need dt > 0 and steps >= 0; got dt={dt}, steps={steps}")
+    keep = sorted({int(s) for s in (save if save is not None else [steps])})
+    if keep and (keep[0] < 0 or keep[-1] > steps):
+        raise ParameterizationError(f"save steps must lie between 0 and {steps}; got {keep}")
+    Kii, Kib, Mii, Mib = problem._blocks
+    I, Bd = problem.interior, problem.boundary
+    g_t, f_t = _time_dependent(g), _time_dependent(f)
+    cb = problem.dirichlet_coefficients(g, 0.0)
+    ci = problem.project(initial, boundary=cb)[I]
+    F = problem.load_vector(f, 0.0)[I]
+    lhs = spla.splu((Mii + theta * dt * Kii).tocsc())
+    rhs_op = (Mii - (1.0 - theta) * dt * Kii).tocsr()
+    out, times = [], []
+
+    def snapshot(n: int, ci: np.ndarray, cb: np.ndarray) -> None:
+        full = np.empty(problem.num_functions)
+        full[I], full[Bd] = ci, cb
+        out.append(full)
+        times.append(n * dt)
+
+    if keep and keep[0] == 0:
+        snapshot(0, ci, cb)
+    for n in range(1, steps + 1):
+        t = n * dt
+        cb_new = problem.dirichlet_coefficients(g, t) if g_t else cb
+        F_new = problem.load_vector(f, t)[I] if f_t else F
+        rhs = rhs_op @ ci + dt * (theta * F_new + (1.0 - theta) * F)
+        rhs -= dt * (Kib @ (theta * cb_new + (1.0 - theta) * cb))
+        if g_t:
+            rhs -= Mib @ (cb_new - cb)
+        ci = lhs.solve(rhs) if I.size else ci
+        cb, F = cb_new, F_new
+        if n in keep:
+            snapshot(n, ci, cb)
+    return out, np.array(times), np.array(keep, dtype=np.int64), ("implicit_euler" if theta == 1.0 else "crank_nicolson")
 
 
 def poisson(

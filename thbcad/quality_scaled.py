@@ -105,6 +105,9 @@ UNIT_ROUNDOFF = 2.0**-53
 #: few rounds on its worst cells (256 subcells cost about a millisecond).
 MIN_SUBCELLS = 256
 
+#: (Sub)cells whose bounds are computed at once (keeps the temporaries near 100 MB at bidegree (3, 3)).
+BLOCK_CELLS = 16384
+
 
 def _gamma(n: float) -> float:
     """gamma_n = n u / (1 - n u): the relative error bound of n roundings (Higham 2002, Lemma 3.1)."""
@@ -203,7 +206,15 @@ class _Pieces:
 
 def _bound(su: np.ndarray, sv: np.ndarray, eu: np.ndarray, ev: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Lower bound (1) with round-off per (sub)cell, the smallest corner value of SJ, the round-off share."""
+    """Lower bound (1) with round-off per (sub)cell, the smallest corner value of SJ, the round-off share;
+    BLOCK_CELLS (sub)cells at a time (the products' temporaries are ~100 numbers per coefficient)."""
+    parts = [_bound_block(su[k:k + BLOCK_CELLS], sv[k:k + BLOCK_CELLS], eu[k:k + BLOCK_CELLS],
+                          ev[k:k + BLOCK_CELLS]) for k in range(0, max(su.shape[0], 1), BLOCK_CELLS)]
+    return tuple(np.concatenate(a) for a in zip(*parts))
+
+
+def _bound_block(su: np.ndarray, sv: np.ndarray, eu: np.ndarray, ev: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     p, q = su.shape[1] - 1, su.shape[2] - 1
     ux, uy, vx, vy = su[..., 0], su[..., 1], sv[..., 0], sv[..., 1]
     det = _products([(ux, vy), (uy, vx)], sign=-1.0)

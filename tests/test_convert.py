@@ -134,8 +134,9 @@ def test_as1_meshes_carry_fields(as1_run):
 @pytest.mark.slow
 @need_c8
 def test_component8_serial_pool_dask_identical(tmp_path):
-    s1 = run_convert(COMPONENT8, tmp_path / "w1", "--format", "step,ply", code=3)  # default method: auto
-    s2 = run_convert(COMPONENT8, tmp_path / "w2", "--workers", "2", "--format", "step,ply", code=3)
+    # default method: auto; --no-split: face 0 (a hole) stays refused (split faces through convert: test_collection)
+    s1 = run_convert(COMPONENT8, tmp_path / "w1", "--format", "step,ply", "--no-split", code=3)
+    s2 = run_convert(COMPONENT8, tmp_path / "w2", "--workers", "2", "--format", "step,ply", "--no-split", code=3)
     assert s1 == s2
     recs = s1["faces"]
     assert len(recs) == 21

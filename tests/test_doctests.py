@@ -104,10 +104,21 @@ def _literal_claims(block: str) -> list[tuple[str, object, int]]:
 
 def test_readme_blocks_are_all_tested():
     blocks = readme_python_blocks()
-    assert len(blocks) == 2, (
-        f"README.md has {len(blocks)} python blocks; tests/test_doctests.py checks 2 (the THBSpace example and "
-        f"the pytest plugin example): add a test for the new one"
+    assert len(blocks) == 3, (
+        f"README.md has {len(blocks)} python blocks; tests/test_doctests.py checks 3 (the THBSpace example, "
+        f"the plate with holes and the pytest plugin example): add a test for the new one"
     )
+
+
+def test_readme_plate_with_holes_example(tmp_path, monkeypatch, capsys):
+    block = next(b for b in readme_python_blocks() if "shapely.box" in b)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)
+    assert capsys.readouterr().out.strip() == "True True"
+    r = namespace["r"]
+    assert r.layout.region.num_holes == 2 and len(r.patches) > 4
+    assert all((tmp_path / name).stat().st_size > 0 for name in ("plate.vtu", "plate.step", "plate.xml"))
 
 
 def test_readme_thb_space_example():

@@ -189,7 +189,7 @@ def test_convert_bad_options_exit_2_before_computing(tmp_path, extra, message):
 @need_c8
 def test_convert_missed_and_refused_faces_exit_3(tmp_path):
     res = run("convert", COMPONENT8, "-o", tmp_path / "o", "--faces", "0,2", "--method", "linear", "--tol", "1e-12",
-              "--max-levels", "2", "--format", "json", "--quiet")
+              "--max-levels", "2", "--format", "json", "--no-split", "--quiet")  # face 0 (a hole) refused
     assert res.returncode == 3, res.stderr
     last = res.stdout.strip().splitlines()[-1]
     assert "2 faces of 21: 0 ok, 1 missed, 1 refused, 0 failed, 0 timed out" in last

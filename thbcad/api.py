@@ -117,6 +117,7 @@ class Result:
             "min_det_j": q["min_det_j"],
             "negative_jacobian_area_fraction": q["negative_jacobian_area_fraction"],
             "min_scaled_jacobian": q["min_scaled_jacobian"],
+            "certified_min_scaled_jacobian": q["certified_min_scaled_jacobian"],
             "mean_scaled_jacobian": q["mean_scaled_jacobian"],
             "iterations": len(self.history),
             "seconds": float(self.seconds),

@@ -37,6 +37,9 @@ MAX_LAYOUT_ROUNDS = 8
 #: Two triangles make one quadrilateral patch only if its corner angles lie strictly between 180 minus this
 #: and this (degrees).
 MAX_QUAD_ANGLE_DEG = 160.0
+#: Ring segments longer than the region's diagonal over this get samples inserted first (so that arcs can be
+#: bisected where the layout needs it).
+MAX_SEGMENTS_PER_DIAGONAL = 64
 #: Samples on a straight cut: its length over the region's median sample spacing, within these bounds.
 CUT_SAMPLES = (4, 16)
 
@@ -394,6 +397,7 @@ def split_region(region: Region) -> PatchLayout:
         BoundaryError: the region could not be split (its loops too close for a cut between them, or an arc
             that stays crossed after :data:`MAX_LAYOUT_ROUNDS` bisections).
     """
+    region = region.with_max_segment(region.diagonal / MAX_SEGMENTS_PER_DIAGONAL)
     coarse = CoarseVertices.initial(region)
     for _ in range(MAX_LAYOUT_ROUNDS):
         tri = triangulate(coarse)

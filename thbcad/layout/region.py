@@ -86,6 +86,20 @@ class Region:
                     raise BoundaryError(f"holes {s} and {r} overlap or touch: merge them into one hole")
         return cls(tuple(rings), tuple(feats))
 
+    def with_max_segment(self, length: float) -> "Region":
+        """The same region with equally spaced samples inserted into every segment longer than ``length`` (a
+        polyline is the same curve; features keep their samples)."""
+        rings, features = [], []
+        for ring, feats in zip(self.rings, self.features):
+            seg = np.roll(ring, -1, axis=0) - ring
+            pieces = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / length)).astype(int)
+            starts = np.concatenate([[0], np.cumsum(pieces)[:-1]])
+            t = np.concatenate([np.arange(k) / k for k in pieces])
+            owner = np.repeat(np.arange(ring.shape[0]), pieces)
+            rings.append(ring[owner] + t[:, None] * seg[owner])
+            features.append(starts[feats])
+        return Region(tuple(rings), tuple(features))
+
     def densified(self, r: int) -> "Region":
         """The same region with the midpoint of every segment of ring r inserted (sample i becomes 2 i): a
         polyline is the same curve, a sampled curve stays within its sampling tolerance."""

@@ -155,7 +155,7 @@ def test_component8_serial_pool_dask_identical(tmp_path):
     distributed = pytest.importorskip("distributed", reason='dask.distributed not installed (pip install "thbcad[dask]")')
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
                                   dashboard_address=None) as cluster:
-        s3 = run_convert(COMPONENT8, tmp_path / "dask", "--format", "step,ply", "--scheduler",
+        s3 = run_convert(COMPONENT8, tmp_path / "dask", "--format", "step,ply", "--no-split", "--scheduler",
                          cluster.scheduler_address, code=3)
     assert s3 == s1
     for r in done:

@@ -110,6 +110,7 @@ def test_readme_blocks_are_all_tested():
     )
 
 
+@pytest.mark.slow  # 5-20 s
 def test_readme_plate_with_holes_example(tmp_path, monkeypatch, capsys):
     block = next(b for b in readme_python_blocks() if "shapely.box" in b)
     monkeypatch.chdir(tmp_path)

@@ -172,6 +172,7 @@ def test_l_polygon_with_the_reflex_vertex_inside_a_side():
     assert not off.quality.certified_regular and _dense_det(off.spline).min() <= 0
 
 
+@pytest.mark.slow  # 5-20 s
 def test_l_polygon_with_two_kinks_in_one_side_auto():
     """Corners (0,0), (2,0), (2,1), (0,2): side 2 runs (2,1) -> (1,1) -> (1,2) -> (0,2), kinks at t = 1/3 and
     2/3, i.e. u = 2/3 and u = 1/3 (side 2 runs backwards). The linear map folds; auto's nonlinear step, which

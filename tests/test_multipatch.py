@@ -206,6 +206,7 @@ def test_gismo_domain_with_hole_is_split(tmp_path):
     assert layout.region.num_holes == 1
 
 
+@pytest.mark.slow  # 5-20 s
 def test_cli_parameterize_writes_a_multipatch_report(tmp_path):
     outer = _densified(np.array([[0, 0], [3, 0], [3, 2], [0, 2]], float), 20)
     hole = _circle(1.5, 1.0, 0.4)

@@ -31,6 +31,8 @@ MAX_ARC_BULGE = 0.15
 MIN_TRIANGLE_DEG = 20.0
 #: A triangle made of two consecutive arcs meeting at a larger interior angle (degrees) gets a Steiner point.
 MAX_EAR_ANGLE_DEG = 150.0
+#: Times the rings may get samples inserted so that missing chords can be bisected.
+MAX_DENSIFICATIONS = 3
 #: An arc meets a cut at no smaller angle than this (degrees), else the arc is bisected.
 MIN_ARC_CORNER_DEG = 15.0
 #: A chord is at most this many times as long as its distance to the nearest non-adjacent chord (the local
@@ -243,6 +245,12 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
     return any([coarse.bisect(*owners[k]) for k in sorted(bad)])
 
 
+def _chord_circles(chord_rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(centres, radii) of the diametral circles of every chord, ring by ring in arc order."""
+    ends = np.vstack([np.column_stack([r, np.roll(r, -1, axis=0)]) for r in chord_rings])  # chords a -> b
+    return 0.5 * (ends[:, :2] + ends[:, 2:]), 0.5 * np.linalg.norm(ends[:, 2:] - ends[:, :2], axis=1)
+
+
 def _ccw_angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle in degrees turning direction a counter-clockwise into direction b, in (-180, 180]."""
     return float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)))
@@ -263,6 +271,7 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
     rings = coarse.region.rings
     chord_rings = coarse.polygon_rings()
     poly = shapely.Polygon(chord_rings[0], chord_rings[1:])
+    mid, half = _chord_circles(chord_rings)
     changed = False
     arcs: set[tuple[int, int]] = set()  # bisected after the pass, which reads the current arcs
     for t in tri.triangles:
@@ -282,8 +291,12 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
             pv, pu, pw = tri.vertices[v], tri.vertices[u], tri.vertices[w]
             if arc_out and arc_in:
                 if _ccw_angle(tangent_out, tangent_back) > MAX_EAR_ANGLE_DEG:
-                    point = 0.5 * pv + 0.25 * (pu + pw)
-                    if shapely.contains_xy(poly, point[0], point[1]):
+                    # an apex over v, inward: outside the diametral circles of the two chords at v
+                    along = ring[(i + 1) % n] - ring[(i - 1) % n]
+                    inward = np.array([-along[1], along[0]]) / np.linalg.norm(along)
+                    point = pv + 0.75 * max(np.linalg.norm(pu - pv), np.linalg.norm(pw - pv)) * inward
+                    if (shapely.contains_xy(poly, point[0], point[1])
+                            and not np.any(np.linalg.norm(mid - point, axis=1) < half)):
                         steiner.append(point)
                         changed = True
                 continue
@@ -305,6 +318,7 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
 
     steiner: list[np.ndarray] = []
     tri = None
+    densified = 0
     initial = sum(idx.size for idx in coarse.indices)
     budget = initial + max(16, int(REFINEMENT_BUDGET * initial))
     for _ in range(max_rounds):
@@ -316,19 +330,25 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
             continue
         if missing:
             if not any([coarse.bisect(r, start) for r, start in missing]):
-                raise BoundaryError("a loop of the face is too coarsely sampled to be triangulated; sample it "
-                                    "more densely")
+                if densified >= MAX_DENSIFICATIONS:
+                    raise BoundaryError("the face's loops could not be triangulated (a loop's chords stay out of "
+                                        "the Delaunay triangulation); sample it differently or simplify it")
+                densified += 1
+                for r in sorted({r for r, _ in missing}):  # arcs of one segment: insert samples (same curve)
+                    coarse.region = coarse.region.densified(r)
+                    coarse.indices[r] = 2 * coarse.indices[r]
             continue
         bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
         changed = _fix_arc_corners(coarse, tri, steiner)
         if bad.size and sum(idx.size for idx in coarse.indices) + len(steiner) < budget:
             rings = coarse.polygon_rings()
-            ends = np.vstack([np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings])  # chords a -> b
             owners = [(k, int(start)) for k, idx in enumerate(coarse.indices) for start in idx]
-            mid, half = 0.5 * (ends[:, :2] + ends[:, 2:]), 0.5 * np.linalg.norm(ends[:, 2:] - ends[:, :2], axis=1)
+            mid, half = _chord_circles(rings)
             poly = shapely.Polygon(rings[0], rings[1:])
             spacing = 1e-3 * coarse.region.diagonal
-            for c in _circumcentres(tri.vertices[tri.triangles[bad]]):
+            with np.errstate(divide="ignore", invalid="ignore"):  # a flat triangle has no circumcentre
+                centres = _circumcentres(tri.vertices[tri.triangles[bad]])
+            for c in centres[np.all(np.isfinite(centres), axis=1)]:
                 enc = np.flatnonzero(np.linalg.norm(mid - c, axis=1) < half)
                 if enc.size:
                     changed |= any([coarse.bisect(*owners[k]) for k in enc])

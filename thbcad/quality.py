@@ -1,7 +1,7 @@
 """Quality measures of a planar THB-spline map s: [0,1]^2 -> R^2.
 
-What a user needs to know before using a parameterization for analysis (Falini, Speh, Juttler 2015, the
-paper in ``shared/seed``):
+What a user needs to know before using a parameterization for analysis (Falini, Speh, Juttler, "Planar
+domain parameterization with THB-splines", CAGD 2015):
 
 * the boundary error max_i |s(t_i) - b_i| over the input samples, absolute and relative to the diagonal of the
   bounding box of the input points (the paper's measure, section 3.3), which the adaptive loop drives below the

@@ -225,13 +225,14 @@ def test_interrupted_multi_worker_convert_stops_and_summarises(tmp_path, sig, st
     """as1-tu-203 (160 faces) on 2 workers, signalled once the first face is done: the process group is gone
     within a few seconds (workers, fork server, resource tracker), exit 130/143, the summary lists the faces
     done and marks the others interrupted, and no temporary folder of the run is left."""
-    import tempfile
-
     out = tmp_path / "out"
-    before = {p.name for p in Path(tempfile.gettempdir()).iterdir() if p.name.startswith(("pymp-", "thbcad-"))}
+    # the run's own temporary folder: other tests (parallel workers) make theirs in the shared one meanwhile
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "thbcad", "convert", str(AS1), "-o", str(out), "--workers", "2",
                              "--method", "linear", "--format", "json", "--quiet"], start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(tmp)})
     try:
         deadline = time.monotonic() + 120
         while not (out.is_dir() and any(p.name.endswith(".report.json") for p in out.iterdir())):
@@ -256,8 +257,8 @@ def test_interrupted_multi_worker_convert_stops_and_summarises(tmp_path, sig, st
     assert sum(counts.values()) == 160
     assert summary["files"] == sorted(p.name for p in out.iterdir())
     assert f"interrupted ({sig.name})" in stdout.strip().splitlines()[-1]
-    after = {p.name for p in Path(tempfile.gettempdir()).iterdir() if p.name.startswith(("pymp-", "thbcad-"))}
-    assert after <= before, after - before
+    left = [p.name for p in tmp.iterdir() if p.name.startswith(("pymp-", "thbcad-"))]
+    assert not left, left
     print(f"{sig.name}: exit {proc.returncode} after {seconds:.2f} s")
 
 

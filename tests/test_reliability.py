@@ -221,14 +221,18 @@ def _group_gone(pgid: int, within: float = 3.0) -> bool:
 @pytest.mark.slow
 @need_as1
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_interrupted_multi_worker_convert_stops_and_summarises(tmp_path, sig, status):
+def test_interrupted_multi_worker_convert_stops_and_summarises(tmp_path, request, sig, status):
     """as1-tu-203 (160 faces) on 2 workers, signalled once the first face is done: the process group is gone
     within a few seconds (workers, fork server, resource tracker), exit 130/143, the summary lists the faces
     done and marks the others interrupted, and no temporary folder of the run is left."""
+    import shutil
+    import tempfile
+
     out = tmp_path / "out"
-    # the run's own temporary folder: other tests (parallel workers) make theirs in the shared one meanwhile
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
+    # the run's own temporary folder (other tests, in parallel workers, make theirs in the shared one meanwhile);
+    # short, because the fork server's socket lives in it and AF_UNIX paths have at most 107 bytes
+    tmp = Path(tempfile.mkdtemp(prefix="thb-"))
+    request.addfinalizer(lambda: shutil.rmtree(tmp, ignore_errors=True))
     proc = subprocess.Popen([sys.executable, "-m", "thbcad", "convert", str(AS1), "-o", str(out), "--workers", "2",
                              "--method", "linear", "--format", "json", "--quiet"], start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -226,12 +226,7 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
     """Bisect every arc whose chord crosses or touches another chord; False if none could be bisected."""
     import shapely
 
-    chords, owners = [], []
-    for r in range(len(coarse.region.rings)):
-        ring = coarse.region.rings[r]
-        for start, end in coarse.arcs(r):
-            chords.append(shapely.LineString([ring[start], ring[end]]))
-            owners.append((r, start))
+    chords, owners = coarse._chords()
     tree = shapely.STRtree(chords)
     bad = set()
     for i, j in zip(*tree.query(chords, predicate="intersects")):
@@ -242,7 +237,7 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
         if shared and chords[i].intersection(chords[j]).geom_type == "Point":
             continue  # consecutive chords meeting at their common vertex
         bad.update((i, j))
-    return any([coarse.bisect(*owners[k]) for k in sorted(bad)])
+    return any([coarse.bisect(*owners[k][:2]) for k in sorted(bad)])
 
 
 def _chord_circles(chord_rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

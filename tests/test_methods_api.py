@@ -36,7 +36,9 @@ def test_auto_stops_at_the_first_certified_method():
 
 
 def test_auto_tries_the_next_methods_when_the_map_folds(jigsaw):
-    result = parameterize(jigsaw, method="auto", tol=1e-3, max_levels=5, max_iter=5, max_iterations=3)
+    # one patch only (split=False): with none certified, auto would otherwise go on to split the piece
+    result = parameterize(jigsaw, method="auto", tol=1e-3, max_levels=5, max_iter=5, max_iterations=3,
+                          split=False)
     rep = result.report()
     tried = [a["method"] for a in rep["attempts"]]
     assert tried[:2] == ["linear", "nonlinear"]

@@ -6,6 +6,7 @@ import collections
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -44,13 +45,19 @@ def _check_layout(layout) -> None:
     for f in layout.interfaces:
         a, b = straight[(f.patch_a, f.side_a)], straight[(f.patch_b, f.side_b)]
         assert f.patch_a != f.patch_b and np.array_equal(a, b[::-1])
-    # the boundary sides cover every ring sample exactly once
+    # the boundary sides cover every ring sample exactly once; a side point that is no sample (the middle of a
+    # single segment that had to be halved) lies on the ring's polyline
     counts = collections.Counter()
     for p in layout.patches:
         for s in p.sides:
             if not s.straight:
                 counts.update(map(tuple, s.points[:-1]))
-    assert sum(counts.values()) == sum(len(r) for r in layout.region.rings) and max(counts.values()) == 1
+    samples = {tuple(x) for r in layout.region.rings for x in r}
+    assert all(counts[x] == 1 for x in samples)
+    extra = np.array([x for x in counts if x not in samples]).reshape(-1, 2)
+    assert all(counts[tuple(x)] == 1 for x in extra)
+    rings = shapely.MultiLineString([np.vstack([r, r[:1]]) for r in layout.region.rings])
+    assert np.all(shapely.distance(shapely.points(extra), rings) <= 1e-12 * layout.region.diagonal)
     # patch corners are convex (a regular map cannot have a reflex parameter corner)
     for p in layout.patches:
         assert np.all(p.boundary().corner_angles < 180.0)
@@ -246,3 +253,95 @@ def test_cli_split_and_no_split(tmp_path, capsys):
     assert "patches" in capsys.readouterr().err  # the summary line names them
     with pytest.raises(SystemExit):
         main(["parameterize", str(points), "--split", "--no-split", "-o", str(out)])
+
+
+def _dented_triangle() -> np.ndarray:
+    """A triangle whose sides bulge inwards: three convex vertices, so every choice of four corners has a
+    reflex one and no single patch exists."""
+    tri = np.array([[0, 0], [4, 0], [2, 3.4]], float)
+    pts = []
+    for a, b in zip(tri, np.roll(tri, -1, axis=0)):
+        inward = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+        pts += [a + t * (b - a) + 0.12 * np.sin(np.pi * t) * inward for t in np.linspace(0, 1, 6)[:-1]]
+    return np.array(pts)
+
+
+def _comb(teeth: int) -> np.ndarray:
+    """A comb: a 1-high base, ``teeth`` teeth 1 wide and 3 high with gaps of 1 (counter-clockwise)."""
+    top = []
+    for i in range(teeth):
+        top += [[2 * i, 4], [2 * i + 1, 4]] + ([[2 * i + 1, 1], [2 * i + 2, 1]] if i < teeth - 1 else [])
+    return np.array([[0, 0], [2 * teeth - 1, 0], *top[::-1]], float)
+
+
+def test_auto_splits_a_face_whose_every_single_patch_has_a_reflex_corner():
+    pts = _dented_triangle()
+    with pytest.raises(BoundaryError, match="reflex corner"):
+        thbcad.parameterize(pts, method="linear", tol=1e-4)
+    r = thbcad.parameterize(pts, method="auto", tol=1e-4)
+    assert r.is_multipatch and r.ok and len(r.patches) >= 3
+    assert "ReflexCornerError" in r.report()["single_patch"]["error"]
+    _check_layout(r.layout)
+    with pytest.raises(BoundaryError, match="reflex corner"):  # corners of the user's: no split
+        thbcad.parameterize(pts, method="auto", tol=1e-4, corners=[0, 5, 10, 12])
+    with pytest.raises(BoundaryError, match="reflex corner"):
+        thbcad.parameterize(pts, method="auto", tol=1e-4, split=False)
+
+
+def test_auto_splits_a_face_whose_single_patch_is_not_certified(monkeypatch):
+    # auto's single-patch methods reduced to the linear one (fast); the comb's single linear map folds
+    from thbcad.methods import registry
+
+    monkeypatch.setitem(registry.METHODS, "auto", registry.METHODS["linear"])
+    pts = _comb(3)
+    single = thbcad.parameterize(pts, method="linear", tol=1e-4)
+    assert not single.ok
+    r = thbcad.parameterize(pts, method="auto", tol=1e-4)
+    assert r.is_multipatch and r.ok and r.min_scaled_jacobian > 0.5
+    assert r.report()["single_patch"]["certified_regular"] is False
+    assert r.report()["area"]["patch_area_sum"] == pytest.approx(5 * 1 + 3 * 3, rel=1e-12)
+
+
+def test_auto_keeps_the_single_patch_when_the_split_is_not_certified(monkeypatch):
+    from thbcad import multipatch
+    from thbcad.methods import registry
+
+    monkeypatch.setitem(registry.METHODS, "auto", registry.METHODS["linear"])
+    real = multipatch.parameterize_region
+
+    def degraded(*args, **kw):  # the split as computed, with its first patch's certificate taken away
+        split = real(*args, **kw)
+        first = split.patches[0]
+        first = replace(first, quality=replace(first.quality, certified_regular=False))
+        return replace(split, patches=(first, *split.patches[1:]))
+
+    monkeypatch.setattr(multipatch, "parameterize_region", degraded)
+    r = thbcad.parameterize(_comb(3), method="auto", tol=1e-4)
+    attempt = r.report()["split_attempt"]
+    assert not getattr(r, "is_multipatch", False) and not r.ok
+    assert attempt["certified_patches"] == attempt["patches"] - 1 >= 2
+
+
+def test_layout_of_a_real_outline_with_adjacent_kinks():
+    from fixtures_path import outline
+
+    points, _ = outline("colorado")  # sharp turns one short segment apart: arcs of a single segment
+    layout = split_region(Region.from_rings(points))
+    _check_layout(layout)
+    assert sum(r.shape[0] for r in layout.region.rings) < 4 * points.shape[0]
+
+
+def test_cli_auto_splits_a_face_without_a_single_patch(tmp_path):
+    csv = tmp_path / "dented.csv"
+    np.savetxt(csv, _dented_triangle(), delimiter=",")
+    out, report = tmp_path / "dented.json", tmp_path / "r.json"
+    base = [sys.executable, "-m", "thbcad", "parameterize", str(csv), "--tol", "1e-4", "--quiet"]
+    res = subprocess.run(base + ["--method", "auto", "-o", str(out), "--report", str(report)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    rep = json.loads(report.read_text())
+    assert rep["patches"] >= 3 and rep["certified_regular"] and "reflex corner" in rep["single_patch"]["error"]
+    assert len(json.loads(out.read_text())["patches"]) == rep["patches"]
+    res = subprocess.run(base + ["--method", "auto", "--no-split", "-o", str(tmp_path / "x.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "reflex corner" in res.stderr and not (tmp_path / "x.json").exists()

@@ -17,7 +17,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import FormatError, ParameterizationError
+from .errors import FormatError, ParameterizationError, ReflexCornerError
 from .methods.adaptive import Iteration, tensor_product_dofs
 from .methods.options import DEFAULT_MAX_LEVELS, FitOptions, IndirectOptions, MethodSettings, NonlinearOptions
 from .methods.registry import METHODS
@@ -290,7 +290,8 @@ def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         cs = read_curves(obj)
         if cs.num_loops == 1 and not inputs.split:
             return None
-        return Region.from_rings(loop_samples(cs.loops[0]), [loop_samples(loop) for loop in cs.loops[1:]]), None
+        return Region.from_rings(loop_samples(cs.loops[0]), [loop_samples(loop) for loop in cs.loops[1:]],
+                                 polyline=False), None
     from .cad.occ import is_cad_object
 
     is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
@@ -308,9 +309,15 @@ def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         return face_region(target, **extra)
     if inputs.split:
         from .boundary import Boundary
+        from .io.points import read_points
 
-        b = obj if isinstance(obj, Boundary) else _boundary_from(obj, None, inputs.force)
-        return Region.from_rings(b.points), None
+        if isinstance(obj, Boundary):
+            ring = obj.points
+        elif isinstance(obj, (str, os.PathLike)):
+            ring = read_points(obj)
+        else:
+            ring = np.asarray(obj, dtype=float)
+        return Region.from_rings(ring), None
     return None
 
 
@@ -439,20 +446,68 @@ def parameterize(
     settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
     region = _region_from(boundary_or_path, inputs)
     if region is not None:
-        from .multipatch import parameterize_region
+        return _split(region, name, settings)
+    may_split = name == "auto" and inputs.split is None and inputs.corners in (None, "auto")
+    try:
+        cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
+                            fit_options.degree if fit_options.exact else None, inputs.sample_tol)
+        boundary, frame, cad_details = cad if cad is not None else (
+            _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
+    except ReflexCornerError as exc:
+        if not may_split:
+            raise
+        return _split_after_single_patch(exc, boundary_or_path, inputs, settings)
+    result = _run(boundary, name, settings, frame, cad_details, t0)
+    if may_split and not result.ok:
+        return _split_after_single_patch(result, boundary_or_path, inputs, settings)
+    return result
 
-        region, frame = region
 
-        def run_patch(patch_boundary, patch_tol):
-            patch_settings = replace(settings, fit=replace(fit_options, tol=patch_tol))
-            return _run(patch_boundary, name, patch_settings, None, {}, time.perf_counter(), assess_map=False)
+def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details: Mapping[str, Any] | None = None):
+    """The :class:`~thbcad.multipatch.MultiPatchResult` of ``(Region, frame)``: every patch by method ``name``,
+    with the face's tolerance scaled to the patch."""
+    from .multipatch import parameterize_region
 
-        return parameterize_region(region, run_patch, fit_options.tol, name, frame=frame)
-    cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
-                        fit_options.degree if fit_options.exact else None, inputs.sample_tol)
-    boundary, frame, cad_details = cad if cad is not None else (
-        _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
-    return _run(boundary, name, settings, frame, cad_details, t0)
+    region, frame = region
+
+    def run_patch(patch_boundary, patch_tol):
+        patch_settings = replace(settings, fit=replace(settings.fit, tol=patch_tol))
+        return _run(patch_boundary, name, patch_settings, None, {}, time.perf_counter(), assess_map=False)
+
+    return parameterize_region(region, run_patch, settings.fit.tol, name, frame=frame, details=details)
+
+
+def _split_after_single_patch(single: "Result | ReflexCornerError", source: Any, inputs: InputOptions,
+                              settings: MethodSettings):
+    """``auto``'s last resort when one patch gives no certified regular map within the tolerance, or cannot be
+    made at all (a reflex corner): the face split into four-sided patches (:mod:`thbcad.multipatch`), each by
+    ``auto``. The split is returned when every patch is certified regular (its ``details["single_patch"]`` says
+    what one patch gave); else the single patch, with ``details["split_attempt"]`` saying what the split gave
+    or why there is none (a refused single patch is raised again)."""
+    from .errors import BoundaryError
+
+    t0 = time.perf_counter()
+    if isinstance(single, Result):
+        one = {"method": single.report().get("chosen_method", single.method),
+               "certified_regular": bool(single.quality.certified_regular),
+               "tolerance_met": bool(single.tolerance_met),
+               "min_scaled_jacobian": float(single.quality.min_scaled_jacobian), "seconds": float(single.seconds)}
+    else:
+        one = {"error": f"{type(single).__name__}: {single}"}
+    try:
+        split = _split(_region_from(source, replace(inputs, split=True)), "auto", settings,
+                       details={"single_patch": one})
+    except (BoundaryError, ParameterizationError) as exc:
+        attempt = {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}
+    else:
+        if split.certified_regular:
+            return split
+        attempt = {"patches": len(split.patches),
+                   "certified_patches": sum(bool(p.quality.certified_regular) for p in split.patches),
+                   "min_scaled_jacobian": split.min_scaled_jacobian, "seconds": split.seconds}
+    if not isinstance(single, Result):
+        raise single
+    return replace(single, details={**single.details, "split_attempt": attempt})
 
 
 def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,

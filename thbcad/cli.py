@@ -215,8 +215,9 @@ def cmd_demo(args) -> int:
 
 
 NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the linear method follows each one)"
-NO_SPLIT_HELP = ("refuse a face with holes (exit 2) instead of splitting it into conforming four-sided patches, "
-                 "each its own THB map (the default)")
+NO_SPLIT_HELP = ("one patch only: refuse a face with holes (exit 2) instead of splitting it into conforming "
+                 "four-sided patches, each its own THB map (the default), and with --method auto keep the single "
+                 "patch where it has a reflex corner or is not certified (by default such a face is split too)")
 
 
 def cmd_parameterize(args) -> int:

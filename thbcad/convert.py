@@ -98,8 +98,9 @@ class ConvertOptions:
     side curves exactly where all four sides are single line/B-spline edges
     (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compare each map with
     OCC's Coons patch of the same boundary curves (``--compare coons``; off by default, it can take 40 % of a
-    run); split: a face with holes is split into conforming patches (:mod:`thbcad.multipatch`; ``--no-split``
-    refuses it instead).
+    run); split: a face with holes is split into conforming patches (:mod:`thbcad.multipatch`), and so is, with
+    method auto, a face whose single patch is refused for a reflex corner or not certified (``--no-split``: one
+    patch only, a face with holes is refused).
     """
 
     method: str = "auto"
@@ -196,7 +197,8 @@ def _run_method(boundary: Any, options: ConvertOptions, **extra: Any) -> Any:
     from .api import parameterize
 
     return parameterize(boundary, method=options.method, degree=options.degree, tol=options.tol,
-                        max_levels=options.max_levels, kinks=options.kinks, **extra)
+                        max_levels=options.max_levels, kinks=options.kinks,
+                        split=None if options.split else False, **extra)
 
 
 def _record_failure(exc: Exception, rec: dict) -> None:

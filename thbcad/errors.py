@@ -6,8 +6,8 @@ Each message says what was wrong with the input and what to do about it; the com
 
 from __future__ import annotations
 
-__all__ = ["ThbcadError", "SpaceError", "FormatError", "BoundaryError", "UnsupportedFaceError",
-           "ParameterizationError"]
+__all__ = ["ThbcadError", "SpaceError", "FormatError", "BoundaryError", "ReflexCornerError",
+           "UnsupportedFaceError", "ParameterizationError"]
 
 
 class ThbcadError(Exception):
@@ -24,6 +24,11 @@ class FormatError(ThbcadError, ValueError):
 
 class BoundaryError(ThbcadError, ValueError):
     """A boundary cannot be parameterized as given (too few points, self-intersection, bad corners...)."""
+
+
+class ReflexCornerError(BoundaryError):
+    """A corner going to a corner of the square is reflex (interior angle above 180 degrees): no single regular
+    patch exists with these corners, though the face may still be split into patches."""
 
 
 class UnsupportedFaceError(ThbcadError, ValueError):

@@ -5,7 +5,10 @@
 every patch reproduce its straight sides exactly (:func:`thbcad.layout.snap_straight_sides`), so neighbouring
 patches share each interface point for point whatever their refinement (C0 across interfaces). The tolerance
 is the face's: a patch whose bounding box has diagonal d is fitted to ``tol * D / d``, D the face's diagonal,
-so that every absolute boundary error is at most ``tol * D``.
+so that every absolute boundary error is at most ``tol * D``. A region whose rings are polylines (``Region.polyline``:
+point inputs) gives every patch points along its segments, at most 1/:data:`POLYLINE_SAMPLES_PER_PATCH` of the
+patch's perimeter apart: a fit at the vertices alone leaves the map free between them, where it strays from a
+long straight segment and rounds a kink by far more than the tolerance.
 
 :class:`MultiPatchResult` is what :func:`thbcad.parameterize` returns for such a face: the patch results, the
 layout, and checks of the whole: every patch certified regular, the patches' areas adding up to the face's
@@ -30,6 +33,8 @@ __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
 
 #: Samples per interface at which the two patches' traces are compared.
 INTERFACE_SAMPLES = 33
+#: A patch of a polyline region is fitted at points at most its perimeter over this apart.
+POLYLINE_SAMPLES_PER_PATCH = 256
 
 
 def interface_gap(patches: tuple, interfaces: tuple, samples: int = INTERFACE_SAMPLES) -> float:
@@ -247,6 +252,8 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     results = []
     for i, patch in enumerate(layout.patches):
         boundary = patch.boundary()
+        if region.polyline:
+            boundary = patch.boundary(max_gap=boundary.perimeter / POLYLINE_SAMPLES_PER_PATCH)
         patch_tol = tol * diagonal / box_diagonal(boundary.points)
         r = run_patch(boundary, patch_tol)
         snapped = snap_straight_sides(r.spline, patch.straight_sides())

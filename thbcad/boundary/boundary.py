@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import BoundaryError, FormatError
+from ..errors import BoundaryError, FormatError, ReflexCornerError
 from ..geometry.polygon import angle_between, box_diagonal, turning_angles
 from ..geometry.square import side_parameter, side_points
 from ..io.points import read_points
@@ -504,7 +504,7 @@ def _assemble(
                 "choose other corners"
             )
             if not force:
-                raise BoundaryError(msg + " or pass force=True")
+                raise ReflexCornerError(msg + " or pass force=True")
             warnings.warn(msg, stacklevel=3)
             notes = [*notes, "reflex corner accepted (force)"]
     return Boundary(

@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import BoundaryError
 
-__all__ = ["signed_area", "box_diagonal", "turning_angles", "angle_between"]
+__all__ = ["signed_area", "box_diagonal", "turning_angles", "angle_between", "subdivide_segments",
+           "pieces_for_max_length"]
 
 
 def signed_area(ring: np.ndarray) -> float:
@@ -70,3 +71,20 @@ def turning_angles(points: np.ndarray, scale: int = 1) -> np.ndarray:
     """
     p = np.asarray(points, dtype=float)
     return angle_between(p - np.roll(p, scale, axis=0), np.roll(p, -scale, axis=0) - p)
+
+
+def subdivide_segments(ring: np.ndarray, pieces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A closed polyline with segment i (vertex i to vertex i + 1) cut into ``pieces[i]`` equal parts: the same
+    curve. Returns the new vertices and the new index of every old vertex."""
+    pieces = np.asarray(pieces, dtype=int)
+    seg = np.roll(ring, -1, axis=0) - ring
+    starts = np.concatenate([[0], np.cumsum(pieces)[:-1]])
+    t = np.concatenate([np.arange(k) / k for k in pieces])
+    owner = np.repeat(np.arange(ring.shape[0]), pieces)
+    return ring[owner] + t[:, None] * seg[owner], starts
+
+
+def pieces_for_max_length(ring: np.ndarray, length: float) -> np.ndarray:
+    """Per segment of a closed polyline, the number of equal parts that makes every part at most ``length``."""
+    seg = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
+    return np.maximum(1, np.ceil(seg / length)).astype(int)

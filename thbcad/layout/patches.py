@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BoundaryError
-from ..geometry.polygon import angle_between, signed_area
+from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
 from .region import Region
 from .triangulation import CoarseVertices, Triangulation, triangulate
 
@@ -47,11 +47,13 @@ CUT_SAMPLES = (4, 16)
 @dataclass(frozen=True, eq=False)
 class PatchSide:
     """One side of a patch, from its start corner to its end corner: ``points`` (k, 2) both ends included;
-    ``straight`` for a cut through the region (an interface), else a piece of ring ``ring``."""
+    ``straight`` for a cut through the region (an interface), else a piece of ring ``ring`` on the arc that
+    starts at its sample ``arc``."""
 
     points: np.ndarray
     straight: bool
     ring: int = -1
+    arc: int = -1
 
     @property
     def start(self) -> np.ndarray:
@@ -81,11 +83,16 @@ class Patch:
         starts = np.cumsum([0] + [len(p) for p in pieces[:-1]]).tolist()
         return np.vstack(pieces), starts
 
-    def boundary(self):
-        """The patch's :class:`thbcad.Boundary` (its corners given, chord-length parameters)."""
+    def boundary(self, max_gap: float | None = None):
+        """The patch's :class:`thbcad.Boundary` (its corners given, chord-length parameters); with ``max_gap``,
+        segments longer than that get equally spaced points (the same polyline, and the same chord-length
+        parameters at the old points), so that a fit at the points follows the polyline between its vertices."""
         from ..boundary import Boundary
 
         points, corners = self.ring()
+        if max_gap is not None:
+            points, new_index = subdivide_segments(points, pieces_for_max_length(points, max_gap))
+            corners = new_index[corners].tolist()
         return Boundary.from_points(points, corners=corners)
 
     @property
@@ -191,7 +198,7 @@ class _Builder:
         found = self.arc(a, b)
         if found is not None:
             r, ids, _ = found
-            return PatchSide(self.coarse.region.rings[r][ids], False, r)
+            return PatchSide(self.coarse.region.rings[r][ids], False, r, int(ids[0]))
         return self.cut(("v", a), self.tri.vertices[a], ("v", b), self.tri.vertices[b])
 
     def edge_halves(self, a: int, b: int) -> tuple[PatchSide, PatchSide, int]:
@@ -200,13 +207,15 @@ class _Builder:
         found = self.arc(a, b)
         if found is not None:
             r, ids, start = found
-            mid = self.coarse.middle(r, ids[0], ids[-1])
-            if mid is None:
-                raise _ArcTooCoarse(r, start)
-            k = int(np.flatnonzero(ids == mid)[0])
             pts = self.coarse.region.rings[r][ids]
+            mid = self.coarse.middle(r, ids[0], ids[-1])
+            if mid is None:  # a single segment: halved at its midpoint, a point of the same polyline
+                pts = np.vstack([pts[0], 0.5 * (pts[0] + pts[1]), pts[1]])
+                k = 1
+            else:
+                k = int(np.flatnonzero(ids == mid)[0])
             m = self.node(("arc", r, start), pts[k])
-            return PatchSide(pts[: k + 1], False, r), PatchSide(pts[k:], False, r), m
+            return (PatchSide(pts[: k + 1], False, r, start), PatchSide(pts[k:], False, r, start), m)
         va, vb = self.tri.vertices[a], self.tri.vertices[b]
         mid = 0.5 * (va + vb) if a < b else 0.5 * (vb + va)
         m = self.node(("mid", min(a, b), max(a, b)), mid)
@@ -355,12 +364,6 @@ def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, 
     return cells
 
 
-class _ArcTooCoarse(Exception):
-    def __init__(self, ring: int, start: int):
-        super().__init__(ring, start)
-        self.ring, self.start = ring, start
-
-
 def _interfaces(patches: list[Patch]) -> list[Interface]:
     seen: dict[tuple[int, int], tuple[int, int]] = {}
     out = []
@@ -403,30 +406,18 @@ def split_region(region: Region) -> PatchLayout:
         tri = triangulate(coarse)
         builder = _Builder(coarse, tri)
         cells = _pair_triangles(tri, builder)
-        try:
-            patches, nodes = builder.build(cells)
-        except _ArcTooCoarse as exc:  # an arc of one segment needs a middle: insert samples (same curve)
-            region = region.densified(exc.ring)
-            coarse.region = region
-            coarse.indices[exc.ring] = 2 * coarse.indices[exc.ring]
-            continue
+        patches, nodes = builder.build(cells)
         bad = _bad_patches(patches)
         if not bad:
-            layout = PatchLayout(region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
+            layout = PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
             layout.check()
             return layout
         split = False
         for i in bad:
             for side in patches[i].sides:
                 if not side.straight:
-                    r = side.ring
-                    ring = region.rings[r]
-                    # the arc this half belongs to: the coarse vertex at or before its first sample
-                    first = int(np.flatnonzero(np.all(ring == side.start, axis=1))[0])
-                    idx = coarse.indices[r]
-                    k = int(np.searchsorted(idx, first, side="right")) - 1
-                    split |= coarse.bisect(r, int(idx[k % idx.size]))
-        if not split:
+                    split |= coarse.bisect(side.ring, side.arc)
+        if not (split or coarse.split_single_segments()):
             break
     raise BoundaryError("the face could not be cut into valid patches: its boundary crosses the cuts between "
                         "its loops; sample it more densely or simplify it")

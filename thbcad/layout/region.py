@@ -9,14 +9,14 @@ a sharp turn.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 
 from ..boundary.checks import prepare_ring
 from ..errors import BoundaryError
-from ..geometry.polygon import angle_between, box_diagonal
+from ..geometry.polygon import angle_between, box_diagonal, pieces_for_max_length, subdivide_segments
 
 __all__ = ["Region", "FEATURE_ANGLE_DEG"]
 
@@ -39,6 +39,9 @@ class Region:
 
     rings: tuple[np.ndarray, ...]
     features: tuple[np.ndarray, ...]
+    #: True: the rings are the curves themselves (a polyline: GIS outlines, point files), so a patch fits them
+    #: along every segment; False: they sample smooth curves (CAD edges, G+Smo curves), fitted at the samples
+    polyline: bool = True
 
     def __post_init__(self) -> None:
         for a in (*self.rings, *self.features):
@@ -47,12 +50,12 @@ class Region:
     @classmethod
     def from_rings(cls, outer: np.ndarray, holes: Sequence[np.ndarray] = (),
                    features: Sequence[Sequence[int]] | None = None,
-                   feature_angle_deg: float = FEATURE_ANGLE_DEG) -> "Region":
+                   feature_angle_deg: float = FEATURE_ANGLE_DEG, polyline: bool = True) -> "Region":
         """A region from its outer ring and hole rings (either orientation; each must be simple).
 
         ``features``: per ring (outer first) the sample indices that must be patch corners, in the caller's
         indexing; None chooses every sample where the ring turns by more than ``feature_angle_deg``. The
-        features given are kept, and the sharp turns are added to them.
+        features given are kept, and the sharp turns are added to them. ``polyline``: see the attribute.
 
         Raises:
             BoundaryError: a ring that is not a simple closed curve, a hole outside the outer ring, rings that
@@ -84,32 +87,27 @@ class Region:
             for s, other in enumerate(rings[1:r], start=1):
                 if hp.intersects(shapely.Polygon(other)):
                     raise BoundaryError(f"holes {s} and {r} overlap or touch: merge them into one hole")
-        return cls(tuple(rings), tuple(feats))
+        return cls(tuple(rings), tuple(feats), polyline)
 
     def with_max_segment(self, length: float) -> "Region":
         """The same region with equally spaced samples inserted into every segment longer than ``length`` (a
         polyline is the same curve; features keep their samples)."""
-        rings, features = [], []
-        for ring, feats in zip(self.rings, self.features):
-            seg = np.roll(ring, -1, axis=0) - ring
-            pieces = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / length)).astype(int)
-            starts = np.concatenate([[0], np.cumsum(pieces)[:-1]])
-            t = np.concatenate([np.arange(k) / k for k in pieces])
-            owner = np.repeat(np.arange(ring.shape[0]), pieces)
-            rings.append(ring[owner] + t[:, None] * seg[owner])
-            features.append(starts[feats])
-        return Region(tuple(rings), tuple(features))
+        region = self
+        for r, ring in enumerate(self.rings):
+            region, _ = region.subdivided(r, pieces_for_max_length(ring, length))
+        return region
 
-    def densified(self, r: int) -> "Region":
-        """The same region with the midpoint of every segment of ring r inserted (sample i becomes 2 i): a
-        polyline is the same curve, a sampled curve stays within its sampling tolerance."""
-        ring = self.rings[r]
-        doubled = np.empty((2 * ring.shape[0], 2))
-        doubled[0::2] = ring
-        doubled[1::2] = 0.5 * (ring + np.roll(ring, -1, axis=0))
-        rings = tuple(doubled if k == r else x for k, x in enumerate(self.rings))
-        features = tuple(2 * f if k == r else f for k, f in enumerate(self.features))
-        return Region(rings, features)
+    def subdivided(self, r: int, pieces: np.ndarray) -> tuple["Region", np.ndarray]:
+        """The same region with segment i of ring r (from sample i to sample i + 1) cut into ``pieces[i]`` equal
+        parts (a polyline is the same curve; a sampled curve stays within its sampling tolerance).
+
+        Returns:
+            the region, and the new index of every old sample of ring r (features are renumbered with it).
+        """
+        ring, starts = subdivide_segments(self.rings[r], pieces)
+        rings = tuple(ring if k == r else x for k, x in enumerate(self.rings))
+        features = tuple(starts[f] if k == r else f for k, f in enumerate(self.features))
+        return replace(self, rings=rings, features=features), starts
 
     @property
     def num_holes(self) -> int:

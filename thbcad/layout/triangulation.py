@@ -121,6 +121,21 @@ class CoarseVertices:
         k = int(np.clip(np.argmin(np.abs(s - 0.5 * s[-1])), 1, ids.size - 2))
         return int(ids[k])
 
+    def split_single_segments(self) -> bool:
+        """Insert the midpoint of every arc that is a single segment of its ring (a polyline is the same curve),
+        so that every arc has a middle sample; False if there was none."""
+        changed = False
+        for r, ring in enumerate(self.region.rings):
+            n = ring.shape[0]
+            single = [start for start, end in self.arcs(r) if (end - start) % n == 1]
+            if single:
+                pieces = np.ones(n, dtype=int)
+                pieces[single] = 2
+                self.region, new_index = self.region.subdivided(r, pieces)
+                self.indices[r] = new_index[self.indices[r]]
+                changed = True
+        return changed
+
     def bisect(self, r: int, start: int) -> bool:
         """Add the middle of the arc of ring r that starts at sample ``start``; False if it cannot be split."""
         idx = self.indices[r]
@@ -329,9 +344,7 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
                     raise BoundaryError("the face's loops could not be triangulated (a loop's chords stay out of "
                                         "the Delaunay triangulation); sample it differently or simplify it")
                 densified += 1
-                for r in sorted({r for r, _ in missing}):  # arcs of one segment: insert samples (same curve)
-                    coarse.region = coarse.region.densified(r)
-                    coarse.indices[r] = 2 * coarse.indices[r]
+                coarse.split_single_segments()  # the missing chords' arcs are single segments
             continue
         bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
         changed = _fix_arc_corners(coarse, tri, steiner)

@@ -59,7 +59,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..boundary import Boundary
-from ..errors import BoundaryError, ParameterizationError
+from ..errors import ParameterizationError, ReflexCornerError
 from ..geometry.square import CORNERS, side_points
 from ..splines.thb import THBSpace, THBSpline
 from .adaptive import mark_boundary_cells, refine_loop
@@ -498,7 +498,7 @@ def _check_corners(boundary: Boundary) -> None:
     names = ("(0,0)", "(1,0)", "(1,1)", "(0,1)")
     for k in range(4):
         if ang[k] > 180.0 + 1e-6:
-            raise BoundaryError(
+            raise ReflexCornerError(
                 f"reflex corner: corner {k} (point {int(boundary.corners[k])}, going to {names[k]}) has an "
                 f"interior angle of {ang[k]:.2f} degrees; the harmonic map onto the square then has no regular "
                 "inverse: choose other corners (e.g. corners='auto')")

@@ -18,6 +18,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .errors import FormatError, ParameterizationError
+from .geometry.local import LocalCoordinates, check_representable
+from .geometry.polygon import box_diagonal
 from .methods.adaptive import Iteration, tensor_product_dofs
 from .methods.options import DEFAULT_MAX_LEVELS, FitOptions, IndirectOptions, MethodSettings, NonlinearOptions
 from .methods.registry import METHODS
@@ -421,7 +423,10 @@ def parameterize(
         :class:`Result`.
 
     Raises:
-        BoundaryError, FormatError: bad input. ParameterizationError: unknown method or settings, singular system.
+        BoundaryError, FormatError: bad input, or a ``tol`` finer than the input's doubles can represent
+            (tol x diagonal below :data:`~thbcad.geometry.local.REPRESENTABLE_ULPS` units in the last place of
+            the largest coordinate magnitude: :func:`~thbcad.geometry.local.check_representable`).
+        ParameterizationError: unknown method or settings, singular system.
 
     Example:
         >>> from thbcad import domains, parameterize
@@ -442,6 +447,7 @@ def parameterize(
         from .multipatch import parameterize_region
 
         region, frame = region
+        _check_tol(region.rings[0], frame, fit_options.tol, region.diagonal)
 
         def run_patch(patch_boundary, patch_tol):
             patch_settings = replace(settings, fit=replace(fit_options, tol=patch_tol))
@@ -452,25 +458,39 @@ def parameterize(
                         fit_options.degree if fit_options.exact else None, inputs.sample_tol)
     boundary, frame, cad_details = cad if cad is not None else (
         _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
+    _check_tol(boundary.points, frame, fit_options.tol, box_diagonal(boundary.points, fit_options.box))
     return _run(boundary, name, settings, frame, cad_details, t0)
+
+
+def _check_tol(points: np.ndarray, frame: Any, tol: float, diagonal: float) -> None:
+    """:func:`~thbcad.geometry.local.check_representable` on the input's own doubles: the 2-D points, or for a
+    CAD face their 3-D coordinates (the plane frame's 2-D coordinates are small, the model's may not be)."""
+    check_representable(points if frame is None else frame.to_3d(points), tol, diagonal)
 
 
 def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,
          assess_map: bool = True) -> Result:
     """One method on one boundary: the :class:`Result`, its map assessed unless ``assess_map`` is False (then
-    ``quality`` is the method's own assessment, or None, for the caller to fill in)."""
+    ``quality`` is the method's own assessment, or None, for the caller to fill in).
+
+    The method runs in working coordinates x_hat = (x - centre) / scale (:class:`LocalCoordinates` of the
+    boundary: centred, scaled by a power of two), and its map comes back as x = centre + scale * s_hat (exact on
+    the coefficients: partition of unity), its own assessment by :meth:`~thbcad.quality.QualityReport.scaled`;
+    ``assess`` measures the map as written, in the user's coordinates."""
     fit_options = settings.fit
-    outcome = METHODS[name](boundary, settings)
+    local = LocalCoordinates.of(boundary.points)
+    outcome = METHODS[name](local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
-    quality = outcome.quality
+    spline = local.spline_to_user(outcome.spline)
+    quality = None if outcome.quality is None else outcome.quality.scaled(local.scale)
     if quality is None and assess_map:
         from .quality import assess
 
         tq = time.perf_counter()
-        quality = assess(outcome.spline, boundary, box=fit_options.box, tol=fit_options.tol)
+        quality = assess(spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
     return Result(
-        spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
+        spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by,
         tolerance_met=bool(quality is not None and quality.boundary_error is not None

@@ -34,7 +34,7 @@ leaf cell.  A fold the certificate finds therefore also makes ``regular`` False.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from math import comb
 from typing import Any
 
@@ -42,6 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import BoundaryError, SpaceError
+from .geometry.local import LocalCoordinates
 from .geometry.polygon import box_diagonal
 from .quality_boundary import BoundaryDistance, boundary_distance, square_order
 from .quality_scaled import (
@@ -139,6 +140,18 @@ def _default_order(degree: tuple[int, int]) -> tuple[int, int]:
 # --------------------------------------------------------------------------------------------------------
 
 
+def _samples(parameters: Any, points: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The boundary samples (t_i, b_i) as arrays (n, 2), (n, d); BoundaryError when their shapes do not match."""
+    t = np.asarray(parameters, dtype=float)
+    b = np.asarray(points, dtype=float)
+    if t.ndim != 2 or t.shape[1] != 2 or b.ndim != 2 or t.shape[0] != b.shape[0] or t.shape[0] == 0:
+        raise BoundaryError(
+            f"boundary_error needs parameters (n, 2) and points (n, d) with the same n >= 1; got "
+            f"{t.shape} and {b.shape}."
+        )
+    return t, b
+
+
 def boundary_error(
     spline: Any, parameters: np.ndarray, points: np.ndarray, box: str = "axis"
 ) -> dict[str, Any]:
@@ -164,13 +177,7 @@ def boundary_error(
     Raises:
         BoundaryError: shapes do not match, or the points have a zero bounding box.
     """
-    t = np.asarray(parameters, dtype=float)
-    b = np.asarray(points, dtype=float)
-    if t.ndim != 2 or t.shape[1] != 2 or b.ndim != 2 or t.shape[0] != b.shape[0] or t.shape[0] == 0:
-        raise BoundaryError(
-            f"boundary_error needs parameters (n, 2) and points (n, d) with the same n >= 1; got "
-            f"{t.shape} and {b.shape}."
-        )
+    t, b = _samples(parameters, points)
     if box not in ("axis", "oriented"):
         raise BoundaryError(f"boundary_error: box must be 'axis' or 'oriented', not {box!r}.")
     diag = box_diagonal(b, box)
@@ -370,6 +377,12 @@ class Certificate:
     def num_uncertified(self) -> int:
         return int(self.cells.shape[0])
 
+    def scaled(self, scale: float) -> "Certificate":
+        """The certificate of the map scaled by ``scale`` (det J and its thresholds times scale^2)."""
+        s2 = float(scale) ** 2
+        return replace(self, witness_values=self.witness_values * s2, min_sample=self.min_sample * s2,
+                       threshold=self.threshold * s2)
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "certified_regular": bool(self.certified_regular),
@@ -534,6 +547,11 @@ class SampleStatistics:
     def regular(self) -> bool:
         return self.num_nonpositive == 0
 
+    def scaled(self, scale: float) -> "SampleStatistics":
+        """The statistics of the map scaled by ``scale`` (det J times scale^2)."""
+        s2 = float(scale) ** 2
+        return replace(self, min_det_j=self.min_det_j * s2, max_det_j=self.max_det_j * s2)
+
 
 def sample_jacobian(
     spline: Any, samples: int | None = None, poly: CellPolynomials | None = None
@@ -671,6 +689,22 @@ class QualityReport:
         is not certified regular (``scaled_jacobian_bound.reason``)."""
         return None if self.scaled_jacobian_bound is None else self.scaled_jacobian_bound.value
 
+    def scaled(self, scale: float) -> "QualityReport":
+        """The report of the map scaled by ``scale`` (x -> centre + scale x): absolute boundary errors times
+        scale, det J times scale^2, Q_o = int (s_u . s_v)^2 times scale^4; relative errors, scaled Jacobians,
+        Q_s, Q_e and the certificate's verdict unchanged."""
+        s = float(scale)
+
+        def times(value: float | None, power: int) -> float | None:
+            return None if value is None else value * s**power
+
+        return replace(
+            self, boundary_error_absolute=times(self.boundary_error_absolute, 1),
+            geometric_boundary_error_absolute=times(self.geometric_boundary_error_absolute, 1),
+            min_det_j=self.min_det_j * s**2, orthogonality=self.orthogonality * s**4,
+            certificate=self.certificate.scaled(s), samples=self.samples.scaled(s),
+            boundary_distance=None if self.boundary_distance is None else self.boundary_distance.scaled(s))
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
             "boundary_error": self.boundary_error,
@@ -731,6 +765,11 @@ def assess(
 ) -> QualityReport:
     """Every quality measure of a planar map in one report.
 
+    The measures are computed in working coordinates x_hat = (x - centre) / scale
+    (:class:`~thbcad.geometry.local.LocalCoordinates` of the points, else of the map's coefficients) and
+    reported in the caller's units (:meth:`QualityReport.scaled`): far from the origin the certificate and det J
+    then keep their digits.
+
     Args:
         spline: the map.
         parameters, points: boundary samples (t_i, b_i) for the boundary error; both or neither.  A
@@ -758,10 +797,17 @@ def assess(
         parameters, points = boundary.parameters, boundary.points
     if (parameters is None) != (points is None):
         raise BoundaryError("assess: give both parameters and points for the boundary error, or neither.")
-    be = boundary_error(spline, parameters, points, box) if parameters is not None else None
-    geo = None
-    if be is not None:
-        ring = boundary if boundary is not None else np.asarray(points, dtype=float)[square_order(parameters)]
+    # everything in working coordinates (centred, scaled by a power of two: thbcad.geometry.local), since
+    # differences of coefficients far from the origin keep few digits; the report is scaled back at the end
+    if points is not None:
+        parameters, points = _samples(parameters, points)
+    local = LocalCoordinates.of(spline.coefficients if points is None else points)
+    spline = local.spline_to_local(spline)
+    be = geo = None
+    if points is not None:
+        points = local.to_local(points)
+        be = boundary_error(spline, parameters, points, box)
+        ring = points[square_order(parameters)] if boundary is None else local.boundary_to_local(boundary)
         geo = boundary_distance(spline, ring, box=box, rel_gap=rel_gap, tol=tol)
     poly = CellPolynomials(spline)
     dense = sample_jacobian(spline, samples, poly=poly)
@@ -775,7 +821,7 @@ def assess(
     det, w = quad["det"], quad["w"]
     min_det = min(dense.min_det_j, float(det.min()), cert.min_sample)
     regular = dense.regular and bool(np.all(det > 0)) and cert.min_sample > 0
-    return QualityReport(
+    local_report = QualityReport(
         boundary_error=None if be is None else be["relative"],
         boundary_error_absolute=None if be is None else be["absolute"],
         boundary_error_argmax=None if be is None else be["argmax"],
@@ -796,3 +842,4 @@ def assess(
         boundary_distance=geo,
         scaled_jacobian_bound=scaled,
     )
+    return local_report.scaled(local.scale)

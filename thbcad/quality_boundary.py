@@ -56,7 +56,7 @@ rounds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from math import comb
 from typing import Any
 
@@ -452,6 +452,13 @@ class BoundaryDistance:
         and for the input's pieces above it the parameter of the nearest point of the map's chords."""
         t = float(threshold) * self.diagonal
         return np.concatenate([self._map_uv[self._map_bound > t], self._input_uv[self._input_bound > t]])
+
+    def scaled(self, scale: float) -> "BoundaryDistance":
+        """The distance of the map and the boundary both scaled by ``scale``: lengths times scale."""
+        s = float(scale)
+        return replace(self, error_absolute=self.error_absolute * s, lower_absolute=self.lower_absolute * s,
+                       map_to_input=self.map_to_input * s, input_to_map=self.input_to_map * s,
+                       diagonal=self.diagonal * s, _map_bound=self._map_bound * s, _input_bound=self._input_bound * s)
 
     def to_dict(self) -> dict[str, Any]:
         return {"error": self.error, "error_absolute": self.error_absolute, "lower": self.lower,

@@ -22,10 +22,12 @@ patch adjacency graphs" (why a conforming layout of four-sided patches is the ba
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from ..errors import BoundaryError
+from ..geometry.local import LocalCoordinates
 from ..geometry.polygon import angle_between, signed_area
 from .region import Region
 from .triangulation import CoarseVertices, Triangulation, triangulate
@@ -149,6 +151,15 @@ class PatchLayout:
         if gap > 1e-9:
             raise BoundaryError(f"the patches do not tile the face (relative area gap {gap:.2g}); report this face")
         return {"region_area": region, "patch_area_sum": total, "union_area": union, "relative_gap": gap}
+
+    def mapped(self, f: Callable[[np.ndarray], np.ndarray]) -> "PatchLayout":
+        """The same layout with every point array (rings, patch sides, nodes, triangulation vertices) mapped by
+        ``f`` (an affine map of the plane that keeps orientation, e.g. back from working coordinates)."""
+        region = Region(tuple(f(r) for r in self.region.rings), self.region.features)
+        patches = tuple(Patch(tuple(PatchSide(f(s.points), s.straight, s.ring) for s in p.sides), p.nodes)
+                        for p in self.patches)
+        tri = Triangulation(f(self.triangulation.vertices), self.triangulation.vertex_of, self.triangulation.triangles)
+        return PatchLayout(region, patches, self.interfaces, f(self.nodes), tri)
 
     def __repr__(self) -> str:
         return (f"PatchLayout({len(self.patches)} patches, {len(self.interfaces)} interfaces, "
@@ -393,10 +404,21 @@ def _bad_patches(patches: list[Patch]) -> list[int]:
 def split_region(region: Region) -> PatchLayout:
     """Split a region into conforming four-sided patches (see the module docstring).
 
+    The split is computed in working coordinates (:class:`~thbcad.geometry.local.LocalCoordinates` of the outer
+    ring: the Delaunay triangulation and the shapely tests lose digits on far-off coordinates) and the layout
+    returned in the region's own (:meth:`PatchLayout.mapped`).
+
     Raises:
         BoundaryError: the region could not be split (its loops too close for a cut between them, or an arc
             that stays crossed after :data:`MAX_LAYOUT_ROUNDS` bisections).
     """
+    local = LocalCoordinates.of(region.rings[0])
+    layout = _split(Region(tuple(local.to_local(r) for r in region.rings), region.features))
+    return layout.mapped(local.to_user)
+
+
+def _split(region: Region) -> PatchLayout:
+    """:func:`split_region` in the region's coordinates."""
     region = region.with_max_segment(region.diagonal / MAX_SEGMENTS_PER_DIAGONAL)
     coarse = CoarseVertices.initial(region)
     for _ in range(MAX_LAYOUT_ROUNDS):

@@ -60,12 +60,13 @@ import scipy.sparse as sp
 
 from ..boundary import Boundary
 from ..errors import BoundaryError, ParameterizationError
+from ..geometry.local import LocalCoordinates
 from ..geometry.square import CORNERS, side_points
 from ..splines.thb import THBSpace, THBSpline
 from .adaptive import mark_boundary_cells, refine_loop
 from .bem import HarmonicMap, harmonic_map, harmonic_map_from_curves
 from .functionals import functional_matrix
-from .linalg import Normalisation, solve_spd
+from .linalg import solve_spd
 from .options import DEFAULT_MAX_ITERATIONS, DEFAULT_MAX_LEVELS
 
 __all__ = ["IndirectProblem", "IndirectResult", "indirect", "expand_neighbourhood", "cells_within",
@@ -564,9 +565,9 @@ def indirect(
     if min(p, q) < 2:
         raise ParameterizationError(f"the indirect method needs degree >= 2 (Q_u), got {(p, q)}")
     ne = (elements, elements) if np.isscalar(elements) else tuple(int(e) for e in elements)
-    norm = Normalisation.of(np.asarray(boundary.points, float))
+    norm = LocalCoordinates.of(boundary.points, exact_scale=False)
     buv, bxy = boundary_pairs(boundary, curve_samples)
-    bxy = norm.forward(bxy)
+    bxy = norm.to_local(bxy)
     # BEM data: the dense curve samples when there are curves (sorted along the ring), else the points
     curve_data = boundary.curves is not None and boundary.parameterization == "curve"
     if bem_elements is None:  # from the curve samples, or from the polyline's own vertices
@@ -577,13 +578,13 @@ def indirect(
     else:
         # a polyline is a curve: every panel gets samples along the segments, not only at the vertices
         bem_uv, dense_xy = boundary.dense_samples(boundary.perimeter / (SAMPLES_PER_PANEL * bem_elements))
-        bem_xy = norm.forward(dense_xy)
+        bem_xy = norm.to_local(dense_xy)
         corners = np.array([np.flatnonzero(np.all(bem_uv == c, axis=1))[0] for c in CORNERS])
     exact = (boundary.curves is not None and boundary.parameterization == "curve"
              and not any(c.is_rational for c in boundary.curves))
     if exact:
         # the BEM geometry and data are the exact side curves (no boundary fit error, kinks are breakpoints)
-        curves_n = [c.transformed(np.eye(2) / norm.scale, -norm.centre / norm.scale) for c in boundary.curves]
+        curves_n = norm.curves_to_local(boundary.curves)
         hmap = harmonic_map_from_curves(curves_n, elements=bem_elements, degree=bem_degree)
     else:
         hmap = harmonic_map(bem_xy, bem_uv, corners, elements=bem_elements, degree=bem_degree)
@@ -599,7 +600,7 @@ def indirect(
     loop = refine_loop(prob, space, tol, max_levels=max_levels, max_iterations=max_iterations, patience=patience,
                        callback=callback)
     t2 = time.perf_counter()
-    spline = THBSpline(loop.spline.space, norm.backward(loop.spline.coefficients))
+    spline = norm.spline_to_user(loop.spline)
     from ..quality import assess
 
     quality = assess(spline, boundary, tol=tol)

@@ -1,8 +1,6 @@
-"""Linear algebra of the methods: coordinates normalised by the bounding box, and sparse SPD solves."""
+"""Linear algebra of the methods: sparse SPD solves."""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -10,29 +8,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ParameterizationError
 
-__all__ = ["Normalisation", "solve_spd"]
-
-
-@dataclass(frozen=True)
-class Normalisation:
-    """x_normalised = (x - centre) / scale: centre of the axis-aligned bounding box, scale its diagonal."""
-
-    centre: np.ndarray
-    scale: float
-
-    @classmethod
-    def of(cls, points: np.ndarray) -> "Normalisation":
-        lo, hi = points.min(axis=0), points.max(axis=0)
-        scale = float(np.linalg.norm(hi - lo))
-        if not np.isfinite(scale) or scale <= 0.0:
-            raise ParameterizationError("the boundary points have a zero or non-finite bounding box")
-        return cls((lo + hi) / 2.0, scale)
-
-    def forward(self, x: np.ndarray) -> np.ndarray:
-        return (np.asarray(x, dtype=float) - self.centre) / self.scale
-
-    def backward(self, y: np.ndarray) -> np.ndarray:
-        return np.asarray(y, dtype=float) * self.scale + self.centre
+__all__ = ["solve_spd"]
 
 
 def solve_spd(matrix: sp.spmatrix, rhs: np.ndarray) -> np.ndarray:

@@ -53,7 +53,8 @@ from ..errors import ParameterizationError
 from ..splines.knots import MAX_KINK_LINES, curve_base_knots, kink_lines, level0_knots, side_knot_data
 from ..splines.thb import THBSpace, THBSpline
 from .functionals import functional_matrix, level_weights
-from .linalg import Normalisation, solve_spd
+from ..geometry.local import LocalCoordinates
+from .linalg import solve_spd
 
 __all__ = [
     "LinearProblem",
@@ -90,7 +91,7 @@ def boundary_weights(parameters: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------------ exact boundaries
 def exact_boundary_coefficients(
-    space: THBSpace, curves, normalise: Normalisation | None = None
+    space: THBSpace, curves, normalise: LocalCoordinates | None = None
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Coefficients of the boundary functions reproducing the four side curves exactly, or None.
 
@@ -122,7 +123,7 @@ def exact_boundary_coefficients(
     uv = np.vstack(uv_all)
     xy = np.vstack(xy_all)
     if normalise is not None:
-        xy = normalise.forward(xy)
+        xy = normalise.to_local(xy)
     idx = space.boundary_functions()
     a = space.evaluate(uv).tocsc()[:, idx]
     try:
@@ -168,8 +169,8 @@ class LinearProblem:
         self.points = np.asarray(self.points, dtype=float)[:, :2]
         if not (np.isfinite(self.lam) and self.lam > 0):
             raise ParameterizationError(f"lambda must be a positive finite number, got {self.lam!r}")
-        self.normalise = Normalisation.of(self.points)
-        self.local_points = self.normalise.forward(self.points)
+        self.normalise = LocalCoordinates.of(self.points, exact_scale=False)
+        self.local_points = self.normalise.to_local(self.points)
         self.weights = boundary_weights(self.parameters)
 
     def solve(self, space: THBSpace) -> THBSpline:
@@ -207,7 +208,7 @@ class LinearProblem:
         t3 = time.perf_counter()
         self.timings["assembly"] += t2 - t1
         self.timings["solve"] += t3 - t2
-        return THBSpline(space, self.normalise.backward(coef))
+        return THBSpline(space, self.normalise.to_user(coef))
 
 
 def initial_space(boundary: Any, degree: tuple[int, int], elements: tuple[int, int], exact: bool,

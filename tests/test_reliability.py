@@ -1,8 +1,8 @@
 """Issue 17: every failure a clear exit 2 or 3, nothing half-written, interruptible, bounded in time.
 
 Each item through the command line (a subprocess of ``python -m thbcad``; the fuzz test calls
-:func:`thbcad.cli.main` in this process to stay quick). Item 8 (far-off coordinates) belongs to the methods'
-numerics and is not tested here.
+:func:`thbcad.cli.main` in this process to stay quick). Item 8 (far-off coordinates) through the API as well:
+the same blob at the origin, offset and scaled, gives the same map in the user's coordinates.
 """
 
 from __future__ import annotations
@@ -351,6 +351,126 @@ def test_convert_overwrite_lists_exactly_this_runs_files(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["files"] == sorted(p.name for p in out.iterdir())
     assert summary["files"] == ["face_2.json", "face_2.report.json", "summary.json", "timings.json"]
+
+
+# ------------------------------------------------------------------------------------------- item 8: far-off
+def _blob(n: int = 200) -> np.ndarray:
+    """A smooth star-like closed curve of diagonal 2.7 about the origin (benchmarks/bench_linear.py's blob)."""
+    t = np.arange(n) / n * 2 * np.pi
+    r = 1.0 + 0.15 * np.cos(5 * t) + 0.05 * np.sin(3 * t)
+    return np.column_stack([r * np.cos(t), 0.7 * r * np.sin(t)])
+
+
+@pytest.fixture(scope="module")
+def blob_at_origin():
+    from thbcad import parameterize
+
+    return parameterize(_blob(), tol=1e-5)
+
+
+@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (1e9, 1.0), (0.0, 1e-6), (0.0, 1e6), (-3e7, 1e3)])
+def test_far_off_and_scaled_blob_gives_the_same_map(blob_at_origin, tmp_path, offset, scale):
+    """Item 8: the same DOFs, relative errors equal up to the input's own rounding (half a unit in the last place
+    of its largest coordinate, relative to the diagonal), certified with the same bound; det J and absolute
+    errors in the user's units; the map's corners, its JSON and its mesh in the user's coordinates."""
+    from thbcad import parameterize
+    from thbcad.splines.json_format import load
+
+    o = blob_at_origin
+    pts = _blob() * scale + offset
+    r = parameterize(pts, tol=1e-5)
+    q, q0 = r.quality, o.quality
+    rounding = float(np.spacing(np.abs(pts).max())) / r.boundary.diagonal  # the input's relative rounding
+    assert r.dofs == o.dofs and r.levels == o.levels and r.ok and o.ok
+    assert q.boundary_error == pytest.approx(q0.boundary_error, abs=4 * rounding + 1e-12)
+    assert q.geometric_boundary_error == pytest.approx(q0.geometric_boundary_error, abs=4 * rounding + 1e-9)
+    assert q.boundary_error_absolute == pytest.approx(q.boundary_error * r.boundary.diagonal, rel=1e-9)
+    assert q.certified_min_scaled_jacobian == pytest.approx(q0.certified_min_scaled_jacobian, rel=1e-2)
+    assert q.min_det_j == pytest.approx(q0.min_det_j * scale**2, rel=1e-2)
+    corners = r.spline.evaluate(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]))
+    assert np.abs(corners - pts[r.corners]).max() <= q.boundary_error_absolute * (1 + 1e-9) + 4 * rounding
+    r.save(tmp_path / "m.json")
+    assert np.array_equal(load(tmp_path / "m.json").coefficients, r.spline.coefficients)
+    mesh = r.to_mesh(per_cell=2)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    assert np.all(mesh.points[:, :2] >= lo - 0.05 * (hi - lo)) and np.all(mesh.points[:, :2] <= hi + 0.05 * (hi - lo))
+
+
+def test_far_off_exact_curves_stay_exact():
+    """G+Smo curves (deformedSquare, quadratic sides kept exactly in a degree-2 space, Remark 1) offset by 1e6 and
+    1e9: the boundary stays exact and the certified bound that of the origin's (before: neither)."""
+    from thbcad import Boundary, parameterize
+    from thbcad.io.gismo_curves import read_curves
+
+    curves = read_curves(gismo_file("paper-era/deformedSquare.xml")).curves
+    runs = {}
+    for offset in (0.0, 1e6, 1e9):
+        b = Boundary.from_curves([c.transformed(np.eye(2), np.array([offset, -offset])) for c in curves])
+        runs[offset] = r = parameterize(b, degree=2, tol=1e-5)
+        assert r.exact_boundary and r.ok and r.dofs == runs[0.0].dofs
+        # the curves' own distance: round-off of the map written at the offset (a few units in the last place)
+        assert r.quality.geometric_boundary_error < 16 * np.spacing(max(offset, 1.0)) / b.diagonal + 1e-14
+        assert r.quality.certified_min_scaled_jacobian == pytest.approx(
+            runs[0.0].quality.certified_min_scaled_jacobian, rel=1e-5)
+
+
+def test_far_off_face_with_a_hole():
+    """A square plate with a round hole offset by 1e6 (before: its layout failed, the Delaunay triangulation of
+    far-off points): the same patches and DOFs as at the origin, certified, interfaces closed to round-off."""
+    from thbcad import parameterize
+    from thbcad.layout import Region
+
+    a = 2 * np.pi * np.arange(96) / 96
+    hole = np.column_stack([0.5 + 0.2 * np.cos(a), 0.5 + 0.2 * np.sin(a)])
+    t = np.arange(12)[:, None] / 12
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    outer = np.vstack([square[i] + (square[(i + 1) % 4] - square[i]) * t for i in range(4)])
+    origin = parameterize(Region.from_rings(outer, [hole]), tol=1e-3)
+    far = parameterize(Region.from_rings(outer + 1e6, [hole + 1e6]), tol=1e-3)
+    assert far.ok and origin.ok and len(far.patches) == len(origin.patches) and far.dofs == origin.dofs
+    assert far.boundary_error == pytest.approx(origin.boundary_error, abs=1e-9)
+    assert far.interface_gap < 64 * np.spacing(1e6) and far.area_check["relative_gap"] < 1e-9
+    for ring, expected in zip(far.layout.region.rings, (outer + 1e6, hole + 1e6)):  # the layout in the user's coordinates
+        assert np.abs(ring.min(axis=0) - expected.min(axis=0)).max() < 1e-9
+        assert np.abs(ring.max(axis=0) - expected.max(axis=0)).max() < 1e-9
+
+
+def test_far_off_tolerance_below_the_doubles_exits_2_and_a_looser_one_works(tmp_path):
+    """The blob offset by 1e12 (doubles 1.2e-4 apart there, 4.5e-5 of the diagonal): the default tol 1e-5 is
+    refused at once with one line (before: 131 s, 11,083 DOFs, folded); tol 1e-3 gives a certified map whose
+    corners are at 1e12 in the written file."""
+    src = tmp_path / "far.csv"
+    src.write_text("".join(f"{x!r},{y!r}\n" for x, y in (_blob() + 1e12).tolist()))
+    t0 = time.monotonic()
+    one_line(run("parameterize", src, "-o", tmp_path / "m.json"), "below what the input's coordinates can represent",
+             "loosen tol to at least")
+    assert time.monotonic() - t0 < 10 and sorted(p.name for p in tmp_path.iterdir()) == ["far.csv"]
+    res = run("parameterize", src, "-o", tmp_path / "m.json", "--report", tmp_path / "r.json", "--tol", "1e-3",
+              "--quiet")
+    assert res.returncode == 0, res.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["certified_regular"] and report["tolerance_met"]
+    from thbcad.splines.json_format import load
+
+    corners = load(tmp_path / "m.json").evaluate(np.array([[0.0, 0.0], [1.0, 1.0]]))
+    assert np.all(np.abs(corners - 1e12) < 2.0)
+
+
+def test_check_representable_threshold():
+    """tol x diagonal must be at least REPRESENTABLE_ULPS units in the last place of the largest coordinate."""
+    from thbcad.errors import BoundaryError
+    from thbcad.geometry.local import REPRESENTABLE_ULPS, LocalCoordinates, check_representable
+
+    pts = _blob() + 1e12
+    floor = REPRESENTABLE_ULPS * np.spacing(np.abs(pts).max()) / 2.5
+    check_representable(pts, floor, 2.5)
+    with pytest.raises(BoundaryError, match="shift the coordinates"):
+        check_representable(pts, floor * 0.99, 2.5)
+    local = LocalCoordinates.of(pts * 3.0)
+    assert np.log2(local.scale) == round(np.log2(local.scale))  # a power of two: scaling is exact
+    x_hat = local.to_local(pts * 3.0)
+    assert 2**-0.5 <= np.linalg.norm(np.ptp(x_hat, axis=0)) < 2**0.5 and np.abs(x_hat.mean(axis=0)).max() < 0.1
+    assert np.array_equal(local.to_user(x_hat), pts * 3.0)  # far off, x - centre is exact: so is the round trip
 
 
 # ------------------------------------------------------------------------------------------- item 9: small ones

@@ -456,6 +456,37 @@ def test_far_off_tolerance_below_the_doubles_exits_2_and_a_looser_one_works(tmp_
     assert np.all(np.abs(corners - 1e12) < 2.0)
 
 
+def _ellipse_face(offset: float):
+    """A planar ellipse face of build123d (diagonal 4.5) at (offset, offset, 3) in 3-D."""
+    bd = pytest.importorskip("build123d")
+    with bd.BuildSketch(bd.Plane.XY.offset(3.0).shift_origin((offset, offset, 3.0))) as sketch:
+        bd.Ellipse(2.0, 1.0)
+    return sketch.sketch.faces()[0]
+
+
+def test_far_off_cad_face(tmp_path):
+    """A CAD face's plane frame takes it to small 2-D coordinates, the working coordinates centre those again
+    (no harm: the same DOFs and certified bound at 1e6 as at the origin, the map placed back at the offset in
+    3-D); at 1e12 the model's own doubles are 1.2e-4 apart, so tol 1e-4 is refused by parameterize and by
+    convert alike, although the face's 2-D coordinates are small."""
+    from thbcad import parameterize
+    from thbcad.convert import ConvertOptions, face_to_bytes, process_face
+    from thbcad.errors import BoundaryError
+
+    runs = [parameterize(_ellipse_face(offset), tol=1e-4) for offset in (0.0, 1e6)]
+    assert runs[0].dofs == runs[1].dofs and runs[0].ok and runs[1].ok
+    assert runs[1].quality.certified_min_scaled_jacobian == pytest.approx(
+        runs[0].quality.certified_min_scaled_jacobian, rel=1e-3)
+    uv = np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]])
+    placed = [r.frame.to_3d(r.spline.evaluate(uv)) for r in runs]
+    assert np.abs(placed[1] - placed[0] - [1e6, 1e6, 0.0]).max() < 1e-6
+    far = _ellipse_face(1e12)
+    with pytest.raises(BoundaryError, match="below what the input's coordinates can represent"):
+        parameterize(far, tol=1e-4)
+    record = process_face(0, face_to_bytes(far.wrapped), ConvertOptions(tol=1e-4, formats=("json",))).record
+    assert record["status"] == "refused" and "loosen tol" in record["reason"]
+
+
 def test_check_representable_threshold():
     """tol x diagonal must be at least REPRESENTABLE_ULPS units in the last place of the largest coordinate."""
     from thbcad.errors import BoundaryError
@@ -585,3 +616,27 @@ def test_fuzz_parameterize_auto(tmp_path_factory, radii, scale, dx, dy, hostile)
     if code == 3:
         report = json.loads((tmp / "r.json").read_text())
         assert not (report["tolerance_met"] and report["certified_regular"])
+
+
+@pytest.fixture(scope="module")
+def coarse_blob_at_origin():
+    from thbcad import parameterize
+
+    return parameterize(_blob(), tol=1e-3)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ux=st.floats(-1e6, 1e6), uy=st.floats(-1e6, 1e6), scale=st.floats(1e-4, 1e4))
+def test_random_offsets_and_scales_give_the_same_map(coarse_blob_at_origin, ux, uy, scale):
+    """Item 8 as a property: the blob scaled by 1e-4 ... 1e4 and moved by up to 1e6 times its size gives the
+    origin's DOFs and certificate, and its relative boundary error up to the input's own rounding (below 1e-10 of
+    the diagonal there; further off, the rounded input is another input, and the DOFs may differ)."""
+    from thbcad import parameterize
+
+    o = coarse_blob_at_origin
+    pts = _blob() * scale + np.array([ux, uy]) * scale
+    r = parameterize(pts, tol=1e-3)
+    rounding = float(np.spacing(np.abs(pts).max())) / r.boundary.diagonal
+    assert r.dofs == o.dofs and r.quality.certified_regular == o.quality.certified_regular
+    assert r.quality.boundary_error == pytest.approx(o.quality.boundary_error, abs=4 * rounding + 1e-12)

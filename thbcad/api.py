@@ -447,7 +447,7 @@ def parameterize(
         from .multipatch import parameterize_region
 
         region, frame = region
-        _check_tol(region.rings[0], frame, fit_options.tol, region.diagonal)
+        check_representable(region.rings[0], fit_options.tol, region.diagonal, frame)
 
         def run_patch(patch_boundary, patch_tol):
             patch_settings = replace(settings, fit=replace(fit_options, tol=patch_tol))
@@ -458,14 +458,8 @@ def parameterize(
                         fit_options.degree if fit_options.exact else None, inputs.sample_tol)
     boundary, frame, cad_details = cad if cad is not None else (
         _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
-    _check_tol(boundary.points, frame, fit_options.tol, box_diagonal(boundary.points, fit_options.box))
+    check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
     return _run(boundary, name, settings, frame, cad_details, t0)
-
-
-def _check_tol(points: np.ndarray, frame: Any, tol: float, diagonal: float) -> None:
-    """:func:`~thbcad.geometry.local.check_representable` on the input's own doubles: the 2-D points, or for a
-    CAD face their 3-D coordinates (the plane frame's 2-D coordinates are small, the model's may not be)."""
-    check_representable(points if frame is None else frame.to_3d(points), tol, diagonal)
 
 
 def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,

@@ -51,6 +51,7 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from .atomic import Interrupted, interrupts_raise
 from .errors import FormatError, ParameterizationError, ThbcadError
+from .geometry.local import check_representable
 from .methods.options import DEFAULT_MAX_LEVELS, FitOptions
 from .outputs import MESH_TYPES, SPLINE_TYPES, STEP_TYPES
 
@@ -362,6 +363,8 @@ def _parameterize_face(fb: Any, options: ConvertOptions, rec: dict, timings: dic
         boundary, sides = fb.boundary_and_sides((options.degree, options.degree) if options.exact else None)
         rec.update(sides=[sd.to_dict() for sd in sides] if options.exact else None,
                    exact_sides=[sd.exact for sd in sides] if options.exact else None)
+        # the face's 3-D coordinates are the input's doubles (parameterize sees only its 2-D ones)
+        check_representable(boundary.points, options.tol, boundary.diagonal, fb.frame)
         result = _run_method(boundary, options)
     except ThbcadError as exc:
         _record_failure(exc, rec)

@@ -96,14 +96,17 @@ class LocalCoordinates:
                                    diagonal=float(boundary.diagonal) / self.scale)
 
 
-def check_representable(points: Any, tol: float, diagonal: float) -> None:
+def check_representable(points: Any, tol: float, diagonal: float, frame: Any = None) -> None:
     """Refuse a relative tolerance ``tol`` (of a box ``diagonal``) finer than the input's doubles can hold:
-    tol * diagonal < REPRESENTABLE_ULPS * spacing(M), M the largest coordinate magnitude of ``points``.
+    tol * diagonal < REPRESENTABLE_ULPS * spacing(M), M the largest coordinate magnitude of ``points`` (n, 2), or
+    with the ``frame`` of a CAD face (:class:`~thbcad.geometry.frame.PlaneFrame`) of their 3-D places
+    ``frame.to_3d(points)``: the face's 2-D coordinates are small, the model's doubles may not be.
 
     Raises:
         BoundaryError: saying how far apart the doubles are there and what to do.
     """
-    magnitude = float(np.abs(np.asarray(points, dtype=float)).max())
+    xyz = np.asarray(points if frame is None else frame.to_3d(points), dtype=float)
+    magnitude = float(np.abs(xyz).max())
     floor = REPRESENTABLE_ULPS * float(np.spacing(magnitude)) / float(diagonal)
     if tol < floor:
         raise BoundaryError(

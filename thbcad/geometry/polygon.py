@@ -45,11 +45,19 @@ def box_diagonal(points: np.ndarray, box: str = "axis") -> float:
         if not np.isfinite(size) or size == 0.0:
             return size
         local = (points - points.mean(axis=0)) / size
-        rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(local))
-        xy = np.asarray(rect.exterior.coords) if rect.geom_type == "Polygon" else np.asarray(rect.coords)
-        if xy.shape[0] < 2:
-            return 0.0
-        return size * float(np.max(np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)))
+        hull = shapely.convex_hull(shapely.MultiPoint(local))
+        if hull.geom_type != "Polygon":  # collinear points: the segment is its own rectangle
+            return size
+        # the minimum-area rectangle has a side on a hull edge (Freeman, Shapira 1975): try every edge.
+        # (shapely.minimum_rotated_rectangle returned a degenerate rectangle for inputs 1e-16 apart.)
+        xy = np.asarray(hull.exterior.coords)
+        edge = np.diff(xy, axis=0)
+        edge = edge[np.linalg.norm(edge, axis=1) > 0]
+        u = edge / np.linalg.norm(edge, axis=1)[:, None]
+        along, across = xy @ u.T, xy @ np.column_stack([-u[:, 1], u[:, 0]]).T  # (hull points, edges)
+        width, height = np.ptp(along, axis=0), np.ptp(across, axis=0)
+        k = int(np.argmin(width * height))
+        return size * float(np.hypot(width[k], height[k]))
     raise BoundaryError(f"box must be 'axis' or 'oriented', not {box!r}.")
 
 

@@ -375,7 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="indirect: boundary elements of the BEM (default from the boundary's size)")
     par.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     par.add_argument("--tol", type=float, default=1e-5,
-                     help="boundary error tolerance relative to the bounding-box diagonal (default 1e-5)")
+                     help="boundary error tolerance relative to the bounding-box diagonal (default 1e-5); refused "
+                          "(exit 2) when tol x diagonal is below 8 units in the last place of the largest coordinate")
     par.add_argument("--max-levels", type=int, default=None, help="most levels of the hierarchy (default 12)")
     par.add_argument("--lambda", dest="lam", type=float, default=None,
                      help="weight of the functional, dimensionless (default 1e-10)")

@@ -18,6 +18,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .errors import FormatError, ParameterizationError, ReflexCornerError
+from .geometry.local import LocalCoordinates, check_representable
+from .geometry.polygon import box_diagonal
 from .methods.adaptive import Iteration, tensor_product_dofs
 from .methods.options import DEFAULT_MAX_LEVELS, FitOptions, IndirectOptions, MethodSettings, NonlinearOptions
 from .methods.registry import METHODS
@@ -428,7 +430,10 @@ def parameterize(
         :class:`Result`.
 
     Raises:
-        BoundaryError, FormatError: bad input. ParameterizationError: unknown method or settings, singular system.
+        BoundaryError, FormatError: bad input, or a ``tol`` finer than the input's doubles can represent
+            (tol x diagonal below :data:`~thbcad.geometry.local.REPRESENTABLE_ULPS` units in the last place of
+            the largest coordinate magnitude: :func:`~thbcad.geometry.local.check_representable`).
+        ParameterizationError: unknown method or settings, singular system.
 
     Example:
         >>> from thbcad import domains, parameterize
@@ -457,6 +462,7 @@ def parameterize(
         if not may_split:
             raise
         return _split_after_single_patch(exc, boundary_or_path, inputs, settings)
+    check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
     result = _run(boundary, name, settings, frame, cad_details, t0)
     if may_split and not result.ok:
         return _split_after_single_patch(result, boundary_or_path, inputs, settings)
@@ -469,6 +475,7 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
     from .multipatch import parameterize_region
 
     region, frame = region
+    check_representable(region.rings[0], settings.fit.tol, region.diagonal, frame)
 
     def run_patch(patch_boundary, patch_tol):
         patch_settings = replace(settings, fit=replace(settings.fit, tol=patch_tol))
@@ -513,19 +520,26 @@ def _split_after_single_patch(single: "Result | ReflexCornerError", source: Any,
 def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,
          assess_map: bool = True) -> Result:
     """One method on one boundary: the :class:`Result`, its map assessed unless ``assess_map`` is False (then
-    ``quality`` is the method's own assessment, or None, for the caller to fill in)."""
+    ``quality`` is the method's own assessment, or None, for the caller to fill in).
+
+    The method runs in working coordinates x_hat = (x - centre) / scale (:class:`LocalCoordinates` of the
+    boundary: centred, scaled by a power of two), and its map comes back as x = centre + scale * s_hat (exact on
+    the coefficients: partition of unity), its own assessment by :meth:`~thbcad.quality.QualityReport.scaled`;
+    ``assess`` measures the map as written, in the user's coordinates."""
     fit_options = settings.fit
-    outcome = METHODS[name](boundary, settings)
+    local = LocalCoordinates.of(boundary.points)
+    outcome = METHODS[name](local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
-    quality = outcome.quality
+    spline = local.spline_to_user(outcome.spline)
+    quality = None if outcome.quality is None else outcome.quality.scaled(local.scale)
     if quality is None and assess_map:
         from .quality import assess
 
         tq = time.perf_counter()
-        quality = assess(outcome.spline, boundary, box=fit_options.box, tol=fit_options.tol)
+        quality = assess(spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
     return Result(
-        spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
+        spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by,
         tolerance_met=bool(quality is not None and quality.boundary_error is not None

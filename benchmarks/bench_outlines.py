@@ -9,6 +9,7 @@ boundary error where the report has it, certification, the sampled minimum scale
     python benchmarks/bench_outlines.py                                   # every outline, tol 1e-5, 120 s limit
     python benchmarks/bench_outlines.py --tol 1e-4 --limit 60 --outlines colorado hungary
     python benchmarks/bench_outlines.py --settings linear linear-scaled   # some settings only
+    python benchmarks/bench_outlines.py --settings split-linear --limit 600  # split into patches
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ SETTINGS = {
     "linear-scaled": {"method": "linear", "scaled_energy": True},
     "indirect": {"method": "indirect"},
     "auto": {"method": "auto"},
+    # split into conforming four-sided patches (thbcad.multipatch), each by the linear method / by auto
+    "split-linear": {"method": "linear", "split": True},
+    "split-auto": {"method": "auto", "split": True},
 }
 
 
@@ -43,11 +47,15 @@ def run_one(name: str, setting: str, tol: float) -> dict:
     meta = json.loads((OUTLINES / f"{name}.json").read_text())
     points = np.loadtxt(OUTLINES / f"{name}.csv", delimiter=",")
     t0 = time.perf_counter()
-    r = parameterize(points, tol=tol, corners=meta["corners"], **SETTINGS[setting])
+    keywords = dict(SETTINGS[setting])
+    if not keywords.get("split"):  # a split chooses its patches' corners itself
+        keywords["corners"] = meta["corners"]
+    r = parameterize(points, tol=tol, **keywords)
     seconds = time.perf_counter() - t0
     rep = r.report()
     return {"outline": name, "setting": setting, "vertices": int(len(points)), "stopped_by": r.stopped_by,
-            "dofs": r.dofs, "levels": r.levels, "fit_residual": rep.get("fit_residual", rep["boundary_error"]),
+            "patches": len(r.patches), "dofs": r.dofs, "levels": max(p.levels for p in r.patches),
+            "fit_residual": rep.get("fit_residual", rep["boundary_error"]),
             "geometric_error": rep.get("geometric_boundary_error"), "certified": rep["certified_regular"],
             "min_sj": rep["min_scaled_jacobian"], "seconds": seconds, "chosen": rep.get("chosen_method"),
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -79,7 +87,8 @@ def table(rows: list[dict]) -> str:
         if "error" in r:
             lines.append(f"| {r['outline']} | | {r['setting']} | {r['error']} | | | | | | | {r['seconds']:.0f} | |")
             continue
-        setting = r["setting"] + (f" ({r['chosen']})" if r.get("chosen") else "")
+        setting = (r["setting"] + (f" ({r['chosen']})" if r.get("chosen") else "")
+                   + (f", {r['patches']} patches" if r.get("patches", 1) > 1 else ""))
         lines.append(f"| {r['outline']} | {r['vertices']} | {setting} | {r['stopped_by']} | {r['dofs']} | "
                      f"{r['levels']} | {_g(r['fit_residual'])} | {_g(r['geometric_error'])} | "
                      f"{'yes' if r['certified'] else 'no'} | {_g(r['min_sj'], '.3f')} | {r['seconds']:.1f} | "
@@ -107,7 +116,7 @@ def main() -> None:
             rows.append(run_limited(name, setting, args.tol, args.limit))
             print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "outlines.json").write_text(json.dumps(rows, indent=1))
+    (RESULTS / f"outlines_{'_'.join(args.settings)}_{args.tol:g}.json").write_text(json.dumps(rows, indent=1))
     print(table(rows))
 
 

@@ -12,16 +12,22 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field, fields, replace
-from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .errors import FormatError, ParameterizationError, ReflexCornerError
+from .frozen import freeze_fields
 from .geometry.local import LocalCoordinates, check_representable
 from .geometry.polygon import box_diagonal
 from .methods.adaptive import Iteration, tensor_product_dofs
-from .methods.options import DEFAULT_MAX_LEVELS, FitOptions, IndirectOptions, MethodSettings, NonlinearOptions
+from .methods.options import (
+    DEFAULT_MAX_LEVELS,
+    FitOptions,
+    IndirectOptions,
+    MethodSettings,
+    NonlinearOptions,
+)
 from .methods.registry import METHODS
 
 __all__ = ["Result", "InputOptions", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS"]
@@ -66,9 +72,7 @@ class Result:
     details: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "history", tuple(self.history))
-        object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
-        object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
+        freeze_fields(self, mappings=("timings", "details"), sequences=("history",))
 
     @property
     def levels(self) -> int:

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import SpaceError
-from .geometry.square import side_parameter, side_points
+from .geometry.square import interface_mismatch, side_parameter, side_points
 from .iga import Datum, Errors, IGAProblem, _values, march_theta
 from .splines import THBSpace, THBSpline
 
@@ -155,13 +155,7 @@ class MultiPatchSolution:
 
     def interface_jump(self, samples: int = 33) -> float:
         """Largest |u_a - u_b| at ``samples`` points of every interface (zero up to round-off: C0)."""
-        t = np.linspace(0.0, 1.0, samples)
-        worst = 0.0
-        for a, sa, b, sb in self.problem.interfaces:
-            ua = self.fields[a].evaluate(side_points(sa, t))
-            ub = self.fields[b].evaluate(side_points(sb, 1.0 - t))
-            worst = max(worst, float(np.abs(ua - ub).max()))
-        return worst
+        return interface_mismatch(self.fields, self.problem.interfaces, samples)
 
 
 def multipatch_poisson(geometries: Sequence[THBSpline], interfaces: Sequence[tuple[int, int, int, int]],

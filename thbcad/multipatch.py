@@ -20,14 +20,13 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field, replace
-from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
-import numpy as np
 
 from .errors import FormatError
+from .frozen import freeze_fields
 from .geometry.polygon import box_diagonal
-from .geometry.square import side_points
+from .geometry.square import interface_mismatch
 
 __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
 
@@ -39,14 +38,9 @@ POLYLINE_SAMPLES_PER_PATCH = 256
 
 def interface_gap(patches: tuple, interfaces: tuple, samples: int = INTERFACE_SAMPLES) -> float:
     """Largest distance between the two patches' images of an interface, over ``samples`` points of every
-    interface (side parameter t on one patch, 1 - t on the other)."""
-    t = np.linspace(0.0, 1.0, samples)
-    worst = 0.0
-    for f in interfaces:
-        a = patches[f.patch_a].spline.evaluate(side_points(f.side_a, t))
-        b = patches[f.patch_b].spline.evaluate(side_points(f.side_b, 1.0 - t))
-        worst = max(worst, float(np.linalg.norm(a - b, axis=1).max()))
-    return worst
+    interface (side parameter t on one patch, 1 - t on the other: :func:`thbcad.geometry.square.interface_mismatch`)."""
+    return interface_mismatch([p.spline for p in patches],
+                              [(f.patch_a, f.side_a, f.patch_b, f.side_b) for f in interfaces], samples)
 
 
 @dataclass(frozen=True)
@@ -78,9 +72,7 @@ class MultiPatchResult:
     is_multipatch = True
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "patches", tuple(self.patches))
-        object.__setattr__(self, "area_check", MappingProxyType(dict(self.area_check)))
-        object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
+        freeze_fields(self, mappings=("area_check", "details"), sequences=("patches",))
 
     # ------------------------------------------------------------------------------------------ figures
     @property
@@ -251,13 +243,15 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     diagonal = region.diagonal
     results = []
     for i, patch in enumerate(layout.patches):
-        boundary = patch.boundary()
-        if region.polyline:
-            boundary = patch.boundary(max_gap=boundary.perimeter / POLYLINE_SAMPLES_PER_PATCH)
+        outline = patch.boundary()
+        # the fit's points: along every segment of a polyline; the geometric error is measured against the
+        # polyline's own vertices (the same curve: collinear pieces would only slow its bisection down)
+        boundary = (patch.boundary(max_gap=outline.perimeter / POLYLINE_SAMPLES_PER_PATCH) if region.polyline
+                    else outline)
         patch_tol = tol * diagonal / box_diagonal(boundary.points)
         r = run_patch(boundary, patch_tol)
         snapped = snap_straight_sides(r.spline, patch.straight_sides())
-        quality = assess(snapped, boundary, tol=patch_tol)
+        quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
         results.append(replace(r, spline=snapped, quality=quality,
                                tolerance_met=bool(quality.boundary_error <= patch_tol)))
         if progress is not None:

@@ -35,8 +35,8 @@ import numpy as np
 from ..errors import ThbcadError
 from ..tolerances import ROUNDOFF_RTOL, ULP_RTOL
 
-__all__ = ["Mesh", "mesh", "element_quality", "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K", "MAX_REFINE_ROUNDS",
-           "MAX_REFINE_GROWTH"]
+__all__ = ["Mesh", "mesh", "element_quality", "map_fields", "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K",
+           "MAX_REFINE_ROUNDS", "MAX_REFINE_GROWTH"]
 
 MESHIO_FORMATS = {".vtu": "vtu", ".vtk": "vtk", ".xdmf": "xdmf", ".msh": "gmsh"}
 TRIMESH_FORMATS = {".ply": "ply", ".obj": "obj", ".glb": "glb"}
@@ -195,9 +195,11 @@ def element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
 
 
 
-def _map_fields(spline: Any, uv: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(image points, det J and scaled Jacobian at the points, per element the minimum scaled Jacobian over its
-    vertices and centroid), from one evaluation of the map and its first derivatives at points and centroids."""
+def map_fields(spline: Any, uv: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The fields a mesh of the map carries: (image points s(uv), det J and the scaled Jacobian
+    det J / (|s_u| |s_v|) at the points, per element the minimum scaled Jacobian over its vertices and
+    centroid), from one evaluation of the map and its first derivatives at the points and the element
+    centroids. ``cells``: (m, k) vertex indices of the elements into ``uv``."""
     n = uv.shape[0]
     s, su, sv = spline.derivatives(np.vstack([uv, uv[cells].mean(axis=1)]), ((0, 0), (1, 0), (0, 1)))
     det = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
@@ -250,7 +252,7 @@ def mesh(spline: Any, kind: str = "quad", per_cell: int = 4, target_edge: float 
     budget = MAX_REFINE_GROWTH * int((ks.astype(np.int64) ** 2).sum())  # elements per leaf ~ k^2
     for round_ in range(MAX_REFINE_ROUNDS + 1):
         uv, cells, cell_leaf = _elements(space, bounds, ks, kind)
-        xy, det, sj, min_sj = _map_fields(spline, uv, cells)
+        xy, det, sj, min_sj = map_fields(spline, uv, cells)
         quality = element_quality(xy, cells)
         # straight elements inverted where the map is not: a finer k helps there, never at a fold of the map
         leaves = np.unique(cell_leaf[(quality <= 0) & (min_sj > 0)])

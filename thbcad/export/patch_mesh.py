@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ThbcadError
 from ..geometry.frame import make_frame
-from .mesh import Mesh, _map_fields, element_quality
+from .mesh import Mesh, element_quality, map_fields
 
 __all__ = ["multipatch_mesh"]
 
@@ -50,7 +50,7 @@ def multipatch_mesh(splines: Sequence[Any], kind: str = "quad", per_side: int = 
     quads = _grid_cells(k)
     xy, dets, sjs, uvs, cells, min_sj, patch = [], [], [], [], [], [], []
     for index, spline in enumerate(splines):
-        s, det, sj, msj = _map_fields(spline, uv, quads)
+        s, det, sj, msj = map_fields(spline, uv, quads)
         cells.append(quads + index * uv.shape[0])
         xy.append(s), dets.append(det), sjs.append(sj), uvs.append(uv), min_sj.append(msj)
         patch.append(np.full(quads.shape[0], float(index)))

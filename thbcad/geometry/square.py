@@ -19,9 +19,12 @@ tensor-product patch's boundary curve).
 
 from __future__ import annotations
 
+from typing import Any, Iterable, Sequence
+
 import numpy as np
 
-__all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "edge_points", "along_axis", "fixed_value", "grid"]
+__all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "edge_points", "along_axis", "fixed_value", "grid",
+           "interface_mismatch"]
 
 #: The corners (0,0), (1,0), (1,1), (0,1) of the unit square, in a Boundary's corner order.
 CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -80,3 +83,19 @@ def grid(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """
     uu, vv = np.meshgrid(np.asarray(u, dtype=float), np.asarray(v, dtype=float), indexing="ij")
     return np.column_stack([uu.ravel(), vv.ravel()])
+
+
+def interface_mismatch(functions: Sequence[Any], interfaces: Iterable[tuple[int, int, int, int]],
+                       samples: int = 33) -> float:
+    """Largest difference between the two sides' values on every interface ``(a, side_a, b, side_b)`` (side
+    side_a of function a is side side_b of function b, run the other way): max over ``samples`` side parameters
+    t of |f_a(side_a, t) - f_b(side_b, 1 - t)| (Euclidean norm for vector values). Zero up to round-off
+    where the functions are C0 across the interfaces. ``functions``: anything with ``evaluate(uv)``."""
+    t = np.linspace(0.0, 1.0, samples)
+    worst = 0.0
+    for a, side_a, b, side_b in interfaces:
+        diff = np.asarray(functions[a].evaluate(side_points(side_a, t))) - np.asarray(
+            functions[b].evaluate(side_points(side_b, 1.0 - t)))
+        size = np.abs(diff) if diff.ndim == 1 else np.linalg.norm(diff.reshape(samples, -1), axis=1)
+        worst = max(worst, float(size.max()))
+    return worst

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any, Mapping
 
+from ..frozen import freeze_fields
 from ..splines.thb import THBSpline
 from .adaptive import Iteration, LoopResult
 
@@ -38,9 +38,7 @@ class MethodOutcome:
     quality: Any = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "history", tuple(self.history))
-        object.__setattr__(self, "timings", MappingProxyType(dict(self.timings)))
-        object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
+        freeze_fields(self, mappings=("timings", "details"), sequences=("history",))
 
     @classmethod
     def from_loop(cls, loop: LoopResult, lam: float, exact_boundary: bool = False,

@@ -580,8 +580,9 @@ def _check_fuzz(code, err, files, valid: bool):
         assert files == ["m.json", "r.json"], files
 
 
-#: THBCAD_FUZZ_EXAMPLES=2000 for the long run; THBCAD_FUZZ_LOG=path.jsonl records each case's exit status
-FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "10"))
+#: THBCAD_FUZZ_EXAMPLES=2000 for the long run; THBCAD_FUZZ_LOG=path.jsonl records each case's exit status. The
+#: quick run's 6 cases take about 45 s on 2 busy cores: a polygon that auto cannot certify as one patch is split
+FUZZ_EXAMPLES = int(os.environ.get("THBCAD_FUZZ_EXAMPLES", "6"))
 
 
 def _log_case(kind: str, code: int, err: str) -> None:

@@ -5,10 +5,12 @@
 every patch reproduce its straight sides exactly (:func:`thbcad.layout.snap_straight_sides`), so neighbouring
 patches share each interface point for point whatever their refinement (C0 across interfaces). The tolerance
 is the face's: a patch whose bounding box has diagonal d is fitted to ``tol * D / d``, D the face's diagonal,
-so that every absolute boundary error is at most ``tol * D``. A region whose rings are polylines (``Region.polyline``:
-point inputs) gives every patch points along its segments, at most 1/:data:`POLYLINE_SAMPLES_PER_PATCH` of the
-patch's perimeter apart: a fit at the vertices alone leaves the map free between them, where it strays from a
-long straight segment and rounds a kink by far more than the tolerance.
+so that every absolute boundary error is at most ``tol * D``. A region whose rings are polylines
+(``Region.polyline``: point inputs) gives every patch points along its segments, at most
+1/:data:`POLYLINE_SAMPLES_PER_PATCH` of the patch's perimeter apart and closer where needed: a fit at the
+vertices alone leaves the map free between them, where it strays from a long straight segment and rounds a kink
+by far more than the tolerance. Such a patch meets its tolerance by the geometric (Hausdorff) error against the
+polyline; a patch of sampled curves (CAD edges, G+Smo curves) by the fit residual at the samples.
 
 :class:`MultiPatchResult` is what :func:`thbcad.parameterize` returns for such a face: the patch results, the
 layout, and checks of the whole: every patch certified regular, the patches' areas adding up to the face's
@@ -32,8 +34,12 @@ __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
 
 #: Samples per interface at which the two patches' traces are compared.
 INTERFACE_SAMPLES = 33
-#: A patch of a polyline region is fitted at points at most its perimeter over this apart.
+#: A patch of a polyline region is fitted at points at most its perimeter over this apart, at first.
 POLYLINE_SAMPLES_PER_PATCH = 256
+#: While its geometric error is above the tolerance, it is fitted again with points this many times closer ...
+RESAMPLING_FACTOR = 4
+#: ... at most this many times.
+MAX_RESAMPLINGS = 2
 
 
 def interface_gap(patches: tuple, interfaces: tuple, samples: int = INTERFACE_SAMPLES) -> float:
@@ -97,7 +103,8 @@ class MultiPatchResult:
 
     @property
     def tolerance_met(self) -> bool:
-        return bool(self.boundary_error <= self.tol)
+        """Every patch within its tolerance (the face's, scaled: see :func:`_fit_patch` for the figure)."""
+        return all(bool(p.tolerance_met) for p in self.patches)
 
     @property
     def ok(self) -> bool:
@@ -145,8 +152,9 @@ class MultiPatchResult:
         bad = sum(not p.quality.certified_regular for p in self.patches)
         return (f"{self.method}: {len(self.patches)} patches ({self.layout.region.num_holes} hole(s), "
                 f"{len(self.layout.interfaces)} interfaces, gap {self.interface_gap:.1e}), dofs {self.dofs}, "
-                f"boundary error {self.boundary_error:.3g} of the box diagonal (tol {self.tol:g}, "
-                f"{'met' if self.tolerance_met else 'NOT met'}), "
+                f"boundary error {self.boundary_error:.3g} of the box diagonal ("
+                + ("" if self.geometric_boundary_error is None else f"geometric {self.geometric_boundary_error:.3g}, ")
+                + f"tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
                 + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
                 + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s")
 
@@ -227,6 +235,32 @@ class MultiPatchResult:
         return os.fspath(path)
 
 
+def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any]) -> Any:
+    """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by the
+    geometric (Hausdorff) error for a polyline (its points along every segment, fitted again with points
+    :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
+    times, while that error is above the tolerance: between its points a fit can round a kink or stray from a
+    long segment), by the fit residual at the samples of a sampled curve."""
+    from .layout import snap_straight_sides
+    from .quality import assess
+
+    outline = patch.boundary()
+    patch_tol = tol_absolute / box_diagonal(outline.points)
+    gap, fit_tol = outline.perimeter / POLYLINE_SAMPLES_PER_PATCH, patch_tol
+    for _ in range(MAX_RESAMPLINGS + 1):
+        # the geometric error is measured against the polyline's own vertices (the same curve: the collinear
+        # pieces of the fit's points would only slow its bisection down)
+        boundary = patch.boundary(max_gap=gap) if polyline else outline
+        r = run_patch(boundary, fit_tol)
+        snapped = snap_straight_sides(r.spline, patch.straight_sides())
+        quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
+        error = quality.geometric_boundary_error if polyline else quality.boundary_error
+        if not polyline or error <= patch_tol:
+            break
+        gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
+    return replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol))
+
+
 def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol: float, method: str,
                         frame: Any = None, progress: Callable[[int, int], None] | None = None,
                         details: Mapping[str, Any] | None = None) -> MultiPatchResult:
@@ -235,25 +269,14 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary;
     ``progress(done, total)`` is called after every patch.
     """
-    from .layout import snap_straight_sides, split_region
-    from .quality import assess
+    from .layout import split_region
 
     t0 = time.perf_counter()
     layout = split_region(region)
     diagonal = region.diagonal
     results = []
     for i, patch in enumerate(layout.patches):
-        outline = patch.boundary()
-        # the fit's points: along every segment of a polyline; the geometric error is measured against the
-        # polyline's own vertices (the same curve: collinear pieces would only slow its bisection down)
-        boundary = (patch.boundary(max_gap=outline.perimeter / POLYLINE_SAMPLES_PER_PATCH) if region.polyline
-                    else outline)
-        patch_tol = tol * diagonal / box_diagonal(boundary.points)
-        r = run_patch(boundary, patch_tol)
-        snapped = snap_straight_sides(r.spline, patch.straight_sides())
-        quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
-        results.append(replace(r, spline=snapped, quality=quality,
-                               tolerance_met=bool(quality.boundary_error <= patch_tol)))
+        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch))
         if progress is not None:
             progress(i + 1, len(layout.patches))
     gap = interface_gap(tuple(results), layout.interfaces)

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import BoundaryError
 from ..geometry.local import LocalCoordinates
-from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
+from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments, turning_angles
 from .region import Region
 from .triangulation import CoarseVertices, Triangulation, triangulate
 
@@ -398,8 +398,11 @@ def _bad_patches(patches: list[Patch]) -> list[int]:
 
     bad = []
     for i, p in enumerate(patches):
-        pts = p.ring()[0]
-        if p.area <= 0.0 or not shapely.LinearRing(pts).is_simple:
+        pts, corners = p.ring()
+        # a corner is measured between its two ring segments, as the patch's Boundary measures it: a wiggly
+        # ring can turn a corner reflex right at the vertex that the arcs' chords showed convex
+        reflex = np.any(turning_angles(pts, 1)[corners] < 0.0)
+        if p.area <= 0.0 or reflex or not shapely.LinearRing(pts).is_simple:
             bad.append(i)
     return bad
 

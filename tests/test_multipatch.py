@@ -345,3 +345,27 @@ def test_cli_auto_splits_a_face_without_a_single_patch(tmp_path):
     res = subprocess.run(base + ["--method", "auto", "--no-split", "-o", str(tmp_path / "x.json")],
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "reflex corner" in res.stderr and not (tmp_path / "x.json").exists()
+
+
+def test_split_polyline_meets_the_tolerance_geometrically():
+    # a square with a zigzag top: kinks of 14 degrees inside the patches' sides (below the layout's 30)
+    top = np.array([[4 - 0.4 * k, 4 + 0.05 * (k % 2)] for k in range(11)])
+    ring = np.vstack([[0, 0], [4, 0], top, [0, 4]])
+    tol = 1e-4
+    r = thbcad.parameterize(ring, method="linear", split=True, tol=tol)
+    assert r.layout.region.polyline and r.ok
+    assert r.report()["geometric_boundary_error"] <= tol
+    # fitted at the vertices only (the rings taken as samples of a curve), the maps round the kinks by more
+    samples = thbcad.parameterize(Region.from_rings(ring, polyline=False), method="linear", tol=tol)
+    assert samples.report()["geometric_boundary_error"] > 3 * tol
+    # independently: the map's boundary sides, densely sampled, against the polygon (shapely)
+    import shapely
+
+    t = np.linspace(0, 1, 801)
+    from thbcad.geometry.square import side_points
+
+    images = np.vstack([r.patches[i].spline.evaluate(side_points(k, t)) for i, k in r.layout.boundary_sides()])
+    polygon = shapely.LinearRing(ring)
+    diagonal = np.hypot(4, 4.05)
+    assert shapely.distance(polygon, shapely.points(images)).max() <= tol * diagonal * (1 + 1e-9)
+    assert shapely.distance(shapely.MultiPoint(images), shapely.points(ring)).max() <= tol * diagonal

@@ -338,8 +338,8 @@ class InputOptions:
         force: accept a reflex corner with a warning instead of an error.
         sample_tol: CAD input: relative chord tolerance of the edge samples (default 1e-3).
         split: None (default): a face with holes is split into conforming four-sided patches
-            (:mod:`thbcad.multipatch`), any other face is one patch; True: split any face; False: one patch
-            only (a face with holes is refused).
+            (:mod:`thbcad.multipatch`), any other face is one patch (with method auto, split when no single
+            patch is certified); True: split any face; False: one patch only (a face with holes is refused).
     """
 
     corners: Sequence[int] | str | None = None
@@ -397,7 +397,10 @@ def parameterize(
             :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
         method: "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
             Gauss-Newton on quality functionals), "indirect" (section 5: harmonic map by BEM, THB fit of its
-            inverse) or "auto" (linear, then nonlinear if the map is not certified regular, then indirect).
+            inverse) or "auto" (linear, then nonlinear if the map is not certified regular, then indirect; and
+            when none of them gives a certified map within the tolerance, or every choice of corners is reflex,
+            the face split into patches, each by auto: a :class:`~thbcad.multipatch.MultiPatchResult` when every
+            patch is certified, unless ``split=False`` or ``corners`` are given).
         fit, nonlinear, indirect, source: option groups (:class:`~thbcad.methods.options.FitOptions`,
             :class:`~thbcad.methods.options.NonlinearOptions`, :class:`~thbcad.methods.options.IndirectOptions`,
             :class:`InputOptions`); the keywords below are their fields.

@@ -32,7 +32,7 @@ def main(points: int = 2000, tol: float = 1e-5, repeat: int = 3) -> None:
         best = None
         for _ in range(repeat):
             t0 = time.perf_counter()
-            r = parameterize(b, tol=tol)
+            r = parameterize(b, method="linear", tol=tol)
             wall = time.perf_counter() - t0
             if best is None or wall < best[0]:
                 best = (wall, r)

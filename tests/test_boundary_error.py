@@ -58,7 +58,7 @@ def check_against_shapely(spline, ring, per_side=300, densify=0.02, rel_gap=0.05
 
 
 def _star_case(seed: int, n: int, levels: int, per_side: int, densify: float) -> None:
-    r = thbcad.parameterize(star(seed, n), tol=1e-3, max_levels=levels)
+    r = thbcad.parameterize(star(seed, n), method="linear", tol=1e-3, max_levels=levels)
     check_against_shapely(r.spline, r.boundary.points, per_side=per_side, densify=densify)
 
 
@@ -77,7 +77,7 @@ def test_random_stars_against_shapely_dense(seed, n):
 
 def test_coastline_against_shapely():
     b = thbcad.domains.coastline(seed=3, depth=6)
-    r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
+    r = thbcad.parameterize(b, method="linear", tol=1e-3, max_levels=4)
     check_against_shapely(r.spline, b.points, per_side=300, densify=0.05)
 
 
@@ -124,7 +124,7 @@ def test_exact_bulge(c):
 def test_star_from_the_issue_understatement():
     # a random 522-point star: the residual at the samples understates the distance between the curves
     ring = star(5, 522, amplitude=0.05)
-    r = thbcad.parameterize(ring, tol=1e-3, max_levels=6)
+    r = thbcad.parameterize(ring, method="linear", tol=1e-3, max_levels=6)
     bd = boundary_distance(r.spline, r.boundary)
     rep = quality.assess(r.spline, r.boundary)
     assert rep.geometric_boundary_error == pytest.approx(bd.error, rel=1e-12)
@@ -140,7 +140,7 @@ def test_star_from_the_issue_understatement():
 def test_curve_boundary_uses_exact_curves():
     b = thbcad.Boundary.from_file(gismo_file("paper-era/jigsaw01.xml"))
     assert b.curves is not None
-    r = thbcad.parameterize(b, tol=1e-3, max_levels=4)
+    r = thbcad.parameterize(b, method="linear", tol=1e-3, max_levels=4)
     bd = boundary_distance(r.spline, b)
     assert bd.exact_curves and bd.converged
     # reference: dense samples of the exact curves against dense samples of the map

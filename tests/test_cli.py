@@ -30,6 +30,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
     missing = run("info", str(tmp_path / "nope.xml"))
     assert missing.returncode == 2
     assert missing.stderr.strip().count("\n") == 0 and "no such file" in missing.stderr
+    (tmp_path / "a.dat").write_text("0 0\n")
     unknown = run("info", str(tmp_path / "a.dat"))
     assert unknown.returncode == 2 and "unknown input type" in unknown.stderr
     usage = run("frobnicate")

@@ -229,7 +229,8 @@ def test_info_and_parameterize_step(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "21 faces, 7 planar, 1 with holes, 6 single-patch candidates" in text
     outs = [tmp_path / "f.step", tmp_path / "f.vtu", tmp_path / "f.json"]
-    code = main(["parameterize", str(COMPONENT8), "--face", "2", "--quiet", *sum((["-o", str(o)] for o in outs), [])])
+    code = main(["parameterize", str(COMPONENT8), "--face", "2", "--quiet", "--method", "linear",
+                 *sum((["-o", str(o)] for o in outs), [])])
     assert code == 0 and all(o.is_file() for o in outs)
     # read back: the STEP patches cover face 2 of the model, the VTU lies in its plane, the JSON map is the map
     # the mesh was made of (the frame is a rigid motion: same distances between the points of the same uv)
@@ -252,7 +253,8 @@ def test_info_and_parameterize_step(tmp_path, capsys):
     d_map = np.linalg.norm(xy[pick[:, 0]] - xy[pick[:, 1]], axis=1)
     assert np.abs(d_mesh - d_map).max() <= 1e-9 * size
     # face 0 has a hole: split into patches by default, refused with --no-split
-    assert main(["parameterize", str(COMPONENT8), "--face", "0", "-o", str(tmp_path / "h.json"), "--quiet"]) in (0, 3)
+    assert main(["parameterize", str(COMPONENT8), "--face", "0", "-o", str(tmp_path / "h.json"), "--quiet",
+                 "--method", "linear"]) in (0, 3)
     assert main(["parameterize", str(COMPONENT8), "--face", "0", "--no-split", "-o", str(tmp_path / "n.json"),
                  "--quiet"]) == 2 and not (tmp_path / "n.json").exists()
 
@@ -290,6 +292,30 @@ def test_rounded_rectangle_certified():
     assert (r.spline.det_jacobian(np.array([[0.0, 0.0], [1, 0], [1, 1], [0, 1]])) > 0).all()
 
 
+def test_poor_certified_map_is_flagged_in_report_summary_and_table(tmp_path, capsys):
+    """A filleted rectangle: certified, but its corners sit on fillets (nearly flat), so the minimum scaled
+    Jacobian is far below 0.05; the report, the summary line and the convert table say so, and why."""
+    from thbcad.quality import ANALYSIS_SCALED_JACOBIAN
+
+    step = tmp_path / "rounded.step"
+    bd.export_step(bd.RectangleRounded(4, 2, 0.5).faces()[0], str(step))
+    report = tmp_path / "r.json"
+    assert main(["parameterize", str(step), "-o", str(tmp_path / "m.json"), "--method", "linear", "--tol", "1e-4",
+                 "--report", str(report)]) == 0
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    rep = json.loads(report.read_text())
+    assert rep["certified_regular"] and rep["certified_min_scaled_jacobian"] < ANALYSIS_SCALED_JACOBIAN
+    warning = rep["analysis_warning"]
+    assert warning.startswith("poor for analysis") and "at the corner going to" in warning and "sine" in warning
+    assert line.endswith(warning) and "certified regular" in line
+    summary = run_convert(step, tmp_path / "out", "--method", "linear", "--format", "json")
+    (face,) = summary["faces"]
+    assert face["status"] == "ok" and face["analysis_warning"].startswith("poor for analysis: min scaled Jacobian")
+    table = capsys.readouterr().out
+    assert "ok, poor for analysis" in table and f"face 0: {face['analysis_warning']}" in table
+    assert "1 certified but poor for analysis" in table.splitlines()[-1]
+
+
 def test_hole_split_or_refused_and_cylinder_refused():
     holed = (bd.Rectangle(4, 4) - bd.Circle(1)).faces()[0]
     with pytest.raises(thbcad.ParameterizationError, match="1 hole"):
@@ -301,14 +327,25 @@ def test_hole_split_or_refused_and_cylinder_refused():
 
 
 def test_cadquery_face():
+    """CadQuery input (Workplane, Face, Sketch) gives CadQuery faces back from to_faces(), build123d input
+    build123d faces, single patch or split."""
     cq = pytest.importorskip("cadquery", reason="CadQuery is not installed in this environment (see the cad extra)")
-    r = thbcad.parameterize(cq.Workplane("XY").rect(4, 2).extrude(1).faces(">Z"), tol=TOL)
-    assert r.ok and np.allclose(r.frame.normal, [0, 0, 1])
+    plate = cq.Workplane("XY").rect(4, 2).extrude(1).faces(">Z")
+    r = thbcad.parameterize(plate, tol=TOL)
+    assert r.ok and np.allclose(r.frame.normal, [0, 0, 1]) and r.details["cad_library"] == "cadquery"
+    faces = r.to_faces()
+    assert faces and all(type(f) is cq.Face for f in faces)
+    assert sum(f.Area() for f in faces) == pytest.approx(8.0, rel=1e-9)
+    assert all(type(f) is cq.Face for f in thbcad.parameterize(plate.val(), tol=TOL).to_faces())
+    sketch = cq.Sketch().rect(3, 1)
+    assert all(type(f) is cq.Face for f in thbcad.parameterize(sketch, tol=TOL).to_faces(single_patch=True))
+    assert all(type(f) is bd.Face for f in thbcad.parameterize(bd.Rectangle(4, 2), tol=TOL).to_faces())
     holed = cq.Workplane("XY").rect(4, 4).extrude(1).faces(">Z").workplane().hole(1).faces(">Z")
     with pytest.raises(thbcad.ParameterizationError, match="1 hole"):
         thbcad.parameterize(holed, split=False)
     r = thbcad.parameterize(holed, tol=1e-3)
     assert r.ok and r.layout.region.num_holes == 1 and np.allclose(r.frame.normal, [0, 0, 1])
+    assert all(type(f) is cq.Face for f in r.to_faces())
 
 
 # ------------------------------------------------------------------ exact CAD sides (Remark 1), sampling tolerance

@@ -29,7 +29,7 @@ def plate():
     square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
     outer = np.vstack([square[i] + (square[(i + 1) % 4] - square[i]) * np.arange(16)[:, None] / 16 for i in range(4)])
     region = Region.from_rings(outer, [np.column_stack([0.5 + 0.2 * np.cos(a), 0.5 + 0.2 * np.sin(a)])])
-    result = thbcad.parameterize(region, tol=1e-3, degree=2)
+    result = thbcad.parameterize(region, method="linear", tol=1e-3, degree=2)
     assert result.ok
     interfaces = [(i.patch_a, i.side_a, i.patch_b, i.side_b) for i in result.layout.interfaces]
     return result, interfaces

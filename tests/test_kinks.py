@@ -116,7 +116,7 @@ def test_boundaries_without_kinks_get_no_extra_knots():
               Boundary.from_file(gismo_file("paper-era/deformedSquare.xml"))):
         assert b.kinks() == []
     b = domains.wiggly_rectangle()
-    on, off = parameterize(b, tol=1e-4), parameterize(b, tol=1e-4, kinks=False)
+    on, off = parameterize(b, method="linear", tol=1e-4), parameterize(b, method="linear", tol=1e-4, kinks=False)
     assert on.details["kink_lines"] == {**off.details["kink_lines"], "enabled": True}
     assert on.details["kink_lines"]["u"] == [] and on.details["kink_lines"]["v"] == []
     for a, c in zip(on.spline.space.knots, off.spline.space.knots):
@@ -159,7 +159,7 @@ def test_l_polygon_with_the_reflex_vertex_inside_a_side():
     (0,2) -> (0,0) -> (2,0) through the convex one, both at t = 1/2: one u line at 1/2."""
     pts, vi = _polygon(L_VERTICES)
     corners = [vi[2], vi[4], vi[5], vi[1]]
-    r = parameterize(pts, corners=corners, tol=1e-5)
+    r = parameterize(pts, method="linear", corners=corners, tol=1e-5)
     kl = r.details["kink_lines"]
     assert [(k["side"], k["index"]) for k in kl["found"]] == [(0, 32), (2, 160)]  # stored order starts at (2, 1)
     assert kl["u"] == [0.5] and kl["v"] == []
@@ -168,7 +168,7 @@ def test_l_polygon_with_the_reflex_vertex_inside_a_side():
     assert r.quality.certified_regular and r.quality.min_scaled_jacobian > 0.5 and r.tolerance_met
     assert _dense_det(r.spline).min() > 0
     assert np.abs(r.spline.evaluate(np.array([[0.5, 0.0], [0.5, 1.0]])) - [[1, 1], [0, 0]]).max() < 1e-6
-    off = parameterize(pts, corners=corners, tol=1e-5, kinks=False)
+    off = parameterize(pts, method="linear", corners=corners, tol=1e-5, kinks=False)
     assert not off.quality.certified_regular and _dense_det(off.spline).min() <= 0
 
 
@@ -242,3 +242,31 @@ def test_l_polygon_automatic_corners_put_inner_vertices_on_opposite_sides():
     assert len(sides) == 2 and sides[1] - sides[0] == 2
     r = parameterize(b, method="linear", tol=1e-5)
     assert r.quality.certified_regular and r.quality.min_scaled_jacobian > 0.5
+
+
+# ------------------------------------------------------------------------------------------- export at kinks
+def test_exported_faces_are_split_at_c0_knot_lines(tmp_path):
+    """A six-line face whose automatic corners leave two kinks inside a side: the map has two C0 knot lines,
+    and the exported faces are cut there (OCC's default area integration across a C0 knot gave 433.196 for
+    this 432 face as one surface). The faces' build123d areas add up to the face's, the STEP file holds one
+    sewn shell of them (one free boundary loop), and it reads back with the same area."""
+    bd = pytest.importorskip("build123d", reason="build123d (the CAD extra) is not installed")
+    from OCP.ShapeAnalysis import ShapeAnalysis_FreeBounds
+    from OCP.TopAbs import TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+
+    face = bd.Polygon((0, 0), (24, 0), (24, 10), (12, 14), (8, 26), (0, 26), align=None).faces()[0]
+    r = parameterize(face, method="linear", tol=1e-5)
+    assert len(r.details["kink_lines"]["u"]) == 2 and r.details["kink_lines"]["v"] == [] and r.ok
+    faces = r.to_faces()
+    assert len(faces) == 3
+    assert sum(f.area for f in faces) == pytest.approx(face.area, rel=1e-6)
+    shell = bd.import_step(r.to_step(tmp_path / "l.step"))
+    assert len(shell.faces()) == 3 and len(shell.shells()) == 1
+    assert shell.area == pytest.approx(face.area, rel=1e-6)
+    loops = TopExp_Explorer(ShapeAnalysis_FreeBounds(shell.wrapped).GetClosedWires(), TopAbs_WIRE)
+    count = 0
+    while loops.More():
+        count += 1
+        loops.Next()
+    assert count == 1  # sewn: the cuts are shared edges, only the face's outline is free

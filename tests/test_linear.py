@@ -70,9 +70,9 @@ def test_marking_adds_neighbours_along_the_boundary():
 
 def test_stop_reasons_and_unknown_method():
     b = domains.wiggly_rectangle(n=200)
-    r = parameterize(b, tol=1e-9, max_levels=2)
+    r = parameterize(b, method="linear", tol=1e-9, max_levels=2)
     assert r.stopped_by == "max_levels" and r.levels == 2 and not r.tolerance_met and not r.ok
-    r = parameterize(b, tol=1e-9, max_iterations=2)
+    r = parameterize(b, method="linear", tol=1e-9, max_iterations=2)
     assert r.stopped_by == "max_iterations" and len(r.history) == 2
     with pytest.raises(ParameterizationError, match="unknown method 'magic'"):
         parameterize(b, method="magic")
@@ -80,7 +80,7 @@ def test_stop_reasons_and_unknown_method():
 
 def test_larger_lambda_pulls_the_boundary_more():
     b = domains.wiggly_rectangle(n=200)
-    errs = [parameterize(b, tol=1e-12, max_iterations=3, lam=lam).quality.boundary_error for lam in (1e-8, 1e-5, 1e-2)]
+    errs = [parameterize(b, method="linear", tol=1e-12, max_iterations=3, lam=lam).quality.boundary_error for lam in (1e-8, 1e-5, 1e-2)]
     assert errs[0] < errs[1] < errs[2]
 
 
@@ -102,7 +102,7 @@ def _check_certificate_against_sampling(result):
 
 
 def test_figure6_wiggly_side_reaches_1e6_with_fewer_dofs_than_tensor_product():
-    r = parameterize(domains.wiggly_rectangle(), tol=1e-6)
+    r = parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-6)
     rep = r.report()
     assert r.stopped_by == "tolerance" and rep["boundary_error"] <= 1e-6
     assert rep["dofs"] < rep["tensor_product_dofs"]
@@ -131,7 +131,7 @@ def test_indiana_as_the_paper_runs_it():
     _, uv, pts = _indiana_outline()
     b = Boundary.from_points(pts, corners=[0, 500, 1000, 1500])
     b = dataclasses.replace(b, parameters=uv)
-    r = parameterize(b, degree=3, lam=1e-12, functional="uniformity", tol=1e-6)
+    r = parameterize(b, method="linear", degree=3, lam=1e-12, functional="uniformity", tol=1e-6)
     rep = r.report()
     print("indiana:", rep["levels"], "levels", rep["dofs"], "dofs", rep["tensor_product_dofs"], "tensor-product",
           rep["boundary_error"], rep["seconds"], "s")
@@ -147,11 +147,11 @@ def test_exact_boundary_curves_are_kept_exactly():
     the grid, so the boundary coefficients are fixed (Remark 1) and the error is round-off after one solve."""
     b = Boundary.from_file(gismo_file("paper-era/deformedSquare.xml"))
     assert curve_base_knots(b.curves, (2, 2), (4, 4)) is not None
-    r = parameterize(b, degree=2, tol=1e-5)
+    r = parameterize(b, method="linear", degree=2, tol=1e-5)
     assert r.exact_boundary and r.report()["exact_boundary"]
     assert r.quality.boundary_error < 1e-13 and len(r.history) == 1
     assert r.quality.certified_regular
-    r3 = parameterize(b, degree=3, tol=1e-5)  # cubic space: the quadratic C1 curves are fitted, not exact
+    r3 = parameterize(b, method="linear", degree=3, tol=1e-5)  # cubic space: the quadratic C1 curves are fitted, not exact
     assert not r3.exact_boundary and r3.tolerance_met and r3.quality.certified_regular
     _check_certificate_against_sampling(r3)
 
@@ -159,7 +159,7 @@ def test_exact_boundary_curves_are_kept_exactly():
 @pytest.mark.parametrize("name, corners", [("curvedL.xml", None), ("lake_pd.xml", "auto"), ("AustriaSmooth.xml", None)])
 def test_fixture_domains_report_honest_quality(name, corners):
     b = Boundary.from_file(gismo_file(f"paper-era/{name}"), corners=corners)
-    r = parameterize(b, tol=1e-5)
+    r = parameterize(b, method="linear", tol=1e-5)
     rep = r.report()
     print(name, {k: rep[k] for k in ("levels", "dofs", "boundary_error", "regular", "certified_regular",
                                       "negative_jacobian_area_fraction", "min_scaled_jacobian", "stopped_by")})
@@ -174,7 +174,7 @@ def test_fixture_domains_report_honest_quality(name, corners):
         # a reflex (270 degree) joint inside a side: with the default C0 knot line there (tests/test_kinks.py)
         # the map follows the kink and is certified; a smooth map (kinks=False) folds at the joint
         assert rep["certified_regular"] and rep["tolerance_met"]
-        smooth = parameterize(b, tol=1e-5, kinks=False).report()
+        smooth = parameterize(b, method="linear", tol=1e-5, kinks=False).report()
         assert not smooth["regular"] and smooth["proven_singular_cells"] > 0
 
 
@@ -189,7 +189,7 @@ def test_similarity_invariance():
     uses box='oriented' (minimum rotated rectangle): the paper's axis-aligned diagonal changes under rotation,
     and so would the tolerance and the marking."""
     b = domains.wiggly_rectangle(n=240)
-    base = _figures(parameterize(b, tol=1e-5, box="oriented"))
+    base = _figures(parameterize(b, method="linear", tol=1e-5, box="oriented"))
     c, s = np.cos(0.7), np.sin(0.7)
     for m, off in [
         (np.eye(2), (1234.5, -987.0)),
@@ -197,7 +197,7 @@ def test_similarity_invariance():
         (1e-3 * np.eye(2), (5e-3, 0.0)),
         (1e6 * np.array([[c, -s], [s, c]]), (3e6, 1e6)),
     ]:
-        r = parameterize(b.transformed(m, off), tol=1e-5, box="oriented")
+        r = parameterize(b.transformed(m, off), method="linear", tol=1e-5, box="oriented")
         got = _figures(r)
         assert got[3:].tolist() == base[3:].tolist()
         assert np.allclose(got[:3], base[:3], rtol=1e-6, atol=1e-12), (m, got, base)

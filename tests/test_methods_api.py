@@ -16,7 +16,7 @@ def jigsaw():
 
 @pytest.mark.slow
 def test_nonlinear_moves_only_inner_coefficients_and_lowers_the_functional(jigsaw):
-    linear = parameterize(jigsaw, tol=1e-4, max_levels=6)
+    linear = parameterize(jigsaw, method="linear", tol=1e-4, max_levels=6)
     assert not linear.quality.certified_regular  # the linear method folds on the jigsaw piece
     nonlinear = parameterize(jigsaw, method="nonlinear", tol=1e-4, max_levels=6, max_iter=8)
     rep = nonlinear.report()
@@ -28,11 +28,23 @@ def test_nonlinear_moves_only_inner_coefficients_and_lowers_the_functional(jigsa
     assert nonlinear.spline.space == linear.spline.space
 
 
-def test_auto_stops_at_the_first_certified_method():
-    result = parameterize(domains.wiggly_rectangle(), method="auto", tol=1e-4)
+def test_auto_is_the_default_and_a_good_linear_map_ends_it(tmp_path):
+    """auto is the default; a certified linear map of good quality is kept at once, and the result, its report
+    and the command line name the method that made the map (linear), not "auto"."""
+    result = parameterize(domains.wiggly_rectangle(), tol=1e-4)
     rep = result.report()
     assert result.ok and rep["chosen_method"] == "linear"
     assert [a["method"] for a in rep["attempts"]] == ["linear"]
+    assert result.method == rep["method"] == "linear" and result.requested_method == rep["requested_method"] == "auto"
+    assert rep["analysis_warning"] is None
+    explicit = parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-4)
+    assert explicit.requested_method is None and explicit.report()["requested_method"] == "linear"
+    pts, report = tmp_path / "b.csv", tmp_path / "r.json"
+    np.savetxt(pts, domains.wiggly_rectangle(n=200).points, delimiter=",")
+    assert main(["parameterize", str(pts), "-o", str(tmp_path / "m.json"), "--tol", "1e-4", "--quiet",
+                 "--report", str(report)]) == 0
+    rep = json.loads(report.read_text())
+    assert rep["method"] == "linear" and rep["requested_method"] == "auto"
 
 
 def test_auto_tries_the_next_methods_when_the_map_folds(jigsaw):
@@ -40,7 +52,7 @@ def test_auto_tries_the_next_methods_when_the_map_folds(jigsaw):
     rep = result.report()
     tried = [a["method"] for a in rep["attempts"]]
     assert tried[:2] == ["linear", "nonlinear"]
-    assert rep["chosen_method"] in tried
+    assert rep["chosen_method"] in tried and result.method == rep["method"] == rep["chosen_method"]
     chosen = rep["attempts"][tried.index(rep["chosen_method"])]
     assert chosen["certified_regular"] == result.quality.certified_regular
     if not result.quality.certified_regular:  # none certified: the least folded one is kept

@@ -109,7 +109,7 @@ def test_snap_reproduces_a_segment_on_a_refined_space():
 def plate_result():
     outer = _densified(np.array([[0, 0], [8, 0], [8, 5], [0, 5]], float), 16)
     region = Region.from_rings(outer, [_circle(2, 2.5, 0.8, 48), _circle(6, 3.5, 0.5, 48)])
-    return thbcad.parameterize(region, tol=1e-3)
+    return thbcad.parameterize(region, method="linear", tol=1e-3)
 
 
 def test_plate_with_two_holes_is_certified_and_conforming(plate_result):
@@ -173,7 +173,7 @@ def test_split_false_refuses_holes_and_split_true_splits_a_square():
     region = Region.from_rings(outer, [_circle(0.5, 0.5, 0.2)])
     with pytest.raises(ParameterizationError, match="hole"):
         thbcad.parameterize(region, split=False)
-    r = thbcad.parameterize(outer, split=True, tol=1e-4)
+    r = thbcad.parameterize(outer, method="linear", split=True, tol=1e-4)
     assert isinstance(r, thbcad.MultiPatchResult) and r.ok and r.layout.region.num_holes == 0
 
 
@@ -187,7 +187,7 @@ def test_build123d_plate_with_holes_to_step(tmp_path):
         with bd.Locations((20, 10, 0)):
             bd.Hole(5)
     face = part.part.faces().sort_by(bd.Axis.Z)[-1]
-    r = thbcad.parameterize(face, tol=1e-4)
+    r = thbcad.parameterize(face, method="linear", tol=1e-4)
     assert r.ok and r.layout.region.num_holes == 2
     r.to_step(tmp_path / "plate.step")
     back = bd.import_step(tmp_path / "plate.step")
@@ -224,8 +224,8 @@ def test_cli_parameterize_writes_a_multipatch_report(tmp_path):
     write_gismo(CurveSet([[polyline(outer)], [polyline(hole)]]), xml)
     out = tmp_path / "plate.vtu"
     report = tmp_path / "r.json"
-    res = subprocess.run([sys.executable, "-m", "thbcad", "parameterize", str(xml), "--tol", "1e-4", "-o",
-                          str(out), "--report", str(report), "--quiet"], capture_output=True, text=True, timeout=300)
+    res = subprocess.run([sys.executable, "-m", "thbcad", "parameterize", str(xml), "--tol", "1e-4", "--method", "linear",
+                          "-o", str(out), "--report", str(report), "--quiet"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     rep = json.loads(report.read_text())
     assert rep["holes"] == 1 and rep["certified_regular"] and out.exists()
@@ -239,7 +239,8 @@ def test_cli_split_and_no_split(tmp_path, capsys):
     points.write_text("\n".join(f"{x},{y}" for x, y in outer))
     report = tmp_path / "r.json"
     out = tmp_path / "l.json"
-    assert main(["parameterize", str(points), "--split", "--tol", "1e-3", "-o", str(out), "--report", str(report)]) == 0
+    assert main(["parameterize", str(points), "--split", "--tol", "1e-3", "--method", "linear", "-o", str(out),
+                 "--report", str(report)]) == 0
     assert out.is_file()
     rep = json.loads(report.read_text())
     assert rep["patches"] > 1 and rep["holes"] == 0 and rep["certified_regular"]

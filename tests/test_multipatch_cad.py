@@ -58,7 +58,7 @@ def l_bracket():
 def test_cad_faces_with_holes(make, holes, tmp_path):
     face = make()
     assert len(face.inner_wires()) == holes
-    r = thbcad.parameterize(face, tol=1e-3)
+    r = thbcad.parameterize(face, method="linear", tol=1e-3)
     assert isinstance(r, thbcad.MultiPatchResult) and r.ok, r.summary()
     assert r.layout.region.num_holes == holes
     assert r.report()["interface_gap_relative"] < 1e-12

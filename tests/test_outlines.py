@@ -71,9 +71,9 @@ def test_fixed_energy_weight_stalls_at_kinks_and_the_scaled_one_converges():
     """colorado (501 vertices, kinks at almost every one): with the paper's fixed lambda the fit error stalls
     above 1e-5 however deep the levels; weighing the energy by 4^-level it meets 1e-5."""
     points, corners = outline("colorado")
-    fixed = parameterize(points, tol=1e-5, corners=corners)
+    fixed = parameterize(points, method="linear", tol=1e-5, corners=corners)
     errors = [h.fit_error for h in fixed.history]
     assert fixed.stopped_by in ("max_levels", "stalled") and min(errors) > 5e-5
     assert errors[-1] > 0.9 * errors[-4]  # the last three levels gained less than 10 %
-    scaled = parameterize(points, tol=1e-5, corners=corners, scaled_energy=True)
+    scaled = parameterize(points, method="linear", tol=1e-5, corners=corners, scaled_energy=True)
     assert scaled.stopped_by == "tolerance" and scaled.history[-1].fit_error <= 1e-5

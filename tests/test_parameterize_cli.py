@@ -34,7 +34,7 @@ def test_success_writes_outputs_and_report(wiggly_csv, tmp_path):
     src, corners = wiggly_csv
     out_json, out_xml, rep = tmp_path / "m.json", tmp_path / "m.xml", tmp_path / "r.json"
     res = run("parameterize", src, "-o", out_json, "-o", out_xml, "--report", rep, "--tol", "1e-5",
-              "--corners", ",".join(map(str, corners)))
+              "--method", "linear", "--corners", ",".join(map(str, corners)))
     assert res.returncode == 0, res.stderr
     report = json.loads(rep.read_text())
     assert DESIGN_KEYS | MORE_KEYS <= set(report)
@@ -65,7 +65,7 @@ def test_success_writes_outputs_and_report(wiggly_csv, tmp_path):
 def test_missed_tolerance_exits_3_and_still_writes(wiggly_csv, tmp_path, capsys):
     src, _ = wiggly_csv
     out, rep = tmp_path / "m.json", tmp_path / "r.json"
-    code = main(["parameterize", str(src), "-o", str(out), "--report", str(rep), "--tol", "1e-9",
+    code = main(["parameterize", str(src), "-o", str(out), "--report", str(rep), "--tol", "1e-9", "--method", "linear",
                  "--max-levels", "2", "--quiet"])
     assert code == 3 and out.exists()
     report = json.loads(rep.read_text())
@@ -77,7 +77,8 @@ def test_fold_exits_3(tmp_path):
     """AustriaSmooth: the linear method meets the tolerance but folds (paper section 6)."""
     src = gismo_file("paper-era/AustriaSmooth.xml")
     rep = tmp_path / "r.json"
-    code = main(["parameterize", str(src), "-o", str(tmp_path / "a.json"), "--report", str(rep), "--quiet"])
+    code = main(["parameterize", str(src), "-o", str(tmp_path / "a.json"), "--report", str(rep), "--quiet",
+                 "--method", "linear"])
     report = json.loads(rep.read_text())
     assert code == 3 and report["tolerance_met"] and not report["regular"]
 
@@ -90,7 +91,7 @@ def test_kink_lines_and_no_kinks(tmp_path):
     for name, extra in (("kinks", []), ("smooth", ["--no-kinks"])):
         rep = tmp_path / f"{name}.json"
         code = main(["parameterize", str(src), "-o", str(tmp_path / f"{name}.thb.json"), "--report", str(rep),
-                     "--quiet", "--max-levels", "8", *extra])
+                     "--quiet", "--max-levels", "8", "--method", "linear", *extra])
         reports[name] = (code, json.loads(rep.read_text()))
     code, report = reports["kinks"]
     assert code == 0 and report["certified_regular"]

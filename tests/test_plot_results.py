@@ -119,7 +119,7 @@ def test_parameterize_plot_through_the_cli(tmp_path, capsys):
     np.savetxt(src, domains.boundary("quarter_annulus").points, delimiter=",")
     png = tmp_path / "map.png"
     res = run("parameterize", src, "-o", tmp_path / "m.json", "--plot", png, "--tol", "1e-3", "--max-levels", "3",
-              "--quiet")
+              "--method", "linear", "--quiet")
     assert res.returncode == 0, res.stderr
     img = _image(png.read_bytes())
     assert img.shape[1] > 600 and len(np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 100

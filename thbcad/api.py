@@ -34,7 +34,9 @@ class Result:
         quality: :class:`thbcad.quality.QualityReport` of the final map (boundary error over the input samples).
         history: one :class:`~thbcad.methods.adaptive.Iteration` per solve of the adaptive loop.
         boundary: the :class:`thbcad.Boundary` that was parameterized.
-        method: the method's name; ``degree``, ``tol``, ``lam``, ``functional``: the settings used.
+        method: the method that produced the map ("linear", "nonlinear" or "indirect"; with "auto" the one whose
+            map was kept); ``requested_method``: the method asked for ("auto" or the same as ``method``);
+            ``degree``, ``tol``, ``lam``, ``functional``: the settings used.
         stopped_by: why the adaptive loop stopped ("tolerance", "max_levels", "max_iterations",
             "no_new_functions", "stalled").
         tolerance_met: the boundary error is at most ``tol``.
@@ -59,6 +61,8 @@ class Result:
     timings: Mapping[str, float] = field(default_factory=dict)
     #: plane frame of a CAD face (``thbcad.cad.PlaneFrame``: 2-D map -> 3-D plane), None for 2-D input
     frame: Any = None
+    #: the method asked for: "auto", or None when it is ``method`` itself
+    requested_method: str | None = None
     #: method-specific report entries (nonlinear: Gauss-Newton iterations, functional before/after; indirect:
     #: fit error, BEM unknowns; auto: the attempts made)
     details: Mapping[str, Any] = field(default_factory=dict)
@@ -96,12 +100,20 @@ class Result:
         """What the command line calls success: tolerance met and certified regular."""
         return bool(self.tolerance_met and self.quality.certified_regular)
 
+    @property
+    def analysis_warning(self) -> str | None:
+        """Why a certified map is poor for analysis (:func:`thbcad.quality.analysis_warning`), else None."""
+        from .quality import analysis_warning
+
+        return analysis_warning(self.quality, self.spline.space, self.boundary.corner_angles)
+
     def report(self) -> dict:
         """The JSON-ready report: sizes, boundary errors, regularity and scaled Jacobian, the settings, the
         adaptive loop's history, timings and notes (the guide's "Report keys" page lists them)."""
         q = self.quality.to_dict()
         d = {
             "method": self.method,
+            "requested_method": self.requested_method or self.method,
             "degree": list(self.degree),
             "levels": self.levels,
             "dofs": self.dofs,
@@ -119,6 +131,7 @@ class Result:
             "min_scaled_jacobian": q["min_scaled_jacobian"],
             "certified_min_scaled_jacobian": q["certified_min_scaled_jacobian"],
             "mean_scaled_jacobian": q["mean_scaled_jacobian"],
+            "analysis_warning": self.analysis_warning,
             "iterations": len(self.history),
             "seconds": float(self.seconds),
             "tolerance": float(self.tol),
@@ -145,13 +158,15 @@ class Result:
         return d
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the map atomically: ``.json`` (thbcad's lossless format) or ``.xml`` (G+Smo ``THBSpline2``)."""
+        """Write the map atomically: ``.json`` (thbcad's lossless format, with the method that made the map, which
+        ``thbcad info`` shows) or ``.xml`` (G+Smo ``THBSpline2``)."""
         check_output_path(path)
         ext = os.path.splitext(os.fspath(path))[1].lower()
         if ext == ".json":
             from .splines.json_format import save
 
-            save(self.spline, path)
+            save(self.spline, path, made_by={"method": self.method,
+                                             "requested_method": self.requested_method or self.method})
         else:
             from .io.gismo import write_gismo
 
@@ -172,7 +187,9 @@ class Result:
 
     # --- CAD out: the result's frame places it in 3-D ------------------------------------------------
     def to_faces(self, single_patch: bool = False, tol: float = 1e-6) -> list:
-        """build123d Faces of the exact B-spline patches (or one fitted patch), in the face's original plane."""
+        """Faces of the exact B-spline patches (or one fitted patch), in the face's original plane: CadQuery Faces
+        when the input was a CadQuery object (Workplane, Face, Sketch), build123d Faces otherwise; split at the
+        map's C0 knot lines, so that every face is smooth inside."""
         from .outputs import result_to_faces
 
         return result_to_faces(self, single_patch=single_patch, tol=tol)
@@ -363,7 +380,7 @@ def _option_groups(keywords: dict[str, Any], given: dict[type, Any]) -> dict[typ
 
 def parameterize(
     boundary_or_path: Any,
-    method: str = "linear",
+    method: str = "auto",
     *,
     fit: FitOptions | None = None,
     nonlinear: NonlinearOptions | None = None,
@@ -382,9 +399,12 @@ def parameterize(
             (``.csv``/``.txt`` points, G+Smo ``.xml`` curves, ``.step``/``.stp``/``.brep`` with ``face``), or a
             CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``); a CAD face is sampled by
             :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
-        method: "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
-            Gauss-Newton on quality functionals), "indirect" (section 5: harmonic map by BEM, THB fit of its
-            inverse) or "auto" (linear, then nonlinear if the map is not certified regular, then indirect).
+        method: "auto" (the default: linear, then the nonlinear improvement and the indirect method only while
+            the map is not certified with a minimum scaled Jacobian of at least 0.05, the indirect one on a time
+            budget once a certified map exists; the best map is kept and ``Result.method`` names its method),
+            "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
+            Gauss-Newton on quality functionals) or "indirect" (section 5: harmonic map by BEM, THB fit of its
+            inverse).
         fit, nonlinear, indirect, source: option groups (:class:`~thbcad.methods.options.FitOptions`,
             :class:`~thbcad.methods.options.NonlinearOptions`, :class:`~thbcad.methods.options.IndirectOptions`,
             :class:`InputOptions`); the keywords below are their fields.
@@ -437,6 +457,7 @@ def parameterize(
                                        InputOptions: source})
     fit_options, inputs = groups[FitOptions], groups[InputOptions]
     settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
+    library = {"cad_library": "cadquery"} if type(boundary_or_path).__module__.startswith("cadquery") else {}
     region = _region_from(boundary_or_path, inputs)
     if region is not None:
         from .multipatch import parameterize_region
@@ -447,12 +468,12 @@ def parameterize(
             patch_settings = replace(settings, fit=replace(fit_options, tol=patch_tol))
             return _run(patch_boundary, name, patch_settings, None, {}, time.perf_counter(), assess_map=False)
 
-        return parameterize_region(region, run_patch, fit_options.tol, name, frame=frame)
+        return parameterize_region(region, run_patch, fit_options.tol, name, frame=frame, details=library)
     cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
                         fit_options.degree if fit_options.exact else None, inputs.sample_tol)
     boundary, frame, cad_details = cad if cad is not None else (
         _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
-    return _run(boundary, name, settings, frame, cad_details, t0)
+    return _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
 
 
 def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,
@@ -469,10 +490,11 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
         tq = time.perf_counter()
         quality = assess(outcome.spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
+    made_by = outcome.details.get("chosen_method", name)
     return Result(
-        spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
+        spline=outcome.spline, quality=quality, history=outcome.history, boundary=boundary, method=made_by,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
-        stopped_by=outcome.stopped_by,
+        stopped_by=outcome.stopped_by, requested_method=None if made_by == name else name,
         tolerance_met=bool(quality is not None and quality.boundary_error is not None
                            and quality.boundary_error <= fit_options.tol),
         seconds=time.perf_counter() - t0, box=fit_options.box, exact_boundary=outcome.exact_boundary,

@@ -57,14 +57,12 @@ def _list_domains() -> int:
 
 
 def cmd_info(args) -> int:
-    import os
-
     from .splines.thb import THBSpace, THBSpline
 
     if getattr(args, "domains", False):
         return _list_domains()
-    if args.input is not None and os.path.isdir(args.input):
-        _check_input(args.input)  # a folder named like a model: say so (missing files: the reader's message)
+    if args.input is not None:
+        _check_input(args.input)  # before any import of the CAD stack: a missing file is said at once
     if args.input is not None and args.input.lower().endswith(_CAD_SUFFIXES):
         return _info_cad(args.input)
     if args.input is None:
@@ -74,6 +72,14 @@ def cmd_info(args) -> int:
         obj = _read_any(args.input)
     if isinstance(obj, THBSpline):
         print(f"THB spline with values in R^{obj.dim}")
+        if args.input.lower().endswith(".json"):
+            from .splines.json_format import made_by
+
+            source = made_by(args.input)
+            if source is not None:
+                asked = source.get("requested_method")
+                print(f"method          {source.get('method')}"
+                      + (f" (chosen by {asked})" if asked and asked != source.get("method") else ""))
         obj = obj.space
     if isinstance(obj, THBSpace):
         print("\n".join(_describe_space(obj)))
@@ -170,7 +176,8 @@ def _read_any(path: str):
         from .io.gismo import read_gismo
 
         return read_gismo(path)
-    raise FormatError(f"{path}: unknown input type; give a .json (thbcad) or .xml (G+Smo) file")
+    raise FormatError(f"{path}: unknown input type; give a .json (thbcad map) or .xml (G+Smo) file, or a CAD model "
+                      f"({', '.join(_CAD_SUFFIXES)})")
 
 
 def _parse_corners(text: str | None):
@@ -214,6 +221,11 @@ def cmd_demo(args) -> int:
     return EXIT_OK if run_demo(args.outdir)["ok"] else EXIT_MISSED
 
 
+METHOD_CHOICES = ["auto", "linear", "nonlinear", "indirect"]
+METHOD_HELP = ("auto (default: linear, then the nonlinear improvement and the indirect method, the latter on a time "
+               "budget, only while the map is not certified with a min scaled Jacobian of at least 0.05; keeps the "
+               "best map and reports the method that made it), linear (the fastest), nonlinear (Gauss-Newton on "
+               "quality functionals), indirect (harmonic map by BEM)")
 NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the linear method follows each one)"
 NO_SPLIT_HELP = ("refuse a face with holes (exit 2) instead of splitting it into conforming four-sided patches, "
                  "each its own THB map (the default)")
@@ -335,7 +347,8 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
         f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.3g} of the {box} box diagonal "
         f"(tol {result.tol:g}, {'met' if result.tolerance_met else 'NOT met'}, stopped by {result.stopped_by}), "
         f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
-        f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s")
+        f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s"
+        + ("" if result.analysis_warning is None else f"; {result.analysis_warning}"))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -363,9 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "patches in the face's plane), .vtu/.vtk/.xdmf/.msh/.ply/.obj/.glb (meshes); repeatable")
     par.add_argument("--face", type=int, default=None, metavar="N",
                      help="face of a STEP/BREP model (0-based, see thbcad info MODEL; default 0)")
-    par.add_argument("--method", default="linear", choices=["linear", "nonlinear", "indirect", "auto"],
-                     help="linear (default), nonlinear (Gauss-Newton on quality functionals), indirect (harmonic "
-                          "map by BEM), auto (each in turn until the map is certified regular)")
+    par.add_argument("--method", default="auto", choices=METHOD_CHOICES, help=METHOD_HELP)
     par.add_argument("--weights", default=None, metavar="u=0,l=0,o=0,s=1,e=0.001",
                      help="nonlinear: weights of the functionals (default s=1,e=0.001), or 'auto' for a schedule")
     par.add_argument("--max-iter", type=int, default=90, help="nonlinear: Gauss-Newton iterations (default 90)")
@@ -423,8 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--faces", default="all", help="all (default), planar, largest, or indices N,M,...")
     con.add_argument("--format", default="step,vtu,json",
                      help="outputs per face: step,vtu,vtk,xdmf,msh,ply,obj,glb,json,xml (default step,vtu,json)")
-    con.add_argument("--method", default="auto", choices=["linear", "nonlinear", "indirect", "auto"],
-                     help="auto (default: linear, then nonlinear, then indirect while the map folds), ...")
+    con.add_argument("--method", default="auto", choices=METHOD_CHOICES, help=METHOD_HELP)
     con.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     con.add_argument("--tol", type=float, default=1e-5, help="boundary error tolerance (default 1e-5)")
     con.add_argument("--max-levels", type=int, default=12, help="most levels of the hierarchy (default 12)")

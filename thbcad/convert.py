@@ -230,10 +230,11 @@ def process_face(index: int, data: bytes, options: ConvertOptions, panel: bool =
     misses that; "refused": the face is not a single-patch candidate, ``reason`` says why; "failed": an error),
     reason, error, corners (the kinds of the corners chosen), corner_indices, edges, edge_types,
     boundary_points, sides (per side: edges, curve type, exact or the reason why not), exact_sides (four bools),
-    exact_boundary (the method kept the exact side curves), method, method_used, degree, levels, dofs,
-    boundary_error, tolerance_met, regular,
+    exact_boundary (the method kept the exact side curves), method (asked for), method_used (the method that
+    made the map; "auto" keeps the best of several), degree, levels, dofs, boundary_error, tolerance_met, regular,
     certified_regular, min_det_j, min_scaled_jacobian, mean_scaled_jacobian (the map's, over the parameter
-    square: its quality report), coons_min_scaled_jacobian, coons_mean_scaled_jacobian and
+    square: its quality report), analysis_warning (a certified map poor for analysis: why, see
+    :func:`thbcad.quality.analysis_warning`; else None), coons_min_scaled_jacobian, coons_mean_scaled_jacobian and
     coons_nonpositive_fraction (OCC's Coons patch on a uniform grid, with ``options.coons`` only, else None; the
     minima often agree with the map's, both at a corner where the two surfaces share the boundary tangents),
     frame (origin, x_axis, y_axis, normal), files, notes.
@@ -321,6 +322,7 @@ def _multipatch_record(result: Any, options: ConvertOptions) -> dict:
                regular=all(bool(p.quality.regular) for p in patches), certified_regular=result.certified_regular,
                min_det_j=_f(min(p.quality.min_det_j for p in patches)),
                min_scaled_jacobian=_f(result.min_scaled_jacobian), mean_scaled_jacobian=mean,
+               analysis_warning=result.analysis_warning,
                stopped_by=result.stopped_by, frame={k: [float(x) for x in getattr(result.frame, k)]
                                                     for k in ("origin", "x_axis", "y_axis", "normal")},
                status="ok" if result.ok else "missed")
@@ -379,7 +381,7 @@ def _result_record(result: Any, options: ConvertOptions) -> dict:
                tolerance_met=bool(result.tolerance_met), regular=bool(q.regular),
                certified_regular=bool(q.certified_regular), min_det_j=_f(q.min_det_j),
                min_scaled_jacobian=_f(q.min_scaled_jacobian), mean_scaled_jacobian=_f(q.mean_scaled_jacobian),
-               stopped_by=result.stopped_by,
+               analysis_warning=result.analysis_warning, stopped_by=result.stopped_by,
                status="ok" if result.ok else "missed")
     if not result.ok:
         why = []
@@ -1017,14 +1019,19 @@ def format_table(run: ConvertRun) -> str:
                      f"{_g(r.get('min_scaled_jacobian'), '.3f'):>9} {_g(r.get('mean_scaled_jacobian'), '.3f'):>9}"
                      + (f" {_g(r.get('coons_min_scaled_jacobian'), '.3f'):>12}"
                         f" {_g(r.get('coons_mean_scaled_jacobian'), '.3f'):>13}" if coons else "")
-                     + f"  {r['status']}" + (f" ({r['reason']})" if r["status"] == "missed" else ""))
+                     + f"  {r['status']}" + (f" ({r['reason']})" if r["status"] == "missed" else "")
+                     + (", poor for analysis" if r["status"] == "ok" and r.get("analysis_warning") else ""))
     others = [r for r in run.records if r["status"] in _NO_RESULT[:3] and r.get("dofs") is None]
     for r in others:
         lines.append(f"face {r['index']}: {r['status']}: {r['reason']}")
+    poor = [r for r in run.records if r.get("analysis_warning")]
+    for r in poor:
+        lines.append(f"face {r['index']}: {r['analysis_warning']}")
     c = run.counts()
     lines.append(f"{len(run.records)} faces of {run.faces_total}: {c['ok']} ok, {c['missed']} missed, "
                  f"{c['refused']} refused, {c['failed']} failed, {c['timeout']} timed out"
                  + (f", {c['interrupted']} interrupted ({run.interrupted})" if run.interrupted else "")
+                 + (f", {len(poor)} certified but poor for analysis" if poor else "")
                  + f"; {run.seconds:.1f} s "
                  f"({run.workers} worker{'s' if run.workers != 1 else ''}"
                  f"{', dask ' + str(run.scheduler) if run.scheduler else ''})")

@@ -51,7 +51,10 @@ class MultiPatchResult:
     Attributes:
         patches: one :class:`thbcad.Result` per patch (its ``boundary`` the patch's own four-sided boundary).
         layout: the :class:`thbcad.layout.PatchLayout` (patch sides, interfaces, the coarse triangulation).
-        method: the single-patch method every patch used; ``tol`` the face's tolerance (relative to ``diagonal``).
+        method: the single-patch method that produced the patches' maps ("linear", or e.g. "linear+nonlinear"
+            when ``requested_method`` "auto" kept different methods' maps on different patches);
+            ``tol`` the face's tolerance (relative to ``diagonal``).
+        requested_method: the method asked for ("auto"), None when it is ``method``.
         diagonal: the diagonal of the face's bounding box.
         seconds: wall time of the whole call.
         frame: plane frame of a CAD face (2-D -> 3-D), None for 2-D input.
@@ -69,6 +72,7 @@ class MultiPatchResult:
     area_check: Mapping[str, float] = field(default_factory=dict)
     interface_gap: float = 0.0
     details: Mapping[str, Any] = field(default_factory=dict)
+    requested_method: str | None = None
 
     is_multipatch = True
 
@@ -112,17 +116,29 @@ class MultiPatchResult:
         return min(float(p.quality.min_scaled_jacobian) for p in self.patches)
 
     @property
+    def analysis_warning(self) -> str | None:
+        """Why the certified patches are poor for analysis (the worst patch's :attr:`thbcad.Result.analysis_warning`
+        and how many patches have one), else None."""
+        poor = [(float(p.quality.min_scaled_jacobian), i, w) for i, p in enumerate(self.patches)
+                if (w := p.analysis_warning) is not None]
+        if not poor:
+            return None
+        _, i, warning = min(poor)
+        return f"patch {i}: {warning}" + (f" ({len(poor)} of {len(self.patches)} patches poor)" if len(poor) > 1 else "")
+
+    @property
     def stopped_by(self) -> str:
         reasons = sorted({p.stopped_by for p in self.patches})
         return reasons[0] if len(reasons) == 1 else "+".join(reasons)
 
     def report(self) -> dict:
         """The JSON-ready report: the whole face's figures, then one short entry per patch."""
-        patch_keys = ("dofs", "levels", "boundary_error", "geometric_boundary_error", "certified_regular",
+        patch_keys = ("method", "dofs", "levels", "boundary_error", "geometric_boundary_error", "certified_regular",
                       "min_scaled_jacobian", "tolerance", "tolerance_met", "stopped_by", "seconds",
-                      "corner_angles")
+                      "corner_angles", "analysis_warning")
         return {
             "method": self.method,
+            "requested_method": self.requested_method or self.method,
             "patches": len(self.patches),
             "interfaces": len(self.layout.interfaces),
             "holes": self.layout.region.num_holes,
@@ -132,6 +148,7 @@ class MultiPatchResult:
             "certified_regular": self.certified_regular,
             "regular": all(bool(p.quality.regular) for p in self.patches),
             "min_scaled_jacobian": self.min_scaled_jacobian,
+            "analysis_warning": self.analysis_warning,
             "tolerance": float(self.tol),
             "tolerance_met": self.tolerance_met,
             "stopped_by": self.stopped_by,
@@ -151,7 +168,8 @@ class MultiPatchResult:
                 f"boundary error {self.boundary_error:.3g} of the box diagonal (tol {self.tol:g}, "
                 f"{'met' if self.tolerance_met else 'NOT met'}), "
                 + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
-                + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s")
+                + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s"
+                + ("" if self.analysis_warning is None else f"; {self.analysis_warning}"))
 
     def __repr__(self) -> str:
         return (f"MultiPatchResult({len(self.patches)} patches, {self.layout.region.num_holes} hole(s), "
@@ -202,11 +220,13 @@ class MultiPatchResult:
                                merge_tolerance=1e-9 * self.diagonal)
 
     def to_faces(self, frame: Any = None) -> list:
-        """build123d Faces of every patch's exact B-spline pieces, in the face's plane."""
+        """Faces of every patch's exact B-spline pieces, in the face's plane: CadQuery Faces when the input was a
+        CadQuery object, build123d Faces otherwise."""
         from .cad.surfaces import to_faces
+        from .outputs import face_library
 
         frame = frame if frame is not None else self.frame
-        return [f for s in self.splines for f in to_faces(s, frame=frame)]
+        return [f for s in self.splines for f in to_faces(s, frame=frame, library=face_library(self))]
 
     def to_step(self, path: str | os.PathLike, frame: Any = None, **_: Any) -> str:
         """All patches as one sewn shell in a STEP file (atomic); returns the path."""
@@ -235,7 +255,8 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
                         details: Mapping[str, Any] | None = None) -> MultiPatchResult:
     """Split ``region`` and parameterize every patch (see the module docstring).
 
-    ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary;
+    ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary, ``method`` is
+    the method asked for;
     ``progress(done, total)`` is called after every patch.
     """
     from .layout import snap_straight_sides, split_region
@@ -256,5 +277,7 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
         if progress is not None:
             progress(i + 1, len(layout.patches))
     gap = interface_gap(tuple(results), layout.interfaces)
-    return MultiPatchResult(tuple(results), layout, method, tol, diagonal, time.perf_counter() - t0, frame,
-                            layout.check(), gap, dict(details or {}))
+    made_by = "+".join(dict.fromkeys(r.method for r in results))
+    return MultiPatchResult(tuple(results), layout, made_by, tol, diagonal, time.perf_counter() - t0, frame,
+                            layout.check(), gap, dict(details or {}),
+                            requested_method=None if made_by == method else method)

@@ -69,10 +69,17 @@ def result_to_mesh(result: Any, kind: str = "quad", per_cell: int = 4, target_ed
 
 
 def result_to_faces(result: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6) -> list:
-    """build123d Faces of the exact patches (or one fitted patch), placed in the result's plane."""
+    """Faces of the exact patches (or one fitted patch), placed in the result's plane: CadQuery Faces when the
+    input was a CadQuery object (``details["cad_library"]``), build123d Faces otherwise."""
     from .cad.surfaces import to_faces
 
-    return to_faces(result.spline, frame=frame_of(result, frame), single_patch=single_patch, tol=tol)
+    return to_faces(result.spline, frame=frame_of(result, frame), single_patch=single_patch, tol=tol,
+                    library=face_library(result))
+
+
+def face_library(result: Any) -> str:
+    """"cadquery" when the result was made from a CadQuery object, else "build123d"."""
+    return str(result.details.get("cad_library") or "build123d")
 
 
 def write_result(result: Any, path: str | os.PathLike, *, frame: Any = None, mesh_kind: str = "quad",

@@ -69,6 +69,8 @@ __all__ = [
     "negative_jacobian_area_fraction",
     "scaled_jacobian_bound",
     "ScaledJacobianBound",
+    "ANALYSIS_SCALED_JACOBIAN",
+    "analysis_warning",
     "assess",
 ]
 
@@ -713,6 +715,51 @@ def scaled_jacobian_bound(spline: Any, **settings: Any) -> ScaledJacobianBound:
     poly = CellPolynomials(spline)
     cert = certify_regularity(spline, poly=poly)
     return certified_scaled_jacobian(poly, cert.certified_regular, _uncertified_reason(cert), **settings)
+
+
+#: A certified map whose certified minimum scaled Jacobian is below this is poor for analysis
+#: (:func:`analysis_warning`): its elements there are nearly flat, and finite-element or IGA solutions lose
+#: accuracy. At a corner of the face the scaled Jacobian cannot exceed the sine of the corner's angle, so a
+#: corner flatter than 177.1 degrees (or sharper than 2.9) always gives the warning.
+ANALYSIS_SCALED_JACOBIAN = 0.05
+
+#: the parameter corners the four boundary corners go to, in the order of ``Boundary.corners``
+_PARAMETER_CORNERS = ((0, 0), (1, 0), (1, 1), (0, 1))
+
+
+def analysis_warning(report: QualityReport, space: Any, corner_angles: Any,
+                     threshold: float = ANALYSIS_SCALED_JACOBIAN) -> str | None:
+    """Why a certified map is poor for analysis, or None (not certified, or good enough).
+
+    The map is poor when its certified minimum scaled Jacobian (or, without the bound, the sampled one) is below
+    ``threshold`` (:data:`ANALYSIS_SCALED_JACOBIAN`). The message gives the value and where the minimum lies
+    (the leaf cell with the smallest bound): at a corner, with the corner's angle (the scaled Jacobian at a
+    corner cannot exceed the sine of its angle: a nearly flat corner, as on a fillet or a tangent joint, or a
+    very sharp one); near a side; or inside (a distorted interior). ``corner_angles`` are the interior angles
+    in degrees at the corners going to (0,0), (1,0), (1,1), (0,1).
+    """
+    if not report.certified_regular:
+        return None
+    value = report.certified_min_scaled_jacobian
+    value = float(report.min_scaled_jacobian if value is None else value)
+    if value >= threshold:
+        return None
+    head = f"poor for analysis: min scaled Jacobian {value:.3f} < {threshold:g}"
+    bound = report.scaled_jacobian_bound
+    if bound is None or bound.worst_cell is None:
+        return head
+    u0, u1, v0, v1 = (float(x) for x in np.asarray(space.cell_bounds(np.array([bound.worst_cell]))).reshape(4))
+    at_u = 0 if u0 <= 0.0 else (1 if u1 >= 1.0 else None)
+    at_v = 0 if v0 <= 0.0 else (1 if v1 >= 1.0 else None)
+    if at_u is not None and at_v is not None:
+        angle = float(np.asarray(corner_angles, dtype=float)[_PARAMETER_CORNERS.index((at_u, at_v))])
+        return (f"{head}, at the corner going to ({at_u}, {at_v}), of {angle:.1f} degrees (the scaled Jacobian at "
+                f"a corner cannot exceed the sine of its angle, {np.sin(np.radians(angle)):.3f}: a nearly flat "
+                "or very sharp corner)")
+    if at_u is not None or at_v is not None:
+        side = f"u = {at_u}" if at_u is not None else f"v = {at_v}"
+        return f"{head}, near the side {side} (distorted elements along the boundary)"
+    return f"{head}, inside near (u, v) = ({(u0 + u1) / 2:.2f}, {(v0 + v1) / 2:.2f}) (a distorted interior)"
 
 
 def assess(

@@ -403,7 +403,8 @@ class Boundary:
                 )
             return cls.from_curves(cs.curves, samples_per_curve=samples_per_curve, corners=corners,
                                    parameterization=parameterization or "curve", force=force)
-        raise FormatError(f"{path}: unknown boundary file type {ext!r}; use .csv, .txt or .xml")
+        raise FormatError(f"{path}: unknown boundary file type {ext!r}; use .csv or .txt (points), .xml (G+Smo "
+                          "curves) or a CAD model .step, .stp, .brep, .brp")
 
     # ------------------------------------------------------------------------------------------ transforms
     def transformed(self, matrix: np.ndarray, offset: Sequence[float] | None = None) -> "Boundary":
@@ -504,7 +505,7 @@ def _assemble(
                 "choose other corners"
             )
             if not force:
-                raise BoundaryError(msg + " or pass force=True")
+                raise BoundaryError(msg + " or accept it with --force (force=True in Python)")
             warnings.warn(msg, stacklevel=3)
             notes = [*notes, "reflex corner accepted (force)"]
     return Boundary(

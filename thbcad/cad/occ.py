@@ -125,7 +125,7 @@ def faces_of(obj: Any) -> list:
     """All ``TopoDS_Face`` objects of ``obj`` (deduplicated, in explorer order).
 
     ``obj`` may be a TopoDS shape, a build123d shape (``Face``, ``Sketch``, ``Solid``...), a CadQuery shape or
-    ``Workplane`` (its ``vals()``), anything with a ``.wrapped`` TopoDS shape, a builder with ``.faces()``, or a
+    ``Workplane`` (its ``vals()``) or ``Sketch`` (its faces), anything with a ``.wrapped`` TopoDS shape, a builder with ``.faces()``, or a
     list/tuple of those.  CadQuery and build123d are only used through their objects' attributes.
     """
     from OCP.TopAbs import TopAbs_FACE
@@ -135,6 +135,9 @@ def faces_of(obj: Any) -> list:
         return [f for item in obj for f in faces_of(item)]
     if isinstance(obj, TopoDS_Shape):
         shape = obj
+    elif type(obj).__module__.startswith("cadquery") and getattr(obj, "_faces", None) is not None \
+            and getattr(obj, "_selection", None) is None:
+        return faces_of(obj._faces)  # cadquery.Sketch without a selection (its vals() are the face's wires)
     elif type(obj).__module__.startswith("cadquery") and callable(getattr(obj, "vals", None)):
         return faces_of(list(obj.vals()))  # cadquery.Workplane: the objects on its stack
     elif hasattr(obj, "wrapped"):
@@ -154,14 +157,39 @@ def faces_of(obj: Any) -> list:
 
 
 def as_face(obj: Any) -> Any:
-    """The single ``TopoDS_Face`` of ``obj`` (see :func:`faces_of`); refuses objects with 0 or several faces."""
+    """The single ``TopoDS_Face`` of ``obj`` (see :func:`faces_of`), or the planar face a single closed wire
+    bounds; refuses objects with 0 or several faces."""
     faces = faces_of(obj)
+    if not faces:
+        return _face_of_wire(obj)
     if len(faces) != 1:
         raise UnsupportedFaceError(
-            f"expected one face, got a {type(obj).__name__} with {len(faces)} faces: pick one (e.g. "
-            "shape.faces()[i], or thbcad.cad.read_faces(path, select=[i]))"
+            f"expected one face, got a {type(obj).__name__} with {len(faces)} faces: pick one by its number, "
+            f"face=N in Python or --face N on the command line (0..{len(faces) - 1}; thbcad.cad.describe_faces "
+            "or thbcad info MODEL list them), or pass the face itself (e.g. shape.faces()[N])"
         )
     return faces[0]
+
+
+def _face_of_wire(obj: Any) -> Any:
+    """The planar face bounded by the one closed wire of a face-less ``obj`` (a build123d/CadQuery Wire)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.TopoDS import TopoDS_Shape
+
+    shape = obj if isinstance(obj, TopoDS_Shape) else (_wrapped_shape(obj) if hasattr(obj, "wrapped") else None)
+    wires = [] if shape is None else sub_shapes(shape, "Wire")
+    what = type(obj).__name__
+    if len(wires) != 1:
+        raise UnsupportedFaceError(f"expected one face, got a {what} with no face and {len(wires)} wires: pass a "
+                                   "face, or one closed planar wire (its boundary)")
+    if not BRep_Tool.IsClosed_s(wires[0]):
+        raise UnsupportedFaceError(f"the {what} is an open wire: close it (its first and last points must meet) to "
+                                   "bound a face")
+    maker = BRepBuilderAPI_MakeFace(wires[0], True)  # only a plane
+    if not maker.IsDone():
+        raise UnsupportedFaceError(f"the {what} is a closed wire but not planar: a thbcad patch is planar")
+    return maker.Face()
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -248,7 +276,8 @@ def plane_frame(face: Any, rel_tol: float = DEFAULT_PLANAR_TOLERANCE) -> PlaneFr
     if pln is None:
         raise UnsupportedFaceError(
             f"the face is not planar (surface type {surface_type_name(face)}; it deviates from every plane by "
-            f"more than {rel_tol:g} of its size): a thbcad patch is planar; pick a planar face (select='planar')"
+            f"more than {rel_tol:g} of its size): a thbcad patch is planar; pick a planar face (thbcad info MODEL marks them; "
+            "thbcad convert --faces planar; read_faces(model, select='planar') in Python)"
         )
     ax = pln.Position()
     vec = lambda d: np.array([d.X(), d.Y(), d.Z()], dtype=float)  # noqa: E731

@@ -7,10 +7,15 @@ Faces are numbered from 0 in the order of ``TopExp.MapShapes`` over the whole mo
 
 from __future__ import annotations
 
+import os
+import re
+import sys
+import tempfile
 from collections import Counter
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 from ..errors import FormatError, ThbcadError, UnsupportedFaceError
 from .corners import DEFAULT_MIN_CORNER_DEG, count_sharp_corners
@@ -40,8 +45,11 @@ def read_shape(path: str | Path) -> Any:
         from OCP.STEPControl import STEPControl_Reader
 
         reader = STEPControl_Reader()
-        if reader.ReadFile(str(path)) != IFSelect_RetDone:
-            raise FormatError(f"{path}: not a readable STEP file")
+        with _occ_output() as said:
+            status = reader.ReadFile(str(path))
+        if status != IFSelect_RetDone:
+            why = next((line for line in said if "ERR" in line or "Fail" in line), said[0] if said else "")
+            raise FormatError(f"{path}: not a readable STEP file" + (f" ({why})" if why else ""))
         reader.TransferRoots()
         shape = reader.OneShape()
     else:
@@ -59,6 +67,25 @@ def read_shape(path: str | Path) -> Any:
     if shape.IsNull():
         raise FormatError(f"{path}: the file holds no shape")
     return shape
+
+
+@contextmanager
+def _occ_output() -> Iterator[list[str]]:
+    """What OCC prints on the process's standard output meanwhile (its STEP parser writes its errors there, in
+    colour), kept from the terminal: the list is filled, without the colour codes and the stars, at the end."""
+    lines: list[str] = []
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 1)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            capture.seek(0)
+            text = re.sub(r"\x1b\[[0-9;]*m", "", capture.read().decode("utf-8", "replace"))
+            lines.extend(" ".join(line.strip(" *").split()) for line in text.splitlines() if line.strip(" *"))
 
 
 @dataclass(frozen=True)
@@ -109,9 +136,10 @@ def _select(faces: list, select: Any, planar_tolerance: float) -> list[int]:
         select = [select]
     out = []
     for i in select:
-        if not -n <= int(i) < n:
-            raise FormatError(f"face index {i} out of range: the model has {n} faces (0..{n - 1})")
-        out.append(int(i) % n)
+        if not 0 <= int(i) < n:
+            raise FormatError(f"face index {i} out of range: the model has {n} faces, numbered 0..{n - 1} "
+                              "(no negative numbers; thbcad info MODEL lists them)")
+        out.append(int(i))
     return out
 
 
@@ -120,7 +148,7 @@ def read_faces(source: str | Path | Any, select: Any = None, *,
     """Faces of a STEP/BREP file (or of any shape :func:`faces_of` accepts), chosen by ``select``.
 
     select: None or "all"; "planar" (every face ``GeomLib_IsPlanarSurface`` accepts, holes or not); "largest"
-    (largest area); an int, a sequence of ints, or "i,j,k" (0-based model order).
+    (largest area); an int, a sequence of ints, or "i,j,k" (0-based model order, no negative numbers).
     """
     faces, src = _model_faces(source)
     return [FaceRef(i, faces[i], src) for i in _select(faces, select, planar_tolerance)]

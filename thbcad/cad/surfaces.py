@@ -109,12 +109,22 @@ def surface_to_patch(surface: Any) -> Patch:
                  ku, kv, c)
 
 
+#: the libraries whose Face class :func:`to_faces` returns
+FACE_LIBRARIES = ("build123d", "cadquery")
+
+
 def to_faces(spline: Any, frame: Any = None, single_patch: bool = False, tol: float = 1e-6,
-             grid_level: int = 0) -> list:
-    """build123d Faces of the exact patches (or of one fitted patch, ``single_patch=True``), placed by
-    ``frame`` (see :func:`make_frame`)."""
-    from build123d import Face
+             grid_level: int = 0, library: str = "build123d") -> list:
+    """Faces of the exact patches (or of one fitted patch, ``single_patch=True``), placed by ``frame`` (see
+    :func:`make_frame`): build123d Faces, or CadQuery Faces with ``library="cadquery"``."""
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+
+    if library == "cadquery":
+        from cadquery import Face
+    elif library == "build123d":
+        from build123d import Face
+    else:
+        raise ParameterizationError(f"library {library!r}: use one of {', '.join(FACE_LIBRARIES)}")
 
     to3 = make_frame(frame)
     patches = [fit_single_patch(spline, tol).patch] if single_patch else to_bspline_patches(spline, grid_level)

@@ -67,6 +67,11 @@ class Mesh:
     def num_cells(self) -> int:
         return int(self.cells.shape[0])
 
+    def __repr__(self) -> str:
+        fields = ", ".join([*self.point_data, *(f"{k} (cells)" for k in self.cell_data)])
+        return (f"Mesh({self.num_points} points, {self.num_cells} {self.kind} cells"
+                + (f"; fields {fields}" if fields else "") + ("" if self.conforming else "; hanging nodes") + ")")
+
     def triangles(self) -> np.ndarray:
         """Triangles of the mesh (quads split along their 0-2 diagonal)."""
         if self.kind == "triangle":

@@ -8,7 +8,10 @@ B-spline over the level-l knots restricted to R (clamped at the sides of R). :fu
 
 1. labels a grid of cells (level 0 by default) with the finest representation level of the leaves inside,
 2. merges cells of equal label into maximal rectangles (greedy: widest run along u, then as many rows as fit),
-3. on each rectangle computes the B-spline control points by least squares at p + 1 Gauss points per knot span
+3. cuts the rectangles at the C0 knot lines of the map (interior knots of multiplicity >= the degree, e.g. the
+   kink lines of :mod:`thbcad.methods.linear`), so that every patch is smooth inside: CAD kernels integrate a
+   surface across a C0 knot poorly (OCC's default area of such a face can be off by 0.3 %),
+4. on each rectangle computes the B-spline control points by least squares at p + 1 Gauss points per knot span
    in u and q + 1 in v (the tensor collocation matrices have full column rank by Schoenberg-Whitney, so the
    least-squares solution reproduces the map up to round-off), and checks the reproduction at other points.
 
@@ -205,6 +208,19 @@ def merge_rectangles(labels: np.ndarray) -> list[tuple[int, int, int, int, int]]
     return out
 
 
+def _c0_cuts(knots: np.ndarray, degree: int, breaks: np.ndarray) -> np.ndarray:
+    """Indices into ``breaks`` of the interior knots of multiplicity >= ``degree`` (the map is C0 there)."""
+    values, mult = np.unique(knots, return_counts=True)
+    c0 = values[1:-1][mult[1:-1] >= degree]
+    return np.flatnonzero(np.isin(breaks, c0))
+
+
+def _pieces(i0: int, i1: int, cuts: np.ndarray) -> list[tuple[int, int]]:
+    """[i0, i1) cut at the ``cuts`` strictly inside it, as consecutive (start, end) pairs."""
+    ends = [i0, *(int(c) for c in cuts if i0 < c < i1), i1]
+    return list(zip(ends[:-1], ends[1:]))
+
+
 def _fit_patch(spline: Any, level: int, u_range, v_range, check: int, rng: np.random.Generator) -> Patch:
     space = spline.space
     p, q = space.degree
@@ -236,22 +252,26 @@ def to_bspline_patches(spline: Any, grid_level: int = 0, check_points: int = 200
             the construction is exact, so only the round-off of evaluating both maps remains; default
             :data:`thbcad.tolerances.EXACT_RTOL`).
 
-    Returns: patches covering [0, 1]^2 without overlap, in the THB parameters.
+    Returns: patches covering [0, 1]^2 without overlap, in the THB parameters, none across a C0 knot line.
     """
     space = spline.space
     if grid_level < 0 or grid_level >= max(space.num_levels, 1) + 8:
         raise SpaceError(f"grid_level {grid_level} out of range: use 0..{space.num_levels - 1}")
     labels = _grid_labels(space, grid_level)
     bu, bv = space.hierarchy.u.breaks(grid_level), space.hierarchy.v.breaks(grid_level)
+    (p, q), (ku, kv) = space.degree, space.knots
+    cuts_u, cuts_v = _c0_cuts(ku, p, bu), _c0_cuts(kv, q, bv)
     rng = np.random.default_rng(seed)
     patches = []
-    for i0, i1, j0, j1, lab in merge_rectangles(labels):
-        patch = _fit_patch(spline, lab, (bu[i0], bu[i1]), (bv[j0], bv[j1]), check_points, rng)
-        if not patch.deviation <= max_deviation:
-            raise ParameterizationError(
-                f"patch [{bu[i0]}, {bu[i1]}] x [{bv[j0]}, {bv[j1]}] at level {lab} deviates {patch.deviation:.3g} "
-                "(relative) from the THB map; this is a bug in the export, please report it with the map")
-        patches.append(patch)
+    for r0, r1, s0, s1, lab in merge_rectangles(labels):
+        for (i0, i1), (j0, j1) in ((a, b) for a in _pieces(r0, r1, cuts_u) for b in _pieces(s0, s1, cuts_v)):
+            patch = _fit_patch(spline, lab, (bu[i0], bu[i1]), (bv[j0], bv[j1]), check_points, rng)
+            if not patch.deviation <= max_deviation:
+                raise ParameterizationError(
+                    f"patch [{bu[i0]}, {bu[i1]}] x [{bv[j0]}, {bv[j1]}] at level {lab} deviates "
+                    f"{patch.deviation:.3g} (relative) from the THB map; this is a bug in the export, please "
+                    "report it with the map")
+            patches.append(patch)
     return patches
 
 

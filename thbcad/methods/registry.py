@@ -11,6 +11,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ParameterizationError
+from ..quality import ANALYSIS_SCALED_JACOBIAN
 from .adaptive import Iteration, refine_loop
 from .boundary_fit import BoundaryFit
 from .options import MethodSettings
@@ -90,8 +91,9 @@ def indirect(boundary: Any, settings: MethodSettings) -> MethodOutcome:
 
 #: ``auto`` gives a certified linear map the nonlinear step when the map's certified minimum scaled Jacobian
 #: is below this, or below half the sine of the boundary's smallest corner angle when that is lower (at a
-#: corner the scaled Jacobian cannot exceed the sine of its angle).
-AUTO_SCALED_JACOBIAN_TARGET = 0.05
+#: corner the scaled Jacobian cannot exceed the sine of its angle): the threshold below which a certified map
+#: is reported as poor for analysis (:data:`thbcad.quality.ANALYSIS_SCALED_JACOBIAN`).
+AUTO_SCALED_JACOBIAN_TARGET = ANALYSIS_SCALED_JACOBIAN
 
 
 #: After a certified map below the target, ``auto`` still tries the indirect method, stopped after the adaptive

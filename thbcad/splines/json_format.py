@@ -13,12 +13,13 @@ import os
 
 import numpy as np
 
+from ..atomic import write_text
 from ..errors import FormatError, ThbcadError
 from .bspline import KnotLevels
 from .hierarchy import Hierarchy
 from .thb import JSON_FORMAT, THBSpace, THBSpline
 
-__all__ = ["save", "load", "space_from_dict", "save_multipatch", "load_multipatch", "MULTIPATCH_FORMAT"]
+__all__ = ["save", "load", "made_by", "space_from_dict", "save_multipatch", "load_multipatch", "MULTIPATCH_FORMAT"]
 
 #: the "format" of a multi-patch document
 MULTIPATCH_FORMAT = "thbcad-multipatch-1"
@@ -41,9 +42,19 @@ def space_from_dict(data: dict) -> THBSpace:
     return THBSpace(_hierarchy=Hierarchy.from_domains(u, v, [full.domains[0], *domains]))
 
 
-def save(obj: THBSpline | THBSpace, path: str | os.PathLike) -> None:
-    """Write a THB spline or space to ``path`` (atomically)."""
-    obj.save(path)
+def save(obj: THBSpline | THBSpace, path: str | os.PathLike, made_by: dict | None = None) -> None:
+    """Write a THB spline or space to ``path`` (atomically); ``made_by`` (e.g. the method that made a map) is
+    kept in the document's ``"made_by"`` entry, which :func:`made_by` reads back and :func:`load` ignores."""
+    if made_by is None:
+        obj.save(path)
+    else:
+        write_text(path, json.dumps({**obj.to_document(), "made_by": dict(made_by)}))
+
+
+def made_by(path: str | os.PathLike) -> dict | None:
+    """The ``"made_by"`` entry of a file written by :func:`save` (None if it has none)."""
+    entry = _read_document(path, JSON_FORMAT, "THB").get("made_by")
+    return entry if isinstance(entry, dict) else None
 
 
 def _read_document(path: str | os.PathLike, fmt: str, what: str) -> dict:

@@ -26,6 +26,26 @@ def test_info_gismo_file(capsys):
     assert "per level [36, 3, 16]" in capsys.readouterr().out
 
 
+def test_info_gismo_curve_file_describes_its_loops(capsys):
+    assert main(["info", str(gismo_file("paper-era/austria1_pdomain.xml"))]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("G+Smo curves (PlanarDomain): the outer boundary and 1 hole\n")
+    assert "outer loop      1 curve, degree 2, 34 control points" in out and "hole 1          1 curve" in out
+    assert "CurveSet(" not in out and "array(" not in out
+
+
+def test_info_shows_the_method_that_made_a_map(tmp_path, capsys):
+    import numpy as np
+
+    from thbcad import domains
+
+    points = tmp_path / "b.csv"
+    np.savetxt(points, domains.unit_square().points, delimiter=",")
+    assert main(["parameterize", str(points), "-o", str(tmp_path / "m.json"), "--tol", "1e-3", "--quiet"]) == 0
+    assert main(["info", str(tmp_path / "m.json")]) == 0
+    assert "method          linear (chosen by auto)\n" in capsys.readouterr().out
+
+
 def test_bad_input_exits_2_with_one_line(tmp_path):
     missing = run("info", str(tmp_path / "nope.xml"))
     assert missing.returncode == 2

@@ -392,56 +392,81 @@ def parameterize(
     """Parameterize a planar domain by a THB-spline map with adaptive refinement.
 
     Settings come as option groups (``fit``, ``nonlinear``, ``indirect``, ``source``) or as keywords, each
-    keyword a field of one group (a keyword overrides the same field of a group given too):
+    keyword a field of one group (a keyword overrides the same field of a group given too).
 
     Args:
-        boundary_or_path: a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, a file
+        boundary_or_path (Any): a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, a file
             (``.csv``/``.txt`` points, G+Smo ``.xml`` curves, ``.step``/``.stp``/``.brep`` with ``face``), or a
-            CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``); a CAD face is sampled by
-            :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
-        method: "auto" (the default: linear, then the nonlinear improvement and the indirect method only while
-            the map is not certified with a minimum scaled Jacobian of at least 0.05, the indirect one on a time
-            budget once a certified map exists; the best map is kept and ``Result.method`` names its method),
-            "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
+            CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``, a closed planar wire); a
+            CAD face is sampled by :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
+        method (str): "auto" (the default: linear, then the nonlinear improvement and the indirect method only
+            while the map is not certified with a minimum scaled Jacobian of at least 0.05, the indirect one on a
+            time budget once a certified map exists; the best map is kept and ``Result.method`` names its
+            method), "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
             Gauss-Newton on quality functionals) or "indirect" (section 5: harmonic map by BEM, THB fit of its
             inverse).
-        fit, nonlinear, indirect, source: option groups (:class:`~thbcad.methods.options.FitOptions`,
-            :class:`~thbcad.methods.options.NonlinearOptions`, :class:`~thbcad.methods.options.IndirectOptions`,
-            :class:`InputOptions`); the keywords below are their fields.
-        callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
-        degree: bidegree p (or (p, q)).
-        tol: tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding box).
-        max_levels: the number of levels the hierarchy may reach.
-        lam: lambda of the functional, dimensionless (see :mod:`thbcad.methods.linear`; default 1e-10).
-        functional: "uniformity" (Q_u, thin plate) or "length" (Q_l).
-        corners: four indices of the points going to (0,0), (1,0), (1,1), (0,1), or None/"auto".
-        elements: level-0 elements per direction.
-        max_iterations: at most this many solves of the adaptive loop.
-        box: "axis" (the paper's measure) or "oriented" (minimum rotated rectangle: rotation-invariant) for the
-            diagonal the boundary error and the tolerance refer to.
-        exact: keep exact B-spline side curves exactly when the space can represent them (Remark 1).
-        neighbours: cells marked on either side of a marked boundary cell (default ceil((p + 1) / 2)).
-        force: accept a reflex corner with a warning instead of an error.
-        face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files); for CAD
-            input ``corners`` are as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
-        weights: nonlinear method: omega for "u", "l", "o", "s", "e" (default the paper's s = 1, e = 0.001), or
-            "auto" for the schedule of :func:`thbcad.methods.nonlinear.optimize_auto`.
-        max_iter: nonlinear method: Gauss-Newton iteration limit (the paper used 90).
-        untangle: nonlinear method: weight of the term penalising det J below a small positive threshold.
-        bem_elements: indirect method: boundary elements of the BEM (default from the boundary's size).
-        sample_tol: CAD input: the relative sampling tolerance of the face's edges (``tolerance`` of
-            :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose four sides are each
-            one line or polynomial B-spline edge keeps them as exact curves (``details["cad_sides"]``).
-        kinks: linear, nonlinear and auto methods (their linear start): C0 knot lines (knots of multiplicity
-            p) through the kinks inside sides (:meth:`thbcad.Boundary.kinks`), so that the map can follow them;
-            ``details["kink_lines"]`` lists the kinks found and the u and v lines inserted. False: the plain
-            grid (the behaviour before kink lines).
+        fit (FitOptions | None): the fit settings (:class:`~thbcad.methods.options.FitOptions`).
+        nonlinear (NonlinearOptions | None): the nonlinear method's settings
+            (:class:`~thbcad.methods.options.NonlinearOptions`).
+        indirect (IndirectOptions | None): the indirect method's settings
+            (:class:`~thbcad.methods.options.IndirectOptions`).
+        source (InputOptions | None): how the input becomes a boundary (:class:`InputOptions`).
+        callback (Callable[[Iteration], None] | None): called with each
+            :class:`~thbcad.methods.adaptive.Iteration` (progress display).
+        **keywords (Any): fields of the option groups, listed below.
+
+    Keyword Args:
+        degree (int | tuple[int, int]): bidegree p (or (p, q)), 1..5; default 3.
+        tol (float): tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding
+            box); default 1e-5.
+        max_levels (int): the number of levels the hierarchy may reach; default 12.
+        lam (float | None): lambda of the functional, dimensionless (see :mod:`thbcad.methods.linear`; default
+            1e-10).
+        functional (str): "uniformity" (Q_u, thin plate, the default) or "length" (Q_l).
+        corners (Sequence[int] | str | None): four indices of the points going to (0,0), (1,0), (1,1), (0,1),
+            or None/"auto"; for CAD input as :func:`thbcad.cad.face_boundary` takes them (edge numbers or
+            points).
+        elements (tuple[int, int]): level-0 elements per direction; default (4, 4).
+        max_iterations (int): at most this many solves of the adaptive loop.
+        box (str): "axis" (the paper's measure, the default) or "oriented" (minimum rotated rectangle:
+            rotation-invariant) for the diagonal the boundary error and the tolerance refer to.
+        exact (bool): keep exact B-spline side curves exactly when the space can represent them (Remark 1 of
+            the paper); default True.
+        neighbours (int | None): cells marked on either side of a marked boundary cell (default
+            ceil((p + 1) / 2)).
+        kinks (bool): linear, nonlinear and auto methods (their linear start): C0 knot lines (knots of
+            multiplicity p) through the kinks inside sides (:meth:`thbcad.Boundary.kinks`), so that the map can
+            follow them; ``details["kink_lines"]`` lists the kinks found and the u and v lines inserted. False:
+            the plain grid.
+        scaled_energy (bool): the linear method's functional weighed by 4^-level on every leaf cell, so that the
+            fit keeps converging at kinks; default False.
+        weights (Mapping[str, float] | str | None): nonlinear method: omega for "u", "l", "o", "s", "e"
+            (default the paper's s = 1, e = 0.001), or "auto" for the schedule of
+            :func:`thbcad.methods.nonlinear.optimize_auto`.
+        max_iter (int): nonlinear method: Gauss-Newton iteration limit (default 90, as in the paper).
+        untangle (float | None): nonlinear method: weight of the term penalising det J below a small positive
+            threshold.
+        bem_elements (int | None): indirect method: boundary elements of the BEM (default from the boundary's
+            size).
+        face (int | None): number of the face of a STEP/BREP file or multi-face CAD object, 0-based (default 0
+            for files).
+        force (bool): accept a reflex corner with a warning instead of an error.
+        sample_tol (float | None): CAD input: the relative sampling tolerance of the face's edges
+            (``tolerance`` of :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose
+            four sides are each one line or polynomial B-spline edge keeps them as exact curves
+            (``details["cad_sides"]``).
+        split (bool | None): None (default): a face with holes is split into conforming four-sided patches
+            (a :class:`thbcad.MultiPatchResult` is returned), any other face is one patch; True: split any face;
+            False: one patch only (a face with holes is refused).
 
     Returns:
-        :class:`Result`.
+        Result: the map and its quality (:class:`thbcad.MultiPatchResult` for a split face).
 
     Raises:
-        BoundaryError, FormatError: bad input. ParameterizationError: unknown method or settings, singular system.
+        BoundaryError: the boundary cannot be parameterized as given (too few points, a reflex corner, ...).
+        FormatError: a file cannot be read.
+        UnsupportedFaceError: a CAD face that is not planar, or an object that is not one face.
+        ParameterizationError: an unknown method or setting, or a singular system.
 
     Example:
         >>> from thbcad import domains, parameterize

@@ -84,8 +84,33 @@ def cmd_info(args) -> int:
     if isinstance(obj, THBSpace):
         print("\n".join(_describe_space(obj)))
         return EXIT_OK
+    from .geometry.curves import CurveSet
+
+    if isinstance(obj, CurveSet):
+        print("\n".join(_describe_curves(obj)))
+        return EXIT_OK
     print(obj)
     return EXIT_OK
+
+
+def _describe_curves(cs) -> list[str]:
+    """``thbcad info`` of a G+Smo curve file: its loops (the first the outer one, the others holes)."""
+    import numpy as np
+
+    holes = cs.num_loops - 1
+    lines = [f"G+Smo curves ({cs.kind or 'curves'}): the outer boundary"
+             + (f" and {holes} hole{'s' if holes != 1 else ''}" if holes else ", no holes")]
+    for k, loop in enumerate(cs.loops):
+        degrees = sorted({int(c.degree) for c in loop})
+        rational = sum(c.weights is not None for c in loop)
+        lines.append(f"{'outer loop' if k == 0 else f'hole {k}':<16}{len(loop)} curve{'s' if len(loop) != 1 else ''}, "
+                     f"degree {'/'.join(map(str, degrees))}, {sum(len(c.control_points) for c in loop)} control "
+                     f"points" + (f", {rational} rational" if rational else ""))
+    pts = np.vstack([c.control_points for loop in cs.loops for c in loop])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    lines.append(f"{'control box':<16}x {lo[0]:.6g} .. {hi[0]:.6g}, y {lo[1]:.6g} .. {hi[1]:.6g}")
+    lines += [f"{'note':<16}{n}" for n in cs.notes]
+    return lines
 
 
 _CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")

@@ -3,7 +3,7 @@
 1. build a planar build123d ``Face`` of a catalog domain (:func:`thbcad.domains.face`; default the rounded
    rectangle, placed in a tilted plane so that the 3-D placement is exercised);
 2. sample its outer wire and choose the four corners (:func:`thbcad.cad.face_boundary`);
-3. parameterize it (:func:`thbcad.parameterize`, method "auto" when it is available, otherwise "linear");
+3. parameterize it (:func:`thbcad.parameterize`, method "auto");
 4. write ``demo.step`` (exact B-spline patches, :func:`thbcad.cad.surfaces.to_step`), ``demo.vtu`` (triangle
    mesh with det_J / scaled_jacobian, :func:`thbcad.export.mesh.mesh`), ``demo.png`` (:func:`thbcad.plot.overview`),
    ``demo.json`` (the map) and ``report.json`` (the parameterization report, :meth:`thbcad.Result.report`);
@@ -113,6 +113,7 @@ def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAI
         f"{'met' if result.tolerance_met else 'NOT met'})",
         f"  {'certified regular' if q.certified_regular else ('regular by sampling' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3f}",
+        *([] if result.analysis_warning is None else [f"  {result.analysis_warning}"]),
         "  wrote " + ", ".join(str(Path(p).name) for p in files.values()) + f" into {out}",
     ]
     if verbose:

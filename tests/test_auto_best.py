@@ -146,7 +146,7 @@ def test_without_a_certified_map_the_indirect_method_has_no_deadline(monkeypatch
     monkeypatch.setattr(registry, "indirect", indirect)
     real_linear = registry.linear
     monkeypatch.setattr(registry, "linear", lambda b, s: _folded(real_linear, b, s))
-    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, split=False)  # one patch: no split
     assert [a["method"] for a in r.report()["attempts"]] == ["linear", "nonlinear", "indirect"]
     assert not r.quality.certified_regular and seen["callback"] is None
 

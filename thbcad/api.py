@@ -42,7 +42,9 @@ class Result:
         quality: :class:`thbcad.quality.QualityReport` of the final map (boundary error over the input samples).
         history: one :class:`~thbcad.methods.adaptive.Iteration` per solve of the adaptive loop.
         boundary: the :class:`thbcad.Boundary` that was parameterized.
-        method: the method's name; ``degree``, ``tol``, ``lam``, ``functional``: the settings used.
+        method: the method that produced the map ("linear", "nonlinear" or "indirect"; with "auto" the one whose
+            map was kept); ``requested_method``: the method asked for ("auto" or the same as ``method``);
+            ``degree``, ``tol``, ``lam``, ``functional``: the settings used.
         stopped_by: why the adaptive loop stopped ("tolerance", "max_levels", "max_iterations",
             "no_new_functions", "stalled").
         tolerance_met: the boundary error is at most ``tol``.
@@ -67,6 +69,8 @@ class Result:
     timings: Mapping[str, float] = field(default_factory=dict)
     #: plane frame of a CAD face (``thbcad.cad.PlaneFrame``: 2-D map -> 3-D plane), None for 2-D input
     frame: Any = None
+    #: the method asked for: "auto", or None when it is ``method`` itself
+    requested_method: str | None = None
     #: method-specific report entries (nonlinear: Gauss-Newton iterations, functional before/after; indirect:
     #: fit error, BEM unknowns; auto: the attempts made)
     details: Mapping[str, Any] = field(default_factory=dict)
@@ -102,12 +106,20 @@ class Result:
         """What the command line calls success: tolerance met and certified regular."""
         return bool(self.tolerance_met and self.quality.certified_regular)
 
+    @property
+    def analysis_warning(self) -> str | None:
+        """Why a certified map is poor for analysis (:func:`thbcad.quality.analysis_warning`), else None."""
+        from .quality import analysis_warning
+
+        return analysis_warning(self.quality, self.spline.space, self.boundary.corner_angles)
+
     def report(self) -> dict:
         """The JSON-ready report: sizes, boundary errors, regularity and scaled Jacobian, the settings, the
         adaptive loop's history, timings and notes (the guide's "Report keys" page lists them)."""
         q = self.quality.to_dict()
         d = {
             "method": self.method,
+            "requested_method": self.requested_method or self.method,
             "degree": list(self.degree),
             "levels": self.levels,
             "dofs": self.dofs,
@@ -125,6 +137,7 @@ class Result:
             "min_scaled_jacobian": q["min_scaled_jacobian"],
             "certified_min_scaled_jacobian": q["certified_min_scaled_jacobian"],
             "mean_scaled_jacobian": q["mean_scaled_jacobian"],
+            "analysis_warning": self.analysis_warning,
             "iterations": len(self.history),
             "seconds": float(self.seconds),
             "tolerance": float(self.tol),
@@ -151,13 +164,15 @@ class Result:
         return d
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the map atomically: ``.json`` (thbcad's lossless format) or ``.xml`` (G+Smo ``THBSpline2``)."""
+        """Write the map atomically: ``.json`` (thbcad's lossless format, with the method that made the map, which
+        ``thbcad info`` shows) or ``.xml`` (G+Smo ``THBSpline2``)."""
         check_output_path(path)
         ext = os.path.splitext(os.fspath(path))[1].lower()
         if ext == ".json":
             from .splines.json_format import save
 
-            save(self.spline, path)
+            save(self.spline, path, made_by={"method": self.method,
+                                             "requested_method": self.requested_method or self.method})
         else:
             from .io.gismo import write_gismo
 
@@ -178,7 +193,9 @@ class Result:
 
     # --- CAD out: the result's frame places it in 3-D ------------------------------------------------
     def to_faces(self, single_patch: bool = False, tol: float = 1e-6) -> list:
-        """build123d Faces of the exact B-spline patches (or one fitted patch), in the face's original plane."""
+        """Faces of the exact B-spline patches (or one fitted patch), in the face's original plane: CadQuery Faces
+        when the input was a CadQuery object (Workplane, Face, Sketch), build123d Faces otherwise; split at the
+        map's C0 knot lines, so that every face is smooth inside."""
         from .outputs import result_to_faces
 
         return result_to_faces(self, single_patch=single_patch, tol=tol)
@@ -376,7 +393,7 @@ def _option_groups(keywords: dict[str, Any], given: dict[type, Any]) -> dict[typ
 
 def parameterize(
     boundary_or_path: Any,
-    method: str = "linear",
+    method: str = "auto",
     *,
     fit: FitOptions | None = None,
     nonlinear: NonlinearOptions | None = None,
@@ -388,59 +405,87 @@ def parameterize(
     """Parameterize a planar domain by a THB-spline map with adaptive refinement.
 
     Settings come as option groups (``fit``, ``nonlinear``, ``indirect``, ``source``) or as keywords, each
-    keyword a field of one group (a keyword overrides the same field of a group given too):
+    keyword a field of one group (a keyword overrides the same field of a group given too).
 
     Args:
-        boundary_or_path: a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, a file
+        boundary_or_path (Any): a :class:`thbcad.Boundary`, an (n, 2) array of boundary points, a file
             (``.csv``/``.txt`` points, G+Smo ``.xml`` curves, ``.step``/``.stp``/``.brep`` with ``face``), or a
-            CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``); a CAD face is sampled by
-            :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
-        method: "linear" (the paper's section 3), "nonlinear" (section 4: the linear result improved by
-            Gauss-Newton on quality functionals), "indirect" (section 5: harmonic map by BEM, THB fit of its
-            inverse) or "auto" (linear, then nonlinear if the map is not certified regular, then indirect; and
-            when none of them gives a certified map within the tolerance, or every choice of corners is reflex,
-            the face split into patches, each by auto: a :class:`~thbcad.multipatch.MultiPatchResult` when every
-            patch is certified, unless ``split=False`` or ``corners`` are given).
-        fit, nonlinear, indirect, source: option groups (:class:`~thbcad.methods.options.FitOptions`,
-            :class:`~thbcad.methods.options.NonlinearOptions`, :class:`~thbcad.methods.options.IndirectOptions`,
-            :class:`InputOptions`); the keywords below are their fields.
-        callback: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display).
-        degree: bidegree p (or (p, q)).
-        tol: tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding box).
-        max_levels: the number of levels the hierarchy may reach.
-        lam: lambda of the functional, dimensionless (see :mod:`thbcad.methods.linear`; default 1e-10).
-        functional: "uniformity" (Q_u, thin plate) or "length" (Q_l).
-        corners: four indices of the points going to (0,0), (1,0), (1,1), (0,1), or None/"auto".
-        elements: level-0 elements per direction.
-        max_iterations: at most this many solves of the adaptive loop.
-        box: "axis" (the paper's measure) or "oriented" (minimum rotated rectangle: rotation-invariant) for the
-            diagonal the boundary error and the tolerance refer to.
-        exact: keep exact B-spline side curves exactly when the space can represent them (Remark 1).
-        neighbours: cells marked on either side of a marked boundary cell (default ceil((p + 1) / 2)).
-        force: accept a reflex corner with a warning instead of an error.
-        face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files); for CAD
-            input ``corners`` are as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
-        weights: nonlinear method: omega for "u", "l", "o", "s", "e" (default the paper's s = 1, e = 0.001), or
-            "auto" for the schedule of :func:`thbcad.methods.nonlinear.optimize_auto`.
-        max_iter: nonlinear method: Gauss-Newton iteration limit (the paper used 90).
-        untangle: nonlinear method: weight of the term penalising det J below a small positive threshold.
-        bem_elements: indirect method: boundary elements of the BEM (default from the boundary's size).
-        sample_tol: CAD input: the relative sampling tolerance of the face's edges (``tolerance`` of
-            :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose four sides are each
-            one line or polynomial B-spline edge keeps them as exact curves (``details["cad_sides"]``).
-        kinks: linear, nonlinear and auto methods (their linear start): C0 knot lines (knots of multiplicity
-            p) through the kinks inside sides (:meth:`thbcad.Boundary.kinks`), so that the map can follow them;
-            ``details["kink_lines"]`` lists the kinks found and the u and v lines inserted. False: the plain
-            grid (the behaviour before kink lines).
+            CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``, a closed planar wire); a
+            CAD face is sampled by :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
+        method (str): "auto" (the default: linear, then the nonlinear improvement and the indirect method only
+            while the map is not certified with a minimum scaled Jacobian of at least 0.05, the indirect one on a
+            time budget once a certified map exists; the best map is kept and ``Result.method`` names its
+            method; when no single patch is certified within the tolerance, or every choice of corners is reflex,
+            the face is split into patches, a :class:`~thbcad.multipatch.MultiPatchResult` returned when every
+            patch is certified, unless ``split=False`` or ``corners`` are given), "linear" (the paper's section
+            3), "nonlinear" (section 4: the linear result improved by Gauss-Newton on quality functionals) or
+            "indirect" (section 5: harmonic map by BEM, THB fit of its inverse).
+        fit (FitOptions | None): the fit settings (:class:`~thbcad.methods.options.FitOptions`).
+        nonlinear (NonlinearOptions | None): the nonlinear method's settings
+            (:class:`~thbcad.methods.options.NonlinearOptions`).
+        indirect (IndirectOptions | None): the indirect method's settings
+            (:class:`~thbcad.methods.options.IndirectOptions`).
+        source (InputOptions | None): how the input becomes a boundary (:class:`InputOptions`).
+        callback (Callable[[Iteration], None] | None): called with each
+            :class:`~thbcad.methods.adaptive.Iteration` (progress display).
+        **keywords (Any): fields of the option groups, listed below.
+
+    Keyword Args:
+        degree (int | tuple[int, int]): bidegree p (or (p, q)), 1..5; default 3.
+        tol (float): tolerance of the boundary error max_i |s(t_i) - b_i| / (diagonal of the input's bounding
+            box); default 1e-5.
+        max_levels (int): the number of levels the hierarchy may reach; default 12.
+        lam (float | None): lambda of the functional, dimensionless (see :mod:`thbcad.methods.linear`; default
+            1e-10).
+        functional (str): "uniformity" (Q_u, thin plate, the default) or "length" (Q_l).
+        corners (Sequence[int] | str | None): four indices of the points going to (0,0), (1,0), (1,1), (0,1),
+            or None/"auto"; for CAD input as :func:`thbcad.cad.face_boundary` takes them (edge numbers or
+            points).
+        elements (tuple[int, int]): level-0 elements per direction; default (4, 4).
+        max_iterations (int): at most this many solves of the adaptive loop.
+        box (str): "axis" (the paper's measure, the default) or "oriented" (minimum rotated rectangle:
+            rotation-invariant) for the diagonal the boundary error and the tolerance refer to.
+        exact (bool): keep exact B-spline side curves exactly when the space can represent them (Remark 1 of
+            the paper); default True.
+        neighbours (int | None): cells marked on either side of a marked boundary cell (default
+            ceil((p + 1) / 2)).
+        kinks (bool): linear, nonlinear and auto methods (their linear start): C0 knot lines (knots of
+            multiplicity p) through the kinks inside sides (:meth:`thbcad.Boundary.kinks`), so that the map can
+            follow them; ``details["kink_lines"]`` lists the kinks found and the u and v lines inserted. False:
+            the plain grid.
+        scaled_energy (bool): the linear method's functional weighed by 4^-level on every leaf cell, so that the
+            fit keeps converging at kinks; default False.
+        weights (Mapping[str, float] | str | None): nonlinear method: omega for "u", "l", "o", "s", "e"
+            (default the paper's s = 1, e = 0.001), or "auto" for the schedule of
+            :func:`thbcad.methods.nonlinear.optimize_auto`.
+        max_iter (int): nonlinear method: Gauss-Newton iteration limit (default 90, as in the paper).
+        untangle (float | None): nonlinear method: weight of the term penalising det J below a small positive
+            threshold.
+        bem_elements (int | None): indirect method: boundary elements of the BEM (default from the boundary's
+            size).
+        face (int | None): number of the face of a STEP/BREP file or multi-face CAD object, 0-based (default 0
+            for files).
+        force (bool): accept a reflex corner with a warning instead of an error.
+        sample_tol (float | None): CAD input: the relative sampling tolerance of the face's edges
+            (``tolerance`` of :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose
+            four sides are each one line or polynomial B-spline edge keeps them as exact curves
+            (``details["cad_sides"]``).
+        split (bool | None): None (default): a face with holes is split into conforming four-sided patches
+            (a :class:`thbcad.MultiPatchResult` is returned), any other face is one patch (with method auto,
+            split when no single patch is certified); True: split any face; False: one patch only (a face with
+            holes is refused).
 
     Returns:
-        :class:`Result`.
+        Result: the map and its quality (:class:`thbcad.MultiPatchResult` for a split face).
 
     Raises:
-        BoundaryError, FormatError: bad input, or a ``tol`` finer than the input's doubles can represent
-            (tol x diagonal below :data:`~thbcad.geometry.local.REPRESENTABLE_ULPS` units in the last place of
-            the largest coordinate magnitude: :func:`~thbcad.geometry.local.check_representable`).
-        ParameterizationError: unknown method or settings, singular system.
+        BoundaryError: the boundary cannot be parameterized as given (too few points, a reflex corner, ...), or
+            a ``tol`` finer than the input's doubles can represent (tol x diagonal below
+            :data:`~thbcad.geometry.local.REPRESENTABLE_ULPS` units in the last place of the largest coordinate
+            magnitude: :func:`~thbcad.geometry.local.check_representable`).
+        FormatError: a file cannot be read.
+        UnsupportedFaceError: a CAD face that is not planar, or an object that is not one face.
+        ParameterizationError: an unknown method or setting, or a singular system.
 
     Example:
         >>> from thbcad import domains, parameterize
@@ -456,9 +501,10 @@ def parameterize(
                                        InputOptions: source})
     fit_options, inputs = groups[FitOptions], groups[InputOptions]
     settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
+    library = {"cad_library": "cadquery"} if type(boundary_or_path).__module__.startswith("cadquery") else {}
     region = _region_from(boundary_or_path, inputs)
     if region is not None:
-        return _split(region, name, settings)
+        return _split(region, name, settings, details=library)
     may_split = name == "auto" and inputs.split is None and inputs.corners in (None, "auto")
     try:
         cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
@@ -468,34 +514,39 @@ def parameterize(
     except ReflexCornerError as exc:
         if not may_split:
             raise
-        return _split_after_single_patch(exc, boundary_or_path, inputs, settings)
+        return _split_after_single_patch(exc, boundary_or_path, inputs, settings, library)
     check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
-    result = _run(boundary, name, settings, frame, cad_details, t0)
+    result = _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
     if may_split and not result.ok:
-        return _split_after_single_patch(result, boundary_or_path, inputs, settings)
+        return _split_after_single_patch(result, boundary_or_path, inputs, settings, library)
     return result
 
 
-def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details: Mapping[str, Any] | None = None):
-    """The :class:`~thbcad.multipatch.MultiPatchResult` of ``(Region, frame)``: every patch by method ``name``,
+def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details: Mapping[str, Any] | None = None,
+           first: str | None = None):
+    """The :class:`~thbcad.multipatch.MultiPatchResult` of ``(Region, frame)``: every patch by method ``name``
+    (with ``first``: by that method, and by ``name`` only where its map is not certified within the tolerance),
     with the face's tolerance scaled to the patch."""
     from .multipatch import parameterize_region
 
     region, frame = region
     check_representable(region.rings[0], settings.fit.tol, region.diagonal, frame)
 
-    def run_patch(patch_boundary, patch_tol):
-        patch_settings = replace(settings, fit=replace(settings.fit, tol=patch_tol))
-        return _run(patch_boundary, name, patch_settings, None, {}, time.perf_counter(), assess_map=False)
+    def runner(method: str):
+        def run_patch(patch_boundary, patch_tol):
+            patch_settings = replace(settings, fit=replace(settings.fit, tol=patch_tol))
+            return _run(patch_boundary, method, patch_settings, None, {}, time.perf_counter(), assess_map=False)
+        return run_patch
 
-    return parameterize_region(region, run_patch, settings.fit.tol, name, frame=frame, details=details)
+    return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
+                               details=details, retry=None if first is None else runner(name))
 
 
 def _split_after_single_patch(single: "Result | ReflexCornerError", source: Any, inputs: InputOptions,
-                              settings: MethodSettings):
+                              settings: MethodSettings, details: Mapping[str, Any]):
     """``auto``'s last resort when one patch gives no certified regular map within the tolerance, or cannot be
     made at all (a reflex corner): the face split into four-sided patches (:mod:`thbcad.multipatch`), each by
-    ``auto``. The split is returned when every patch is certified regular (its ``details["single_patch"]`` says
+    the linear method, and by ``auto`` where that map is not certified within the tolerance. The split is returned when every patch is certified regular (its ``details["single_patch"]`` says
     what one patch gave); else the single patch, with ``details["split_attempt"]`` saying what the split gave
     or why there is none (a refused single patch is raised again)."""
     from .errors import BoundaryError
@@ -510,7 +561,7 @@ def _split_after_single_patch(single: "Result | ReflexCornerError", source: Any,
         one = {"error": f"{type(single).__name__}: {single}"}
     try:
         split = _split(_region_from(source, replace(inputs, split=True)), "auto", settings,
-                       details={"single_patch": one})
+                       details={**details, "single_patch": one}, first="linear")
     except (BoundaryError, ParameterizationError) as exc:
         attempt = {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}
     else:
@@ -545,10 +596,11 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
         tq = time.perf_counter()
         quality = assess(spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
+    made_by = outcome.details.get("chosen_method", name)
     return Result(
-        spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=name,
+        spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=made_by,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
-        stopped_by=outcome.stopped_by,
+        stopped_by=outcome.stopped_by, requested_method=None if made_by == name else name,
         tolerance_met=bool(quality is not None and quality.boundary_error is not None
                            and quality.boundary_error <= fit_options.tol),
         seconds=time.perf_counter() - t0, box=fit_options.box, exact_boundary=outcome.exact_boundary,

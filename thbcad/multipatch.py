@@ -56,7 +56,10 @@ class MultiPatchResult:
     Attributes:
         patches: one :class:`thbcad.Result` per patch (its ``boundary`` the patch's own four-sided boundary).
         layout: the :class:`thbcad.layout.PatchLayout` (patch sides, interfaces, the coarse triangulation).
-        method: the single-patch method every patch used; ``tol`` the face's tolerance (relative to ``diagonal``).
+        method: the single-patch method that produced the patches' maps ("linear", or e.g. "linear+nonlinear"
+            when ``requested_method`` "auto" kept different methods' maps on different patches);
+            ``tol`` the face's tolerance (relative to ``diagonal``).
+        requested_method: the method asked for ("auto"), None when it is ``method``.
         diagonal: the diagonal of the face's bounding box.
         seconds: wall time of the whole call.
         frame: plane frame of a CAD face (2-D -> 3-D), None for 2-D input.
@@ -74,6 +77,7 @@ class MultiPatchResult:
     area_check: Mapping[str, float] = field(default_factory=dict)
     interface_gap: float = 0.0
     details: Mapping[str, Any] = field(default_factory=dict)
+    requested_method: str | None = None
 
     is_multipatch = True
 
@@ -116,17 +120,29 @@ class MultiPatchResult:
         return min(float(p.quality.min_scaled_jacobian) for p in self.patches)
 
     @property
+    def analysis_warning(self) -> str | None:
+        """Why the certified patches are poor for analysis (the worst patch's :attr:`thbcad.Result.analysis_warning`
+        and how many patches have one), else None."""
+        poor = [(float(p.quality.min_scaled_jacobian), i, w) for i, p in enumerate(self.patches)
+                if (w := p.analysis_warning) is not None]
+        if not poor:
+            return None
+        _, i, warning = min(poor)
+        return f"patch {i}: {warning}" + (f" ({len(poor)} of {len(self.patches)} patches poor)" if len(poor) > 1 else "")
+
+    @property
     def stopped_by(self) -> str:
         reasons = sorted({p.stopped_by for p in self.patches})
         return reasons[0] if len(reasons) == 1 else "+".join(reasons)
 
     def report(self) -> dict:
         """The JSON-ready report: the whole face's figures, then one short entry per patch."""
-        patch_keys = ("dofs", "levels", "boundary_error", "geometric_boundary_error", "certified_regular",
+        patch_keys = ("method", "dofs", "levels", "boundary_error", "geometric_boundary_error", "certified_regular",
                       "min_scaled_jacobian", "tolerance", "tolerance_met", "stopped_by", "seconds",
-                      "corner_angles")
+                      "corner_angles", "analysis_warning")
         return {
             "method": self.method,
+            "requested_method": self.requested_method or self.method,
             "patches": len(self.patches),
             "interfaces": len(self.layout.interfaces),
             "holes": self.layout.region.num_holes,
@@ -136,6 +152,7 @@ class MultiPatchResult:
             "certified_regular": self.certified_regular,
             "regular": all(bool(p.quality.regular) for p in self.patches),
             "min_scaled_jacobian": self.min_scaled_jacobian,
+            "analysis_warning": self.analysis_warning,
             "tolerance": float(self.tol),
             "tolerance_met": self.tolerance_met,
             "stopped_by": self.stopped_by,
@@ -156,7 +173,8 @@ class MultiPatchResult:
                 + ("" if self.geometric_boundary_error is None else f"geometric {self.geometric_boundary_error:.3g}, ")
                 + f"tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
                 + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
-                + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s")
+                + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s"
+                + ("" if self.analysis_warning is None else f"; {self.analysis_warning}"))
 
     def __repr__(self) -> str:
         return (f"MultiPatchResult({len(self.patches)} patches, {self.layout.region.num_holes} hole(s), "
@@ -207,11 +225,13 @@ class MultiPatchResult:
                                merge_tolerance=1e-9 * self.diagonal)
 
     def to_faces(self, frame: Any = None) -> list:
-        """build123d Faces of every patch's exact B-spline pieces, in the face's plane."""
+        """Faces of every patch's exact B-spline pieces, in the face's plane: CadQuery Faces when the input was a
+        CadQuery object, build123d Faces otherwise."""
         from .cad.surfaces import to_faces
+        from .outputs import face_library
 
         frame = frame if frame is not None else self.frame
-        return [f for s in self.splines for f in to_faces(s, frame=frame)]
+        return [f for s in self.splines for f in to_faces(s, frame=frame, library=face_library(self))]
 
     def to_step(self, path: str | os.PathLike, frame: Any = None, **_: Any) -> str:
         """All patches as one sewn shell in a STEP file (atomic); returns the path."""
@@ -235,12 +255,15 @@ class MultiPatchResult:
         return os.fspath(path)
 
 
-def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any]) -> Any:
+def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any],
+               retry: Callable[[Any, float], Any] | None = None) -> Any:
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by the
     geometric (Hausdorff) error for a polyline (its points along every segment, fitted again with points
     :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
     times, while that error is above the tolerance: between its points a fit can round a kink or stray from a
-    long segment), by the fit residual at the samples of a sampled curve."""
+    long segment), by the fit residual at the samples of a sampled curve. Where that map is not certified
+    regular within the tolerance, ``retry`` (if given) fits the patch the same way, and its map is kept when it
+    is, or when it is certified and the first is not."""
     from .layout import snap_straight_sides
     from .quality import assess
 
@@ -258,16 +281,23 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         if not polyline or error <= patch_tol:
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
-    return replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol))
+    result = replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol))
+    if retry is not None and not result.ok:
+        again = _fit_patch(patch, polyline, tol_absolute, retry)
+        if again.ok or (again.quality.certified_regular and not result.quality.certified_regular):
+            return again
+    return result
 
 
 def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol: float, method: str,
                         frame: Any = None, progress: Callable[[int, int], None] | None = None,
-                        details: Mapping[str, Any] | None = None) -> MultiPatchResult:
+                        details: Mapping[str, Any] | None = None,
+                        retry: Callable[[Any, float], Any] | None = None) -> MultiPatchResult:
     """Split ``region`` and parameterize every patch (see the module docstring).
 
-    ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary;
-    ``progress(done, total)`` is called after every patch.
+    ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary, ``method`` is
+    the method asked for; ``retry``, the same for a patch whose first map is not certified regular within its
+    tolerance (:func:`_fit_patch`); ``progress(done, total)`` is called after every patch.
     """
     from .layout import split_region
 
@@ -276,9 +306,11 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     diagonal = region.diagonal
     results = []
     for i, patch in enumerate(layout.patches):
-        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch))
+        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch, retry))
         if progress is not None:
             progress(i + 1, len(layout.patches))
     gap = interface_gap(tuple(results), layout.interfaces)
-    return MultiPatchResult(tuple(results), layout, method, tol, diagonal, time.perf_counter() - t0, frame,
-                            layout.check(), gap, dict(details or {}))
+    made_by = "+".join(dict.fromkeys(r.method for r in results))
+    return MultiPatchResult(tuple(results), layout, made_by, tol, diagonal, time.perf_counter() - t0, frame,
+                            layout.check(), gap, dict(details or {}),
+                            requested_method=None if made_by == method else method)

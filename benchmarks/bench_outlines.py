@@ -35,6 +35,8 @@ SETTINGS = {
     # split into conforming four-sided patches (thbcad.multipatch), each by the linear method / by auto
     "split-linear": {"method": "linear", "split": True},
     "split-auto": {"method": "auto", "split": True},
+    # what a user gets by default: auto with its own corners, which splits when one patch is not certified
+    "default": {"method": "auto", "corners": None},
 }
 
 
@@ -49,7 +51,7 @@ def run_one(name: str, setting: str, tol: float) -> dict:
     t0 = time.perf_counter()
     keywords = dict(SETTINGS[setting])
     if not keywords.get("split"):  # a split chooses its patches' corners itself
-        keywords["corners"] = meta["corners"]
+        keywords.setdefault("corners", meta["corners"])
     r = parameterize(points, tol=tol, **keywords)
     seconds = time.perf_counter() - t0
     rep = r.report()

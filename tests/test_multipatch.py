@@ -370,3 +370,14 @@ def test_split_polyline_meets_the_tolerance_geometrically():
     diagonal = np.hypot(4, 4.05)
     assert shapely.distance(polygon, shapely.points(images)).max() <= tol * diagonal * (1 + 1e-9)
     assert shapely.distance(shapely.MultiPoint(images), shapely.points(ring)).max() <= tol * diagonal
+
+
+def test_auto_splits_a_boundary_with_more_kinks_than_knot_lines_without_trying_one_patch():
+    a = np.pi * np.arange(24) / 12  # a 12-pointed star: 20 kinks of over 45 degrees inside the sides
+    radius = np.where(np.arange(24) % 2 == 0, 1.0, 0.6)
+    star = np.column_stack([radius * np.cos(a), radius * np.sin(a)])
+    r = thbcad.parameterize(star, tol=1e-4)  # auto, the default
+    assert r.is_multipatch and r.ok
+    assert "20 kinks inside the sides" in r.report()["single_patch"]["skipped"]
+    one = thbcad.parameterize(star, tol=1e-2, split=False, max_levels=2, max_iter=2)  # one patch when asked
+    assert not getattr(one, "is_multipatch", False)

@@ -29,6 +29,7 @@ from .methods.options import (
     NonlinearOptions,
 )
 from .methods.registry import METHODS
+from .splines.knots import MAX_KINK_LINES
 
 __all__ = ["Result", "InputOptions", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS"]
 
@@ -516,7 +517,13 @@ def parameterize(
             raise
         return _split_after_single_patch(exc, boundary_or_path, inputs, settings, library)
     check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
-    result = _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
+    def run_single() -> Result:
+        return _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
+
+    if may_split and fit_options.kinks and len(boundary.kinks()) > 2 * MAX_KINK_LINES:
+        return _split_after_single_patch(_TooManyKinks(len(boundary.kinks())), boundary_or_path, inputs, settings,
+                                         library, run_single)
+    result = run_single()
     if may_split and not result.ok:
         return _split_after_single_patch(result, boundary_or_path, inputs, settings, library)
     return result
@@ -542,23 +549,35 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
                                details=details, retry=None if first is None else runner(name))
 
 
-def _split_after_single_patch(single: "Result | ReflexCornerError", source: Any, inputs: InputOptions,
-                              settings: MethodSettings, details: Mapping[str, Any]):
-    """``auto``'s last resort when one patch gives no certified regular map within the tolerance, or cannot be
-    made at all (a reflex corner): the face split into four-sided patches (:mod:`thbcad.multipatch`), each by
-    the linear method, and by ``auto`` where that map is not certified within the tolerance. The split is returned when every patch is certified regular (its ``details["single_patch"]`` says
-    what one patch gave); else the single patch, with ``details["split_attempt"]`` saying what the split gave
-    or why there is none (a refused single patch is raised again)."""
+class _TooManyKinks(Exception):
+    """auto skips the single patch: the boundary has more kinks inside its sides than C0 knot lines can follow
+    (:data:`~thbcad.splines.knots.MAX_KINK_LINES` per direction), so one patch would have to round the others."""
+
+    def __init__(self, count: int):
+        super().__init__(f"{count} kinks inside the sides, more than the {2 * MAX_KINK_LINES} C0 knot lines one "
+                         "patch follows: split without trying one patch")
+
+
+def _split_after_single_patch(single: "Result | ReflexCornerError | _TooManyKinks", source: Any, inputs: InputOptions,
+                              settings: MethodSettings, details: Mapping[str, Any],
+                              run_single: Callable[[], Result] | None = None):
+    """``auto``'s split of a face without holes: when one patch gives no certified regular map within the
+    tolerance, cannot be made at all (a reflex corner), or is not tried (``_TooManyKinks``), the face split into
+    four-sided patches (:mod:`thbcad.multipatch`), each by the linear method, and by ``auto`` where that map is
+    not certified within the tolerance. The split is returned when every patch is certified regular (its
+    ``details["single_patch"]`` says what one patch gave or why there is none); else the single patch (made now
+    by ``run_single`` if it was not tried; a refused one is raised again), its ``details["split_attempt"]``
+    saying what the split gave or why it failed."""
     from .errors import BoundaryError
 
     t0 = time.perf_counter()
     if isinstance(single, Result):
-        one = {"method": single.report().get("chosen_method", single.method),
-               "certified_regular": bool(single.quality.certified_regular),
+        one = {"method": single.method, "certified_regular": bool(single.quality.certified_regular),
                "tolerance_met": bool(single.tolerance_met),
                "min_scaled_jacobian": float(single.quality.min_scaled_jacobian), "seconds": float(single.seconds)}
     else:
-        one = {"error": f"{type(single).__name__}: {single}"}
+        one = ({"error": f"{type(single).__name__}: {single}"} if isinstance(single, ReflexCornerError)
+               else {"skipped": str(single)})
     try:
         split = _split(_region_from(source, replace(inputs, split=True)), "auto", settings,
                        details={**details, "single_patch": one}, first="linear")
@@ -570,8 +589,10 @@ def _split_after_single_patch(single: "Result | ReflexCornerError", source: Any,
         attempt = {"patches": len(split.patches),
                    "certified_patches": sum(bool(p.quality.certified_regular) for p in split.patches),
                    "min_scaled_jacobian": split.min_scaled_jacobian, "seconds": split.seconds}
-    if not isinstance(single, Result):
+    if isinstance(single, ReflexCornerError):
         raise single
+    if isinstance(single, _TooManyKinks):
+        single = run_single()
     return replace(single, details={**single.details, "split_attempt": attempt})
 
 

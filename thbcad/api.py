@@ -568,8 +568,6 @@ def _split_after_single_patch(single: "Result | ReflexCornerError | _TooManyKink
     ``details["single_patch"]`` says what one patch gave or why there is none); else the single patch (made now
     by ``run_single`` if it was not tried; a refused one is raised again), its ``details["split_attempt"]``
     saying what the split gave or why it failed."""
-    from .errors import BoundaryError
-
     t0 = time.perf_counter()
     if isinstance(single, Result):
         one = {"method": single.method, "certified_regular": bool(single.quality.certified_regular),
@@ -581,7 +579,7 @@ def _split_after_single_patch(single: "Result | ReflexCornerError | _TooManyKink
     try:
         split = _split(_region_from(source, replace(inputs, split=True)), "auto", settings,
                        details={**details, "single_patch": one}, first="linear")
-    except (BoundaryError, ParameterizationError) as exc:
+    except Exception as exc:  # noqa: BLE001 -- the split's failure, internal or not, must not cost the single patch
         attempt = {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}
     else:
         if split.certified_regular:

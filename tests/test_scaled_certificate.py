@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from thbcad import THBSpace, THBSpline, quality
@@ -66,10 +66,13 @@ def dense_cell_minimum(spline: THBSpline, k: int = 17) -> np.ndarray:
     size=st.floats(1e-3, 1e3),
     shift=st.floats(-100.0, 100.0),
 )
+@example(degree=(4, 4), levels=0, angle=0.0625, rotation=0.0, stretch=0.0625, size=1.0, shift=0.0)  # found by CI
 def test_affine_map_bound_is_its_constant_scaled_jacobian(degree, levels, angle, rotation, stretch, size, shift):
     """x = A (u, v) + b (b = shift * size): SJ = det A / (|A e1| |A e2|) = sin(angle between the columns)
     everywhere; the bound is at most that (and at most the dense samples) and within AFFINE_RTOL of it, times
-    1 + |b| / size (the round-off terms grow with the coefficients' size beside the map's)."""
+    1 + |b| / size (the round-off terms grow with the coefficients' size beside the map's) and times
+    max(1, stretch)^2 / (stretch sin(angle)) (they are relative to the largest |s_u| |s_v|, not to det J: a thin,
+    skewed map has a det J that small beside them; degree (4, 4), stretch and angle 0.0625: 2.9e-6)."""
     c, s = np.cos(rotation), np.sin(rotation)
     cols = size * np.array([[1.0, stretch * np.cos(angle)], [0.0, stretch * np.sin(angle)]])
     a = np.array([[c, -s], [s, c]]) @ cols
@@ -80,7 +83,8 @@ def test_affine_map_bound_is_its_constant_scaled_jacobian(degree, levels, angle,
     bound = rep.certified_min_scaled_jacobian
     assert bound <= rep.min_scaled_jacobian
     assert bound <= exact * (1 + 1e-12)
-    assert bound >= exact * (1 - AFFINE_RTOL * (1 + abs(shift)))
+    conditioning = max(1.0, stretch) ** 2 / (stretch * exact)
+    assert bound >= exact * (1 - AFFINE_RTOL * (1 + abs(shift)) * conditioning)
     cells = rep.scaled_jacobian_bound.cell_bounds
     assert cells.shape == (spline.space.num_leaf_cells,) and np.all(cells >= bound)
 

@@ -520,9 +520,10 @@ def parameterize(
     def run_single() -> Result:
         return _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
 
-    if may_split and fit_options.kinks and len(boundary.kinks()) > 2 * MAX_KINK_LINES:
-        return _split_after_single_patch(_TooManyKinks(len(boundary.kinks())), boundary_or_path, inputs, settings,
-                                         library, run_single)
+    kinks = len(boundary.kinks()) if may_split and fit_options.kinks else 0
+    if kinks > 2 * MAX_KINK_LINES:
+        return _split_after_single_patch(_TooManyKinks(kinks), boundary_or_path, inputs, settings, library,
+                                         run_single)
     result = run_single()
     if may_split and not result.ok:
         return _split_after_single_patch(result, boundary_or_path, inputs, settings, library)

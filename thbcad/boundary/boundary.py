@@ -21,7 +21,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import BoundaryError, FormatError, ReflexCornerError
-from ..geometry.polygon import angle_between, box_diagonal, turning_angles
+from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, subdivide_segments,
+                                turning_angles)
 from ..geometry.square import side_parameter, side_points
 from ..io.points import read_points
 from .checks import prepare_ring
@@ -118,15 +119,12 @@ class Boundary:
             return self.parameters, self.points
         if not (np.isfinite(max_gap) and max_gap > 0):
             raise BoundaryError(f"max_gap must be a positive length, got {max_gap!r}")
-        nxt = np.roll(self.points, -1, axis=0)
-        length = np.linalg.norm(nxt - self.points, axis=1)
-        pieces = np.maximum(1, np.ceil(length / max_gap).astype(np.int64))
+        pieces = pieces_for_max_length(self.points, max_gap)
         if np.all(pieces == 1):
             return self.parameters, self.points
+        points, start = subdivide_segments(self.points, pieces)
         seg = np.repeat(np.arange(len(self)), pieces)
-        start = np.concatenate([[0], np.cumsum(pieces)[:-1]])
         frac = (np.arange(seg.size) - start[seg]) / pieces[seg]
-        points = self.points[seg] + frac[:, None] * (nxt[seg] - self.points[seg])
         side = self.side_ids[seg]
         t0 = side_parameter(self.parameters[seg], side)
         t1 = np.where(np.roll(self.side_ids, -1)[seg] == side, side_parameter(np.roll(self.parameters, -1, axis=0)[seg],

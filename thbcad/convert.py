@@ -510,16 +510,25 @@ class Child:
 @contextmanager
 def _signals_deferred() -> Iterator[None]:
     """SIGINT/SIGTERM held back inside the block (delivered after it): a child is either started and known to
-    the caller, or not started; never started and lost to an interrupt (it would run on, orphaned)."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
+    the caller, or not started; never started and lost to an interrupt (it would run on, orphaned, or read an
+    empty pipe and print a traceback).
+
+    The deferral is at the level of Python's handlers: a signal mask would hold back the main thread only,
+    and a process-directed signal then reaches another thread (BLAS workers), whose flag makes the main
+    thread run the handler anyway."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    caught: list[int] = []
+    old = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
+           for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        for signum in dict.fromkeys(caught):
+            signal.raise_signal(signum)
 
 
 def _stop_helper_processes(grace: float = 1.0) -> None:

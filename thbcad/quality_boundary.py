@@ -38,8 +38,10 @@ exceeds max((1 + rel_gap) lower, floor) by more than the height eps_k of the cho
 (splitting cannot remove that) are bisected until none is left; the chords of the other set are refined
 first until every eps_k <= eta = (rel_gap lower + floor) / 4, so the second-order bound is tight.  The result
 ``error_absolute`` = max of all pieces' bounds >= H, and <= (1 + rel_gap) lower + floor + eta when
-``converged``.  The floor is 1e-3 of the caller's tolerance (``tol``), else 1e-9 of the diagonal.  The work
-is bounded (MAX_FLAT pieces per flattened set, MAX_PIECES new pieces per direction, the worst pieces split
+``converged``.  The floor is 1/10 of the caller's tolerance (``tol``: a figure far below the tolerance is
+resolved to a tenth of it, which decides ``error <= tol`` as well; on a split outline it halves the
+bisection's time), else 1e-9 of the diagonal.  The work is bounded (MAX_FLAT pieces per flattened set,
+MAX_PIECES new pieces per direction, the worst pieces split
 first); when the budget is spent ``converged`` is False and the figure is still a bound, only looser.
 
 For exact curves there is a second, parametric bound: every point s_k(t) = s(side_points(k, t)) of S is
@@ -66,14 +68,14 @@ from scipy.spatial import cKDTree
 
 from .errors import BoundaryError, SpaceError
 from .geometry.polygon import box_diagonal
-from .geometry.square import side_parameter, side_points
+from .geometry.square import side_of, side_parameter, side_points
 
 __all__ = ["BoundaryDistance", "boundary_distance", "square_order"]
 
 #: Relative floor (to the box diagonal) below which the bisection stops refining when no tolerance is given.
 DEFAULT_FLOOR = 1e-9
 #: Fraction of the tolerance that is the floor when a tolerance is given.
-TOL_FLOOR = 1e-3
+TOL_FLOOR = 0.1
 #: Work budget: flattening a set's chords may make up to MAX_FLAT pieces, each one-sided bisection up to
 #: MAX_PIECES more; beyond, the bound stays looser (still a bound) and ``converged`` is False.  (Where the two
 #: sets coincide, e.g. a map reproducing exact curves, the bound then ends near the chord heights, ~1e-8.)
@@ -255,19 +257,30 @@ def _piece_bounds(pieces: _Pieces, other: _Chords) -> _Bounds:
     return _Bounds(np.minimum(lip, conv), low, end, ci[r, end], lam[r, end], slack)
 
 
-def _map_pieces(spline: Any) -> _Pieces:
-    """Exact Bezier pieces of the map's four sides, one per edge of a leaf cell on the side of the square."""
+def _map_pieces(spline: Any, cuts: np.ndarray | None = None) -> _Pieces:
+    """Exact Bezier pieces of the map's four sides, one per edge of a leaf cell on the side of the square, cut
+    further at the points ``cuts`` (m, 2) of the square's boundary (the parameters of the input's vertices:
+    then every piece runs along one segment of the input polyline, and the convex bound against that segment
+    is of second order from the first round; a piece across a vertex gets only the first-order Lipschitz
+    bound, which halves per bisection)."""
     space = spline.space
     bounds = np.asarray(space.cell_bounds(space.leaf_cells()), dtype=float).reshape(-1, 4)
     n = max(int(d) for d in space.degree)
     u0, u1, v0, v1 = bounds.T
+    cut_side = None if cuts is None else side_of(cuts)
     sides, a, b = [], [], []
     for k, on, lo, hi in ((0, v0 == 0.0, u0, u1), (1, u1 == 1.0, v0, v1), (2, v1 == 1.0, 1 - u1, 1 - u0),
                           (3, u0 == 0.0, 1 - v1, 1 - v0)):
-        order = np.argsort(lo[on])
-        sides.append(np.full(int(on.sum()), k))
-        a.append(lo[on][order])
-        b.append(hi[on][order])
+        breaks = np.union1d(lo[on], hi[on])  # the leaf edges tile the side
+        if cut_side is not None:
+            t = side_parameter(cuts[cut_side == k], k)
+            t = t[(t > breaks[0]) & (t < breaks[-1])]
+            at = np.searchsorted(breaks, t)  # breaks[at - 1] < t <= breaks[at]
+            near = np.minimum(t - breaks[at - 1], breaks[at] - t)
+            breaks = np.union1d(breaks, t[near > 1e-9])  # no sliver pieces beside a leaf edge's end
+        sides.append(np.full(breaks.size - 1, k))
+        a.append(breaks[:-1])
+        b.append(breaks[1:])
     side, a, b = np.concatenate(sides), np.concatenate(a), np.concatenate(b)
     x = _chebyshev(n)
     t = a[:, None] + (b - a)[:, None] * x[None, :]
@@ -469,9 +482,7 @@ class BoundaryDistance:
 def square_order(parameters: np.ndarray) -> np.ndarray:
     """The order of points of d[0,1]^2 counter-clockwise from (0, 0) (side k, then its parameter t)."""
     uv = np.asarray(parameters, dtype=float)
-    eps = 1e-12
-    side = np.where(uv[:, 1] <= eps, 0, np.where(uv[:, 0] >= 1 - eps, 1, np.where(uv[:, 1] >= 1 - eps, 2, 3)))
-    side = np.where((side == 0) & (uv[:, 0] >= 1 - eps), 1, side)
+    side = side_of(uv)
     return np.lexsort([side_parameter(uv, side), side])
 
 
@@ -488,7 +499,7 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
             (:func:`thbcad.geometry.polygon.box_diagonal` of the points).
         rel_gap: refine until the bound is within (1 + rel_gap) of the lower estimate.
         tol: the caller's relative tolerance, when there is one: the bisection does not refine below
-            1e-3 tol (default floor 1e-9 of the diagonal).
+            tol / 10 (default floor 1e-9 of the diagonal).
 
     Returns:
         A :class:`BoundaryDistance`.
@@ -511,7 +522,9 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
     floor = (TOL_FLOOR * float(tol) if tol else DEFAULT_FLOOR) * diag
     state = _State(float(rel_gap), floor)
 
-    smap = _map_pieces(spline)
+    # without exact curves the input is the polyline of the points: cut the map at their parameters
+    vertex_parameters = getattr(boundary, "parameters", None) if curves is None else None
+    smap = _map_pieces(spline, None if vertex_parameters is None else np.asarray(vertex_parameters, dtype=float))
     if curves is not None:
         par = _parametric_bound(spline, list(curves))
         if par <= floor:  # the map reproduces the curves: nothing for the bisection to resolve

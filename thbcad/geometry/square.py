@@ -23,7 +23,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "edge_points", "along_axis", "fixed_value", "grid",
+__all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "side_of", "edge_points", "along_axis", "fixed_value", "grid",
            "interface_mismatch"]
 
 #: The corners (0,0), (1,0), (1,1), (0,1) of the unit square, in a Boundary's corner order.
@@ -62,6 +62,18 @@ def side_parameter(uv: np.ndarray, side: int | np.ndarray) -> np.ndarray:
     uv = np.asarray(uv, dtype=float)
     side = np.broadcast_to(np.asarray(side), uv.shape[:1])
     return np.choose(side, [uv[:, 0], uv[:, 1], 1.0 - uv[:, 0], 1.0 - uv[:, 1]])
+
+
+def side_of(uv: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """The side (0-3) of every point ``uv`` (n, 2) of the square's boundary (within ``eps``); a corner belongs to
+    the side that starts at it.
+
+    >>> side_of(np.array([[0.5, 0.0], [1.0, 0.0], [0.0, 0.5]])).tolist()
+    [0, 1, 3]
+    """
+    uv = np.asarray(uv, dtype=float)
+    side = np.where(uv[:, 1] <= eps, 0, np.where(uv[:, 0] >= 1 - eps, 1, np.where(uv[:, 1] >= 1 - eps, 2, 3)))
+    return np.where((side == 0) & (uv[:, 0] >= 1 - eps), 1, side)
 
 
 def edge_points(side: int, s: np.ndarray) -> np.ndarray:

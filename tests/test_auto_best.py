@@ -126,10 +126,10 @@ def test_auto_keeps_the_first_map_when_the_later_one_is_worse(monkeypatch, squee
 
 def test_deadline_callback_passes_every_iteration_on_and_raises_when_the_time_is_spent():
     seen = []
-    settings = registry._with_deadline(MethodSettings(callback=seen.append), 0.2)
+    settings = registry._with_deadline(MethodSettings(callback=seen.append), 0.2, "a test's budget")
     settings.callback(SimpleNamespace(iteration=0))  # in time
     time.sleep(0.25)
-    with pytest.raises(registry.AutoTimeBudget, match="after iteration 2: its time budget of 0.2 s"):
+    with pytest.raises(registry.AutoTimeBudget, match=r"after iteration 2: its time budget of 0.2 s \(a test's budget\) was spent"):
         settings.callback(SimpleNamespace(iteration=1))
     assert [e.iteration for e in seen] == [0, 1]
 
@@ -149,6 +149,42 @@ def test_without_a_certified_map_the_indirect_method_has_no_deadline(monkeypatch
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, split=False)  # one patch: no split
     assert [a["method"] for a in r.report()["attempts"]] == ["linear", "nonlinear", "indirect"]
     assert not r.quality.certified_regular and seen["callback"] is None
+
+
+def test_with_a_split_to_follow_the_indirect_method_has_a_deadline_even_without_a_certified_map(monkeypatch):
+    """auto on a face parameterize may split: with the linear map folded (and its tolerance missed) the
+    nonlinear step is skipped and indirect gets the least time before a split as its budget."""
+    seen = {}
+
+    def indirect(boundary, settings):
+        seen["callback"] = settings.callback
+        t0 = time.perf_counter()
+        with monkeypatch.context() as m, pytest.raises(
+                registry.AutoTimeBudget, match=r"budget of 30.0 s \(the least time before a split\)"):
+            m.setattr(time, "perf_counter", lambda: t0 + 31.0)
+            settings.callback(SimpleNamespace(iteration=0))
+        raise registry.ParameterizationError("indirect (test)")
+
+    real_linear = registry.linear
+    monkeypatch.setattr(registry, "indirect", indirect)
+    monkeypatch.setattr(registry, "linear", lambda b, s: _folded(real_linear, b, s))
+    out = registry.auto(domains.quarter_annulus(), MethodSettings(split_follows=True))
+    assert [a["method"] for a in out.details["attempts"]] == ["linear", "indirect"]
+    assert not out.quality.certified_regular and seen["callback"] is not None
+
+
+def test_with_a_split_to_follow_a_map_that_misses_the_tolerance_gets_no_nonlinear_step(monkeypatch):
+    """The nonlinear step keeps the boundary: a linear map that misses the tolerance would miss it still."""
+    calls = []
+    monkeypatch.setattr(registry, "improve_nonlinear", lambda start, settings: calls.append("nonlinear") or start)
+    monkeypatch.setattr(registry, "indirect", lambda b, s: calls.append("indirect") or registry.linear(b, s))
+    monkeypatch.setattr(registry, "_scaled_jacobian_target", lambda boundary: 0.999)  # never good enough
+    tight = MethodSettings(fit=replace(MethodSettings().fit, tol=1e-12, max_levels=1), split_follows=True)
+    out = registry.auto(domains.quarter_annulus(), tight)
+    assert calls == ["indirect"] and [a["method"] for a in out.details["attempts"]] == ["linear", "indirect"]
+    calls.clear()
+    registry.auto(domains.quarter_annulus(), replace(tight, split_follows=False))  # no split: the step is tried
+    assert calls == ["nonlinear", "indirect"]
 
 
 def _folded(linear, boundary, settings):

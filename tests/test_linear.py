@@ -38,6 +38,23 @@ def test_functional_matrix_matches_direct_quadrature(kind):
     assert abs(k - k.T).max() == 0.0
 
 
+def test_functional_matrix_cache_keys_on_the_space_and_hands_out_copies():
+    """An equal space built anew gets the same matrix (the cache's key is the space's value, not its identity);
+    a different space, cell weights or functional gets its own; changing a returned matrix changes no other."""
+    first = functional_matrix(_refined_space(), "uniformity")
+    again = functional_matrix(_refined_space(), "uniformity")
+    assert first is not again and (first != again).nnz == 0
+    first.data[:] = 0.0
+    assert abs(functional_matrix(_refined_space(), "uniformity") - again).max() == 0.0
+    other = THBSpace((3, 3), (4, 4)).refine([(0, 0, 0)])
+    assert functional_matrix(other, "uniformity").shape == (other.num_functions,) * 2
+    weights = np.full(_refined_space().num_leaf_cells, 2.0)
+    weighted = functional_matrix(_refined_space(), "uniformity", cell_weights=weights)
+    assert abs(weighted - 2.0 * again).max() <= 1e-12 * abs(again).max()
+    length = functional_matrix(_refined_space(), "length")
+    assert abs(length - functional_matrix_reference(_refined_space(), "length")).max() <= 1e-12 * abs(length).max()
+
+
 def test_functional_values_on_known_maps():
     space = _refined_space()
     kl, ku = functional_matrix(space, "length"), functional_matrix(space, "uniformity")

@@ -518,7 +518,8 @@ def parameterize(
         return _split_after_single_patch(exc, boundary_or_path, inputs, settings, library)
     check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
     def run_single() -> Result:
-        return _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
+        single = replace(settings, split_follows=may_split)
+        return _run(boundary, name, single, frame, {**cad_details, **library}, t0)
 
     kinks = len(boundary.kinks()) if may_split and fit_options.kinks else 0
     if kinks > 2 * MAX_KINK_LINES:

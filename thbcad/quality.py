@@ -51,6 +51,7 @@ from .quality_scaled import (
     subdivision_matrices,
     tensor_apply,
 )
+from .splines.quadrature import gauss_legendre
 from .tolerances import CERTIFICATE_RTOL
 
 __all__ = [
@@ -589,8 +590,8 @@ def _quadrature_values(
 ) -> dict[str, np.ndarray]:
     poly = CellPolynomials(spline) if poly is None else poly
     order = _default_order(poly.degree) if order is None else order
-    xu, wu = np.polynomial.legendre.leggauss(int(order[0]))
-    xv, wv = np.polynomial.legendre.leggauss(int(order[1]))
+    xu, wu = gauss_legendre(int(order[0]))
+    xv, wv = gauss_legendre(int(order[1]))
     xu, wu, xv, wv = (xu + 1) / 2, wu / 2, (xv + 1) / 2, wv / 2
     b = poly.bounds
     area = (b[:, 1] - b[:, 0]) * (b[:, 3] - b[:, 2])

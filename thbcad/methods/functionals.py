@@ -16,13 +16,14 @@ maps (Q_u), which the boundary term of the method removes.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterizationError
-from ..splines.quadrature import gauss_rule
+from ..splines.quadrature import gauss_legendre, gauss_rule
 
 __all__ = ["FUNCTIONALS", "functional_matrix", "functional_matrix_reference", "level_weights"]
 
@@ -80,6 +81,14 @@ def _cell_blocks(values: sp.csr_matrix, per_cell: int):
         yield members, dense, ids
 
 
+#: The integrand of each functional: terms (du, dv, factor) of sum factor |d^(du,dv) s|^2.
+INTEGRANDS = {"length": ((1, 0, 1.0), (0, 1, 1.0)), "uniformity": ((2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0))}
+
+#: Matrices kept for reuse, keyed by the space's signature, the functional, the order and the cell weights: the
+#: patches of a split face start from one space (colorado, 774 patches: 785 of 911 assemblies on one space).
+CACHE_SIZE = 8
+_cache: "OrderedDict[tuple, sp.csr_matrix]" = OrderedDict()
+
 #: Entries of the dense cell matrices assembled at once (bounds the memory of deep hierarchies, where a cell
 #: carries functions of many levels).
 ASSEMBLY_CHUNK = 1 << 20
@@ -98,8 +107,8 @@ def _assemble(space, terms: list[tuple[int, int, float]], order: tuple[int, int]
     """
     nu, nv = order
     uv, w = gauss_rule(space, (nu, nv))
-    xu = (np.polynomial.legendre.leggauss(nu)[0] + 1.0) / 2.0
-    xv = (np.polynomial.legendre.leggauss(nv)[0] + 1.0) / 2.0
+    xu = (gauss_legendre(nu)[0] + 1.0) / 2.0
+    xv = (gauss_legendre(nv)[0] + 1.0) / 2.0
     du_ref, dv_ref = _lagrange_derivative(xu), _lagrange_derivative(xv)
     bounds = space.cell_bounds(space.leaf_cells())
     hu, hv = bounds[:, 1] - bounds[:, 0], bounds[:, 3] - bounds[:, 2]
@@ -151,7 +160,8 @@ def functional_matrix(
 
     Returns:
         Sparse symmetric positive semi-definite (num_functions x num_functions) CSR matrix K with
-        Q(c) = sum_k c[:, k]^T K c[:, k].
+        Q(c) = sum_k c[:, k]^T K c[:, k] (a copy of the cached matrix when the same space, functional, order
+        and weights came recently: :data:`CACHE_SIZE`).
 
     Raises:
         ParameterizationError: unknown ``kind``, or a degree too low for Q_u (needs p, q >= 2 to be a norm
@@ -182,9 +192,13 @@ def functional_matrix(
         if cell_weights.shape != (space.num_leaf_cells,) or not np.all(cell_weights >= 0):
             raise ParameterizationError(f"cell_weights must be {space.num_leaf_cells} non-negative numbers, one per "
                                         "leaf cell")
-    if name == "length":
-        return _assemble(space, [(1, 0, 1.0), (0, 1, 1.0)], order, cell_weights)
-    return _assemble(space, [(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)], order, cell_weights)
+    key = (space.signature, name, tuple(order), None if cell_weights is None else cell_weights.tobytes())
+    if key not in _cache:
+        _cache[key] = _assemble(space, list(INTEGRANDS[name]), order, cell_weights)
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    _cache.move_to_end(key)
+    return _cache[key].copy()
 
 
 def level_weights(space, kind: str = "uniformity") -> np.ndarray:
@@ -208,7 +222,7 @@ def functional_matrix_reference(space, kind: str = "uniformity") -> sp.csr_matri
     """The same matrix by direct sparse products B^T W B of the sampled derivative matrices (slower; for tests)."""
     p, q = space.degree
     uv, w = gauss_rule(space, (p + 1, q + 1))
-    terms = [(1, 0, 1.0), (0, 1, 1.0)] if FUNCTIONALS[kind] == "length" else [(2, 0, 1.0), (1, 1, 2.0), (0, 2, 1.0)]
+    terms = INTEGRANDS[FUNCTIONALS[kind]]
     mats = space.basis(uv, [(a, b) for a, b, _ in terms])
     total = sum(f * (m.T @ sp.diags(w) @ m) for m, (_, _, f) in zip(mats, terms))
     return sp.csr_matrix(total)

@@ -154,3 +154,6 @@ class MethodSettings:
     indirect: IndirectOptions = field(default_factory=IndirectOptions)
     #: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display)
     callback: Callable[[Any], None] | None = None
+    #: a split into patches follows when this map is not certified within the tolerance (``auto`` then spends
+    #: little time where only the split can help; see :func:`thbcad.methods.registry.auto`)
+    split_follows: bool = False

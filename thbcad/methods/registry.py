@@ -101,15 +101,20 @@ AUTO_SCALED_JACOBIAN_TARGET = ANALYSIS_SCALED_JACOBIAN
 #: known in advance: on puzzle3 it takes 53 s after auto's 17 s and lifts the certified bound from 0.031 to
 #: 0.173; on the L-shaped polygon of tests/test_kinks.py it takes 195 s after 1.6 s, and folds.
 AUTO_INDIRECT_TIME_FACTOR = 4.0
+#: With a split to follow (``settings.split_follows``) the indirect method is on a budget even without a
+#: certified map: AUTO_INDIRECT_TIME_FACTOR x auto's time so far, at least this many seconds (G+Smo's Curtain:
+#: 410 s of single-patch attempts, all folded, before its split certified 517 patches).
+SPLIT_FOLLOWS_INDIRECT_SECONDS = 30.0
 
 
 class AutoTimeBudget(ParameterizationError):
     """An attempt of ``auto`` stopped because its time budget was spent (listed as that attempt's error)."""
 
 
-def _with_deadline(settings: MethodSettings, seconds: float) -> MethodSettings:
+def _with_deadline(settings: MethodSettings, seconds: float, why: str) -> MethodSettings:
     """The settings with a progress callback that raises :class:`AutoTimeBudget` after the adaptive iteration
-    that ends past ``seconds`` from now (the caller's own callback still sees every iteration)."""
+    that ends past ``seconds`` from now (the caller's own callback still sees every iteration); ``why`` says
+    how the budget was set."""
     deadline, user = time.perf_counter() + seconds, settings.callback
 
     def callback(entry: Any) -> None:
@@ -117,7 +122,7 @@ def _with_deadline(settings: MethodSettings, seconds: float) -> MethodSettings:
             user(entry)
         if time.perf_counter() > deadline:
             raise AutoTimeBudget(f"stopped after iteration {entry.iteration + 1}: its time budget of {seconds:.1f} s "
-                                 f"({AUTO_INDIRECT_TIME_FACTOR:g} x auto's time before it) was spent")
+                                 f"({why}) was spent")
 
     return replace(settings, callback=callback)
 
@@ -151,7 +156,10 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     time budget of :data:`AUTO_INDIRECT_TIME_FACTOR` times the time auto has spent so far: it is stopped
     after the adaptive iteration that ends past it (:class:`AutoTimeBudget`, listed as its error), so auto
     takes at most about 5 times as long as the certified map it already has, plus one indirect iteration;
-    with no certified map it runs to its end.  ``details["attempts"]`` lists every attempt with its figures
+    with no certified map it runs to its end, unless a split into patches follows (``settings.split_follows``:
+    then at least :data:`SPLIT_FOLLOWS_INDIRECT_SECONDS`).  With a split to follow, a linear map that misses the
+    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still).
+    ``details["attempts"]`` lists every attempt with its figures
     (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error,
     geometric_boundary_error, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
     assessment, the nonlinear step's without the linear map it starts from), ``details["chosen_method"]``
@@ -194,14 +202,20 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
                    for _, c in candidates)
 
     first = attempt("linear", lambda: linear(boundary, settings))
-    if first is not None and not good():
+    first_met = first is not None and first.quality.boundary_error <= fit.tol
+    if first is not None and not good() and (first_met or not settings.split_follows):
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
         attempt("nonlinear", lambda: improve_nonlinear(first, schedule))
     if not good():
-        # after a certified map the indirect method gets a time budget; without one, all the time it needs
+        # after a certified map the indirect method gets a time budget; without one, all the time it needs,
+        # unless a split follows
         certified = any(c.quality.certified_regular for _, c in candidates)
         budget = AUTO_INDIRECT_TIME_FACTOR * (time.perf_counter() - started)
-        attempt("indirect", lambda: indirect(boundary, _with_deadline(settings, budget) if certified else settings))
+        why = f"{AUTO_INDIRECT_TIME_FACTOR:g} x auto's time before it"
+        if settings.split_follows and not certified and budget < SPLIT_FOLLOWS_INDIRECT_SECONDS:
+            budget, why = SPLIT_FOLLOWS_INDIRECT_SECONDS, "the least time before a split"
+        bounded = certified or settings.split_follows
+        attempt("indirect", lambda: indirect(boundary, _with_deadline(settings, budget, why) if bounded else settings))
     if not candidates:
         reasons = "; ".join(f"{a['method']}: {a['error']}" for a in attempts)
         raise ParameterizationError(f"method auto: no method gave a map ({reasons}); check the boundary "

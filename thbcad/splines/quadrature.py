@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
 
-__all__ = ["gauss_rule"]
+__all__ = ["gauss_rule", "gauss_legendre"]
+
+
+@lru_cache(maxsize=64)
+def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The n-point Gauss-Legendre nodes and weights on [-1, 1] (numpy's ``leggauss``, computed once per n; the
+    arrays are read-only)."""
+    x, w = np.polynomial.legendre.leggauss(int(n))
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 def gauss_rule(space, order: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -17,8 +28,8 @@ def gauss_rule(space, order: Sequence[int] | None = None) -> tuple[np.ndarray, n
     """
     p, q = space.degree
     nu, nv = order if order is not None else (p + 1, q + 1)
-    xu, wu = np.polynomial.legendre.leggauss(int(nu))
-    xv, wv = np.polynomial.legendre.leggauss(int(nv))
+    xu, wu = gauss_legendre(int(nu))
+    xv, wv = gauss_legendre(int(nv))
     b = space.cell_bounds(space.leaf_cells())
     hu, hv = b[:, 1] - b[:, 0], b[:, 3] - b[:, 2]
     u = b[:, [0]] + hu[:, None] * (xu[None, :] + 1.0) / 2.0

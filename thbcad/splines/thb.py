@@ -138,7 +138,14 @@ class THBSpace:
             and all(np.array_equal(x, y) for x, y in zip(a.domains, b.domains))
         )
 
-    __hash__ = None  # mutable-free but compared by value; not meant as dict keys
+    __hash__ = None  # mutable-free but compared by value; not meant as dict keys (use ``signature``)
+
+    @cached_property
+    def signature(self) -> tuple:
+        """A hashable value equal for equal spaces (degree, level-0 knots, the domain of every level): a key
+        for caches of what depends on the space alone, e.g. the functional matrices of the linear method."""
+        return (self.degree, self.knots[0].tobytes(), self.knots[1].tobytes(),
+                tuple(np.asarray(d, dtype=np.int64).tobytes() for d in self.hierarchy.domains))
 
     # ---- functions on cells -----------------------------------------------------------------------------
     def _functions_on_cells(self, level: int, cell_keys: np.ndarray) -> np.ndarray:

@@ -289,6 +289,20 @@ def test_auto_splits_a_face_whose_every_single_patch_has_a_reflex_corner():
         thbcad.parameterize(pts, method="auto", tol=1e-4, split=False)
 
 
+def test_auto_splits_a_triangle_of_three_points():
+    """Three points are a valid simple polygon: auto splits it (one patch needs four corners); the other
+    methods, or no split, refuse it with the typed error that says so."""
+    from thbcad.errors import TriangleError
+
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, 0.8]])
+    r = thbcad.parameterize(tri, tol=1e-4)
+    assert r.is_multipatch and r.ok and "TriangleError" in r.report()["single_patch"]["error"]
+    _check_layout(r.layout)
+    for keywords in ({"method": "linear"}, {"split": False}):
+        with pytest.raises(TriangleError, match="method auto splits a triangle"):
+            thbcad.parameterize(tri, tol=1e-4, **keywords)
+
+
 def test_auto_splits_a_face_whose_single_patch_is_not_certified(monkeypatch):
     # auto's single-patch methods reduced to the linear one (fast); the comb's single linear map folds
     from thbcad.methods import registry

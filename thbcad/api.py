@@ -16,7 +16,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import FormatError, ParameterizationError, ReflexCornerError
+from .errors import FormatError, ParameterizationError, SinglePatchError
 from .frozen import freeze_fields
 from .geometry.local import LocalCoordinates, check_representable
 from .geometry.polygon import box_diagonal
@@ -512,7 +512,7 @@ def parameterize(
                             fit_options.degree if fit_options.exact else None, inputs.sample_tol)
         boundary, frame, cad_details = cad if cad is not None else (
             _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
-    except ReflexCornerError as exc:
+    except SinglePatchError as exc:
         if not may_split:
             raise
         return _split_after_single_patch(exc, boundary_or_path, inputs, settings, library)
@@ -560,7 +560,7 @@ class _TooManyKinks(Exception):
                          "patch follows: split without trying one patch")
 
 
-def _split_after_single_patch(single: "Result | ReflexCornerError | _TooManyKinks", source: Any, inputs: InputOptions,
+def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks", source: Any, inputs: InputOptions,
                               settings: MethodSettings, details: Mapping[str, Any],
                               run_single: Callable[[], Result] | None = None):
     """``auto``'s split of a face without holes: when one patch gives no certified regular map within the
@@ -576,7 +576,7 @@ def _split_after_single_patch(single: "Result | ReflexCornerError | _TooManyKink
                "tolerance_met": bool(single.tolerance_met),
                "min_scaled_jacobian": float(single.quality.min_scaled_jacobian), "seconds": float(single.seconds)}
     else:
-        one = ({"error": f"{type(single).__name__}: {single}"} if isinstance(single, ReflexCornerError)
+        one = ({"error": f"{type(single).__name__}: {single}"} if isinstance(single, SinglePatchError)
                else {"skipped": str(single)})
     try:
         split = _split(_region_from(source, replace(inputs, split=True)), "auto", settings,
@@ -589,7 +589,7 @@ def _split_after_single_patch(single: "Result | ReflexCornerError | _TooManyKink
         attempt = {"patches": len(split.patches),
                    "certified_patches": sum(bool(p.quality.certified_regular) for p in split.patches),
                    "min_scaled_jacobian": split.min_scaled_jacobian, "seconds": split.seconds}
-    if isinstance(single, ReflexCornerError):
+    if isinstance(single, SinglePatchError):
         raise single
     if isinstance(single, _TooManyKinks):
         single = run_single()

@@ -6,8 +6,8 @@ Each message says what was wrong with the input and what to do about it; the com
 
 from __future__ import annotations
 
-__all__ = ["ThbcadError", "SpaceError", "FormatError", "BoundaryError", "ReflexCornerError",
-           "UnsupportedFaceError", "ParameterizationError"]
+__all__ = ["ThbcadError", "SpaceError", "FormatError", "BoundaryError", "SinglePatchError", "ReflexCornerError",
+           "TriangleError", "UnsupportedFaceError", "ParameterizationError"]
 
 
 class ThbcadError(Exception):
@@ -26,9 +26,19 @@ class BoundaryError(ThbcadError, ValueError):
     """A boundary cannot be parameterized as given (too few points, self-intersection, bad corners...)."""
 
 
-class ReflexCornerError(BoundaryError):
+class SinglePatchError(BoundaryError):
+    """No single four-sided patch exists for this boundary, though the face may still be split into patches
+    (``auto`` then splits it)."""
+
+
+class ReflexCornerError(SinglePatchError):
     """A corner going to a corner of the square is reflex (interior angle above 180 degrees): no single regular
     patch exists with these corners, though the face may still be split into patches."""
+
+
+class TriangleError(SinglePatchError):
+    """The boundary has three distinct points (a triangle): one patch needs four corners; a split into patches
+    does not."""
 
 
 class UnsupportedFaceError(ThbcadError, ValueError):

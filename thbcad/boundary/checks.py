@@ -1,20 +1,27 @@
-"""Validation of a boundary's points: finite, at least four distinct, non-degenerate, simple, oriented CCW."""
+"""Validation of a boundary's points: finite, at least four (a region's loop: three) distinct, non-degenerate, simple, oriented CCW."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import BoundaryError
+from ..errors import BoundaryError, TriangleError
 from ..geometry.polygon import box_diagonal, signed_area
 
 __all__ = ["REPEAT_TOLERANCE", "prepare_ring", "check_simple"]
+
+_WORDS = {3: "three", 4: "four"}
 
 #: Points closer than this fraction of the bounding-box diagonal count as repeated.
 REPEAT_TOLERANCE = 1e-12
 
 
-def prepare_ring(points) -> tuple[np.ndarray, np.ndarray, bool, list[str], np.ndarray]:
-    """Validate a ring and bring it to CCW without repeats.
+def prepare_ring(points, min_points: int = 4) -> tuple[np.ndarray, np.ndarray, bool, list[str], np.ndarray]:
+    """Validate a ring and bring it to CCW without repeats; ``min_points`` distinct points at least (4 for one
+    patch with four corners, 3 for a loop of a region that is split).
+
+    Raises:
+        TriangleError: three distinct points where four are needed (a triangle: split it).
+        BoundaryError: anything else that is not a simple closed ring.
 
     Returns (stored points (n, 2) CCW, source index of each stored point, whether the input was reversed,
     notes, stored index of every raw point (a dropped repeat maps to the point it repeats)).
@@ -49,10 +56,14 @@ def prepare_ring(points) -> tuple[np.ndarray, np.ndarray, bool, list[str], np.nd
     if idx.size < n0:
         notes.append(f"dropped {n0 - idx.size} repeated point(s)")
     pts = raw[idx]
-    if np.unique(pts, axis=0).shape[0] < 4 or pts.shape[0] < 4:
-        raise BoundaryError(
-            f"fewer than four distinct points ({np.unique(pts, axis=0).shape[0]} distinct of {n0}); a boundary "
-            "with four corners needs at least four"
+    distinct = min(np.unique(pts, axis=0).shape[0], pts.shape[0])
+    if distinct < min_points:
+        error = TriangleError if distinct == 3 else BoundaryError
+        raise error(
+            f"fewer than {_WORDS.get(min_points, min_points)} distinct points ({distinct} distinct of {n0}); a "
+            "boundary with four corners "
+            "needs at least four" + (" (method auto splits a triangle into four-sided patches)" if distinct == 3
+                                     else "")
         )
     centred = pts - pts.mean(axis=0)
     if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-13 * diag * np.sqrt(len(pts)):

@@ -68,7 +68,7 @@ class Region:
         for r, pts in enumerate(raw):
             what = "the outer loop" if r == 0 else f"hole {r}"
             try:
-                stored, _, reversed_, _, to_stored = prepare_ring(pts)
+                stored, _, reversed_, _, to_stored = prepare_ring(pts, min_points=3)
             except BoundaryError as exc:
                 raise BoundaryError(f"{what}: {exc}") from None
             if r > 0:  # holes clockwise: material on the left

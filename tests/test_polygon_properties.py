@@ -1,0 +1,106 @@
+"""Properties of the default path (``auto``, split into patches where one patch is not certified) on random
+simple polygons of the kinds real outlines are made of: stars with uneven angles, a cluster of tiny edges beside
+a long one, near-collinear runs (issue 15, item 5).
+
+For every drawn polygon: no exception (a valid simple polygon is never refused), every patch that claims
+``certified_regular`` has a positive det J at a dense grid by finite differences of the map's values (not the
+derivative code the certificate uses), and every patch's geometric boundary error is not below the Hausdorff
+distance that shapely measures between the densely sampled image of the square's boundary and the patch's
+polyline (a lower estimate of the true distance, up to the chords' sag of the dense sampling).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from thbcad import parameterize
+from thbcad.geometry.square import side_points
+
+#: points per side of the square where the map's boundary image is sampled for shapely
+SIDE_SAMPLES = 400
+#: finite-difference step (parameter units) and grid of the independent det J check
+FD_STEP = 1e-6
+FD_GRID = 61
+
+
+@st.composite
+def polygons(draw, max_vertices: int) -> np.ndarray:
+    """A simple polygon, counter-clockwise or not: a star with uneven angles (star-shaped about the origin,
+    so simple), then optionally a cluster of tiny edges at one end of a long edge and a near-collinear run
+    along another (both stay within 1e-3 of their edge, far inside the star's clearance)."""
+    n = draw(st.integers(3, max(3, max_vertices // 2)))
+    gaps = np.asarray(draw(st.lists(st.floats(0.2, 1.0), min_size=n, max_size=n)))
+    t = 2 * np.pi * np.cumsum(gaps) / gaps.sum()
+    r = np.asarray(draw(st.lists(st.floats(0.4, 1.0), min_size=n, max_size=n)))
+    pts = [np.array([ri * np.cos(ti), ri * np.sin(ti)]) for ri, ti in zip(r, t)]
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    out = []
+    cluster_at = draw(st.integers(0, n - 1)) if draw(st.booleans()) else -1
+    run_at = draw(st.integers(0, n - 1)) if draw(st.booleans()) else -1
+    room = max(0, max_vertices - n)
+    for k in range(n):
+        a, b = pts[k], pts[(k + 1) % n]
+        out.append(a)
+        d = b - a
+        normal = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+        if k == cluster_at and room:  # edges of 1e-5 .. 1e-3 of the edge's length next to the long rest
+            m = int(rng.integers(1, min(room, 40) + 1))
+            s = np.sort(rng.uniform(1e-5, 1e-3, m))
+            out.extend(a + si * d + rng.uniform(-1, 1) * 1e-4 * si * np.linalg.norm(d) * normal for si in s)
+            room -= m
+        elif k == run_at and room:  # a near-collinear run: kinks of about 1e-5 rad
+            m = int(rng.integers(1, min(room, 40) + 1))
+            s = np.sort(rng.uniform(0.05, 0.95, m))
+            out.extend(a + si * d + (-1) ** j * 1e-5 * np.linalg.norm(d) * normal for j, si in enumerate(s))
+            room -= m
+    poly = np.array(out)
+    return poly[::-1] if draw(st.booleans()) else poly
+
+
+def _boundary_image(spline) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, SIDE_SAMPLES, endpoint=False)
+    return np.vstack([spline.evaluate(side_points(k, t)) for k in range(4)])
+
+
+def _fd_det(spline) -> np.ndarray:
+    """det J by forward differences of the map's values at a grid inside the square."""
+    g = np.linspace(0.002, 0.998 - FD_STEP, FD_GRID)
+    uv = np.column_stack([np.repeat(g, g.size), np.tile(g, g.size)])
+    s0 = spline.evaluate(uv)
+    su = (spline.evaluate(uv + [FD_STEP, 0.0]) - s0) / FD_STEP
+    sv = (spline.evaluate(uv + [0.0, FD_STEP]) - s0) / FD_STEP
+    return su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
+
+
+def _check(points: np.ndarray) -> None:
+    import shapely
+
+    result = parameterize(points, tol=1e-3, max_levels=6)
+    for patch in result.patches:
+        q = patch.quality
+        if q.certified_regular:
+            det = _fd_det(patch.spline)
+            assert det.min() > -1e-5 * np.abs(det).mean(), f"certified, yet det J {det.min():.3g} by differences"
+        ring = np.asarray(patch.boundary.points)
+        diag = float(np.linalg.norm(ring.max(axis=0) - ring.min(axis=0)))
+        # GEOS measures from the vertices of each ring to the other ring: both sampled at most diag / 2000 apart
+        image = shapely.LinearRing(_boundary_image(patch.spline))
+        polyline = shapely.segmentize(shapely.LinearRing(ring), diag / 2000.0)
+        seen = shapely.hausdorff_distance(image, polyline)
+        bound = q.geometric_boundary_error * diag
+        assert seen <= bound * (1 + 1e-9) + 1e-6 * diag, f"geometric error {bound:.3g} below shapely's {seen:.3g}"
+
+
+@settings(max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(polygons(max_vertices=60))
+def test_random_polygons_quick(points):
+    _check(points)
+
+
+@pytest.mark.slow
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(polygons(max_vertices=400))
+def test_random_polygons_long(points):
+    _check(points)

@@ -24,6 +24,7 @@ from .methods.adaptive import Iteration, tensor_product_dofs
 from .methods.options import (
     DEFAULT_MAX_LEVELS,
     FitOptions,
+    ImproveOptions,
     IndirectOptions,
     MethodSettings,
     NonlinearOptions,
@@ -372,18 +373,19 @@ _GROUPS: dict[str, type] = {
     **{f.name: FitOptions for f in fields(FitOptions)},
     **{f.name: NonlinearOptions for f in fields(NonlinearOptions)},
     **{f.name: IndirectOptions for f in fields(IndirectOptions)},
+    **{f.name: ImproveOptions for f in fields(ImproveOptions)},
     **{f.name: InputOptions for f in fields(InputOptions)},
 }
 
 
 def _option_groups(keywords: dict[str, Any], given: dict[type, Any]) -> dict[type, Any]:
-    """The four option groups: those ``given`` (or the defaults), updated by the loose ``keywords``."""
+    """The five option groups: those ``given`` (or the defaults), updated by the loose ``keywords``."""
     unknown = sorted(set(keywords) - set(_GROUPS))
     if unknown:
         raise ParameterizationError(
             f"unknown setting(s) {', '.join(unknown)}; parameterize takes {', '.join(sorted(_GROUPS))}")
     out = {}
-    for group in (FitOptions, NonlinearOptions, IndirectOptions, InputOptions):
+    for group in (FitOptions, NonlinearOptions, IndirectOptions, ImproveOptions, InputOptions):
         base = given.get(group) or group()
         if not isinstance(base, group):
             raise ParameterizationError(f"expected a {group.__name__}, got {type(base).__name__}")
@@ -464,6 +466,14 @@ def parameterize(
             threshold.
         bem_elements (int | None): indirect method: boundary elements of the BEM (default from the boundary's
             size).
+        improve (bool | None): run the quality stage (:func:`thbcad.methods.improve.improve`) on the method's
+            certified map: the inner control points move to raise the certified minimum scaled Jacobian and the
+            uniformity of det J, the boundary coefficients stay bit for bit, and the map is kept only if its
+            certified bound is not lower; ``details["improvement"]`` (the report's ``improvement``) has the
+            figures before and after. None (default): for method "auto" only; on a split face per patch.
+        improve_max_iter (int): quality stage: iterations at most (default 100).
+        improve_time_factor (float): quality stage: stop after the iteration that ends past this many times the
+            time the method took to make the map (default 1).
         face (int | None): number of the face of a STEP/BREP file or multi-face CAD object, 0-based (default 0
             for files).
         force (bool): accept a reflex corner with a warning instead of an error.
@@ -501,7 +511,8 @@ def parameterize(
     groups = _option_groups(keywords, {FitOptions: fit, NonlinearOptions: nonlinear, IndirectOptions: indirect,
                                        InputOptions: source})
     fit_options, inputs = groups[FitOptions], groups[InputOptions]
-    settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback)
+    settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback,
+                              groups[ImproveOptions])
     library = {"cad_library": "cadquery"} if type(boundary_or_path).__module__.startswith("cadquery") else {}
     region = _region_from(boundary_or_path, inputs)
     if region is not None:
@@ -547,7 +558,22 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
         return run_patch
 
     return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
-                               details=details, retry=None if first is None else runner(name))
+                               details=details, retry=None if first is None else runner(name),
+                               improve=_stage(settings, name))
+
+
+def _stage(settings: MethodSettings, name: str) -> Callable[[Any, float], Any] | None:
+    """The quality stage as ``settings`` ask for it after method ``name``: (map, seconds the map took) ->
+    :class:`~thbcad.methods.improve.Improvement`, or None when it does not run."""
+    options = settings.improve
+    if not options.enabled(name):
+        return None
+    from .methods.improve import improve
+
+    def run(spline: Any, seconds: float) -> Any:
+        return improve(spline, max_iter=options.improve_max_iter, seconds=options.improve_time_factor * seconds)
+
+    return run
 
 
 class _TooManyKinks(Exception):
@@ -603,11 +629,20 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     The method runs in working coordinates x_hat = (x - centre) / scale (:class:`LocalCoordinates` of the
     boundary: centred, scaled by a power of two), and its map comes back as x = centre + scale * s_hat (exact on
     the coefficients: partition of unity), its own assessment by :meth:`~thbcad.quality.QualityReport.scaled`;
-    ``assess`` measures the map as written, in the user's coordinates."""
+    ``assess`` measures the map as written, in the user's coordinates. The quality stage (when
+    ``settings.improve`` asks for it, :func:`_stage`) runs on the method's map in working coordinates, with the
+    method's time as its budget; a map it improves is assessed again."""
     fit_options = settings.fit
     local = LocalCoordinates.of(boundary.points)
+    t_method = time.perf_counter()
     outcome = METHODS[name](local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
+    stage = _stage(settings, name) if assess_map else None  # a patch of a split face: after its snapping
+    if stage is not None:
+        improvement = stage(outcome.spline, time.perf_counter() - t_method)
+        timings["improve"] = improvement.seconds
+        outcome = replace(outcome, details={**outcome.details, "improvement": improvement.to_dict()},
+                          **({"spline": improvement.spline, "quality": None} if improvement.accepted else {}))
     spline = local.spline_to_user(outcome.spline)
     quality = None if outcome.quality is None else outcome.quality.scaled(local.scale)
     if quality is None and assess_map:

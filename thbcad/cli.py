@@ -169,7 +169,7 @@ def cmd_convert(args) -> int:
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
                              sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
                              exact=not args.no_exact, coons="coons" in args.compare, kinks=not args.no_kinks,
-                             split=not args.no_split)
+                             split=not args.no_split, improve=args.improve)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
                   progress=not args.quiet, face_timeout=_timeout(args.face_timeout, "--face-timeout"),
                   overwrite=args.overwrite, plot=args.plot)
@@ -251,6 +251,10 @@ METHOD_HELP = ("auto (default: linear, then the nonlinear improvement and the in
                "budget, only while the map is not certified with a min scaled Jacobian of at least 0.05; keeps the "
                "best map and reports the method that made it), linear (the fastest), nonlinear (Gauss-Newton on "
                "quality functionals), indirect (harmonic map by BEM)")
+IMPROVE_HELP = ("--improve: run the quality stage on the method's certified map (inner control points moved to raise "
+                "the certified min scaled Jacobian and the uniformity of det J, boundary kept bit for bit, kept only "
+                "if the certified bound does not fall; at most about the map's own time); --no-improve: the method's "
+                "map as it is. Default: the stage runs for --method auto only")
 NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the linear method follows each one)"
 NO_SPLIT_HELP = ("one patch only: refuse a face with holes (exit 2) instead of splitting it into conforming "
                  "four-sided patches, each its own THB map (the default), and with --method auto keep the single "
@@ -347,7 +351,8 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
                 lam=args.lam, functional=args.functional, corners=args.corners, force=args.force,
                 callback=None if args.quiet else show_progress, face=args.face, weights=args.weights,
                 max_iter=args.max_iter, untangle=args.untangle, bem_elements=args.bem_elements,
-                kinks=not args.no_kinks, box=args.box, split=False if args.no_split else (True if args.split else None))
+                kinks=not args.no_kinks, box=args.box, split=False if args.no_split else (True if args.split else None),
+                improve=args.improve)
     finally:
         if bar is not None:
             bar.close()
@@ -408,6 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     par.add_argument("--max-iter", type=int, default=90, help="nonlinear: Gauss-Newton iterations (default 90)")
     par.add_argument("--untangle", type=float, default=None, metavar="W",
                      help="nonlinear: weight of the term penalising small or negative det J")
+    par.add_argument("--improve", action=argparse.BooleanOptionalAction, default=None, help=IMPROVE_HELP)
     par.add_argument("--bem-elements", type=int, default=None, metavar="N",
                      help="indirect: boundary elements of the BEM (default from the boundary's size)")
     par.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
@@ -462,6 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--format", default="step,vtu,json",
                      help="outputs per face: step,vtu,vtk,xdmf,msh,ply,obj,glb,json,xml (default step,vtu,json)")
     con.add_argument("--method", default="auto", choices=METHOD_CHOICES, help=METHOD_HELP)
+    con.add_argument("--improve", action=argparse.BooleanOptionalAction, default=None, help=IMPROVE_HELP)
     con.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     con.add_argument("--tol", type=float, default=1e-5, help="boundary error tolerance (default 1e-5)")
     con.add_argument("--max-levels", type=int, default=12, help="most levels of the hierarchy (default 12)")

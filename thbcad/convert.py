@@ -93,7 +93,7 @@ def parse_formats(text: str | Sequence[str]) -> tuple[str, ...]:
 class ConvertOptions:
     """Settings of one convert run (all faces alike).
 
-    method, degree, tol, max_levels, kinks: as :func:`thbcad.parameterize`; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
+    method, degree, tol, max_levels, kinks, improve: as :func:`thbcad.parameterize`; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
     mesh files; sample_tolerance: chord deviation of the boundary samples relative to the face size
     (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.sampling.check_sample_tolerance`); exact: keep
     side curves exactly where all four sides are single line/B-spline edges
@@ -116,6 +116,7 @@ class ConvertOptions:
     coons: bool = False
     kinks: bool = True
     split: bool = True
+    improve: bool | None = None
 
     def __post_init__(self) -> None:
         """The same checks as :func:`thbcad.parameterize` (:class:`~thbcad.methods.options.FitOptions`), so a
@@ -199,7 +200,7 @@ def _run_method(boundary: Any, options: ConvertOptions, **extra: Any) -> Any:
 
     return parameterize(boundary, method=options.method, degree=options.degree, tol=options.tol,
                         max_levels=options.max_levels, kinks=options.kinks,
-                        split=None if options.split else False, **extra)
+                        split=None if options.split else False, improve=options.improve, **extra)
 
 
 def _record_failure(exc: Exception, rec: dict) -> None:

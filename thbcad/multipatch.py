@@ -160,9 +160,30 @@ class MultiPatchResult:
             "interface_gap_relative": float(self.interface_gap) / self.diagonal,
             "area": dict(self.area_check),
             "seconds": float(self.seconds),
-            "patch_reports": [{k: p.report()[k] for k in patch_keys} for p in self.patches],
+            "patch_reports": [{k: p.report()[k] for k in patch_keys}
+                              | ({"improvement": p.details["improvement"]} if "improvement" in p.details else {})
+                              for p in self.patches],
+            **({"improvement": self.improvement} if self.improvement is not None else {}),
             **self.details,
         }
+
+    @property
+    def improvement(self) -> dict | None:
+        """The quality stage over the patches (None when it did not run): patches it ran on and improved, its
+        seconds, and the smallest certified minimum scaled Jacobian bound of the patches before and after
+        (None when some patch has none); each patch's own entry is in its ``details["improvement"]``."""
+        entries = [p.details["improvement"] for p in self.patches if "improvement" in p.details]
+        if not entries:
+            return None
+
+        def smallest(when: str) -> float | None:
+            values = [None if e[when] is None else e[when]["certified_min_scaled_jacobian"] for e in entries]
+            return None if len(entries) < len(self.patches) or None in values else min(values)
+
+        return {"patches": len(entries), "accepted": sum(bool(e["accepted"]) for e in entries),
+                "seconds": float(sum(e["seconds"] for e in entries)),
+                "certified_min_scaled_jacobian_before": smallest("before"),
+                "certified_min_scaled_jacobian_after": smallest("after")}
 
     def summary(self) -> str:
         """One line: patches, DOFs, errors, certificate, minimum scaled Jacobian, time."""
@@ -256,14 +277,18 @@ class MultiPatchResult:
 
 
 def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any],
-               retry: Callable[[Any, float], Any] | None = None) -> Any:
+               retry: Callable[[Any, float], Any] | None = None,
+               improve: Callable[[Any, float], Any] | None = None) -> Any:
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by the
     geometric (Hausdorff) error for a polyline (its points along every segment, fitted again with points
     :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
     times, while that error is above the tolerance: between its points a fit can round a kink or stray from a
     long segment), by the fit residual at the samples of a sampled curve. Where that map is not certified
     regular within the tolerance, ``retry`` (if given) fits the patch the same way, and its map is kept when it
-    is, or when it is certified and the first is not."""
+    is, or when it is certified and the first is not. ``improve(map, seconds)`` (the quality stage,
+    :func:`thbcad.methods.improve.improve`, if given) runs on the snapped certified map, with the patch's time as
+    its budget; it keeps the boundary coefficients bit for bit, so the interfaces stay as conforming as before.
+    Its entry is the patch's ``details["improvement"]``."""
     from .layout import snap_straight_sides
     from .quality import assess
 
@@ -281,9 +306,16 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         if not polyline or error <= patch_tol:
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
-    result = replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol))
+    details = r.details
+    if improve is not None and quality.certified_regular:
+        stage = improve(snapped, r.seconds)
+        details = {**details, "improvement": stage.to_dict()}
+        if stage.accepted:
+            snapped = stage.spline
+            quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
+    result = replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol), details=details)
     if retry is not None and not result.ok:
-        again = _fit_patch(patch, polyline, tol_absolute, retry)
+        again = _fit_patch(patch, polyline, tol_absolute, retry, improve=improve)
         if again.ok or (again.quality.certified_regular and not result.quality.certified_regular):
             return again
     return result
@@ -292,12 +324,14 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
 def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol: float, method: str,
                         frame: Any = None, progress: Callable[[int, int], None] | None = None,
                         details: Mapping[str, Any] | None = None,
-                        retry: Callable[[Any, float], Any] | None = None) -> MultiPatchResult:
+                        retry: Callable[[Any, float], Any] | None = None,
+                        improve: Callable[[Any, float], Any] | None = None) -> MultiPatchResult:
     """Split ``region`` and parameterize every patch (see the module docstring).
 
     ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary, ``method`` is
     the method asked for; ``retry``, the same for a patch whose first map is not certified regular within its
-    tolerance (:func:`_fit_patch`); ``progress(done, total)`` is called after every patch.
+    tolerance (:func:`_fit_patch`); ``improve``, the quality stage run on every patch's map (:func:`_fit_patch`);
+    ``progress(done, total)`` is called after every patch.
     """
     from .layout import split_region
 
@@ -306,7 +340,7 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     diagonal = region.diagonal
     results = []
     for i, patch in enumerate(layout.patches):
-        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch, retry))
+        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch, retry, improve))
         if progress is not None:
             progress(i + 1, len(layout.patches))
     gap = interface_gap(tuple(results), layout.interfaces)

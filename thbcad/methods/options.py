@@ -1,4 +1,5 @@
-"""Settings of the methods, in typed groups: the space and the adaptive loop, Gauss-Newton, the BEM.
+"""Settings of the methods, in typed groups: the space and the adaptive loop, Gauss-Newton, the BEM, the quality
+stage.
 
 Each group is a frozen value that checks itself on construction, so a bad setting is refused with a
 :class:`~thbcad.errors.ParameterizationError` before any work is done.
@@ -17,7 +18,7 @@ from ..splines.bspline import MAX_DEGREE
 from .functionals import FUNCTIONALS
 
 __all__ = ["DEFAULT_MAX_LEVELS", "DEFAULT_MAX_ITERATIONS", "BOXES", "FitOptions", "NonlinearOptions",
-           "IndirectOptions", "MethodSettings"]
+           "IndirectOptions", "ImproveOptions", "MethodSettings"]
 
 #: Levels a hierarchy may reach unless asked otherwise (cells of level DEFAULT_MAX_LEVELS - 1 are not refined).
 DEFAULT_MAX_LEVELS = 12
@@ -146,6 +147,41 @@ class IndirectOptions:
 
 
 @dataclass(frozen=True)
+class ImproveOptions:
+    """The quality stage after the method (:func:`thbcad.methods.improve.improve`).
+
+    Attributes:
+        improve: run the stage on the method's certified map (None: only for method "auto").
+        improve_max_iter: quasi-Newton iterations at most.
+        improve_time_factor: the stage stops after the iteration that ends past this many times the time the
+            method took to make the map (1: at most about the map's own time).
+    """
+
+    improve: bool | None = None
+    improve_max_iter: int = 100
+    improve_time_factor: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.improve is not None and not isinstance(self.improve, (bool, np.bool_)):
+            raise ParameterizationError(f"improve must be True, False or None, got {self.improve!r}")
+        if int(self.improve_max_iter) < 0:
+            raise ParameterizationError(f"improve_max_iter must be non-negative, got {self.improve_max_iter!r}")
+        object.__setattr__(self, "improve_max_iter", int(self.improve_max_iter))
+        try:
+            factor = float(self.improve_time_factor)
+        except (TypeError, ValueError):
+            factor = math.nan
+        if not (math.isfinite(factor) and factor >= 0):
+            raise ParameterizationError(f"improve_time_factor must be a non-negative number, got "
+                                        f"{self.improve_time_factor!r}")
+        object.__setattr__(self, "improve_time_factor", factor)
+
+    def enabled(self, method: str) -> bool:
+        """Whether the stage runs after ``method``: ``improve`` if given, else only after "auto"."""
+        return bool(method == "auto" if self.improve is None else self.improve)
+
+
+@dataclass(frozen=True)
 class MethodSettings:
     """Everything a method of :data:`thbcad.methods.registry.METHODS` is run with."""
 
@@ -154,3 +190,5 @@ class MethodSettings:
     indirect: IndirectOptions = field(default_factory=IndirectOptions)
     #: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display)
     callback: Callable[[Any], None] | None = None
+    #: the quality stage after the method (run by :func:`thbcad.parameterize`, not by the method)
+    improve: ImproveOptions = field(default_factory=ImproveOptions)

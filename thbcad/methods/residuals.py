@@ -317,6 +317,24 @@ class Residuals:
                 # d det / d X_x = sv_y B_u - su_y B_v ; d det / d X_y = su_x B_v - sv_x B_u
                 yield name, r, {"u": (c * sv[:, 1], -c * sv[:, 0]), "v": (-c * su[:, 1], c * su[:, 0])}, rule
 
+    def first_derivatives(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """s_u and s_v ((m, 2) each) at the Gauss nodes ``uv`` of the main rule, for free coefficients X."""
+        d = self._derivs(X, self.main)
+        return d["u"], d["v"]
+
+    def pull_back(self, alpha_u: np.ndarray, alpha_v: np.ndarray) -> np.ndarray:
+        """The gradient [d/dX[:, 0]; d/dX[:, 1]] of sum_i phi_i(s_u(x_i), s_v(x_i)) over the main rule's nodes
+        from alpha_t = d phi_i / d s_t ((m, 2) each): sum_i alpha_u[i, k] B_u[i, :] + alpha_v[i, k] B_v[i, :]
+        per coordinate k, cell by cell from the dense blocks, then scattered to the free functions."""
+        npc, dense = self.main["npc"], self.main["dense"]
+        ok = self.local >= 0
+        out = []
+        for k in range(2):
+            per_cell = (np.einsum("cr,cri->ci", alpha_u[:, k].reshape(self.ncell, npc), dense["u"])
+                        + np.einsum("cr,cri->ci", alpha_v[:, k].reshape(self.ncell, npc), dense["v"]))
+            out.append(np.bincount(self.local[ok], weights=per_cell[ok], minlength=self.n))
+        return np.concatenate(out)
+
     def values(self, X: np.ndarray) -> np.ndarray:
         """Residual vector r(X) (X: (n, 2) free coefficients), sum r^2 = weighted functional."""
         return np.concatenate([r for _, r, _, _ in self._groups(X, want_jac=False)])

@@ -7,12 +7,13 @@ error is the input's and neighbouring patches stay conforming.  The functional, 
 (p + 1) x (q + 1) nodes x_i, weights w_i on every leaf cell, in coordinates normalised by the bounding box of the
 coefficients (c -> (c - centre) / L), is, with d = det J, a = |s_u|^2, b = |s_v|^2,
 
-    E(c*) = sum_i w_i [ (a + b) / d  +  mu (d / A - 1)^2  +  kappa (sqrt(a b) / d)^k ](x_i)   if every d_i > 0,
+    E(c*) = sum_i w_i [ (a + b) / d  +  (mu / U0) (d / A - 1)^2  +  kappa (sqrt(a b) / d)^k ](x_i)   if every d_i > 0,
     E = +inf otherwise,
 
 with A = int det J du dv the area of the domain (fixed by the boundary: det J is a polynomial that the rule
-integrates exactly, so A is computed once), mu = :data:`DEFAULT_UNIFORMITY`, kappa = :data:`DEFAULT_SKEW`,
-k = :data:`DEFAULT_POWER`.
+integrates exactly, so A is computed once), U0 = max(:data:`UNIFORMITY_FLOOR`, sum_i w_i (d_i / A - 1)^2) of the
+input map (so the uniformity term starts at mu whatever the input's spread of det J), mu =
+:data:`DEFAULT_UNIFORMITY`, kappa = :data:`DEFAULT_SKEW`, k = :data:`DEFAULT_POWER`.
 
 * The first term is Winslow's functional (A. M. Winslow, "Numerical solution of the quasilinear Poisson equation
   in a nonuniform triangle mesh", J. Comput. Phys. 1 (1966) 149-172; for spline maps J. Gravesen, A. Evgrafov,
@@ -57,7 +58,9 @@ iterate is certified regular.  For each one the certified lower bound of the sca
 the best bound seen (a later iterate has a lower E: more uniform at the same minimum), and the input itself
 when no iterate is at least as good as the input.
 
-Time: the stage stops at ``max_iter`` iterations, when an iteration lowers E by less than ``ftol`` E, or after
+Time: the stage stops at ``max_iter`` iterations, when an iteration lowers E (or the quasi-Newton model
+predicts it to lower E, -g.p) by less than ``ftol`` E (an affine map, whose J is constant, is stationary:
+int phi(J) has the gradient int phi'(J) : grad B = 0 for inner functions B), or after
 the iteration that ends past ``seconds`` (:func:`thbcad.parameterize` passes the time of the method that made
 the map, so the stage takes about as long as the map at most).
 """
@@ -79,9 +82,13 @@ from .residuals import Residuals
 
 __all__ = ["DEFAULT_UNIFORMITY", "DEFAULT_SKEW", "DEFAULT_POWER", "DEFAULT_MAX_ITER", "Improvement", "MapFigures", "improve"]
 
-#: Weight mu of the uniformity term (det J / A - 1)^2 beside Winslow's term (>= 2).  On G+Smo's ``male`` map
-#: (auto's) mu = 10 lowers max / min det J from 4.1 to 2.3 at the same minimum SJ, mu = 1 raises it to 5.7.
-DEFAULT_UNIFORMITY = 10.0
+#: Weight mu of the uniformity term (det J / A - 1)^2 / U0 beside Winslow's term (>= 2).  Fixed weights did not
+#: serve both maps tried: on auto's ``male`` map (U0 = 0.068) a weight 10 of (det J / A - 1)^2 lowers max / min
+#: det J from 4.1 to 2.3 at the same minimum SJ, a weight 1 raises it to 5.7; on auto's ``puzzle3`` map
+#: (U0 = 2.3) a weight 10 ends at a certified minimum SJ of 0.178 after 120 s, a weight 1 at 0.220.
+DEFAULT_UNIFORMITY = 1.0
+#: Floor of U0: a map whose det J is nearly uniform already is not pushed to be more uniform at any price.
+UNIFORMITY_FLOOR = 0.01
 #: Weight kappa of the power of 1 / SJ.
 DEFAULT_SKEW = 1.0
 #: Power k of 1 / SJ.
@@ -205,10 +212,13 @@ class _Functional:
     def gradient(self, X: np.ndarray) -> np.ndarray:
         return self._terms(X, True)[1]
 
-    def variation(self, X: np.ndarray) -> float:
-        su, sv = self.res.first_derivatives(X)
-        d = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
-        return float(np.sqrt(self.w @ (d / self.area - 1.0) ** 2 / self.w.sum()))
+
+
+def _variation(res: Residuals, X: np.ndarray) -> float:
+    """sqrt(sum_i w_i (det J / A - 1)^2 / sum_i w_i): the coefficient of variation of det J over [0,1]^2."""
+    su, sv = res.first_derivatives(X)
+    d = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
+    return float(np.sqrt(res.w @ (d / res.area - 1.0) ** 2 / res.w.sum()))
 
 
 def _judge(spline: THBSpline, variation: float) -> MapFigures | None:
@@ -298,9 +308,10 @@ def improve(
         return unchanged("no inner coefficients", None)
     p, q = space.degree
     res = Residuals(space, (c - centre) / scale, free, {"l": 1.0}, order=(p + 1, q + 1))
-    energy = _Functional(res, uniformity, skew, power)
     x = res.pack((c[free] - centre) / scale)
-    before = _judge(spline, energy.variation(res.unpack(x)))
+    spread = _variation(res, res.unpack(x))
+    energy = _Functional(res, uniformity / max(UNIFORMITY_FLOOR, spread**2), skew, power)
+    before = _judge(spline, spread)
     if before is None:
         return unchanged("input not certified regular", None)
 
@@ -329,12 +340,15 @@ def improve(
             pairs.clear()
             direction = -gamma * h0(g)
             slope = float(g @ direction)
+        if not -slope > ftol * abs(f):  # the predicted decrease is below ftol E: a stationary point
+            reason = "converged"
+            break
         t, figures = 1.0, None
         for _ in range(MAX_HALVINGS):
             x_new = x + t * direction
             f_new = energy.value(res.unpack(x_new))
             if np.isfinite(f_new) and f_new <= f + ARMIJO * t * slope:
-                figures = _judge(to_spline(x_new), energy.variation(res.unpack(x_new)))
+                figures = _judge(to_spline(x_new), _variation(res, res.unpack(x_new)))
                 if figures is not None:
                     break
                 rejected += 1

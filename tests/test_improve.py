@@ -1,0 +1,176 @@
+"""The quality stage (:mod:`thbcad.methods.improve`): boundary coefficients bit for bit, certified at every
+accepted step, the certified minimum scaled Jacobian never lower (higher on real inputs), the wiring into
+``parameterize``, multi-patch results and the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import thbcad
+from thbcad import THBSpace, THBSpline, domains
+from thbcad.cli import main
+from thbcad.errors import ParameterizationError
+from thbcad.layout import Region
+from thbcad.methods import improve as stage_module
+from thbcad.methods.improve import _Functional, improve
+from thbcad.methods.residuals import Residuals
+from thbcad.quality import assess, certify_regularity
+
+from fixtures_path import gismo_file
+
+
+def _boundary_kept(before: THBSpline, after: THBSpline) -> bool:
+    rows = before.space.boundary_functions()
+    return after.space == before.space and np.array_equal(after.coefficients[rows], before.coefficients[rows])
+
+
+def _check_improved(before: THBSpline, out, strictly: bool) -> None:
+    assert _boundary_kept(before, out.spline)
+    assert certify_regularity(out.spline).certified_regular
+    q0, q1 = assess(before), assess(out.spline)
+    assert q1.certified_min_scaled_jacobian >= q0.certified_min_scaled_jacobian
+    if strictly:
+        assert out.accepted and out.after.certified_min_scaled_jacobian > out.before.certified_min_scaled_jacobian
+        assert q1.certified_min_scaled_jacobian > q0.certified_min_scaled_jacobian
+
+
+def _bent() -> THBSpline:
+    space = THBSpace(degree=(2, 2), elements=(3, 3))
+    c = THBSpline.fit_identity(space).coefficients
+    return THBSpline(space, c + 0.1 * np.sin(3 * c[:, ::-1]) * c * (1 - c))
+
+
+def test_gradient_matches_finite_differences():
+    s = _bent()
+    space = s.space
+    free = np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
+    res = Residuals(space, s.coefficients, free, {"l": 1.0}, order=(3, 3))
+    energy = _Functional(res, 3.0, 0.7, 4)
+    x = res.pack(s.coefficients[free])
+    dx = np.random.default_rng(1).standard_normal(x.size)
+    h = 1e-6
+    fd = (energy.value(res.unpack(x + h * dx)) - energy.value(res.unpack(x - h * dx))) / (2 * h)
+    assert energy.gradient(res.unpack(x)) @ dx == pytest.approx(fd, rel=1e-6)
+
+
+def test_gismo_male_nonlinear_map_is_improved():
+    r = thbcad.parameterize(gismo_file("barrier-era/male_bdry.xml"), method="nonlinear", tol=1e-3, improve=False)
+    out = improve(r.spline)
+    _check_improved(r.spline, out, strictly=True)
+    assert out.after.det_j_ratio < out.before.det_j_ratio  # more uniform too
+    assert out.after.certified_min_scaled_jacobian > 0.6 > out.before.certified_min_scaled_jacobian
+
+
+def test_linear_map_of_the_wiggly_rectangle_is_improved():
+    r = thbcad.parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-3, improve=False)
+    out = improve(r.spline)
+    _check_improved(r.spline, out, strictly=True)
+
+
+def test_linear_map_of_a_star_polygon_is_not_harmed():
+    """The star's minimum lies at its corners, where the boundary alone fixes s_u and s_v."""
+    n, inner = 5, 0.7
+    angle = np.arange(2 * n) * np.pi / n
+    radius = np.where(np.arange(2 * n) % 2 == 0, 1.0, inner)
+    r = thbcad.parameterize(np.column_stack([radius * np.cos(angle), radius * np.sin(angle)]), method="linear",
+                            tol=1e-3, improve=False)
+    out = improve(r.spline)
+    _check_improved(r.spline, out, strictly=False)
+
+
+@pytest.mark.parametrize("shear", [0.0, 0.6])
+def test_an_affine_map_is_returned_unchanged(shear):
+    space = THBSpace(degree=(3, 3), elements=(4, 4)).refine([(0, 0, 0), (0, 1, 0)])
+    c = THBSpline.fit_identity(space).coefficients @ np.array([[2.0, 0.0], [shear, 1.0]]) + [5.0, -3.0]
+    affine = THBSpline(space, c)
+    out = improve(affine)
+    assert out.spline is affine and not out.accepted and out.reason == "converged"
+    assert out.after == out.before
+
+
+def test_an_uncertified_step_is_rejected(monkeypatch):
+    """The certificate passes the input and fails every later map: the stage returns the input itself."""
+    real, calls = stage_module.quality.certify_regularity, []
+
+    def failing(spline, **kwargs):
+        cert = real(spline, **kwargs)
+        calls.append(spline)
+        if len(calls) > 1:
+            cert.certified_regular = False
+        return cert
+
+    monkeypatch.setattr(stage_module.quality, "certify_regularity", failing)
+    bent = _bent()
+    out = improve(bent)
+    assert len(calls) > 1 and out.spline is bent and not out.accepted
+    assert out.reason == "no_certified_step" and out.rejected_steps > 0 and out.iterations == 0
+
+
+def test_uncertified_input_is_returned_with_the_reason():
+    space = THBSpace(degree=(2, 2), elements=(2, 2))
+    c = THBSpline.fit_identity(space).coefficients.copy()
+    inner = np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
+    c[inner] = [1.5, 1.5]  # the inner control point far outside: folded
+    folded = THBSpline(space, c)
+    out = improve(folded)
+    assert out.spline is folded and not out.accepted and out.reason == "input not certified regular"
+
+
+def test_bad_input_and_settings_are_refused():
+    space = THBSpace(degree=(2, 2), elements=(2, 2))
+    with pytest.raises(ParameterizationError, match="planar"):
+        improve(THBSpline(space, np.zeros((space.num_functions, 3))))
+    with pytest.raises(ParameterizationError, match="max_iter"):
+        improve(_bent(), max_iter=-1)
+    with pytest.raises(ParameterizationError, match="improve"):
+        thbcad.parameterize(domains.unit_square(), improve="yes")
+    with pytest.raises(ParameterizationError, match="improve_time_factor"):
+        thbcad.parameterize(domains.unit_square(), improve_time_factor=-1)
+
+
+def test_parameterize_reports_the_stage_and_keeps_the_method():
+    b = domains.wiggly_rectangle()
+    plain = thbcad.parameterize(b, method="linear", tol=1e-3)
+    assert "improvement" not in plain.report()  # off by default for a named method
+    better = thbcad.parameterize(b, method="linear", tol=1e-3, improve=True, improve_time_factor=20)
+    rep = better.report()
+    entry = rep["improvement"]
+    assert entry["accepted"] and rep["method"] == "linear" and better.method == "linear"
+    assert entry["after"]["certified_min_scaled_jacobian"] > entry["before"]["certified_min_scaled_jacobian"]
+    assert rep["certified_min_scaled_jacobian"] > plain.quality.certified_min_scaled_jacobian
+    assert entry["iterations"] >= 1 and entry["seconds"] > 0 and "improve" in rep["timings"]
+    assert _boundary_kept(plain.spline, better.spline)
+    assert rep["boundary_error"] == pytest.approx(plain.report()["boundary_error"], rel=1e-12)
+
+
+def test_multipatch_stage_per_patch_keeps_interfaces_conforming():
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    hole = np.column_stack([0.5 + 0.2 * np.cos(t), 0.5 + 0.2 * np.sin(t)])[::-1]
+    region = Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), [hole])
+    plain = thbcad.parameterize(region, method="linear", tol=1e-3, improve=False)
+    better = thbcad.parameterize(region, method="linear", tol=1e-3, improve=True, improve_time_factor=20)
+    rep = better.report()
+    assert rep["improvement"]["patches"] == len(better.patches) and rep["improvement"]["accepted"] >= 1
+    assert better.interface_gap <= 1e-12 * better.diagonal
+    for p0, p1, entry in zip(plain.patches, better.patches, rep["patch_reports"]):
+        assert _boundary_kept(p0.spline, p1.spline) and p1.quality.certified_regular
+        assert p1.quality.certified_min_scaled_jacobian >= p0.quality.certified_min_scaled_jacobian
+        assert entry["improvement"]["accepted"] == (not np.array_equal(p0.spline.coefficients, p1.spline.coefficients))
+
+
+def test_cli_no_improve_gives_the_map_without_the_stage(tmp_path):
+    csv = tmp_path / "wiggly.csv"
+    np.savetxt(csv, domains.wiggly_rectangle().points, delimiter=",")
+    for flag in ("--no-improve", "--improve"):
+        code = main(["parameterize", str(csv), "-o", str(tmp_path / f"{flag}.json"), "--method", "linear",
+                     "--tol", "1e-3", "--report", str(tmp_path / f"{flag}-report.json"), "--quiet", flag])
+        assert code == 0
+    old = thbcad.parameterize(str(csv), method="linear", tol=1e-3, improve=False)
+    from thbcad.splines.json_format import load
+
+    assert np.array_equal(load(tmp_path / "--no-improve.json").coefficients, old.spline.coefficients)
+    assert "improvement" not in json.loads((tmp_path / "--no-improve-report.json").read_text())
+    assert "improvement" in json.loads((tmp_path / "--improve-report.json").read_text())

@@ -47,7 +47,7 @@ def test_target_is_capped_by_the_sharpest_corner(angles, target):
 
 
 def test_a_good_certified_linear_map_ends_auto_at_once():
-    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, improve=False)  # the method's own map
     rep = r.report()
     assert [a["method"] for a in rep["attempts"]] == ["linear"] and rep["chosen_method"] == "linear"
     (a,) = rep["attempts"]
@@ -94,7 +94,7 @@ def squeezed_linear(monkeypatch):
 
 def test_auto_keeps_the_better_later_map_not_the_first(squeezed_linear):
     t0 = time.perf_counter()
-    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, improve=False)  # the method's own map
     seconds = time.perf_counter() - t0
     rep = r.report()
     lin, non, ind = rep["attempts"]
@@ -115,7 +115,7 @@ def test_auto_keeps_the_better_later_map_not_the_first(squeezed_linear):
 def test_auto_keeps_the_first_map_when_the_later_one_is_worse(monkeypatch, squeezed_linear):
     monkeypatch.setattr(registry, "improve_nonlinear", lambda start, settings: replace(
         start, spline=_squeezed(start.spline), quality=None))  # squeezed twice: worse again
-    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3)
+    r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, improve=False)  # the method's own map
     rep = r.report()
     lin, non, _ = rep["attempts"]
     assert lin["certified_regular"] and non["certified_regular"]

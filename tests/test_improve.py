@@ -15,7 +15,8 @@ from thbcad.cli import main
 from thbcad.errors import ParameterizationError
 from thbcad.layout import Region
 from thbcad.methods import improve as stage_module
-from thbcad.methods.improve import _Functional, improve
+from thbcad.methods.improve import MIN_CAP_SECONDS, _Functional, describe, improve, time_cap
+from thbcad.methods.options import ImproveOptions
 from thbcad.methods.residuals import Residuals
 from thbcad.quality import assess, certify_regularity
 
@@ -174,3 +175,55 @@ def test_cli_no_improve_gives_the_map_without_the_stage(tmp_path):
     assert np.array_equal(load(tmp_path / "--no-improve.json").coefficients, old.spline.coefficients)
     assert "improvement" not in json.loads((tmp_path / "--no-improve-report.json").read_text())
     assert "improvement" in json.loads((tmp_path / "--improve-report.json").read_text())
+
+
+def test_defaults_stop_on_iterations_not_on_time():
+    """The normal stop is the iteration count or convergence; the time factor is only a safety cap."""
+    options = ImproveOptions()
+    assert options.improve_max_iter == stage_module.DEFAULT_MAX_ITER == 20
+    assert options.improve_time_factor == stage_module.DEFAULT_TIME_FACTOR == 10
+    assert time_cap(0.001) == MIN_CAP_SECONDS and time_cap(2.0) == 20.0 and time_cap(2.0, 0.0) == 0.0
+    assert options.enabled("auto") and not options.enabled("linear")
+    assert not options.enabled("auto", patch=True)  # off per patch of a split face by default
+    assert ImproveOptions(improve=True).enabled("linear", patch=True)
+    assert not ImproveOptions(improve=False).enabled("auto")
+
+
+def test_the_stage_is_the_same_at_any_load():
+    """Two runs, one with a generous cap and one with none at all, give the same map bit for bit."""
+    r = thbcad.parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-3, improve=False)
+    a, b = improve(r.spline, seconds=time_cap(r.seconds)), improve(r.spline)
+    assert a.reason == b.reason != "time" and a.iterations == b.iterations
+    assert np.array_equal(a.spline.coefficients, b.spline.coefficients)
+
+
+def test_split_face_has_no_stage_by_default():
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    hole = np.column_stack([0.5 + 0.2 * np.cos(t), 0.5 + 0.2 * np.sin(t)])[::-1]
+    region = Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), [hole])
+    r = thbcad.parameterize(region, tol=1e-3)  # method auto, improve None
+    rep = r.report()
+    assert "improvement" not in rep and all("improvement" not in p for p in rep["patch_reports"])
+
+
+def test_describe_the_stage_for_the_summary_line():
+    entry = {"accepted": False, "reason": "converged", "iterations": 3, "seconds": 0.25,
+             "before": {"certified_min_scaled_jacobian": 0.5}, "after": {"certified_min_scaled_jacobian": 0.5}}
+    assert describe(None) is None
+    assert describe(entry) == "quality stage: no better map (certified min SJ 0.5) in 0.25 s (3 iterations, converged)"
+    assert describe({"accepted": False, "reason": "input not certified regular", "before": None}) == (
+        "quality stage not run (input not certified regular)")
+    assert describe({"patches": 4, "accepted": 2, "seconds": 1.0, "certified_min_scaled_jacobian_before": 0.1,
+                     "certified_min_scaled_jacobian_after": 0.2}) == (
+        "quality stage: 2 of 4 patches improved, smallest certified min SJ 0.1 -> 0.2 in 1.00 s")
+
+
+def test_cli_summary_line_shows_the_stage(tmp_path, capsys):
+    csv = tmp_path / "wiggly.csv"
+    np.savetxt(csv, domains.wiggly_rectangle().points, delimiter=",")
+    assert main(["parameterize", str(csv), "-o", str(tmp_path / "w.json"), "--method", "linear", "--tol", "1e-3",
+                 "--improve"]) == 0
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "; improved: certified min SJ " in line and " -> " in line
+    assert main(["parameterize", str(csv), "-o", str(tmp_path / "v.json"), "--method", "linear", "--tol", "1e-3"]) == 0
+    assert "improved" not in capsys.readouterr().err

@@ -470,10 +470,13 @@ def parameterize(
             certified map: the inner control points move to raise the certified minimum scaled Jacobian and the
             uniformity of det J, the boundary coefficients stay bit for bit, and the map is kept only if its
             certified bound is not lower; ``details["improvement"]`` (the report's ``improvement``) has the
-            figures before and after. None (default): for method "auto" only; on a split face per patch.
-        improve_max_iter (int): quality stage: iterations at most (default 100).
-        improve_time_factor (float): quality stage: stop after the iteration that ends past this many times the
-            time the method took to make the map (default 1).
+            figures before and after. None (default): for a single-patch map of method "auto" only, not on the
+            patches of a split face; True: after any method and on every patch of a split face too.
+        improve_max_iter (int): quality stage: iterations at most (default 20); the stage stops there or at
+            convergence, so its result does not depend on the machine's load.
+        improve_time_factor (float): quality stage: a safety cap only, reached under pathology: stop after the
+            iteration that ends past this many times the time the method took to make the map, at least 5 s
+            (default 10; the report's ``reason`` is then ``"time"``).
         face (int | None): number of the face of a STEP/BREP file or multi-face CAD object, 0-based (default 0
             for files).
         force (bool): accept a reflex corner with a warning instead of an error.
@@ -559,19 +562,22 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
 
     return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
                                details=details, retry=None if first is None else runner(name),
-                               improve=_stage(settings, name))
+                               improve=_stage(settings, name, patch=True))
 
 
-def _stage(settings: MethodSettings, name: str) -> Callable[[Any, float], Any] | None:
-    """The quality stage as ``settings`` ask for it after method ``name``: (map, seconds the map took) ->
-    :class:`~thbcad.methods.improve.Improvement`, or None when it does not run."""
+def _stage(settings: MethodSettings, name: str, patch: bool = False) -> Callable[[Any, float], Any] | None:
+    """The quality stage as ``settings`` ask for it after method ``name`` (on the patches of a split face:
+    ``patch``): (map, seconds the map took) -> :class:`~thbcad.methods.improve.Improvement`, or None when it does
+    not run. It stops at ``improve_max_iter`` iterations or at convergence; ``improve_time_factor`` times the
+    map's seconds is only its safety cap."""
     options = settings.improve
-    if not options.enabled(name):
+    if not options.enabled(name, patch):
         return None
-    from .methods.improve import improve
+    from .methods.improve import improve, time_cap
 
     def run(spline: Any, seconds: float) -> Any:
-        return improve(spline, max_iter=options.improve_max_iter, seconds=options.improve_time_factor * seconds)
+        return improve(spline, max_iter=options.improve_max_iter,
+                       seconds=time_cap(seconds, options.improve_time_factor))
 
     return run
 

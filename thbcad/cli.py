@@ -369,8 +369,13 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     code = EXIT_OK if result.ok else EXIT_MISSED
     if args.quiet:
         return code, None
-    if getattr(result, "is_multipatch", False):
-        return code, "thbcad: " + result.summary()
+    from .methods.improve import describe
+
+    multipatch = getattr(result, "is_multipatch", False)
+    stage = describe(result.improvement if multipatch else result.details.get("improvement"))
+    stage = "" if stage is None else f"; {stage}"
+    if multipatch:
+        return code, "thbcad: " + result.summary() + stage
     q = result.quality
     box = "axis-aligned" if result.box == "axis" else "oriented"
     return code, (
@@ -378,7 +383,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
         f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.3g} of the {box} box diagonal "
         f"(tol {result.tol:g}, {'met' if result.tolerance_met else 'NOT met'}, stopped by {result.stopped_by}), "
         f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
-        f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s"
+        f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s" + stage
         + ("" if result.analysis_warning is None else f"; {result.analysis_warning}"))
 
 

@@ -58,11 +58,15 @@ iterate is certified regular.  For each one the certified lower bound of the sca
 the best bound seen (a later iterate has a lower E: more uniform at the same minimum), and the input itself
 when no iterate is at least as good as the input.
 
-Time: the stage stops at ``max_iter`` iterations, when an iteration lowers E (or the quasi-Newton model
+Stop: the stage stops at ``max_iter`` iterations, or when an iteration lowers E (or the quasi-Newton model
 predicts it to lower E, -g.p) by less than ``ftol`` E (an affine map, whose J is constant, is stationary:
-int phi(J) has the gradient int phi'(J) : grad B = 0 for inner functions B), or after
-the iteration that ends past ``seconds`` (:func:`thbcad.parameterize` passes the time of the method that made
-the map, so the stage takes about as long as the map at most).
+int phi(J) has the gradient int phi'(J) : grad B = 0 for inner functions B), or when no step passes the
+certificate.  These stops depend on the arithmetic only, so the result is the same on any machine at any load.
+``seconds`` is only a safety cap against pathology (line searches refused by the certificate over and over on
+a large map): the stage stops after the iteration that ends past it, with the reason ``"time"``, and only then
+may the result depend on the load.  :func:`thbcad.parameterize` passes :data:`DEFAULT_TIME_FACTOR` times the
+time of the method that made the map, at least :data:`MIN_CAP_SECONDS`; the iteration count
+(:data:`DEFAULT_MAX_ITER`) keeps the stage's time about the map's in the normal case (BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -80,7 +84,8 @@ from ..splines import THBSpline
 from .linalg import factor_spd
 from .residuals import Residuals
 
-__all__ = ["DEFAULT_UNIFORMITY", "DEFAULT_SKEW", "DEFAULT_POWER", "DEFAULT_MAX_ITER", "Improvement", "MapFigures", "improve"]
+__all__ = ["DEFAULT_UNIFORMITY", "DEFAULT_SKEW", "DEFAULT_POWER", "DEFAULT_MAX_ITER", "DEFAULT_TIME_FACTOR",
+           "MIN_CAP_SECONDS", "Improvement", "MapFigures", "describe", "improve", "time_cap"]
 
 #: Weight mu of the uniformity term (det J / A - 1)^2 / U0 beside Winslow's term (>= 2).  Fixed weights did not
 #: serve both maps tried: on auto's ``male`` map (U0 = 0.068) a weight 10 of (det J / A - 1)^2 lowers max / min
@@ -95,8 +100,17 @@ DEFAULT_SKEW = 1.0
 DEFAULT_POWER = 4
 #: An iterate may replace the best one when its certified bound is within this fraction of the best bound seen.
 BOUND_RTOL = 1e-4
-#: Quasi-Newton iterations at most, unless asked otherwise.
-DEFAULT_MAX_ITER = 100
+#: Quasi-Newton iterations at most, unless asked otherwise: the normal stop.  On G+Smo's ``male`` (auto's map,
+#: 676 DOFs) the certified bound reaches the corner's limit 0.664 within 8 iterations and the stage takes about
+#: the map's time at 20; on ``amoeba0_pdomain`` 20 iterations take about the map's time and 100 six times it for
+#: no higher bound.
+DEFAULT_MAX_ITER = 20
+#: The safety cap of :func:`thbcad.parameterize`: this many times the map's own time (reached under pathology
+#: only: the normal stage takes about 1 times it) ...
+DEFAULT_TIME_FACTOR = 10.0
+#: ... and at least this many seconds, so that a map made in milliseconds does not let the load decide where
+#: the stage stops.
+MIN_CAP_SECONDS = 5.0
 #: Stop when an iteration lowers E by less than this fraction of E.
 DEFAULT_FTOL = 1e-7
 #: L-BFGS memory (pairs of steps and gradient changes).
@@ -105,6 +119,37 @@ MEMORY = 8
 MAX_HALVINGS = 30
 #: Armijo's sufficient decrease constant.
 ARMIJO = 1e-4
+
+
+def describe(entry: dict[str, Any] | None) -> str | None:
+    """The stage's part of a summary line, from a report's ``improvement`` entry (:meth:`Improvement.to_dict`,
+    or :attr:`thbcad.multipatch.MultiPatchResult.improvement` over the patches); None when it did not run.
+
+    Example:
+        >>> describe({"accepted": True, "reason": "max_iter", "iterations": 20, "seconds": 0.5,
+        ...           "before": {"certified_min_scaled_jacobian": 0.544}, "after": {"certified_min_scaled_jacobian": 0.664}})
+        'improved: certified min SJ 0.544 -> 0.664 in 0.50 s (20 iterations, max_iter)'
+    """
+    if not entry:
+        return None
+    if "patches" in entry:  # over the patches of a split face
+        lo, hi = entry["certified_min_scaled_jacobian_before"], entry["certified_min_scaled_jacobian_after"]
+        bound = "" if lo is None or hi is None else f", smallest certified min SJ {lo:.3g} -> {hi:.3g}"
+        return (f"quality stage: {entry['accepted']} of {entry['patches']} patches improved{bound} in "
+                f"{entry['seconds']:.2f} s")
+    if entry["before"] is None:
+        return f"quality stage not run ({entry['reason']})"
+    lo, hi = entry["before"]["certified_min_scaled_jacobian"], entry["after"]["certified_min_scaled_jacobian"]
+    how = f"{entry['iterations']} iterations, {entry['reason']}"
+    if entry["accepted"]:
+        return f"improved: certified min SJ {lo:.3g} -> {hi:.3g} in {entry['seconds']:.2f} s ({how})"
+    return f"quality stage: no better map (certified min SJ {lo:.3g}) in {entry['seconds']:.2f} s ({how})"
+
+
+def time_cap(map_seconds: float, factor: float = DEFAULT_TIME_FACTOR) -> float:
+    """The stage's safety cap in seconds after a map made in ``map_seconds``: ``factor`` times it, at least
+    :data:`MIN_CAP_SECONDS` (a factor 0 gives 0: no iteration runs)."""
+    return 0.0 if factor == 0 else max(float(factor) * float(map_seconds), MIN_CAP_SECONDS)
 
 
 @dataclass(frozen=True)
@@ -143,7 +188,8 @@ class Improvement:
         spline: the improved map, or the input itself when not ``accepted``.
         accepted: the stage returns a new map (its certified bound, or the bound kept and the sampled minimum,
             higher than the input's).
-        reason: why the stage stopped (``"max_iter"``, ``"converged"``, ``"time"``, ``"no_certified_step"``)
+        reason: why the stage stopped (``"max_iter"``, ``"converged"``, ``"no_certified_step"``, or ``"time"``:
+            the safety cap, reached under pathology only)
             or why it did not run (``"input not certified regular"``, ``"no inner coefficients"``).
         before, after: :class:`MapFigures` of the input and of ``spline`` (None when the input is not
             certified; ``after`` is ``before`` when not accepted).
@@ -266,7 +312,8 @@ def improve(
     Args:
         spline: a planar THB map, certified regular (else it is returned unchanged, ``reason`` saying so).
         max_iter: iterations at most.
-        seconds: stop after the iteration that ends past this many seconds from the call (None: no limit).
+        seconds: safety cap: stop after the iteration that ends past this many seconds from the call (None: no
+            limit; :func:`time_cap` is what :func:`thbcad.parameterize` passes).
         uniformity: weight mu of the uniformity term.
         skew, power: weight kappa and power k of the term (1 / SJ)^k.
         ftol: stop when an iteration lowers E by less than ftol * E.

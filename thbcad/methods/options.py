@@ -150,16 +150,27 @@ class IndirectOptions:
 class ImproveOptions:
     """The quality stage after the method (:func:`thbcad.methods.improve.improve`).
 
+    The stage is deterministic: it stops at ``improve_max_iter`` iterations or earlier at a stationary point
+    (or when no step passes the certificate), so its result does not depend on the machine or its load. The
+    time limit is only a safety cap against pathological inputs (a line search refused by the certificate over
+    and over); when it is reached the stage's ``reason`` is ``"time"`` and the result may depend on the load.
+
     Attributes:
-        improve: run the stage on the method's certified map (None: only for method "auto").
-        improve_max_iter: quasi-Newton iterations at most.
-        improve_time_factor: the stage stops after the iteration that ends past this many times the time the
-            method took to make the map (1: at most about the map's own time).
+        improve: run the stage on the method's certified map. None (default): on for a single-patch map made by
+            method "auto", off for the patches of a split face (the stage would run once per patch, and a split
+            outline may have hundreds) and after the other methods; True: on every map, every patch of a split
+            face included; False: never.
+        improve_max_iter: quasi-Newton iterations at most (default 20: on G+Smo's ``male`` the bound reaches its
+            limit within 8 iterations and the stage takes about the map's time; see BENCHMARKS.md).
+        improve_time_factor: safety cap: the stage stops after the iteration that ends past this many times the
+            time the method took to make the map, and at least 5 s (:func:`thbcad.methods.improve.time_cap`;
+            default 10: reached only under pathology, not in the normal case, where the iteration count or
+            convergence stops it first).
     """
 
     improve: bool | None = None
-    improve_max_iter: int = 100
-    improve_time_factor: float = 1.0
+    improve_max_iter: int = 20
+    improve_time_factor: float = 10.0
 
     def __post_init__(self) -> None:
         if self.improve is not None and not isinstance(self.improve, (bool, np.bool_)):
@@ -176,9 +187,10 @@ class ImproveOptions:
                                         f"{self.improve_time_factor!r}")
         object.__setattr__(self, "improve_time_factor", factor)
 
-    def enabled(self, method: str) -> bool:
-        """Whether the stage runs after ``method``: ``improve`` if given, else only after "auto"."""
-        return bool(method == "auto" if self.improve is None else self.improve)
+    def enabled(self, method: str, patch: bool = False) -> bool:
+        """Whether the stage runs after ``method``: ``improve`` if given, else only after "auto" and not on
+        the patches of a split face (``patch``)."""
+        return bool(method == "auto" and not patch if self.improve is None else self.improve)
 
 
 @dataclass(frozen=True)

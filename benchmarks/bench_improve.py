@@ -3,8 +3,8 @@ analysis check.
 
 For every G+Smo boundary of :func:`benchmarks.peers.simply_connected_fixtures` (and ``--outlines N`` of
 ``../shared/fixtures/outlines``): the default ``auto`` map without the stage (``improve=False``), then the
-stage (:func:`thbcad.methods.improve.improve`) on each of its patches with the budget ``parameterize`` gives it
-(the patch's, or the single map's, time).  Recorded per input: the certified minimum scaled Jacobian bound and
+stage (:func:`thbcad.methods.improve.improve`) on each of its patches with the settings ``parameterize`` gives
+it with ``improve=True`` (20 iterations at most, the safety cap from the patch's, or the single map's, time).  Recorded per input: the certified minimum scaled Jacobian bound and
 the sampled minimum before and after (the smallest over the patches), max / min det J, the stage's time
 against the map's, accepted patches.
 
@@ -36,7 +36,7 @@ from benchmarks.peers import machine, simply_connected_fixtures, versions  # noq
 
 import thbcad  # noqa: E402
 from thbcad.iga import IGAProblem  # noqa: E402
-from thbcad.methods.improve import improve  # noqa: E402
+from thbcad.methods.improve import improve, time_cap  # noqa: E402
 
 RESULT = HERE / "results" / "improve.json"
 OUTLINES = HERE.parent.parent / "shared" / "fixtures" / "outlines"
@@ -84,7 +84,7 @@ def one_input(name: str, source, corners=None, iga: bool = True) -> dict:
     single = len(patches) == 1
     rows = []
     for p in patches:
-        stage = improve(p.spline, seconds=t_map if single else p.seconds)
+        stage = improve(p.spline, seconds=time_cap(t_map if single else p.seconds))
         rows.append((p, stage))
     certified = [s.before is not None for _, s in rows]
     out = {"name": name, "method": r.method, "patches": len(patches), "dofs": int(r.dofs), "map_seconds": t_map,

@@ -636,8 +636,9 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     boundary: centred, scaled by a power of two), and its map comes back as x = centre + scale * s_hat (exact on
     the coefficients: partition of unity), its own assessment by :meth:`~thbcad.quality.QualityReport.scaled`;
     ``assess`` measures the map as written, in the user's coordinates. The quality stage (when
-    ``settings.improve`` asks for it, :func:`_stage`) runs on the method's map in working coordinates, with the
-    method's time as its budget; a map it improves is assessed again."""
+    ``settings.improve`` asks for it, :func:`_stage`) runs on the method's map in working coordinates, the
+    method's time setting its safety cap only (:func:`thbcad.methods.improve.time_cap`); a map it improves is
+    assessed again."""
     fit_options = settings.fit
     local = LocalCoordinates.of(boundary.points)
     t_method = time.perf_counter()

@@ -253,8 +253,9 @@ METHOD_HELP = ("auto (default: linear, then the nonlinear improvement and the in
                "quality functionals), indirect (harmonic map by BEM)")
 IMPROVE_HELP = ("--improve: run the quality stage on the method's certified map (inner control points moved to raise "
                 "the certified min scaled Jacobian and the uniformity of det J, boundary kept bit for bit, kept only "
-                "if the certified bound does not fall; at most about the map's own time); --no-improve: the method's "
-                "map as it is. Default: the stage runs for --method auto only")
+                "if the certified bound does not fall; at most 20 iterations, about the map's own time; with --improve on "
+                "every patch of a split face too); --no-improve: the method's map as it is. Default: the stage runs "
+                "for --method auto on a single-patch map only")
 NO_KINKS_HELP = "no C0 knot lines at sharp kinks inside sides (by default the linear method follows each one)"
 NO_SPLIT_HELP = ("one patch only: refuse a face with holes (exit 2) instead of splitting it into conforming "
                  "four-sided patches, each its own THB map (the default), and with --method auto keep the single "

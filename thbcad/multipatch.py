@@ -286,9 +286,9 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     long segment), by the fit residual at the samples of a sampled curve. Where that map is not certified
     regular within the tolerance, ``retry`` (if given) fits the patch the same way, and its map is kept when it
     is, or when it is certified and the first is not. ``improve(map, seconds)`` (the quality stage,
-    :func:`thbcad.methods.improve.improve`, if given) runs on the snapped certified map, with the patch's time as
-    its budget; it keeps the boundary coefficients bit for bit, so the interfaces stay as conforming as before.
-    Its entry is the patch's ``details["improvement"]``."""
+    :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
+    snapped certified map, the patch's time setting its safety cap only; it keeps the boundary coefficients bit
+    for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``."""
     from .layout import snap_straight_sides
     from .quality import assess
 

@@ -532,7 +532,8 @@ def parameterize(
         return _split_after_single_patch(exc, boundary_or_path, inputs, settings, library)
     check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
     def run_single() -> Result:
-        return _run(boundary, name, settings, frame, {**cad_details, **library}, t0)
+        single = replace(settings, split_follows=may_split)
+        return _run(boundary, name, single, frame, {**cad_details, **library}, t0)
 
     kinks = len(boundary.kinks()) if may_split and fit_options.kinks else 0
     if kinks > 2 * MAX_KINK_LINES:
@@ -638,13 +639,18 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     ``assess`` measures the map as written, in the user's coordinates. The quality stage (when
     ``settings.improve`` asks for it, :func:`_stage`) runs on the method's map in working coordinates, the
     method's time setting its safety cap only (:func:`thbcad.methods.improve.time_cap`); a map it improves is
-    assessed again."""
+    assessed again. It does not run where ``settings.split_follows`` and the method's map misses the tolerance
+    (the split will be tried instead)."""
     fit_options = settings.fit
     local = LocalCoordinates.of(boundary.points)
     t_method = time.perf_counter()
     outcome = METHODS[name](local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
-    stage = _stage(settings, name) if assess_map else None  # a patch of a split face: after its snapping
+    q = outcome.quality
+    split_next = settings.split_follows and q is not None and not (q.boundary_error is not None
+                                                                    and q.boundary_error <= fit_options.tol)
+    # a patch of a split face: after its snapping; a map a split will replace (it misses the tolerance): none
+    stage = _stage(settings, name) if assess_map and not split_next else None
     if stage is not None:
         improvement = stage(outcome.spline, time.perf_counter() - t_method)
         timings["improve"] = improvement.seconds

@@ -204,3 +204,6 @@ class MethodSettings:
     callback: Callable[[Any], None] | None = None
     #: the quality stage after the method (run by :func:`thbcad.parameterize`, not by the method)
     improve: ImproveOptions = field(default_factory=ImproveOptions)
+    #: a split into patches follows when this map is not certified within the tolerance (``auto`` then spends
+    #: little time where only the split can help; see :func:`thbcad.methods.registry.auto`)
+    split_follows: bool = False

@@ -1,4 +1,5 @@
-"""Settings of the methods, in typed groups: the space and the adaptive loop, Gauss-Newton, the BEM.
+"""Settings of the methods, in typed groups: the space and the adaptive loop, Gauss-Newton, the BEM, the quality
+stage.
 
 Each group is a frozen value that checks itself on construction, so a bad setting is refused with a
 :class:`~thbcad.errors.ParameterizationError` before any work is done.
@@ -17,7 +18,7 @@ from ..splines.bspline import MAX_DEGREE
 from .functionals import FUNCTIONALS
 
 __all__ = ["DEFAULT_MAX_LEVELS", "DEFAULT_MAX_ITERATIONS", "BOXES", "FitOptions", "NonlinearOptions",
-           "IndirectOptions", "MethodSettings"]
+           "IndirectOptions", "ImproveOptions", "MethodSettings"]
 
 #: Levels a hierarchy may reach unless asked otherwise (cells of level DEFAULT_MAX_LEVELS - 1 are not refined).
 DEFAULT_MAX_LEVELS = 12
@@ -146,6 +147,53 @@ class IndirectOptions:
 
 
 @dataclass(frozen=True)
+class ImproveOptions:
+    """The quality stage after the method (:func:`thbcad.methods.improve.improve`).
+
+    The stage is deterministic: it stops at ``improve_max_iter`` iterations or earlier at a stationary point
+    (or when no step passes the certificate), so its result does not depend on the machine or its load. The
+    time limit is only a safety cap against pathological inputs (a line search refused by the certificate over
+    and over); when it is reached the stage's ``reason`` is ``"time"`` and the result may depend on the load.
+
+    Attributes:
+        improve: run the stage on the method's certified map. None (default): on for a single-patch map made by
+            method "auto", off for the patches of a split face (the stage would run once per patch, and a split
+            outline may have hundreds) and after the other methods; True: on every map, every patch of a split
+            face included; False: never.
+        improve_max_iter: quasi-Newton iterations at most (default 20: on G+Smo's ``male`` the bound reaches its
+            limit within 8 iterations and the stage takes about the map's time; see BENCHMARKS.md).
+        improve_time_factor: safety cap: the stage stops after the iteration that ends past this many times the
+            time the method took to make the map, and at least 5 s (:func:`thbcad.methods.improve.time_cap`;
+            default 10: reached only under pathology, not in the normal case, where the iteration count or
+            convergence stops it first).
+    """
+
+    improve: bool | None = None
+    improve_max_iter: int = 20
+    improve_time_factor: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.improve is not None and not isinstance(self.improve, (bool, np.bool_)):
+            raise ParameterizationError(f"improve must be True, False or None, got {self.improve!r}")
+        if int(self.improve_max_iter) < 0:
+            raise ParameterizationError(f"improve_max_iter must be non-negative, got {self.improve_max_iter!r}")
+        object.__setattr__(self, "improve_max_iter", int(self.improve_max_iter))
+        try:
+            factor = float(self.improve_time_factor)
+        except (TypeError, ValueError):
+            factor = math.nan
+        if not (math.isfinite(factor) and factor >= 0):
+            raise ParameterizationError(f"improve_time_factor must be a non-negative number, got "
+                                        f"{self.improve_time_factor!r}")
+        object.__setattr__(self, "improve_time_factor", factor)
+
+    def enabled(self, method: str, patch: bool = False) -> bool:
+        """Whether the stage runs after ``method``: ``improve`` if given, else only after "auto" and not on
+        the patches of a split face (``patch``)."""
+        return bool(method == "auto" and not patch if self.improve is None else self.improve)
+
+
+@dataclass(frozen=True)
 class MethodSettings:
     """Everything a method of :data:`thbcad.methods.registry.METHODS` is run with."""
 
@@ -154,6 +202,8 @@ class MethodSettings:
     indirect: IndirectOptions = field(default_factory=IndirectOptions)
     #: called with each :class:`~thbcad.methods.adaptive.Iteration` (progress display)
     callback: Callable[[Any], None] | None = None
+    #: the quality stage after the method (run by :func:`thbcad.parameterize`, not by the method)
+    improve: ImproveOptions = field(default_factory=ImproveOptions)
     #: a split into patches follows when this map is not certified within the tolerance (``auto`` then spends
     #: little time where only the split can help; see :func:`thbcad.methods.registry.auto`)
     split_follows: bool = False

@@ -26,6 +26,7 @@ from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT.parent / "shared" / "fixtures" / "gismo"
+OUTLINES = ROOT.parent / "shared" / "fixtures" / "outlines"
 RESULTS = ROOT / "benchmarks" / "results"
 
 #: distributions whose versions every result records (None when not installed)
@@ -109,3 +110,20 @@ def simply_connected_fixtures() -> list[Path]:
             if cs.num_loops == 1:
                 out.append(path)
     return out
+
+
+def outline_fixtures() -> list[Path]:
+    """The twelve real outlines of ``../shared/fixtures/outlines/`` (``NAME.csv`` with ``NAME.json`` beside it),
+    smallest tensor net first: the number of control points (n_south + n_north - 1 ...) of a tensor patch whose
+    opposite sides share their knots, (distinct knots of sides 0 and 2) x (of sides 1 and 3), which is what
+    the tensor peers' time and memory grow with (a peer that runs out of time on one outline is not tried on
+    the larger ones)."""
+    from benchmarks.peers.surfaces import load_sides, tensor_sides
+
+    paths = [p for p in sorted(OUTLINES.glob("*.csv")) if not p.stem.endswith("_lonlat")]
+
+    def size(p: Path) -> int:
+        south, east, _, _ = tensor_sides(load_sides(p)[1])
+        return south.num_control_points * east.num_control_points
+
+    return sorted(paths, key=size)

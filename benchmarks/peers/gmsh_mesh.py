@@ -40,7 +40,10 @@ def thbcad_map(path: Path):
     return parameterize(path, method="linear", force=True).spline, "recomputed linear map"
 
 
-def gmsh_transfinite(boundary, n: int) -> dict:
+def gmsh_transfinite(boundary, n: int, polyline: bool = False, keep_mesh: bool = False) -> dict:
+    """gmsh's transfinite n x n quad mesh of the face bounded by ``boundary`` (four sides between its corners:
+    interpolating splines through the samples, or with ``polyline`` the polygon's own segments, one gmsh
+    ``Polyline`` per side); with ``keep_mesh`` the record carries the nodes and quads (``_xy``, ``_quads``)."""
     import gmsh
 
     from thbcad.export.mesh import element_quality
@@ -57,7 +60,8 @@ def gmsh_transfinite(boundary, n: int) -> dict:
         for k in range(4):
             a, b = corners[k], corners[(k + 1) % 4]
             idx = list(range(a, b + 1)) if b > a else list(range(a, len(pts))) + list(range(0, b + 1))
-            curves.append(gmsh.model.geo.addSpline([tags[i] for i in idx]))
+            add = gmsh.model.geo.addPolyline if polyline else gmsh.model.geo.addSpline
+            curves.append(add([tags[i] for i in idx]))
         loop = gmsh.model.geo.addCurveLoop(curves)
         surf = gmsh.model.geo.addPlaneSurface([loop])
         gmsh.model.geo.synchronize()
@@ -82,10 +86,13 @@ def gmsh_transfinite(boundary, n: int) -> dict:
         own = element_quality(xyz, cells)
         if np.mean(own) < 0:  # gmsh orients elements along the surface normal: compare |orientation|-free
             own = -own
-        return {"elements": int(len(el_tags)), "min_sj": float(own.min()), "mean_sj": float(own.mean()),
-                "inverted_fraction": float(np.mean(own <= 0)), "gmsh_minSJ_min": float(q.min()),
-                "gmsh_minSJ_mean": float(q.mean()), "gmsh_minSJ_inverted_fraction": float(np.mean(q <= 0)),
-                "seconds": seconds, "n": int(n)}
+        rec = {"elements": int(len(el_tags)), "min_sj": float(own.min()), "mean_sj": float(own.mean()),
+               "inverted_fraction": float(np.mean(own <= 0)), "gmsh_minSJ_min": float(q.min()),
+               "gmsh_minSJ_mean": float(q.mean()), "gmsh_minSJ_inverted_fraction": float(np.mean(q <= 0)),
+               "seconds": seconds, "n": int(n)}
+        if keep_mesh:
+            rec["_xy"], rec["_quads"] = xyz, cells
+        return rec
     finally:
         gmsh.finalize()
 
@@ -113,7 +120,67 @@ def compare(path: Path) -> dict:
     return {"thbcad": thb, "gmsh": g}
 
 
-TOOLS = {"mesh:gmsh-vs-thbcad": compare}
+def boundary_ring(xy: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """The boundary nodes of a quad mesh of a simply connected face in ring order: the edges that belong to one
+    element only, chained."""
+    e = np.concatenate([quads[:, [k, (k + 1) % 4]] for k in range(4)])
+    key = np.sort(e, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    b = e[cnt[inv.ravel()] == 1]
+    nxt = dict(zip(b[:, 0].tolist(), b[:, 1].tolist()))
+    if len(nxt) != len(b):
+        raise RuntimeError("the mesh boundary is not one simple loop")
+    start = int(b[0, 0])
+    ring, cur = [start], nxt[start]
+    while cur != start:
+        ring.append(cur)
+        cur = nxt[cur]
+        if len(ring) > len(b):
+            raise RuntimeError("the mesh boundary is not one loop")
+    if len(ring) != len(b):
+        raise RuntimeError(f"the mesh boundary has more than one loop ({len(ring)} of {len(b)} edges chained)")
+    return xy[np.asarray(ring)]
+
+
+def ring_hausdorff(a: np.ndarray, b: np.ndarray, gap: float) -> float:
+    """Two-sided Hausdorff distance between the closed polylines through ``a`` and ``b`` (shapely), both
+    densified to segments of at most ``gap`` first (the distance of every densified vertex to the other
+    polyline is exact; the figure is within gap / 2 of the true one)."""
+    import shapely
+
+    la, lb = shapely.LinearRing(a), shapely.LinearRing(b)
+    da = shapely.get_coordinates(shapely.segmentize(la, gap))
+    db = shapely.get_coordinates(shapely.segmentize(lb, gap))
+    return float(max(shapely.distance(shapely.points(da), lb).max(), shapely.distance(shapely.points(db), la).max()))
+
+
+#: elements per side of the transfinite mesh of an outline: 400 x 400 quads, nodes as many as the 401 x 401
+#: grid on which the maps are judged
+OUTLINE_MESH_N = 400
+
+
+def outline_transfinite(path: Path, n: int = OUTLINE_MESH_N) -> dict:
+    """gmsh's transfinite n x n quad mesh of an outline: the polygon's own segments as the four sides (one gmsh
+    ``Polyline`` per side between the fixture's corners), so that every node on the boundary lies on the
+    polygon. Regular: no quad with a corner scaled Jacobian <= 0 (the straight-sided elements, the corner
+    formula of ``gmsh_transfinite``); boundary error: the Hausdorff distance between the mesh's boundary
+    (straight edges between its boundary nodes) and the polygon, over the bounding-box diagonal."""
+    from benchmarks.peers.surfaces import load_sides
+
+    boundary, _ = load_sides(path)
+    g = gmsh_transfinite(boundary, n, polyline=True, keep_mesh=True)
+    xy, quads = g.pop("_xy"), g.pop("_quads")
+    t0 = time.perf_counter()
+    ring = boundary_ring(xy, quads)
+    gap = 5e-5 * boundary.diagonal
+    dev = ring_hausdorff(np.asarray(boundary.points, dtype=float), ring, gap) / boundary.diagonal
+    return {"regular": g["inverted_fraction"] == 0.0, "min_scaled_jacobian": g["min_sj"],
+            "mean_scaled_jacobian": g["mean_sj"], "boundary_error": dev, "boundary_error_gap": 5e-5,
+            "boundary_nodes": int(len(ring)), "dofs": int(np.unique(quads).size), "deviation_seconds": time.perf_counter() - t0,
+            **{k: v for k, v in g.items() if k not in ("min_sj", "mean_sj")}}
+
+
+TOOLS = {"mesh:gmsh-vs-thbcad": compare, "gmsh:transfinite": outline_transfinite}
 
 
 def markdown(results: dict) -> str:

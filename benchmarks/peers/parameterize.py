@@ -17,6 +17,16 @@ Every map is judged by :func:`benchmarks.peers.surfaces.map_quality` (the same d
 thbcad's maps also carry thbcad's certificate (``certified``).
 
     python -m benchmarks.peers.parameterize [--tools thbcad:linear,splipy:coons] [--timeout 90]
+
+With ``--inputs outlines`` the peers (Coons of splipy and OCC, G+Smo's Coons, spring and barrier patches, gmsh's
+transfinite quad mesh: :data:`OUTLINE_TOOLS`) run on the twelve real outlines of ``../shared/fixtures/outlines/``
+instead: the fixture's four corners, and the four sides the polygon itself (degree 1 B-splines through the
+vertices, chord-length knots: :func:`benchmarks.peers.surfaces.polyline_sides`), the same for every tool; the
+tensor maps are degree (1, 1), so besides the grid their control net decides regularity exactly
+(:func:`benchmarks.peers.surfaces.bilinear_net_quality`). thbcad's figures are not re-run: the table quotes
+``benchmarks/results/outlines_default_1e-05.json`` (benchmarks/bench_outlines.py).
+
+    python -m benchmarks.peers.parameterize --inputs outlines [--timeout 300] --json benchmarks/results/peers_outlines.json
 """
 
 from __future__ import annotations
@@ -36,8 +46,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from benchmarks.peers import ROOT, one_line, simply_connected_fixtures  # noqa: E402
-from benchmarks.peers.surfaces import TensorPatch, load_sides, map_quality, tensor_sides  # noqa: E402
+from benchmarks.peers import RESULTS, ROOT, one_line, simply_connected_fixtures  # noqa: E402
+from benchmarks.peers.surfaces import (  # noqa: E402
+    TensorPatch, bilinear_net_quality, load_sides, map_quality, tensor_sides)
 
 MAPS_DIR = Path(os.environ.get("THBCAD_BENCH_MAPS", Path(tempfile.gettempdir()) / "thbcad-bench-maps"))
 
@@ -108,7 +119,15 @@ def splipy_coons(path: Path) -> dict:
     surf = surface_factory.edge_curves(*[splipy_curve(c) for c in loop], type="coons")
     wall = time.perf_counter() - t0
     patch = splipy_patch(surf)
-    return {**map_quality(patch.grid, patch.evaluate, b), "dofs": patch.dofs, "seconds": wall}
+    return {**map_quality(patch.grid, patch.evaluate, b), **net_figures(patch), "dofs": patch.dofs, "seconds": wall}
+
+
+def net_figures(patch: TensorPatch) -> dict:
+    """The exact control-net figures of a degree (1, 1) polynomial patch (the peers' maps of a polygon's
+    sides), else nothing."""
+    if tuple(patch.degree) != (1, 1) or patch.weights is not None:
+        return {}
+    return bilinear_net_quality(patch.control_points)
 
 
 # --------------------------------------------------------------------------------------------------- OCC
@@ -165,7 +184,7 @@ def occ_coons(path: Path) -> dict:
     qs = map_quality(swapped.grid, swapped.evaluate, b)
     if qs["boundary_error"] < q["boundary_error"]:
         q, q["note"] = qs, "OCC's u, v are thbcad's v, u"
-    return {**q, "dofs": patch.dofs, "seconds": wall}
+    return {**q, **net_figures(patch), "dofs": patch.dofs, "seconds": wall}
 
 
 # ------------------------------------------------------------------------------------------------ G+Smo
@@ -248,7 +267,16 @@ def gismo_tool(kind: str):
         if not (np.abs(fd_u - xu[0, 0]).max() < tol and np.abs(fd_v - xv[0, 0]).max() < tol):
             raise RuntimeError(f"pygismo derivative layout check failed: {xu[0, 0]}, {xv[0, 0]} vs "
                                f"central differences {fd_u[0]}, {fd_v[0]}")
-        return {**map_quality(m.grid, m.evaluate, b), "dofs": m.dofs, "seconds": wall}
+        net = {}
+        south, east, _, _ = tensor_sides(loop)
+        if south.degree == east.degree == 1:  # a polygon's sides: the map is bilinear on each cell
+            nu, nv = south.num_control_points, east.num_control_points
+            coefs = np.asarray(geom.coefs(), dtype=float)
+            if coefs.shape == (nu * nv, 2):
+                net_pts = coefs.reshape(nv, nu, 2).transpose(1, 0, 2)  # G+Smo's index: i + j * nu
+                if np.allclose(net_pts[:, 0], south.control_points[:, :2], rtol=0, atol=1e-9 * b.diagonal):
+                    net = bilinear_net_quality(net_pts)
+        return {**map_quality(m.grid, m.evaluate, b), **net, "dofs": m.dofs, "seconds": wall}
 
     return run
 
@@ -297,9 +325,25 @@ def _reader(stream, sink: queue.Queue | None, tail: list[str]) -> None:
         sink.put(None)  # end of stream
 
 
-def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python: str = sys.executable) -> dict:
+def _memory_limit(mb: float | None):
+    """A ``preexec_fn`` capping the worker's address space at ``mb`` MiB (None: no cap)."""
+    if not mb:
+        return None
+
+    def cap() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (int(mb * 2**20), int(mb * 2**20)))
+
+    return cap
+
+
+def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python: str = sys.executable,
+             memory_mb: float | None = None, skip_larger: bool = False) -> dict:
     """Results of one tool on every input, in worker subprocesses restarted after a crash or a timeout; inputs
-    not started within ``budget`` seconds are recorded as skipped."""
+    not started within ``budget`` seconds are recorded as skipped. ``memory_mb`` caps each worker's address
+    space (a worker over it fails: a crash or a MemoryError is recorded). With ``skip_larger`` (``paths``
+    smallest first) the inputs after one that ran out of time or memory are recorded as not run."""
     results: dict[str, dict] = {}
     todo = [str(p) for p in paths]
     t_start = time.perf_counter()
@@ -308,7 +352,8 @@ def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python
         if time.perf_counter() - t_start > budget:
             break
         proc = subprocess.Popen([python, "-m", "benchmarks.peers.parameterize", "--worker", tool, *todo],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(ROOT), env=env)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(ROOT), env=env,
+                                preexec_fn=_memory_limit(memory_mb))
         lines: queue.Queue = queue.Queue()
         tail: list[str] = []
         threads = [threading.Thread(target=_reader, args=(proc.stdout, lines, tail), daemon=True),
@@ -337,6 +382,10 @@ def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python
                 results[Path(msg["input"]).stem] = msg["result"]
                 todo.remove(msg["input"])
                 current, deadline = None, time.perf_counter() + 60  # the next start is immediate
+                if skip_larger and _out_of_resources(msg["result"]):
+                    proc.kill()
+                    _skip_rest(results, todo, Path(msg["input"]).stem)
+                    break
         proc.wait()
         for t in threads:
             t.join(timeout=5)
@@ -345,6 +394,8 @@ def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python
                 why = f"crash (exit code {proc.returncode}): " + " | ".join(x.strip() for x in tail[-3:])[:300]
             results[Path(current).stem] = {"ok": False, "error": why, "wall": None}
             todo.remove(current)
+            if skip_larger and _out_of_resources(results[Path(current).stem]):
+                _skip_rest(results, todo, Path(current).stem)
         elif todo and time.perf_counter() - t_start <= budget:  # died outside an input
             for p in todo:
                 results[Path(p).stem] = {"ok": False, "error": "worker failed: " + " ".join(tail[-3:])[:300]}
@@ -352,6 +403,20 @@ def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python
     for p in todo:
         results[Path(p).stem] = {"ok": False, "error": f"skipped: tool budget of {budget:.0f} s used up"}
     return results
+
+
+def _out_of_resources(rec: dict) -> bool:
+    """A failure by the time limit or the memory cap (a crash of a worker over its address-space cap is
+    usually std::bad_alloc / MemoryError)."""
+    err = str(rec.get("error", "")) if not rec.get("ok") else ""
+    return err.startswith("timeout") or any(k in err for k in ("MemoryError", "bad_alloc", "Cannot allocate"))
+
+
+def _skip_rest(results: dict, todo: list[str], after: str) -> None:
+    for p in todo:
+        results[Path(p).stem] = {"ok": False, "error": f"not run: out of time or memory on the smaller {after}",
+                                 "not_run": True}
+    todo.clear()
 
 
 def ordered(names: list[str]) -> tuple[list[str], list[str]]:
@@ -389,6 +454,88 @@ def main(tool_names=None, timeout: float = 90.0, budget: float = 600.0, python: 
     res = {"inputs": [p.stem for p in paths], "grid": "401 x 401"}
     res["tools"] = run_tools(names, paths, budget, fast_budget=fast_budget, timeout=timeout, python=python)
     return res
+
+
+#: the peers run on the real outlines (thbcad's own outline runs are benchmarks/bench_outlines.py's)
+OUTLINE_TOOLS = ["splipy:coons", "occ:coons", "gismo:coons", "gismo:spring", "gismo:barrier", "gmsh:transfinite"]
+#: thbcad's figures beside them: the default auto run of benchmarks/bench_outlines.py
+THBCAD_OUTLINES = RESULTS / "outlines_default_1e-05.json"
+
+
+def main_outlines(tool_names=None, timeout: float = 300.0, memory_mb: float | None = 6000.0,
+                  python: str = sys.executable) -> dict:
+    """The peers on the twelve outlines (smallest tensor net first), one tool at a time, each input with
+    ``timeout`` seconds and a worker capped at ``memory_mb``; after an input that ran out of time or memory the
+    larger ones are not run for that tool."""
+    from benchmarks.peers import machine, outline_fixtures, versions
+
+    paths = outline_fixtures()
+    names = tool_names or list(OUTLINE_TOOLS)
+    res = {"machine": machine(), "versions": versions(), "inputs": [p.stem for p in paths], "grid": "401 x 401",
+           "timeout": timeout, "memory_mb": memory_mb, "vertices": {}, "tensor_net": {}}
+    for p in paths:
+        b, loop = load_sides(p)
+        south, east, _, _ = tensor_sides(loop)
+        res["vertices"][p.stem] = len(b)
+        res["tensor_net"][p.stem] = [south.num_control_points, east.num_control_points]
+    res["tools"] = {}
+    t0 = time.perf_counter()
+    for name in names:
+        t1 = time.perf_counter()
+        res["tools"][name] = run_tool(name, paths, timeout, float("inf"), python, memory_mb=memory_mb,
+                                      skip_larger=True)
+        print(f"[peers] {name}: {time.perf_counter() - t1:.0f} s", file=sys.stderr, flush=True)
+    res["seconds"] = time.perf_counter() - t0
+    return res
+
+
+def markdown_outlines(res: dict, thbcad_json: Path = THBCAD_OUTLINES) -> str:
+    """One row per outline: thbcad's default auto (from ``thbcad_json``) and per peer: regular / min SJ / grid
+    min SJ / seconds. For the degree (1, 1) tensor maps "regular" and "min SJ" are the exact control-net figures
+    (:func:`benchmarks.peers.surfaces.bilinear_net_quality`; every cell corner), for gmsh's mesh the elements'
+    corner figures; "grid min SJ" is the 401 x 401 grid's (the measure of the G+Smo-boundary table), which
+    misses folds in cells narrower than its spacing ("grid-regular" beside a "no" says so)."""
+    thb = {}
+    if Path(thbcad_json).exists():
+        thb = {r["outline"]: r for r in json.loads(Path(thbcad_json).read_text()) if r.get("setting") == "default"}
+    names = list(res["tools"])
+    lines = ["| outline | vertices | tensor net | thbcad auto (earlier run): certified / patches / min SJ / s | "
+             + " | ".join(names) + " |", "|---|---|---|---|" + "---|" * len(names)]
+    for inp in res["inputs"]:
+        t = thb.get(inp)
+        tc = "-" if t is None else (f"{'yes' if t['certified'] else 'no'} / {t['patches']:,} / {t['min_sj']:.4f} / "
+                                     f"{t['seconds']:.0f}")
+        row = []
+        for n in names:
+            r = res["tools"][n].get(inp, {})
+            if not r.get("ok"):
+                row.append(("not run" if r.get("not_run") else "FAIL: " + one_line(r.get("error", "?"), 40)))
+                continue
+            exact = _exact(r)
+            reg = "yes" if exact["regular"] else "no"
+            if r["regular"] and not exact["regular"]:
+                reg += " (grid-regular)"
+            row.append(f"{reg} / {exact['min_sj']:.3f} / {r['min_scaled_jacobian']:.3f} / "
+                       f"{_fmt(r.get('seconds'), '.1f')}")
+        nu, nv = res["tensor_net"][inp]
+        lines.append(f"| {inp} | {res['vertices'][inp]:,} | {nu} x {nv} | {tc} | " + " | ".join(row) + " |")
+    summ = []
+    for n in names:
+        rs = [res["tools"][n].get(i, {}) for i in res["inputs"]]
+        summ.append(f"{sum(1 for r in rs if r.get('ok') and _exact(r)['regular'])} / {len(rs)}")
+    nc = sum(1 for i in res["inputs"] if thb.get(i, {}).get("certified"))
+    lines.append(f"| **regular** | | | {nc} / {len(res['inputs'])} certified | " + " | ".join(summ) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _exact(r: dict) -> dict:
+    """Regular and min SJ of a record: the control net's exact figures where the record has them (degree (1, 1)
+    maps), else the record's own (gmsh's elements; the grid for other maps); a map is regular only if the grid
+    finds no fold either."""
+    if "net_regular" in r:
+        return {"regular": bool(r["net_regular"] and r["regular"]),
+                "min_sj": min(r["net_min_sj"], r["min_scaled_jacobian"])}
+    return {"regular": bool(r["regular"]), "min_sj": r["min_scaled_jacobian"]}
 
 
 def _fmt(x, spec):
@@ -438,10 +585,20 @@ if __name__ == "__main__":
     ap.add_argument("--fast-budget", type=float, default=90.0,
                     help="seconds for each fast tool (the peers, thbcad linear) on all inputs")
     ap.add_argument("--json")
+    ap.add_argument("--inputs", choices=("gismo", "outlines"), default="gismo",
+                    help="the 18 G+Smo boundaries (default) or the twelve real outlines of ../shared/fixtures/outlines "
+                         "(the peers only: --timeout per outline and tool, default there 300 s)")
+    ap.add_argument("--memory-mb", type=float, default=6000.0, help="address-space cap per worker (outlines only)")
     ap.add_argument("paths", nargs="*")
     a = ap.parse_args()
     if a.worker:
         worker(a.worker, a.paths)
+    elif a.inputs == "outlines":
+        timeout = a.timeout if "--timeout" in sys.argv else 300.0
+        r = main_outlines(a.tools.split(",") if a.tools else None, timeout, a.memory_mb)
+        print(markdown_outlines(r))
+        if a.json:
+            Path(a.json).write_text(json.dumps(r, indent=1))
     else:
         r = main(a.tools.split(",") if a.tools else None, a.timeout, a.budget, fast_budget=a.fast_budget)
         print(markdown(r))

@@ -1,7 +1,10 @@
 """Common ground for comparing planar parameterizations from different tools.
 
 - :func:`load_sides`: the four exact boundary curves of a G+Smo fixture (via :class:`thbcad.Boundary`, so every
-  tool gets the same corners and the same curves), CCW, each on [0, 1];
+  tool gets the same corners and the same curves), CCW, each on [0, 1]; for a real outline (a ``.csv`` of
+  ``../shared/fixtures/outlines/`` with the corners of the ``.json`` beside it) the four sides are the
+  polyline itself, exactly: degree 1 B-splines with a knot at every vertex, at its chord-length parameter
+  (:func:`polyline_sides`);
 - :func:`tensor_sides`: the same curves as (south, east, north, west) with increasing parameters, opposite
   sides made compatible (common degree by exact elevation, common knots by exact knot insertion), as tensor
   patch builders need;
@@ -24,13 +27,54 @@ GRID = 401  # samples per direction of the dense det J grid
 
 def load_sides(path):
     """(Boundary, four CCW side curves on [0, 1]). Reflex corners are accepted (``force``): the peers do not
-    refuse them, and the table says how each tool copes."""
+    refuse them, and the table says how each tool copes. A ``.csv`` path is a real outline (:func:`load_outline`)."""
+    from pathlib import Path
+
     from thbcad import Boundary
 
+    if Path(path).suffix.lower() == ".csv":
+        b = load_outline(path)
+        return b, polyline_sides(b)
     b = Boundary.from_file(path, force=True)
     if b.curves is None:
         raise RuntimeError("no exact side curves for this boundary: " + "; ".join(b.notes))
     return b, list(b.curves)
+
+
+def load_outline(path):
+    """:class:`thbcad.Boundary` of an outline fixture: the points of ``NAME.csv`` (read by thbcad's point
+    reader) with the four corners of ``NAME.json`` (``corners``), chord-length parameters."""
+    import json
+    from pathlib import Path
+
+    from thbcad import Boundary
+    from thbcad.io.points import read_points
+
+    path = Path(path)
+    meta = json.loads(path.with_suffix(".json").read_text())
+    b = Boundary.from_points(read_points(path), corners=meta["corners"], force=True)
+    if b.corners.tolist() != list(meta["corners"]) or len(b) != meta.get("n_vertices", len(b)):
+        raise RuntimeError(f"{path.name}: the boundary's corners {b.corners.tolist()} are not the fixture's "
+                           f"{meta['corners']} ({'; '.join(b.notes)})")
+    return b
+
+
+def polyline_sides(b):
+    """The four sides of a polygon boundary as degree 1 B-spline curves on [0, 1], CCW: side k through the
+    vertices from corner k to corner k+1, a simple knot at every vertex at its chord-length parameter (the
+    boundary's own ``parameters``), so that side(t_i) = b_i exactly and the curve is the polyline itself."""
+    from thbcad.geometry.square import side_parameter
+    from thbcad.geometry.curves import BSplineCurve
+
+    out = []
+    for k in range(4):
+        idx = b.side_indices(k)
+        t = side_parameter(b.parameters[idx], np.full(idx.size, k))
+        t[0], t[-1] = 0.0, 1.0  # the closing corner has the next side's parameter
+        if np.any(np.diff(t) <= 0):
+            raise RuntimeError(f"side {k}: parameters not increasing")
+        out.append(BSplineCurve(1, np.concatenate([[0.0], t, [1.0]]), b.points[idx]))
+    return out
 
 
 def _union_knots(a: np.ndarray, b: np.ndarray, tol: float = 1e-12) -> np.ndarray:
@@ -137,3 +181,29 @@ def map_quality(grid_fn: Callable, eval_fn: Callable, boundary, samples: int = G
         "orientation": "positive" if sign > 0 else "reversed",
         "samples": int(samples * samples),
     }
+
+
+def bilinear_net_quality(points: np.ndarray) -> dict:
+    """Exact figures of a degree (1, 1) tensor map from its control net ``points`` (nu, nv, 2): such a map is
+    bilinear on every knot cell, its cells are the net's quads and det J of a bilinear map is affine in u and
+    in v separately on the cell (the uv term of x_u x x_v cancels), so det J > 0 on the whole cell exactly when
+    it is > 0 at the cell's four corners, where it is the cross product of the two net edges there (times the
+    positive knot-span factors). ``net_regular``: every corner of every cell has a positive cross product (with
+    the orientation of their sum); ``net_min_sj``: the minimum over every corner of every cell of
+    cross(e1, e2) / (|e1| |e2|), the map's own scaled Jacobian there (one-sided derivatives at the knots) and
+    the corner formula by which the gmsh quads are judged; ``net_nonpositive_corners``: how many corners fail."""
+    p = np.asarray(points, dtype=float)
+    a, b, c, d = p[:-1, :-1], p[1:, :-1], p[1:, 1:], p[:-1, 1:]  # cell corners (i, j), (i+1, j), (i+1, j+1), (i, j+1)
+
+    def corner(here, along_u, along_v):
+        eu, ev = along_u, along_v
+        cross = eu[..., 0] * ev[..., 1] - eu[..., 1] * ev[..., 0]
+        norm = np.linalg.norm(eu, axis=-1) * np.linalg.norm(ev, axis=-1)
+        return cross, np.divide(cross, norm, out=np.zeros_like(cross), where=norm > 0)
+
+    parts = [corner(a, b - a, d - a), corner(b, b - a, c - b), corner(c, c - d, c - b), corner(d, c - d, d - a)]
+    cross = np.stack([x for x, _ in parts])
+    sj = np.stack([y for _, y in parts])
+    sign = 1.0 if cross.sum() >= 0 else -1.0
+    return {"net_regular": bool(np.all(sign * cross > 0)), "net_min_sj": float((sign * sj).min()),
+            "net_nonpositive_corners": int(np.sum(sign * cross <= 0)), "net_cells": int(cross[0].size)}

@@ -489,42 +489,57 @@ def main_outlines(tool_names=None, timeout: float = 300.0, memory_mb: float | No
     return res
 
 
-def markdown_outlines(res: dict, thbcad_json: Path = THBCAD_OUTLINES) -> str:
-    """One row per outline: thbcad's default auto (from ``thbcad_json``) and per peer: regular / min SJ / grid
-    min SJ / seconds. For the degree (1, 1) tensor maps "regular" and "min SJ" are the exact control-net figures
-    (:func:`benchmarks.peers.surfaces.bilinear_net_quality`; every cell corner), for gmsh's mesh the elements'
-    corner figures; "grid min SJ" is the 401 x 401 grid's (the measure of the G+Smo-boundary table), which
-    misses folds in cells narrower than its spacing ("grid-regular" beside a "no" says so)."""
+#: column titles of the outline table
+OUTLINE_LABELS = {"splipy:coons": "splipy Coons", "occ:coons": "OCC Coons", "gismo:coons": "G+Smo Coons",
+                  "gismo:spring": "G+Smo spring", "gismo:barrier": "G+Smo barrier",
+                  "gmsh:transfinite": "gmsh transfinite 400 x 400"}
+
+
+def markdown_outlines(res: dict, thbcad_json: Path = THBCAD_OUTLINES, tol: float = 1e-5) -> str:
+    """One row per outline: thbcad's default auto (from ``thbcad_json``: certified / patches / sampled min SJ /
+    seconds) and per peer: regular / min SJ / seconds. For the degree (1, 1) tensor maps "regular" and "min SJ"
+    are exact at the control net (:func:`benchmarks.peers.surfaces.bilinear_net_quality`: every corner of every
+    cell) and the 401 x 401 grid together, for gmsh's mesh the elements' corner figures; where the grid alone
+    finds no fold the cell says so with the grid's minimum (the grid misses folds in cells narrower than its
+    spacing). Seconds: the tool's own call, not the judging."""
     thb = {}
     if Path(thbcad_json).exists():
         thb = {r["outline"]: r for r in json.loads(Path(thbcad_json).read_text()) if r.get("setting") == "default"}
     names = list(res["tools"])
-    lines = ["| outline | vertices | tensor net | thbcad auto (earlier run): certified / patches / min SJ / s | "
-             + " | ".join(names) + " |", "|---|---|---|---|" + "---|" * len(names)]
+    lines = ["| outline | vertices | tensor net | thbcad auto (earlier run) | "
+             + " | ".join(OUTLINE_LABELS.get(n, n) for n in names) + " |", "|---|---|---|---|" + "---|" * len(names)]
     for inp in res["inputs"]:
         t = thb.get(inp)
-        tc = "-" if t is None else (f"{'yes' if t['certified'] else 'no'} / {t['patches']:,} / {t['min_sj']:.4f} / "
-                                     f"{t['seconds']:.0f}")
+        tc = "-" if t is None else (f"{'certified' if t['certified'] else 'not certified'} / {t['patches']:,} / "
+                                     f"{t['min_sj']:.4f} / {t['seconds']:.0f}")
         row = []
         for n in names:
             r = res["tools"][n].get(inp, {})
             if not r.get("ok"):
-                row.append(("not run" if r.get("not_run") else "FAIL: " + one_line(r.get("error", "?"), 40)))
+                err = str(r.get("error", "?"))
+                row.append("not run" if r.get("not_run") else err if err.startswith("timeout")
+                           else "FAIL: " + one_line(err, 40))
                 continue
             exact = _exact(r)
-            reg = "yes" if exact["regular"] else "no"
+            reg = "**yes**" if exact["regular"] else "no"
             if r["regular"] and not exact["regular"]:
-                reg += " (grid-regular)"
-            row.append(f"{reg} / {exact['min_sj']:.3f} / {r['min_scaled_jacobian']:.3f} / "
-                       f"{_fmt(r.get('seconds'), '.1f')}")
+                reg += f" (grid: yes, {r['min_scaled_jacobian']:.3f})"
+            row.append(f"{reg} / {exact['min_sj']:.3f} / {_fmt(r.get('seconds'), '.1f')}")
         nu, nv = res["tensor_net"][inp]
         lines.append(f"| {inp} | {res['vertices'][inp]:,} | {nu} x {nv} | {tc} | " + " | ".join(row) + " |")
     summ = []
     for n in names:
         rs = [res["tools"][n].get(i, {}) for i in res["inputs"]]
-        summ.append(f"{sum(1 for r in rs if r.get('ok') and _exact(r)['regular'])} / {len(rs)}")
-    nc = sum(1 for i in res["inputs"] if thb.get(i, {}).get("certified"))
-    lines.append(f"| **regular** | | | {nc} / {len(res['inputs'])} certified | " + " | ".join(summ) + " |")
+        reg = sum(1 for r in rs if r.get("ok") and _exact(r)["regular"])
+        ran = sum(1 for r in rs if r.get("ok"))
+        notrun = sum(1 for r in rs if r.get("not_run"))
+        fail = len(rs) - ran - notrun
+        summ.append(f"**{reg}** of {ran} run" + (f", {fail} failed" if fail else "")
+                    + (f", {notrun} not run" if notrun else ""))
+    ts = [thb[i] for i in res["inputs"] if i in thb]
+    nc = sum(1 for t in ts if t["certified"])
+    nt = sum(1 for t in ts if t["certified"] and t.get("geometric_error") is not None and t["geometric_error"] <= tol)
+    lines.append(f"| **regular** | | | **{nc}** certified ({nt} within {tol:g}) | " + " | ".join(summ) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -381,6 +381,10 @@ def run_tool(tool: str, paths: list[Path], timeout: float, budget: float, python
             else:
                 results[Path(msg["input"]).stem] = msg["result"]
                 todo.remove(msg["input"])
+                res_ = msg["result"]
+                print(f"[peers] {tool} {Path(msg['input']).stem}: "
+                      + ("ok" if res_.get("ok") else "FAIL " + one_line(res_.get("error", "?"), 60))
+                      + f" ({_fmt(res_.get('wall'), '.1f')} s)", file=sys.stderr, flush=True)
                 current, deadline = None, time.perf_counter() + 60  # the next start is immediate
                 if skip_larger and _out_of_resources(msg["result"]):
                     proc.kill()

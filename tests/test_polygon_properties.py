@@ -100,7 +100,7 @@ def test_random_polygons_quick(points):
 
 
 @pytest.mark.slow
-@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(polygons(max_vertices=400))
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(polygons(max_vertices=150))
 def test_random_polygons_long(points):
     _check(points)

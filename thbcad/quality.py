@@ -827,7 +827,7 @@ def assess(
             :class:`thbcad.Boundary` (its exact curves when it has them); without it the points, ordered by
             their parameters around the square, are taken as a closed polyline.  Given alone, its own samples
             give the fit residual.
-        tol: the caller's relative tolerance, if any: the boundary error is not refined below tol / 10.
+        tol: the caller's relative tolerance, if any: the boundary error is not refined below 1e-3 tol.
         rel_gap: the boundary error's bound is refined to within (1 + rel_gap) of its lower estimate.
         samples: dense sample points per direction per leaf cell (default 2 (p + 1)).
         order: Gauss nodes per direction per leaf cell for the area fraction and the functionals

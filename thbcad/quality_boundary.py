@@ -38,11 +38,11 @@ exceeds max((1 + rel_gap) lower, floor) by more than the height eps_k of the cho
 (splitting cannot remove that) are bisected until none is left; the chords of the other set are refined
 first until every eps_k <= eta = (rel_gap lower + floor) / 4, so the second-order bound is tight.  The result
 ``error_absolute`` = max of all pieces' bounds >= H, and <= (1 + rel_gap) lower + floor + eta when
-``converged``.  The floor is 1/10 of the caller's tolerance (``tol``: a figure far below the tolerance is
-resolved to a tenth of it, which decides ``error <= tol`` as well; on a split outline it halves the
-bisection's time), else 1e-9 of the diagonal.  The work is bounded (MAX_FLAT pieces per flattened set,
-MAX_PIECES new pieces per direction, the worst pieces split
-first); when the budget is spent ``converged`` is False and the figure is still a bound, only looser.
+``converged``.  The floor is 1e-3 of the caller's tolerance (``tol``), else 1e-9 of the diagonal (a floor of
+tol / 10 halved the bisection's time on split outlines, but on G+Smo's jigsaw01 with exact curves the input's
+pieces then stopped converging and the nearest-chord queries grew past 20 GB).  The work is bounded (MAX_FLAT
+pieces per flattened set, MAX_PIECES new pieces per direction, the worst pieces split first); when the
+budget is spent ``converged`` is False and the figure is still a bound, only looser.
 
 For exact curves there is a second, parametric bound: every point s_k(t) = s(side_points(k, t)) of S is
 within |s_k(t) - c_k(t)| of the point c_k(t) of B and vice versa, so H <= max_k sup_t |s_k(t) - c_k(t)|; on
@@ -75,7 +75,7 @@ __all__ = ["BoundaryDistance", "boundary_distance", "square_order"]
 #: Relative floor (to the box diagonal) below which the bisection stops refining when no tolerance is given.
 DEFAULT_FLOOR = 1e-9
 #: Fraction of the tolerance that is the floor when a tolerance is given.
-TOL_FLOOR = 0.1
+TOL_FLOOR = 1e-3
 #: Work budget: flattening a set's chords may make up to MAX_FLAT pieces, each one-sided bisection up to
 #: MAX_PIECES more; beyond, the bound stays looser (still a bound) and ``converged`` is False.  (Where the two
 #: sets coincide, e.g. a map reproducing exact curves, the bound then ends near the chord heights, ~1e-8.)
@@ -499,7 +499,7 @@ def boundary_distance(spline: Any, boundary: Any, box: str = "axis", rel_gap: fl
             (:func:`thbcad.geometry.polygon.box_diagonal` of the points).
         rel_gap: refine until the bound is within (1 + rel_gap) of the lower estimate.
         tol: the caller's relative tolerance, when there is one: the bisection does not refine below
-            tol / 10 (default floor 1e-9 of the diagonal).
+            1e-3 tol (default floor 1e-9 of the diagonal).
 
     Returns:
         A :class:`BoundaryDistance`.

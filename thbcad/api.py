@@ -30,6 +30,7 @@ from .methods.options import (
     NonlinearOptions,
 )
 from .methods.registry import METHODS
+from .quality import meets_tolerance
 from .splines.knots import MAX_KINK_LINES
 
 __all__ = ["Result", "InputOptions", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS"]
@@ -647,8 +648,7 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     outcome = METHODS[name](local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
     q = outcome.quality
-    split_next = settings.split_follows and q is not None and not (q.boundary_error is not None
-                                                                    and q.boundary_error <= fit_options.tol)
+    split_next = settings.split_follows and q is not None and not meets_tolerance(q, fit_options.tol)
     # a patch of a split face: after its snapping; a map a split will replace (it misses the tolerance): none
     stage = _stage(settings, name) if assess_map and not split_next else None
     if stage is not None:
@@ -669,8 +669,7 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
         spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=made_by,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by, requested_method=None if made_by == name else name,
-        tolerance_met=bool(quality is not None and quality.boundary_error is not None
-                           and quality.boundary_error <= fit_options.tol),
+        tolerance_met=bool(quality is not None and meets_tolerance(quality, fit_options.tol)),
         seconds=time.perf_counter() - t0, box=fit_options.box, exact_boundary=outcome.exact_boundary,
         timings=timings, frame=frame, details={**outcome.details, **cad_details},
     )

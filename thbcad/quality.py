@@ -61,6 +61,7 @@ __all__ = [
     "Certificate",
     "boundary_error",
     "boundary_distance",
+    "meets_tolerance",
     "BoundaryDistance",
     "bernstein_nodes",
     "bernstein_coefficients",
@@ -795,6 +796,11 @@ def analysis_warning(report: QualityReport, space: Any, corner_angles: Any,
         side = f"u = {at_u}" if at_u is not None else f"v = {at_v}"
         return f"{head}, near the side {side} (distorted elements along the boundary)"
     return f"{head}, inside near (u, v) = ({(u0 + u1) / 2:.2f}, {(v0 + v1) / 2:.2f}) (a distorted interior)"
+
+
+def meets_tolerance(report: Any, tol: float) -> bool:
+    """A quality report's boundary error is known and at most ``tol`` (relative, like ``boundary_error``)."""
+    return report.boundary_error is not None and report.boundary_error <= tol
 
 
 def assess(

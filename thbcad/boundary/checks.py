@@ -1,4 +1,5 @@
-"""Validation of a boundary's points: finite, at least four (a region's loop: three) distinct, non-degenerate, simple, oriented CCW."""
+"""Validation of a boundary's points: finite, at least four distinct (three for a loop of a region that is
+split), non-degenerate, simple, oriented CCW."""
 
 from __future__ import annotations
 
@@ -58,13 +59,13 @@ def prepare_ring(points, min_points: int = 4) -> tuple[np.ndarray, np.ndarray, b
     pts = raw[idx]
     distinct = min(np.unique(pts, axis=0).shape[0], pts.shape[0])
     if distinct < min_points:
-        error = TriangleError if distinct == 3 else BoundaryError
-        raise error(
-            f"fewer than {_WORDS.get(min_points, min_points)} distinct points ({distinct} distinct of {n0}); a "
-            "boundary with four corners "
-            "needs at least four" + (" (method auto splits a triangle into four-sided patches)" if distinct == 3
-                                     else "")
-        )
+        counted = f"fewer than {_WORDS.get(min_points, min_points)} distinct points ({distinct} distinct of {n0})"
+        if min_points == 3:
+            raise BoundaryError(f"{counted}; a loop needs at least three")
+        if distinct == 3:
+            raise TriangleError(f"{counted}; a boundary with four corners needs at least four (method auto splits "
+                                "a triangle into four-sided patches)")
+        raise BoundaryError(f"{counted}; a boundary with four corners needs at least four")
     centred = pts - pts.mean(axis=0)
     if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-13 * diag * np.sqrt(len(pts)):
         raise BoundaryError("the boundary has zero area: all points lie on one line")

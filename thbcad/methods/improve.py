@@ -229,7 +229,8 @@ class _Functional:
         self.res, self.mu, self.kappa, self.k = res, float(uniformity), float(skew), int(power)
         self.area, self.w = res.area, res.w
 
-    def _terms(self, X: np.ndarray, grad: bool):
+    def evaluate(self, X: np.ndarray, grad: bool):
+        """(E, its gradient or None); (inf, None) where some det J <= 0."""
         su, sv = self.res.first_derivatives(X)
         d = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
         if not np.all(d > 0):
@@ -253,10 +254,10 @@ class _Functional:
         return value, self.res.pull_back(alpha_u, alpha_v)
 
     def value(self, X: np.ndarray) -> float:
-        return self._terms(X, False)[0]
+        return self.evaluate(X, False)[0]
 
     def gradient(self, X: np.ndarray) -> np.ndarray:
-        return self._terms(X, True)[1]
+        return self.evaluate(X, True)[1]
 
 
 
@@ -369,7 +370,7 @@ def improve(
 
     _, stiffness, _ = res.normal_equations(res.unpack(x))
     h0 = factor_spd(stiffness)
-    f, g = energy.value(res.unpack(x)), energy.gradient(res.unpack(x))
+    f, g = energy.evaluate(res.unpack(x), grad=True)
     f0 = f
     gamma = res.area / 2.0  # the Hessian of sum w (a + b) / d is about (2 / A) K where d is near its mean A
     pairs: list[tuple[np.ndarray, np.ndarray, float]] = []

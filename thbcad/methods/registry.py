@@ -11,7 +11,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ParameterizationError
-from ..quality import ANALYSIS_SCALED_JACOBIAN
+from ..quality import ANALYSIS_SCALED_JACOBIAN, meets_tolerance
 from .adaptive import Iteration, refine_loop
 from .boundary_fit import BoundaryFit
 from .options import MethodSettings
@@ -138,7 +138,7 @@ def _rank(outcome: MethodOutcome, tol: float) -> tuple[float, float, float, floa
     Jacobian, then the sampled one; among uncertified maps the least folded parameter area."""
     q = outcome.quality
     if q.certified_regular:
-        met = q.boundary_error is not None and q.boundary_error <= tol
+        met = meets_tolerance(q, tol)
         return (1.0, float(met), float(q.certified_min_scaled_jacobian), float(q.min_scaled_jacobian))
     return (0.0, 0.0, -float(q.negative_jacobian_area_fraction), float(q.min_scaled_jacobian))
 
@@ -202,7 +202,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
                    for _, c in candidates)
 
     first = attempt("linear", lambda: linear(boundary, settings))
-    first_met = first is not None and first.quality.boundary_error <= fit.tol
+    first_met = first is not None and meets_tolerance(first.quality, fit.tol)
     if first is not None and not good() and (first_met or not settings.split_follows):
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
         attempt("nonlinear", lambda: improve_nonlinear(first, schedule))

@@ -395,3 +395,27 @@ def test_auto_splits_a_boundary_with_more_kinks_than_knot_lines_without_trying_o
     assert "20 kinks inside the sides" in r.report()["single_patch"]["skipped"]
     one = thbcad.parameterize(star, tol=1e-2, split=False, max_levels=2, max_iter=2)  # one patch when asked
     assert not getattr(one, "is_multipatch", False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(4, 24), st.floats(0.05, 0.6), st.integers(0, 2**31 - 1))
+def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, density, seed):
+    """The layout's pairing matches each connected component alone; on random weighted graphs (several
+    components, some isolated nodes) it has the same cardinality and weight as networkx's matching of the
+    whole graph, and it is a matching of the graph's edges."""
+    import networkx as nx
+
+    from thbcad.layout.patches import max_weight_matching
+
+    rng = np.random.default_rng(seed)
+    graph = nx.gnp_random_graph(nodes, density, seed=int(seed))
+    for a, b in graph.edges:
+        graph[a][b]["weight"] = float(rng.uniform(0.01, 1.0))
+    ours = max_weight_matching(graph)
+    whole = nx.max_weight_matching(graph, maxcardinality=True)
+    assert all(graph.has_edge(a, b) for a, b in ours)
+    touched = [v for pair in ours for v in pair]
+    assert len(touched) == len(set(touched))
+    assert len(ours) == len(whole)
+    weight = lambda m: sum(graph[a][b]["weight"] for a, b in m)  # noqa: E731
+    assert weight(ours) == pytest.approx(weight(whole), rel=1e-12)

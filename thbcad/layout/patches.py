@@ -341,10 +341,22 @@ def _cell_angles(cell: tuple[int, ...], builder: "_Builder") -> np.ndarray:
     return 180.0 - np.degrees(angle_between(d_in, d_out))
 
 
+def max_weight_matching(graph) -> list[tuple[int, int]]:
+    """A maximum-weight matching among the maximum-cardinality ones of a networkx graph (edge key
+    ``weight``), by networkx's Blossom algorithm run on each connected component alone: the optimum splits
+    over the components (cardinality and weight add up), and the algorithm costs far more than linear time
+    (west_virginia's layout, 7,006 triangles: 236 s with one matching of the whole graph, 21 s by components)."""
+    import networkx as nx
+
+    return [pair for part in nx.connected_components(graph) if len(part) > 1
+            for pair in nx.max_weight_matching(graph.subgraph(part), maxcardinality=True)]
+
+
 def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, ...]]:
     """Cells for the patches: triangles paired across cuts into convex quadrilaterals by a maximum-weight
     matching of the dual graph (networkx; Blossom-quad, Remacle et al. 2012), the weight of a pair its worst
-    corner's sin(angle). Returns the quadrilaterals and the unpaired triangles."""
+    corner's sin(angle), computed component by component of that graph. Returns the quadrilaterals and the
+    unpaired triangles."""
     import networkx as nx
 
     owner: dict[tuple[int, int], int] = {}
@@ -366,7 +378,7 @@ def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, 
             continue
         graph.add_edge(t1, t2, weight=float(np.sin(np.radians(angles)).min()))
         quads[(t1, t2)] = quad
-    matching = nx.max_weight_matching(graph, maxcardinality=True)
+    matching = max_weight_matching(graph)
     cells, paired = [], set()
     for t1, t2 in matching:
         cells.append(quads[(min(t1, t2), max(t1, t2))])

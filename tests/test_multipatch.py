@@ -139,6 +139,62 @@ def test_plate_with_two_holes_is_certified_and_conforming(plate_result):
         assert np.abs(xa - xb).max() < 1e-12 * r.diagonal
 
 
+def _straight_convex(points: np.ndarray, corners: list[int]) -> bool:
+    """Independent test of a patch boundary: every sample on its side's chord and the corners convex."""
+    import shapely
+
+    c = points[corners]
+    if not shapely.Polygon(c).convex_hull.equals(shapely.Polygon(c)) or shapely.Polygon(c).area <= 0:
+        return False
+    ends = corners + [len(points)]
+    ring = np.vstack([points, points[:1]])
+    for k in range(4):
+        side = ring[ends[k]:ends[k + 1] + 1]
+        d, e = side - side[0], side[-1] - side[0]
+        if np.abs(d[:, 0] * e[1] - d[:, 1] * e[0]).max() > 1e-12 * np.linalg.norm(e) ** 2:
+            return False
+    return True
+
+
+def test_straight_convex_patches_get_their_bilinear_map(plate_result):
+    """The patches whose four sides are segments of a convex quadrilateral (found independently here) and
+    only those are made by the bilinear map: their values are the bilinear formula of their corners, their
+    geometric error is round-off, they are certified, and the interfaces stay conforming."""
+    r = plate_result
+    expected = [_straight_convex(*p.ring()) for p in r.layout.patches]
+    made = [p.method == "bilinear" for p in r.patches]
+    assert made == expected and 0 < sum(made) < len(made)
+    assert r.method == "linear+bilinear" and r.report()["method"] == r.method
+    rng = np.random.default_rng(1)
+    uv = rng.uniform(0, 1, (100, 2))
+    u, v = uv[:, :1], uv[:, 1:]
+    for patch, result in zip(r.layout.patches, r.patches):
+        if result.method != "bilinear":
+            continue
+        c = patch.corners
+        formula = (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + u * v * c[2] + (1 - u) * v * c[3]
+        assert np.abs(result.spline.evaluate(uv) - formula).max() < 1e-12 * r.diagonal
+        assert result.quality.certified_regular and result.quality.geometric_boundary_error < 1e-12
+        assert result.dofs == thbcad.THBSpace(degree=result.degree, elements=(4, 4)).num_functions
+
+
+def test_convex_quadrilateral_refuses_bent_sides_and_darts():
+    from thbcad.boundary import Boundary
+    from thbcad.methods.quadrilateral import convex_quadrilateral
+
+    quad = np.array([[0, 0], [3, 0], [3.5, 2], [0, 1.5]], float)
+    points = _densified(quad, 5)
+    found = convex_quadrilateral(Boundary.from_points(points, corners=[0, 5, 10, 15]))
+    assert found is not None and {tuple(p) for p in found} == {tuple(p) for p in quad}
+    bent = points.copy()
+    bent[2] += [0.0, 1e-6]
+    assert convex_quadrilateral(Boundary.from_points(bent, corners=[0, 5, 10, 15])) is None
+    dart = _densified(np.array([[0, 0], [3, 1], [0, 3], [1, 1]], float), 5)
+    with pytest.warns(UserWarning, match="reflex corner"):
+        forced = Boundary.from_points(dart, corners=[0, 5, 10, 15], force=True)
+    assert convex_quadrilateral(forced) is None
+
+
 def test_plate_mesh_has_no_duplicated_nodes(plate_result, tmp_path):
     from scipy.spatial import cKDTree
 

@@ -488,3 +488,18 @@ def test_cells_of_points_counted_or_sorted(count):
     for mine, theirs in zip(cells, located):
         np.testing.assert_array_equal(mine[cell_of_point], theirs)
     np.testing.assert_array_equal(cell_of_point, np.unique(ids, return_inverse=True)[1])
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(spaces(), st.integers(0, 2**31 - 1))
+def test_greville_coefficients_reproduce_the_identity_and_bilinear_maps(space, seed):
+    """The Greville abscissae are the identity map's coefficients in any hierarchy (truncation keeps coarse
+    coefficients), and the bilinear map of four random corners built on them agrees with the formula
+    evaluated independently at random points."""
+    rng = np.random.default_rng(seed)
+    uv = sample_points(space, per_cell=3, seed=seed % 1000)
+    np.testing.assert_allclose(THBSpline.fit_identity(space).evaluate(uv), uv, atol=1e-13)
+    c = rng.normal(size=(4, 2))
+    u, v = uv[:, :1], uv[:, 1:]
+    expected = (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + u * v * c[2] + (1 - u) * v * c[3]
+    np.testing.assert_allclose(THBSpline.bilinear(space, c).evaluate(uv), expected, atol=1e-12)

@@ -29,7 +29,7 @@ from .methods.options import (
     MethodSettings,
     NonlinearOptions,
 )
-from .methods.registry import METHODS
+from .methods.registry import METHODS, PATCH_METHODS
 from .quality import meets_tolerance
 from .splines.knots import MAX_KINK_LINES
 
@@ -564,7 +564,7 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
 
     return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
                                details=details, retry=None if first is None else runner(name),
-                               improve=_stage(settings, name, patch=True))
+                               improve=_stage(settings, name, patch=True), quadrilateral=runner("bilinear"))
 
 
 def _stage(settings: MethodSettings, name: str, patch: bool = False) -> Callable[[Any, float], Any] | None:
@@ -645,7 +645,8 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     fit_options = settings.fit
     local = LocalCoordinates.of(boundary.points)
     t_method = time.perf_counter()
-    outcome = METHODS[name](local.boundary_to_local(boundary), settings)
+    method = METHODS[name] if name in METHODS else PATCH_METHODS[name]
+    outcome = method(local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
     q = outcome.quality
     split_next = settings.split_follows and q is not None and not meets_tolerance(q, fit_options.tol)

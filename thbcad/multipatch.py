@@ -56,8 +56,10 @@ class MultiPatchResult:
     Attributes:
         patches: one :class:`thbcad.Result` per patch (its ``boundary`` the patch's own four-sided boundary).
         layout: the :class:`thbcad.layout.PatchLayout` (patch sides, interfaces, the coarse triangulation).
-        method: the single-patch method that produced the patches' maps ("linear", or e.g. "linear+nonlinear"
-            when ``requested_method`` "auto" kept different methods' maps on different patches);
+        method: the single-patch methods that produced the patches' maps, joined by "+": e.g. "linear" (and
+            "nonlinear" where ``requested_method`` "auto" kept different methods' maps on different patches),
+            and "bilinear" for the patches whose sides are four segments of a convex quadrilateral (their
+            bilinear map, :mod:`thbcad.methods.quadrilateral`);
             ``tol`` the face's tolerance (relative to ``diagonal``).
         requested_method: the method asked for ("auto"), None when it is ``method``.
         diagonal: the diagonal of the face's bounding box.
@@ -278,7 +280,8 @@ class MultiPatchResult:
 
 def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any],
                retry: Callable[[Any, float], Any] | None = None,
-               improve: Callable[[Any, float], Any] | None = None) -> Any:
+               improve: Callable[[Any, float], Any] | None = None,
+               quadrilateral: Callable[[Any, float], Any] | None = None) -> Any:
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by the
     geometric (Hausdorff) error for a polyline (its points along every segment, fitted again with points
     :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
@@ -288,22 +291,31 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     is, or when it is certified and the first is not. ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
     snapped certified map, the patch's time setting its safety cap only; it keeps the boundary coefficients bit
-    for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``."""
+    for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``.
+    ``quadrilateral(boundary, tol)`` (if given) makes the map of a patch whose sides are four straight segments
+    of a convex quadrilateral instead of ``run_patch`` (:func:`thbcad.methods.quadrilateral.bilinear`: its
+    bilinear map, exact, its sides the segments as snapping makes them)."""
     from .layout import snap_straight_sides
+    from .methods.quadrilateral import convex_quadrilateral
     from .quality import assess
 
     outline = patch.boundary()
     patch_tol = tol_absolute / box_diagonal(outline.points)
     gap, fit_tol = outline.perimeter / POLYLINE_SAMPLES_PER_PATCH, patch_tol
+    exact = quadrilateral is not None and convex_quadrilateral(outline) is not None
     for _ in range(MAX_RESAMPLINGS + 1):
         # the geometric error is measured against the polyline's own vertices (the same curve: the collinear
         # pieces of the fit's points would only slow its bisection down)
-        boundary = patch.boundary(max_gap=gap) if polyline else outline
-        r = run_patch(boundary, fit_tol)
-        snapped = snap_straight_sides(r.spline, patch.straight_sides())
+        boundary = patch.boundary(max_gap=gap) if polyline and not exact else outline
+        if exact:
+            r = quadrilateral(boundary, fit_tol)
+            snapped = r.spline
+        else:
+            r = run_patch(boundary, fit_tol)
+            snapped = snap_straight_sides(r.spline, patch.straight_sides())
         quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
         error = quality.geometric_boundary_error if polyline else quality.boundary_error
-        if not polyline or error <= patch_tol:
+        if exact or not polyline or error <= patch_tol:
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
     details = r.details
@@ -325,26 +337,29 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
                         frame: Any = None, progress: Callable[[int, int], None] | None = None,
                         details: Mapping[str, Any] | None = None,
                         retry: Callable[[Any, float], Any] | None = None,
-                        improve: Callable[[Any, float], Any] | None = None) -> MultiPatchResult:
+                        improve: Callable[[Any, float], Any] | None = None,
+                        quadrilateral: Callable[[Any, float], Any] | None = None) -> MultiPatchResult:
     """Split ``region`` and parameterize every patch (see the module docstring).
 
     ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary, ``method`` is
     the method asked for; ``retry``, the same for a patch whose first map is not certified regular within its
     tolerance (:func:`_fit_patch`); ``improve``, the quality stage run on every patch's map (:func:`_fit_patch`);
-    ``progress(done, total)`` is called after every patch.
+    ``quadrilateral``, the map of a patch of four straight sides (:func:`_fit_patch`); ``progress(done, total)``
+    is called after every patch.
     """
     from .layout import split_region
+    from .methods.registry import PATCH_METHODS
 
     t0 = time.perf_counter()
     layout = split_region(region)
     diagonal = region.diagonal
     results = []
     for i, patch in enumerate(layout.patches):
-        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch, retry, improve))
+        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch, retry, improve, quadrilateral))
         if progress is not None:
             progress(i + 1, len(layout.patches))
     gap = interface_gap(tuple(results), layout.interfaces)
-    made_by = "+".join(dict.fromkeys(r.method for r in results))
+    made_by = "+".join(sorted(dict.fromkeys(r.method for r in results), key=lambda m: m in PATCH_METHODS))
     return MultiPatchResult(tuple(results), layout, made_by, tol, diagonal, time.perf_counter() - t0, frame,
                             layout.check(), gap, dict(details or {}),
                             requested_method=None if made_by == method else method)

@@ -349,7 +349,7 @@ def max_weight_matching(graph) -> list[tuple[int, int]]:
     import networkx as nx
 
     return [pair for part in nx.connected_components(graph) if len(part) > 1
-            for pair in nx.max_weight_matching(graph.subgraph(part), maxcardinality=True)]
+            for pair in nx.max_weight_matching(graph.subgraph(part).copy(), maxcardinality=True)]
 
 
 def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, ...]]:

@@ -311,6 +311,19 @@ class THBSpace:
         nfu = self.hierarchy.u.num_functions(level)
         return np.column_stack([key % nfu, key // nfu])
 
+    def greville(self) -> np.ndarray:
+        """(n, 2) Greville abscissae of the THB functions: a level-l function of tensor index (a, b) gets
+        (mean of u-knots a+1..a+p, mean of v-knots b+1..b+q) of level l. They are the coefficients of the
+        identity map: u = sum_a g_a B_a(u) for a B-spline basis of degree >= 1 (Marsden's identity), and
+        truncation keeps the coefficients of a coarser level's functions (Giannelli, Juttler, Speleers 2012)."""
+        out = []
+        for level in range(self.num_levels):
+            means = [np.convolve(k[1:-1], np.full(d, 1.0 / d), mode="valid")
+                     for k, d in zip(self.level_knots(level), self.degree)]
+            ab = self.active_functions(level)
+            out.append(np.column_stack([means[0][ab[:, 0]], means[1][ab[:, 1]]]))
+        return np.vstack(out)
+
     def function_levels(self) -> np.ndarray:
         """Level of every THB function."""
         return np.repeat(np.arange(self.num_levels), self.functions_per_level)
@@ -659,15 +672,21 @@ class THBSpline:
 
     @classmethod
     def fit_identity(cls, space: THBSpace) -> "THBSpline":
-        """The identity map (u, v) -> (u, v), exact in any space of degree >= 1 (Greville-like interpolation)."""
-        from .quadrature import gauss_rule
+        """The identity map (u, v) -> (u, v), exact in any space of degree >= 1: its coefficients are the
+        Greville abscissae (:meth:`THBSpace.greville`)."""
+        return cls(space, space.greville())
 
-        uv, _ = gauss_rule(space, tuple(d + 1 for d in space.degree))
-        A = space.evaluate(uv).tocsc()
-        import scipy.sparse.linalg as spla
-
-        solve = spla.factorized((A.T @ A).tocsc())
-        coef = np.column_stack([solve(A.T @ uv[:, k]) for k in range(2)])
+    @classmethod
+    def bilinear(cls, space: THBSpace, corners: np.ndarray) -> "THBSpline":
+        """The bilinear map of the quadrilateral with ``corners`` (4, d), corner k at the k-th corner (0,0), (1,0),
+        (1,1), (0,1) of the square: x(u, v) = (1-u)(1-v) c0 + u(1-v) c1 + uv c2 + (1-u)v c3, exact in any space
+        of degree >= 1. Its coefficients are x at the identity map's coefficients (g_i, h_j): u = sum_i g_i B_i
+        and v = sum_j h_j B_j give uv = sum g_i h_j B_i B_j for a tensor product, and truncation keeps the
+        coefficients of coarser levels (Giannelli, Juttler, Speleers 2012), so the same holds for THB-splines."""
+        c = np.asarray(corners, dtype=float)
+        g = cls.fit_identity(space).coefficients
+        u, v = g[:, :1], g[:, 1:]
+        coef = (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + u * v * c[2] + (1 - u) * v * c[3]
         return cls(space, coef)
 
     def to_document(self) -> dict:

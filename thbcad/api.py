@@ -558,7 +558,7 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
 
     def runner(method: str):
         def run_patch(patch_boundary, patch_tol):
-            patch_settings = replace(settings, fit=replace(settings.fit, tol=patch_tol))
+            patch_settings = replace(settings, fit=replace(settings.fit, tol=patch_tol), patch_of_split=True)
             return _run(patch_boundary, method, patch_settings, None, {}, time.perf_counter(), assess_map=False)
         return run_patch
 

@@ -207,3 +207,7 @@ class MethodSettings:
     #: a split into patches follows when this map is not certified within the tolerance (``auto`` then spends
     #: little time where only the split can help; see :func:`thbcad.methods.registry.auto`)
     split_follows: bool = False
+    #: the map is one patch of a split face: ``auto`` ends at its first certified map within the tolerance
+    #: instead of spending more time on a higher scaled Jacobian (the face's quality is its layout's, and a
+    #: split outline has thousands of patches)
+    patch_of_split: bool = False

@@ -159,7 +159,9 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     takes at most about 5 times as long as the certified map it already has, plus one indirect iteration;
     with no certified map it runs to its end, unless a split into patches follows (``settings.split_follows``:
     then at least :data:`SPLIT_FOLLOWS_INDIRECT_SECONDS`).  With a split to follow, a linear map that misses the
-    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still).
+    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still). On a patch
+    of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
+    one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
     ``details["attempts"]`` lists every attempt with its figures
     (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error,
     geometric_boundary_error, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
@@ -199,8 +201,8 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         return judged
 
     def good() -> bool:
-        return any(c.quality.certified_regular and c.quality.certified_min_scaled_jacobian >= target
-                   for _, c in candidates)
+        return any(c.quality.certified_regular and (c.quality.certified_min_scaled_jacobian >= target or (
+            settings.patch_of_split and meets_tolerance(c.quality, fit.tol))) for _, c in candidates)
 
     first = attempt("linear", lambda: linear(boundary, settings))
     first_met = first is not None and meets_tolerance(first.quality, fit.tol)

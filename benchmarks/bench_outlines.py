@@ -10,6 +10,12 @@ boundary error where the report has it, certification, the sampled minimum scale
     python benchmarks/bench_outlines.py --tol 1e-4 --limit 60 --outlines colorado hungary
     python benchmarks/bench_outlines.py --settings linear linear-scaled   # some settings only
     python benchmarks/bench_outlines.py --settings split-linear --limit 600  # split into patches
+    python benchmarks/bench_outlines.py --settings default --outlines pennsylvania \
+        --vertices 100 300 1000 3000 10000 20000                          # growth with the vertices
+
+With ``--vertices``, each outline is run at each of those vertex counts (:func:`resampled`): fewer than its own
+by shapely's topology-preserving simplification (a coarser outline), more by points inserted along its
+segments by arc length (the same curve with more vertices).
 """
 
 from __future__ import annotations
@@ -40,7 +46,32 @@ SETTINGS = {
 }
 
 
-def run_one(name: str, setting: str, tol: float) -> dict:
+def resampled(points, vertices: int):
+    """The closed outline with about ``vertices`` vertices: simplified (shapely, topology preserved, the
+    smallest tolerance found by bisection that leaves at most that many) when fewer than it has, else with
+    points inserted along its segments in proportion to their length (the same curve)."""
+    import numpy as np
+    import shapely
+
+    from thbcad.geometry.polygon import pieces_for_max_length, subdivide_segments
+
+    ring = points[:-1] if np.array_equal(points[0], points[-1]) else points
+    if vertices >= len(ring):
+        perimeter = float(np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).sum())
+        length = perimeter / max(vertices - len(ring), 1)
+        return subdivide_segments(ring, pieces_for_max_length(ring, length))[0]
+    polygon = shapely.Polygon(ring)
+    lo, hi = 0.0, float(np.ptp(ring, axis=0).max())
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if len(polygon.simplify(mid, preserve_topology=True).exterior.coords) - 1 > vertices:
+            lo = mid
+        else:
+            hi = mid
+    return np.asarray(polygon.simplify(hi, preserve_topology=True).exterior.coords)[:-1]
+
+
+def run_one(name: str, setting: str, tol: float, vertices: int | None = None) -> dict:
     """One parameterization in this process; the record of the table."""
     import numpy as np
 
@@ -48,9 +79,11 @@ def run_one(name: str, setting: str, tol: float) -> dict:
 
     meta = json.loads((OUTLINES / f"{name}.json").read_text())
     points = np.loadtxt(OUTLINES / f"{name}.csv", delimiter=",")
+    if vertices is not None:
+        points = resampled(points, vertices)
     t0 = time.perf_counter()
     keywords = dict(SETTINGS[setting])
-    if not keywords.get("split"):  # a split chooses its patches' corners itself
+    if not keywords.get("split") and vertices is None:  # a split chooses its patches' corners itself
         keywords.setdefault("corners", meta["corners"])
     r = parameterize(points, tol=tol, **keywords)
     seconds = time.perf_counter() - t0
@@ -63,12 +96,13 @@ def run_one(name: str, setting: str, tol: float) -> dict:
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def run_limited(name: str, setting: str, tol: float, limit: float) -> dict:
+def run_limited(name: str, setting: str, tol: float, limit: float, vertices: int | None = None) -> dict:
     """``run_one`` in a child process, killed after ``limit`` seconds."""
     t0 = time.perf_counter()
+    extra = [] if vertices is None else ["--vertices", str(vertices)]
     try:
-        out = subprocess.run([sys.executable, __file__, "--one", name, setting, str(tol)], capture_output=True,
-                             text=True, timeout=limit, cwd=ROOT)
+        out = subprocess.run([sys.executable, __file__, "--one", name, setting, str(tol), *extra],
+                             capture_output=True, text=True, timeout=limit, cwd=ROOT)
     except subprocess.TimeoutExpired:
         return {"outline": name, "setting": setting, "error": f"not finished in {limit:g} s",
                 "seconds": time.perf_counter() - t0}
@@ -105,9 +139,11 @@ def main() -> None:
     ap.add_argument("--limit", type=float, default=120.0, help="seconds per run before it is stopped")
     ap.add_argument("--outlines", nargs="*", help="names (default: every outline of the fixtures)")
     ap.add_argument("--settings", nargs="*", choices=list(SETTINGS), default=list(SETTINGS))
+    ap.add_argument("--vertices", nargs="*", type=int, help="run each outline resampled to these vertex counts")
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(run_one(args.one[0], args.one[1], float(args.one[2]))))
+        vertices = args.vertices[0] if args.vertices else None
+        print(json.dumps(run_one(args.one[0], args.one[1], float(args.one[2]), vertices)))
         return
     if not OUTLINES.is_dir():
         sys.exit(f"the outlines are not at {OUTLINES} (../shared/fixtures/outlines beside the checkout)")
@@ -115,10 +151,12 @@ def main() -> None:
     rows = []
     for name in names:
         for setting in args.settings:
-            rows.append(run_limited(name, setting, args.tol, args.limit))
-            print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
+            for vertices in args.vertices or [None]:
+                rows.append(run_limited(name, setting, args.tol, args.limit, vertices))
+                print(table(rows[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"outlines_{'_'.join(args.settings)}_{args.tol:g}.json").write_text(json.dumps(rows, indent=1))
+    suffix = "_vertices" if args.vertices else ""
+    (RESULTS / f"outlines_{'_'.join(args.settings)}_{args.tol:g}{suffix}.json").write_text(json.dumps(rows, indent=1))
     print(table(rows))
 
 

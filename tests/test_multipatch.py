@@ -475,3 +475,59 @@ def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, densit
     assert len(ours) == len(whole)
     weight = lambda m: sum(graph[a][b]["weight"] for a, b in m)  # noqa: E731
     assert weight(ours) == pytest.approx(weight(whole), rel=1e-12)
+
+
+@st.composite
+def _noisy_regions(draw):
+    """A star with a zigzag of tiny steps along its edges (1e-5 to 1e-2 of its size) and, sometimes, a square
+    hole near its centre."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(5, 12))
+    t = np.sort(rng.uniform(0, 2 * np.pi, n))
+    r = rng.uniform(0.7, 1.0, n)
+    star = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    size = draw(st.floats(1e-5, 1e-2))
+    out = []
+    for k in range(n):
+        a, b = star[k], star[(k + 1) % n]
+        d = b - a
+        normal = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+        m = int(rng.integers(0, 30))
+        s = np.sort(rng.uniform(0.01, 0.99, m))
+        out.append(a)
+        out.extend(a + si * d + rng.uniform(-1, 1) * size * normal for si in s)
+    holes = [0.15 * np.array([[-1, -1], [-1, 1], [1, 1], [1, -1]], float)] if draw(st.booleans()) else []
+    return np.array(out), holes
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_noisy_regions(), st.floats(1e-5, 3e-2))
+def test_simplified_region_is_within_its_bound_of_the_input(data, distance):
+    """The simplified rings keep a subsequence of the input's vertices, the same holes, and lie within the
+    reported bound of the input (shapely's Hausdorff distance, both ways, densely sampled), which is itself within
+    the distance asked for."""
+    import shapely
+
+    from thbcad.layout import simplified
+
+    from hypothesis import assume
+
+    outer, holes = data
+    try:
+        region = Region.from_rings(outer, holes)
+    except BoundaryError:  # a zigzag crossing a neighbouring edge near a sharp vertex: not a region
+        assume(False)
+    simple = simplified(region, distance)
+    out = simple.region
+    assert out.num_holes == region.num_holes and simple.bound <= distance * (1 + 1e-12)
+    before, after = simple.vertices
+    assert before == sum(len(r) for r in region.rings) and after == sum(len(r) for r in out.rings) <= before
+    vertices = {tuple(p) for r in region.rings for p in r.tolist()}
+    assert all(tuple(p) in vertices for r in out.rings for p in r.tolist())
+    step = 1e-3 * region.diagonal
+    for ring in region.rings:
+        original = shapely.segmentize(shapely.LinearRing(ring), step)
+        near = [shapely.segmentize(shapely.LinearRing(s), step) for s in out.rings]
+        seen = min(shapely.hausdorff_distance(original, s) for s in near)
+        assert seen <= simple.bound + 1e-12 * region.diagonal
+    assert out.area == pytest.approx(region.area, abs=distance * region.polygon().length)

@@ -6,7 +6,9 @@ For every drawn polygon: no exception (a valid simple polygon is never refused),
 ``certified_regular`` has a positive det J at a dense grid by finite differences of the map's values (not the
 derivative code the certificate uses), and every patch's geometric boundary error is not below the Hausdorff
 distance that shapely measures between the densely sampled image of the square's boundary and the patch's
-polyline (a lower estimate of the true distance, up to the chords' sag of the dense sampling).
+polyline (a lower estimate of the true distance, up to the chords' sag of the dense sampling), and so is the
+face's error against the input polygon itself (its rings are simplified within a share of the tolerance before
+the split, :mod:`thbcad.layout.simplify`).
 """
 
 from __future__ import annotations
@@ -91,6 +93,25 @@ def _check(points: np.ndarray) -> None:
         seen = shapely.hausdorff_distance(image, polyline)
         bound = q.geometric_boundary_error * diag
         assert seen <= bound * (1 + 1e-9) + 1e-6 * diag, f"geometric error {bound:.3g} below shapely's {seen:.3g}"
+    if getattr(result, "is_multipatch", False):
+        _check_face_against_input(result, points)
+
+
+def _check_face_against_input(result, points: np.ndarray) -> None:
+    """The face's geometric error (patches against their sides, plus the simplification of the rings before
+    the split) is not below shapely's Hausdorff distance between the images of the boundary sides and the
+    input polygon itself."""
+    import shapely
+
+    t = np.linspace(0.0, 1.0, SIDE_SAMPLES)
+    sides = [result.patches[i].spline.evaluate(side_points(k, t)) for i, k in result.layout.boundary_sides()]
+    image = shapely.MultiLineString(sides)
+    diag = result.diagonal
+    polygon = shapely.segmentize(shapely.LinearRing(points), diag / 4000.0)
+    samples = shapely.points(np.vstack(sides))
+    seen = max(shapely.hausdorff_distance(image, polygon), float(shapely.distance(samples, polygon).max()))
+    bound = result.geometric_boundary_error * diag
+    assert seen <= bound * (1 + 1e-9) + 1e-6 * diag, f"face's geometric error {bound:.3g} below shapely's {seen:.3g}"
 
 
 @settings(max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])

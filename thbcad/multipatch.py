@@ -5,12 +5,15 @@
 every patch reproduce its straight sides exactly (:func:`thbcad.layout.snap_straight_sides`), so neighbouring
 patches share each interface point for point whatever their refinement (C0 across interfaces). The tolerance
 is the face's: a patch whose bounding box has diagonal d is fitted to ``tol * D / d``, D the face's diagonal,
-so that every absolute boundary error is at most ``tol * D``. A region whose rings are polylines
+so that every absolute boundary error is at most ``tol * D`` (less the simplification's bound, below). A region whose rings are polylines
 (``Region.polyline``: point inputs) gives every patch points along its segments, at most
 1/:data:`POLYLINE_SAMPLES_PER_PATCH` of the patch's perimeter apart and closer where needed: a fit at the
 vertices alone leaves the map free between them, where it strays from a long straight segment and rounds a kink
 by far more than the tolerance. Such a patch meets its tolerance by the geometric (Hausdorff) error against the
-polyline; a patch of sampled curves (CAD edges, G+Smo curves) by the fit residual at the samples.
+polyline; a patch of sampled curves (CAD edges, G+Smo curves) by the fit residual at the samples. A polyline
+region is simplified first, within :data:`~thbcad.layout.simplify.SIMPLIFICATION_SHARE` of the tolerance
+(:func:`thbcad.layout.simplified`: steps and clusters of vertices smaller than that are merged, so they make no
+thin patches), and its patches are fitted to the tolerance less the simplification's bound.
 
 :class:`MultiPatchResult` is what :func:`thbcad.parameterize` returns for such a face: the patch results, the
 layout, and checks of the whole: every patch certified regular, the patches' areas adding up to the face's
@@ -80,11 +83,14 @@ class MultiPatchResult:
     interface_gap: float = 0.0
     details: Mapping[str, Any] = field(default_factory=dict)
     requested_method: str | None = None
+    #: the simplification of a polyline face's rings before the split (:func:`thbcad.layout.simplified`): vertex
+    #: counts before and after, and the bound of the distance moved relative to ``diagonal`` (0: none)
+    simplification: Mapping[str, Any] = field(default_factory=dict)
 
     is_multipatch = True
 
     def __post_init__(self) -> None:
-        freeze_fields(self, mappings=("area_check", "details"), sequences=("patches",))
+        freeze_fields(self, mappings=("area_check", "details", "simplification"), sequences=("patches",))
 
     # ------------------------------------------------------------------------------------------ figures
     @property
@@ -103,9 +109,13 @@ class MultiPatchResult:
 
     @property
     def geometric_boundary_error(self) -> float | None:
-        """Largest geometric (Hausdorff bound) boundary error over the patches, relative to ``diagonal``."""
+        """Bound of the geometric (Hausdorff) boundary error against the input, relative to ``diagonal``: the
+        largest bound over the patches (each against its own sides) plus the simplification's
+        (``simplification["hausdorff_bound"]``; the triangle inequality)."""
         values = [p.quality.geometric_boundary_error_absolute for p in self.patches]
-        return None if any(v is None for v in values) else max(float(v) for v in values) / self.diagonal
+        if any(v is None for v in values):
+            return None
+        return max(float(v) for v in values) / self.diagonal + float(self.simplification.get("hausdorff_bound", 0.0))
 
     @property
     def tolerance_met(self) -> bool:
@@ -161,6 +171,7 @@ class MultiPatchResult:
             "interface_gap": float(self.interface_gap),
             "interface_gap_relative": float(self.interface_gap) / self.diagonal,
             "area": dict(self.area_check),
+            "simplification": dict(self.simplification),
             "seconds": float(self.seconds),
             "patch_reports": [{k: p.report()[k] for k in patch_keys}
                               | ({"improvement": p.details["improvement"]} if "improvement" in p.details else {})
@@ -347,19 +358,22 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     ``quadrilateral``, the map of a patch of four straight sides (:func:`_fit_patch`); ``progress(done, total)``
     is called after every patch.
     """
-    from .layout import split_region
+    from .layout import SIMPLIFICATION_SHARE, simplified, split_region
     from .methods.registry import PATCH_METHODS
 
     t0 = time.perf_counter()
-    layout = split_region(region)
     diagonal = region.diagonal
+    simple = simplified(region, SIMPLIFICATION_SHARE * tol * diagonal)
+    layout = split_region(simple.region)
     results = []
     for i, patch in enumerate(layout.patches):
-        results.append(_fit_patch(patch, region.polyline, tol * diagonal, run_patch, retry, improve, quadrilateral))
+        results.append(_fit_patch(patch, region.polyline, tol * diagonal - simple.bound, run_patch, retry, improve,
+                                  quadrilateral))
         if progress is not None:
             progress(i + 1, len(layout.patches))
     gap = interface_gap(tuple(results), layout.interfaces)
     made_by = "+".join(sorted(dict.fromkeys(r.method for r in results), key=lambda m: m in PATCH_METHODS))
     return MultiPatchResult(tuple(results), layout, made_by, tol, diagonal, time.perf_counter() - t0, frame,
                             layout.check(), gap, dict(details or {}),
-                            requested_method=None if made_by == method else method)
+                            requested_method=None if made_by == method else method,
+                            simplification=simple.to_dict(diagonal))

@@ -531,3 +531,19 @@ def test_simplified_region_is_within_its_bound_of_the_input(data, distance):
         seen = min(shapely.hausdorff_distance(original, s) for s in near)
         assert seen <= simple.bound + 1e-12 * region.diagonal
     assert out.area == pytest.approx(region.area, abs=distance * region.polygon().length)
+
+
+def test_interface_mismatch_equals_the_difference_side_by_side():
+    """interface_mismatch evaluates every function once for all its interfaces; it gives the largest of the
+    differences computed here interface by interface (a patch's interface with itself included)."""
+    from thbcad.geometry.square import interface_mismatch, side_points
+
+    rng = np.random.default_rng(5)
+    space = thbcad.THBSpace(degree=(2, 3), elements=(3, 2))
+    splines = [thbcad.THBSpline(space, rng.normal(size=(space.num_functions, 2))) for _ in range(4)]
+    interfaces = [(0, 1, 1, 3), (1, 2, 2, 0), (2, 1, 3, 3), (3, 0, 3, 2), (0, 2, 3, 0)]
+    t = np.linspace(0.0, 1.0, 17)
+    expected = max(float(np.linalg.norm(splines[a].evaluate(side_points(sa, t))
+                                        - splines[b].evaluate(side_points(sb, 1 - t)), axis=1).max())
+                   for a, sa, b, sb in interfaces)
+    assert interface_mismatch(splines, interfaces, samples=17) == pytest.approx(expected, rel=1e-14)

@@ -104,10 +104,19 @@ def interface_mismatch(functions: Sequence[Any], interfaces: Iterable[tuple[int,
     t of |f_a(side_a, t) - f_b(side_b, 1 - t)| (Euclidean norm for vector values). Zero up to round-off
     where the functions are C0 across the interfaces. ``functions``: anything with ``evaluate(uv)``."""
     t = np.linspace(0.0, 1.0, samples)
-    worst = 0.0
+    # every function evaluated once, at the points of all its interfaces (the slots of its rows)
+    points: dict[int, list[np.ndarray]] = {}
+    pairs = []
     for a, side_a, b, side_b in interfaces:
-        diff = np.asarray(functions[a].evaluate(side_points(side_a, t))) - np.asarray(
-            functions[b].evaluate(side_points(side_b, 1.0 - t)))
+        slot_a = len(points.setdefault(a, []))
+        points[a].append(side_points(side_a, t))
+        slot_b = len(points.setdefault(b, []))
+        points[b].append(side_points(side_b, 1.0 - t))
+        pairs.append((a, slot_a, b, slot_b))
+    values = {f: np.asarray(functions[f].evaluate(np.vstack(uv))) for f, uv in points.items()}
+    worst = 0.0
+    for a, slot_a, b, slot_b in pairs:
+        diff = values[a][slot_a * samples:(slot_a + 1) * samples] - values[b][slot_b * samples:(slot_b + 1) * samples]
         size = np.abs(diff) if diff.ndim == 1 else np.linalg.norm(diff.reshape(samples, -1), axis=1)
         worst = max(worst, float(size.max()))
     return worst

@@ -547,3 +547,28 @@ def test_interface_mismatch_equals_the_difference_side_by_side():
                                         - splines[b].evaluate(side_points(sb, 1 - t)), axis=1).max())
                    for a, sa, b, sb in interfaces)
     assert interface_mismatch(splines, interfaces, samples=17) == pytest.approx(expected, rel=1e-14)
+
+
+def test_a_simplified_outline_that_cannot_be_split_falls_back_to_the_outline_as_given(monkeypatch):
+    """Where the simplified rings cannot be cut into patches, the face is split as given: the report says that
+    nothing was simplified, and the map is certified within the tolerance."""
+    import thbcad.layout as layout_module
+    import thbcad.multipatch as multipatch
+
+    outer = _densified(np.array([[0, 0], [4, 0], [4, 3], [0, 3]], float), 40)
+    outer[1::2] += np.array([0.0, 1e-5])  # a zigzag far below the tolerance: removed by the simplification
+    calls = []
+    real = layout_module.split_region
+
+    def refuse_simplified(region):
+        calls.append(sum(len(r) for r in region.rings))
+        if len(calls) == 1:
+            raise BoundaryError("the face could not be cut into valid patches (refused by the test)")
+        return real(region)
+
+    monkeypatch.setattr(layout_module, "split_region", refuse_simplified)
+    r = thbcad.parameterize(outer, method="linear", split=True, tol=1e-3)
+    assert calls[0] < calls[1] == len(outer)
+    assert r.report()["simplification"] == {"vertices_before": len(outer), "vertices_after": len(outer),
+                                            "hausdorff_bound": 0.0}
+    assert r.ok and multipatch.MultiPatchResult is type(r)

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
 
-from .errors import FormatError
+from .errors import BoundaryError, FormatError
 from .frozen import freeze_fields
 from .geometry.polygon import box_diagonal
 from .geometry.square import interface_mismatch
@@ -358,13 +358,21 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     ``quadrilateral``, the map of a patch of four straight sides (:func:`_fit_patch`); ``progress(done, total)``
     is called after every patch.
     """
-    from .layout import SIMPLIFICATION_SHARE, simplified, split_region
+    from .layout import SIMPLIFICATION_SHARE, Simplification, simplified, split_region
     from .methods.registry import PATCH_METHODS
 
     t0 = time.perf_counter()
     diagonal = region.diagonal
     simple = simplified(region, SIMPLIFICATION_SHARE * tol * diagonal)
-    layout = split_region(simple.region)
+    try:
+        layout = split_region(simple.region)
+    except BoundaryError:
+        if simple.bound == 0.0:
+            raise
+        # the simplified rings may come closer to each other or to themselves than the layout can cut between
+        # (west_virginia at 1e-5): the rings as given
+        simple = Simplification.none(region)
+        layout = split_region(region)
     results = []
     for i, patch in enumerate(layout.patches):
         results.append(_fit_patch(patch, region.polyline, tol * diagonal - simple.bound, run_patch, retry, improve,

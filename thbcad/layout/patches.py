@@ -428,7 +428,8 @@ def split_region(region: Region) -> PatchLayout:
 
     Raises:
         BoundaryError: the region could not be split (its loops too close for a cut between them, or an arc
-            that stays crossed after :data:`MAX_LAYOUT_ROUNDS` bisections).
+            that stays crossed after :data:`MAX_LAYOUT_ROUNDS` layouts, or the same invalid patches twice in a
+            row).
     """
     local = LocalCoordinates.of(region.rings[0])
     layout = _split(replace(region, rings=tuple(local.to_local(r) for r in region.rings)))
@@ -439,6 +440,7 @@ def _split(region: Region) -> PatchLayout:
     """:func:`split_region` in the region's coordinates."""
     region = region.with_max_segment(region.diagonal / MAX_SEGMENTS_PER_DIAGONAL)
     coarse = CoarseVertices.initial(region)
+    previous: frozenset = frozenset()
     for _ in range(MAX_LAYOUT_ROUNDS):
         tri = triangulate(coarse)
         builder = _Builder(coarse, tri)
@@ -449,6 +451,11 @@ def _split(region: Region) -> PatchLayout:
             layout = PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
             layout.check()
             return layout
+        # the same bad patches as the round before: the bisections do not reach them (no progress)
+        signature = frozenset(patches[i].corners.round(12).tobytes() for i in bad)
+        if signature == previous:
+            break
+        previous = signature
         split = False
         for i in bad:
             for side in patches[i].sides:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BoundaryError
-from .region import Region
+from .region import Region, _turning
 
 __all__ = ["Simplification", "simplified", "SIMPLIFICATION_SHARE"]
 
@@ -45,6 +45,12 @@ class Simplification:
     region: Region
     bound: float
     vertices: tuple[int, int]
+
+    @classmethod
+    def none(cls, region: Region) -> "Simplification":
+        """The region as it is: nothing removed."""
+        count = sum(r.shape[0] for r in region.rings)
+        return cls(region, 0.0, (count, count))
 
     def to_dict(self, diagonal: float) -> dict:
         return {"vertices_before": self.vertices[0], "vertices_after": self.vertices[1],
@@ -67,6 +73,11 @@ def _chain_bound(ring: np.ndarray, kept: np.ndarray) -> float:
     return out
 
 
+def _sharpest(rings) -> float:
+    """The smallest angle (radians) between the two segments at any vertex of the rings."""
+    return min(float(np.min(np.pi - np.abs(_turning(np.asarray(r, dtype=float))))) for r in rings)
+
+
 def _kept_indices(ring: np.ndarray, simple: np.ndarray) -> np.ndarray | None:
     """Sorted indices into ``ring`` of the vertices of ``simple`` (exact copies), None unless they are a
     cyclic subsequence of ``ring`` in either direction."""
@@ -87,11 +98,12 @@ def simplified(region: Region, distance: float) -> Simplification:
     """The region with its polyline rings simplified by at most ``distance`` (shapely, topology preserved), its
     features recomputed (every sharp turn of the simplified rings), and the exact bound of the distance moved
     (module docstring). The input region comes back unchanged where nothing is removed, where the result would
-    not be a valid region with the same holes, or where it is not made of the input's vertices."""
+    not be a valid region with the same holes, where it is not made of the input's vertices, or where it turns
+    more sharply somewhere than the input does anywhere."""
     import shapely
 
     count = sum(r.shape[0] for r in region.rings)
-    unchanged = Simplification(region, 0.0, (count, count))
+    unchanged = Simplification.none(region)
     if not region.polyline or not distance > 0.0:
         return unchanged
     shape = region.polygon().simplify(distance, preserve_topology=True)
@@ -99,6 +111,10 @@ def simplified(region: Region, distance: float) -> Simplification:
         return unchanged
     simple = [np.asarray(shape.exterior.coords)[:-1], *(np.asarray(h.coords)[:-1] for h in shape.interiors)]
     if sum(s.shape[0] for s in simple) == count or any(s.shape[0] < 3 for s in simple):
+        return unchanged
+    # no sharper turn than the input has: dropping the vertices of a narrow bay can leave a needle (valid, but
+    # of a far smaller angle; west_virginia at 1e-5: a layout that fails after 170 s)
+    if _sharpest(simple) < _sharpest(region.rings) * (1.0 - 1e-9):
         return unchanged
     # the holes may come back in another order: each is matched to the input hole whose vertices it keeps
     bound = 0.0

@@ -77,3 +77,24 @@ def test_fixed_energy_weight_stalls_at_kinks_and_the_scaled_one_converges():
     assert errors[-1] > 0.9 * errors[-4]  # the last three levels gained less than 10 %
     scaled = parameterize(points, method="linear", tol=1e-5, corners=corners, scaled_energy=True)
     assert scaled.stopped_by == "tolerance" and scaled.history[-1].fit_error <= 1e-5
+
+
+def test_layout_of_an_outline_with_a_straight_border_on_its_hull():
+    """pennsylvania simplified to 300 vertices keeps a long, nearly straight southern border on its convex hull,
+    subdivided into exactly collinear samples by the layout: the Delaunay triangulation used to give flat
+    triangles of three of them and the split was refused after eight rounds. Its layout now tiles the outline."""
+    import shapely
+
+    from thbcad.layout import Region, split_region
+
+    points, _ = outline("pennsylvania")
+    polygon = shapely.Polygon(points)
+    lo, hi = 0.0, 1.0
+    for _ in range(50):  # the smallest simplification tolerance that leaves at most 300 vertices
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if len(polygon.simplify(mid * 100, preserve_topology=True).exterior.coords) > 301 else (lo, mid)
+    ring = np.asarray(polygon.simplify(hi * 100, preserve_topology=True).exterior.coords)[:-1]
+    layout = split_region(Region.from_rings(ring))
+    area = sum(shapely.Polygon(p.ring()[0]).area for p in layout.patches)
+    assert area == pytest.approx(shapely.Polygon(ring).area, rel=1e-9)
+    assert all(p.area > 0 for p in layout.patches)

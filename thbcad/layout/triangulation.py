@@ -205,7 +205,14 @@ def _delaunay(coarse: CoarseVertices, steiner: list[np.ndarray]) -> tuple[Triang
     vertex_of = [(r, int(i)) for r, idx in enumerate(coarse.indices) for i in idx]
     vertex_of += [(-1, k) for k in range(len(steiner))]
     vertices = np.vstack([*rings, *(np.asarray(steiner).reshape(-1, 2),)])
-    simplices = Delaunay(vertices).simplices
+    # four far points make the convex hull, so that no vertex of the region lies on it: collinear vertices on
+    # the hull (a straight border subdivided) otherwise give flat triangles of three of them (pennsylvania
+    # simplified to 300 vertices: a layout that failed); the triangles at the far points lie outside
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    centre, reach = (lo + hi) / 2, 10.0 * float(np.linalg.norm(hi - lo))
+    far = centre + reach * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    simplices = Delaunay(np.vstack([vertices, far])).simplices
+    simplices = simplices[np.all(simplices < len(vertices), axis=1)]
     p = vertices[simplices]
     centre = p.mean(axis=1)
     simplices = simplices[shapely.contains_xy(poly, centre[:, 0], centre[:, 1])]

@@ -1,6 +1,9 @@
 """Real outlines and polylines: long segments sampled along their length, the indirect method on polylines,
 and the linear method's stall at kinks (a fixed functional weight) with its remedy (the level-scaled energy)."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import shapely
@@ -12,6 +15,8 @@ from thbcad.methods.functionals import functional_matrix, level_weights
 from thbcad.splines.thb import THBSpace
 
 from fixtures_path import outline
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the benchmarks' helpers
 
 
 def test_dense_samples_keep_the_vertices_and_split_long_segments():
@@ -80,20 +85,15 @@ def test_fixed_energy_weight_stalls_at_kinks_and_the_scaled_one_converges():
 
 
 def test_layout_of_an_outline_with_a_straight_border_on_its_hull():
-    """pennsylvania simplified to 300 vertices keeps a long, nearly straight southern border on its convex hull,
-    subdivided into exactly collinear samples by the layout: the Delaunay triangulation used to give flat
-    triangles of three of them and the split was refused after eight rounds. Its layout now tiles the outline."""
-    import shapely
-
+    """pennsylvania simplified to 300 vertices (``bench_outlines.py --vertices 300``) keeps a long, nearly straight
+    southern border on its convex hull, subdivided into exactly collinear samples by the layout: the Delaunay
+    triangulation used to give flat triangles of three of them and the split was refused after eight rounds.
+    Its layout now tiles the outline."""
+    from benchmarks.bench_outlines import resampled
     from thbcad.layout import Region, split_region
 
     points, _ = outline("pennsylvania")
-    polygon = shapely.Polygon(points)
-    lo, hi = 0.0, 1.0
-    for _ in range(50):  # the smallest simplification tolerance that leaves at most 300 vertices
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if len(polygon.simplify(mid * 100, preserve_topology=True).exterior.coords) > 301 else (lo, mid)
-    ring = np.asarray(polygon.simplify(hi * 100, preserve_topology=True).exterior.coords)[:-1]
+    ring = resampled(points, 300)
     layout = split_region(Region.from_rings(ring))
     area = sum(shapely.Polygon(p.ring()[0]).area for p in layout.patches)
     assert area == pytest.approx(shapely.Polygon(ring).area, rel=1e-9)

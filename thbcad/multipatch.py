@@ -5,8 +5,8 @@
 every patch reproduce its straight sides exactly (:func:`thbcad.layout.snap_straight_sides`), so neighbouring
 patches share each interface point for point whatever their refinement (C0 across interfaces). The tolerance
 is the face's: a patch whose bounding box has diagonal d is fitted to ``tol * D / d``, D the face's diagonal,
-so that every absolute boundary error is at most ``tol * D`` (less the simplification's bound, below). A region whose rings are polylines
-(``Region.polyline``: point inputs) gives every patch points along its segments, at most
+so that every absolute boundary error is at most ``tol * D`` (less the simplification's bound, below). A region
+whose rings are polylines (``Region.polyline``: point inputs) gives every patch points along its segments, at most
 1/:data:`POLYLINE_SAMPLES_PER_PATCH` of the patch's perimeter apart and closer where needed: a fit at the
 vertices alone leaves the map free between them, where it strays from a long straight segment and rounds a kink
 by far more than the tolerance. Such a patch meets its tolerance by the geometric (Hausdorff) error against the
@@ -367,7 +367,7 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     try:
         layout = split_region(simple.region)
     except BoundaryError:
-        if simple.bound == 0.0:
+        if simple.region is region:
             raise
         # the simplified rings may come closer to each other or to themselves than the layout can cut between
         # (west_virginia at 1e-5): the rings as given

@@ -102,8 +102,8 @@ def simplified(region: Region, distance: float) -> Simplification:
     more sharply somewhere than the input does anywhere."""
     import shapely
 
-    count = sum(r.shape[0] for r in region.rings)
     unchanged = Simplification.none(region)
+    count = unchanged.vertices[0]
     if not region.polyline or not distance > 0.0:
         return unchanged
     shape = region.polygon().simplify(distance, preserve_topology=True)

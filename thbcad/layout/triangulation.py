@@ -209,8 +209,8 @@ def _delaunay(coarse: CoarseVertices, steiner: list[np.ndarray]) -> tuple[Triang
     # the hull (a straight border subdivided) otherwise give flat triangles of three of them (pennsylvania
     # simplified to 300 vertices: a layout that failed); the triangles at the far points lie outside
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    centre, reach = (lo + hi) / 2, 10.0 * float(np.linalg.norm(hi - lo))
-    far = centre + reach * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    reach = 10.0 * float(np.linalg.norm(hi - lo))
+    far = (lo + hi) / 2 + reach * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
     simplices = Delaunay(np.vstack([vertices, far])).simplices
     simplices = simplices[np.all(simplices < len(vertices), axis=1)]
     p = vertices[simplices]

@@ -98,8 +98,8 @@ def simplified(region: Region, distance: float) -> Simplification:
     """The region with its polyline rings simplified by at most ``distance`` (shapely, topology preserved), its
     features recomputed (every sharp turn of the simplified rings), and the exact bound of the distance moved
     (module docstring). The input region comes back unchanged where nothing is removed, where the result would
-    not be a valid region with the same holes, where it is not made of the input's vertices, or where it turns
-    more sharply somewhere than the input does anywhere."""
+    not be a valid region with the same holes, where it is not made of the input's vertices, where it turns
+    more sharply somewhere than the input does anywhere, or where the bound exceeds ``distance``."""
     import shapely
 
     unchanged = Simplification.none(region)
@@ -125,6 +125,10 @@ def simplified(region: Region, distance: float) -> Simplification:
             return unchanged
         r, kept = matches[0]
         bound = max(bound, _chain_bound(rings[r], kept))
+    # GEOS may leave a vertex farther than asked across a ring's seam (a hypothesis example: 0.0097 for 0.0078);
+    # the share of the tolerance is then not kept
+    if bound > distance:
+        return unchanged
     try:
         out = Region.from_rings(simple[0], simple[1:], polyline=True)
     except BoundaryError:

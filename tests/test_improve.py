@@ -154,12 +154,20 @@ def test_multipatch_stage_per_patch_keeps_interfaces_conforming():
     plain = thbcad.parameterize(region, method="linear", tol=1e-3, improve=False)
     better = thbcad.parameterize(region, method="linear", tol=1e-3, improve=True, improve_time_factor=20)
     rep = better.report()
-    assert rep["improvement"]["patches"] == len(better.patches) and rep["improvement"]["accepted"] >= 1
+    fitted = [p.method != "bilinear" for p in better.patches]
+    assert 0 < sum(fitted) < len(fitted)  # bilinear patches are left as they are (their minimum is the best)
+    assert rep["improvement"]["patches"] == sum(fitted) and rep["improvement"]["accepted"] >= 1
+    assert rep["improvement"]["certified_min_scaled_jacobian_after"] == min(
+        p.quality.certified_min_scaled_jacobian for p in better.patches)
     assert better.interface_gap <= 1e-12 * better.diagonal
-    for p0, p1, entry in zip(plain.patches, better.patches, rep["patch_reports"]):
+    for p0, p1, entry, fit in zip(plain.patches, better.patches, rep["patch_reports"], fitted):
         assert _boundary_kept(p0.spline, p1.spline) and p1.quality.certified_regular
         assert p1.quality.certified_min_scaled_jacobian >= p0.quality.certified_min_scaled_jacobian
-        assert entry["improvement"]["accepted"] == (not np.array_equal(p0.spline.coefficients, p1.spline.coefficients))
+        if fit:
+            assert entry["improvement"]["accepted"] == (not np.array_equal(p0.spline.coefficients,
+                                                                            p1.spline.coefficients))
+        else:
+            assert "improvement" not in entry and np.array_equal(p0.spline.coefficients, p1.spline.coefficients)
 
 
 def test_cli_no_improve_gives_the_map_without_the_stage(tmp_path):

@@ -42,7 +42,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("thbcad.splines",),  # 2
     ("thbcad.io",),  # 3: G+Smo files, point files
     ("thbcad.boundary",),  # 4
-    ("thbcad.quality", "thbcad.quality_boundary", "thbcad.quality_scaled"),  # 5
+    ("thbcad.quality", "thbcad.quality_boundary", "thbcad.quality_scaled", "thbcad.quality_bilinear"),  # 5
     ("thbcad.methods", "thbcad.methods.improve"),  # 6, thbcad.methods.bem and the quality stage included
     ("thbcad.layout",),  # 7: splitting a face into four-sided patches
     ("thbcad.export", "thbcad.iga", "thbcad.iga_multipatch"),  # 8

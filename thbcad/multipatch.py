@@ -184,14 +184,18 @@ class MultiPatchResult:
     def improvement(self) -> dict | None:
         """The quality stage over the patches (None when it did not run): patches it ran on and improved, its
         seconds, and the smallest certified minimum scaled Jacobian bound of the patches before and after
-        (None when some patch has none); each patch's own entry is in its ``details["improvement"]``."""
+        (None when some patch has none; a bilinear patch, which the stage leaves as it is, counts with its own
+        bound both times); each patch's own entry is in its ``details["improvement"]``."""
         entries = [p.details["improvement"] for p in self.patches if "improvement" in p.details]
         if not entries:
             return None
 
         def smallest(when: str) -> float | None:
-            values = [None if e[when] is None else e[when]["certified_min_scaled_jacobian"] for e in entries]
-            return None if len(entries) < len(self.patches) or None in values else min(values)
+            values = [(None if e[when] is None else e[when]["certified_min_scaled_jacobian"])
+                      if (e := p.details.get("improvement")) is not None
+                      else (p.quality.certified_min_scaled_jacobian if p.method == "bilinear" else None)
+                      for p in self.patches]
+            return None if None in values else min(values)
 
         return {"patches": len(entries), "accepted": sum(bool(e["accepted"]) for e in entries),
                 "seconds": float(sum(e["seconds"] for e in entries)),
@@ -303,12 +307,16 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
     snapped certified map, the patch's time setting its safety cap only; it keeps the boundary coefficients bit
     for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``.
+    It does not run on a bilinear patch: the scaled Jacobian of a map at a corner is the sine of the corner's
+    angle whatever the map, and the bilinear map's minimum is the smallest of those
+    (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one.
     ``quadrilateral(boundary, tol)`` (if given) makes the map of a patch whose sides are four straight segments
     of a convex quadrilateral instead of ``run_patch`` (:func:`thbcad.methods.quadrilateral.bilinear`: its
     bilinear map, exact, its sides the segments as snapping makes them)."""
     from .layout import snap_straight_sides
     from .methods.quadrilateral import convex_quadrilateral
     from .quality import assess
+    from .quality_bilinear import assess_bilinear
 
     outline = patch.boundary()
     patch_tol = tol_absolute / box_diagonal(outline.points)
@@ -324,13 +332,15 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         else:
             r = run_patch(boundary, fit_tol)
             snapped = snap_straight_sides(r.spline, patch.straight_sides())
-        quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
+        quality = assess_bilinear(snapped, outline) if exact else None  # closed form, None where it does not pass
+        if quality is None:
+            quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
         error = quality.geometric_boundary_error if polyline else quality.boundary_error
         if exact or not polyline or error <= patch_tol:
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
     details = r.details
-    if improve is not None and quality.certified_regular:
+    if improve is not None and quality.certified_regular and not exact:
         stage = improve(snapped, r.seconds)
         details = {**details, "improvement": stage.to_dict()}
         if stage.accepted:

@@ -590,18 +590,23 @@ def _quadrature_values(
     spline: Any, order: tuple[int, int] | None, second: bool, poly: CellPolynomials | None = None
 ) -> dict[str, np.ndarray]:
     poly = CellPolynomials(spline) if poly is None else poly
-    order = _default_order(poly.degree) if order is None else order
-    xu, wu = gauss_legendre(int(order[0]))
-    xv, wv = gauss_legendre(int(order[1]))
-    xu, wu, xv, wv = (xu + 1) / 2, wu / 2, (xv + 1) / 2, wv / 2
-    b = poly.bounds
-    area = (b[:, 1] - b[:, 0]) * (b[:, 3] - b[:, 2])
-    w = (area[:, None, None] * wu[None, :, None] * wv[None, None, :]).reshape(-1)
+    xu, xv, w = gauss_nodes(poly.bounds, _default_order(poly.degree) if order is None else order)
     d = poly.derivatives(xu, xv, second=second)
     out = {k: a.reshape(-1, 2) for k, a in d.items()}
     out["w"] = w
     out["det"] = _det(out["su"], out["sv"])
     return out
+
+
+def gauss_nodes(bounds: np.ndarray, order: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tensor Gauss-Legendre rule of ``order`` nodes per direction on every cell of ``bounds`` (m, 4): the
+    reference nodes xu, xv in (0, 1) and the weights (m * len(xu) * len(xv),) of the points
+    ``_cell_points(bounds, xu, xv)``, cell after cell."""
+    xu, wu = gauss_legendre(int(order[0]))
+    xv, wv = gauss_legendre(int(order[1]))
+    xu, wu, xv, wv = (xu + 1) / 2, wu / 2, (xv + 1) / 2, wv / 2
+    area = (bounds[:, 1] - bounds[:, 0]) * (bounds[:, 3] - bounds[:, 2])
+    return xu, xv, (area[:, None, None] * wu[None, :, None] * wv[None, None, :]).reshape(-1)
 
 
 def _functionals_from(v: dict[str, np.ndarray]) -> dict[str, float]:

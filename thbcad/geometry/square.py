@@ -24,12 +24,24 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 __all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "side_of", "edge_points", "along_axis", "fixed_value", "grid",
-           "interface_mismatch"]
+           "interface_mismatch", "bilinear_points"]
 
 #: The corners (0,0), (1,0), (1,1), (0,1) of the unit square, in a Boundary's corner order.
 CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 #: The side indices, counter-clockwise from the side v = 0.
 SIDES = (0, 1, 2, 3)
+
+
+def bilinear_points(corners: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """The bilinear map of the square onto the quadrilateral of ``corners`` (4, d) (corner k the image of
+    :data:`CORNERS` [k]) at the points ``uv`` (n, 2): x = (1-u)(1-v) c0 + u(1-v) c1 + uv c2 + (1-u)v c3.
+
+    >>> bilinear_points(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]), np.array([[0.5, 0.5]])).tolist()
+    [[1.0, 0.5]]
+    """
+    c = np.asarray(corners, dtype=float)
+    u, v = np.asarray(uv, dtype=float)[:, :1], np.asarray(uv, dtype=float)[:, 1:2]
+    return (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + u * v * c[2] + (1 - u) * v * c[3]
 
 
 def along_axis(side: int) -> int:

@@ -15,6 +15,7 @@ only those boundaries are taken (:func:`convex_quadrilateral`).
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -50,12 +51,18 @@ def convex_quadrilateral(boundary: Any) -> np.ndarray | None:
     return corners
 
 
+@lru_cache(maxsize=8)
+def level0_space(degree: tuple[int, int], elements: tuple[int, int]) -> THBSpace:
+    """The uniform level-0 space of ``degree`` and ``elements``, one instance shared by every bilinear patch (its
+    extraction and Greville points are computed once)."""
+    return THBSpace(degree=degree, elements=elements)
+
+
 def bilinear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     """The bilinear map of a convex quadrilateral (:func:`convex_quadrilateral` must have accepted
     ``boundary``) in the level-0 space of ``settings`` (its degree and elements), as a one-step outcome."""
     corners = convex_quadrilateral(boundary)
     if corners is None:
         raise ValueError("bilinear() takes a boundary of four straight sides making a convex quadrilateral")
-    fit = settings.fit
-    spline = THBSpline.bilinear(THBSpace(degree=fit.degree, elements=fit.elements), corners)
+    spline = THBSpline.bilinear(level0_space(tuple(settings.fit.degree), tuple(settings.fit.elements)), corners)
     return MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True})

@@ -26,6 +26,7 @@ import scipy.sparse as sp
 
 from ..atomic import write_text
 from ..errors import SpaceError
+from ..geometry.square import bilinear_points
 from ..tolerances import ROUNDOFF_RTOL
 from .bspline import KnotLevels, uniform_open_knots
 from .evaluation import basis_matrices
@@ -316,6 +317,10 @@ class THBSpace:
         (mean of u-knots a+1..a+p, mean of v-knots b+1..b+q) of level l. They are the coefficients of the
         identity map: u = sum_a g_a B_a(u) for a B-spline basis of degree >= 1 (Marsden's identity), and
         truncation keeps the coefficients of a coarser level's functions (Giannelli, Juttler, Speleers 2012)."""
+        return self._greville.copy()
+
+    @cached_property
+    def _greville(self) -> np.ndarray:
         out = []
         for level in range(self.num_levels):
             means = [np.convolve(k[1:-1], np.full(d, 1.0 / d), mode="valid")
@@ -683,11 +688,7 @@ class THBSpline:
         of degree >= 1. Its coefficients are x at the identity map's coefficients (g_i, h_j): u = sum_i g_i B_i
         and v = sum_j h_j B_j give uv = sum g_i h_j B_i B_j for a tensor product, and truncation keeps the
         coefficients of coarser levels (Giannelli, Juttler, Speleers 2012), so the same holds for THB-splines."""
-        c = np.asarray(corners, dtype=float)
-        g = cls.fit_identity(space).coefficients
-        u, v = g[:, :1], g[:, 1:]
-        coef = (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + u * v * c[2] + (1 - u) * v * c[3]
-        return cls(space, coef)
+        return cls(space, bilinear_points(corners, space.greville()))
 
     def to_document(self) -> dict:
         """The spline as a JSON-ready document of thbcad's lossless format (:mod:`thbcad.splines.json_format`)."""

@@ -150,7 +150,7 @@ def test_parameterize_reports_the_stage_and_keeps_the_method():
 def test_multipatch_stage_per_patch_keeps_interfaces_conforming():
     t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
     hole = np.column_stack([0.5 + 0.2 * np.cos(t), 0.5 + 0.2 * np.sin(t)])[::-1]
-    region = Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), [hole])
+    region = Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), [hole], polyline=False)  # a circle
     plain = thbcad.parameterize(region, method="linear", tol=1e-3, improve=False)
     better = thbcad.parameterize(region, method="linear", tol=1e-3, improve=True, improve_time_factor=20)
     rep = better.report()
@@ -208,7 +208,7 @@ def test_the_stage_is_the_same_at_any_load():
 def test_split_face_has_no_stage_by_default():
     t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
     hole = np.column_stack([0.5 + 0.2 * np.cos(t), 0.5 + 0.2 * np.sin(t)])[::-1]
-    region = Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), [hole])
+    region = Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), [hole], polyline=False)  # a circle
     r = thbcad.parameterize(region, tol=1e-3)  # method auto, improve None
     rep = r.report()
     assert "improvement" not in rep and all("improvement" not in p for p in rep["patch_reports"])

@@ -114,8 +114,10 @@ def test_snap_reproduces_a_segment_on_a_refined_space():
 
 @pytest.fixture(scope="module")
 def plate_result():
+    """A plate with two round holes (their samples those of circles, not a polyline: the patches along them are
+    fitted)."""
     outer = _densified(np.array([[0, 0], [8, 0], [8, 5], [0, 5]], float), 16)
-    region = Region.from_rings(outer, [_circle(2, 2.5, 0.8, 48), _circle(6, 3.5, 0.5, 48)])
+    region = Region.from_rings(outer, [_circle(2, 2.5, 0.8, 48), _circle(6, 3.5, 0.5, 48)], polyline=False)
     return thbcad.parameterize(region, method="linear", tol=1e-3)
 
 
@@ -534,13 +536,21 @@ def test_simplified_region_is_within_its_bound_of_the_input(data, distance):
 
 
 def test_interface_mismatch_equals_the_difference_side_by_side():
-    """interface_mismatch evaluates every function once for all its interfaces; it gives the largest of the
-    differences computed here interface by interface (a patch's interface with itself included)."""
+    """interface_mismatch evaluates every function once for all its interfaces (splines of one space object with
+    one basis evaluation); it gives the largest of the differences computed here interface by interface (a
+    patch's interface with itself included), for splines of a shared space, of a space of their own, and
+    functions that only evaluate."""
+    from types import SimpleNamespace
+
     from thbcad.geometry.square import interface_mismatch, side_points
 
     rng = np.random.default_rng(5)
     space = thbcad.THBSpace(degree=(2, 3), elements=(3, 2))
-    splines = [thbcad.THBSpline(space, rng.normal(size=(space.num_functions, 2))) for _ in range(4)]
+    splines = [thbcad.THBSpline(space, rng.normal(size=(space.num_functions, 2))) for _ in range(2)]
+    other = thbcad.THBSpace(degree=(2, 2), elements=(2, 2)).refine([(0, 0, 0)])
+    splines.append(thbcad.THBSpline(other, rng.normal(size=(other.num_functions, 2))))
+    plain = thbcad.THBSpline(space, rng.normal(size=(space.num_functions, 2)))
+    splines.append(SimpleNamespace(evaluate=plain.evaluate))
     interfaces = [(0, 1, 1, 3), (1, 2, 2, 0), (2, 1, 3, 3), (3, 0, 3, 2), (0, 2, 3, 0)]
     t = np.linspace(0.0, 1.0, 17)
     expected = max(float(np.linalg.norm(splines[a].evaluate(side_points(sa, t))

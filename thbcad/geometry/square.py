@@ -114,21 +114,26 @@ def interface_mismatch(functions: Sequence[Any], interfaces: Iterable[tuple[int,
     """Largest difference between the two sides' values on every interface ``(a, side_a, b, side_b)`` (side
     side_a of function a is side side_b of function b, run the other way): max over ``samples`` side parameters
     t of |f_a(side_a, t) - f_b(side_b, 1 - t)| (Euclidean norm for vector values). Zero up to round-off
-    where the functions are C0 across the interfaces. ``functions``: anything with ``evaluate(uv)``."""
+    where the functions are C0 across the interfaces. ``functions``: anything with ``evaluate(uv)``; splines
+    with one ``space`` object in common (the bilinear patches of a split face) share one basis evaluation."""
+    interfaces = list(interfaces)
     t = np.linspace(0.0, 1.0, samples)
-    # every function evaluated once, at the points of all its interfaces (the slots of its rows)
-    points: dict[int, list[np.ndarray]] = {}
-    pairs = []
-    for a, side_a, b, side_b in interfaces:
-        slot_a = len(points.setdefault(a, []))
-        points[a].append(side_points(side_a, t))
-        slot_b = len(points.setdefault(b, []))
-        points[b].append(side_points(side_b, 1.0 - t))
-        pairs.append((a, slot_a, b, slot_b))
-    values = {f: np.asarray(functions[f].evaluate(np.vstack(uv))) for f, uv in points.items()}
+    uv = np.vstack([side_points(k, t) for k in SIDES])  # every side of the square, at the same parameters
+    used = sorted({f for a, _, b, _ in interfaces for f in (a, b)})
+    bases: dict[int, Any] = {}
+    values = {}
+    for f in used:
+        function = functions[f]
+        space, coefficients = getattr(function, "space", None), getattr(function, "coefficients", None)
+        if space is None or coefficients is None:
+            values[f] = np.asarray(function.evaluate(uv))
+            continue
+        if id(space) not in bases:
+            bases[id(space)] = (space, space.evaluate(uv))  # the space kept alive, so its id stays its own
+        values[f] = np.asarray(bases[id(space)][1] @ coefficients)
     worst = 0.0
-    for a, slot_a, b, slot_b in pairs:
-        diff = values[a][slot_a * samples:(slot_a + 1) * samples] - values[b][slot_b * samples:(slot_b + 1) * samples]
+    for a, side_a, b, side_b in interfaces:
+        diff = values[a][side_a * samples:(side_a + 1) * samples] - values[b][side_b * samples:(side_b + 1) * samples][::-1]
         size = np.abs(diff) if diff.ndim == 1 else np.linalg.norm(diff.reshape(samples, -1), axis=1)
         worst = max(worst, float(size.max()))
     return worst

@@ -18,10 +18,17 @@ from ..boundary.checks import prepare_ring
 from ..errors import BoundaryError
 from ..geometry.polygon import angle_between, box_diagonal, pieces_for_max_length, subdivide_segments
 
-__all__ = ["Region", "FEATURE_ANGLE_DEG"]
+__all__ = ["Region", "FEATURE_ANGLE_DEG", "POLYLINE_FEATURE_ANGLE_DEG"]
 
-#: A ring sample whose polyline turns by more than this (degrees, either way) is a feature (a patch corner).
+#: A sample of a ring of sampled curves (CAD edges, G+Smo curves: ``Region.polyline`` False) where the ring turns
+#: by more than this (degrees, either way) is a feature (a patch corner).
 FEATURE_ANGLE_DEG = 30.0
+#: The same for a polyline's vertex. A polyline kinks at every vertex, and a patch side through a kink is fitted
+#: only by refining there (about a level per halving of the error), while a side between two vertices is a
+#: segment, which the patch's bilinear map follows exactly (:mod:`thbcad.methods.quadrilateral`): with 5
+#: degrees instead of 30, 1,799 of colorado's 1,846 patches are bilinear (556 of 606), and its split takes
+#: 5.9 s instead of 12.2 s (BENCHMARKS.md, "Real outlines").
+POLYLINE_FEATURE_ANGLE_DEG = 5.0
 
 
 def _turning(ring: np.ndarray) -> np.ndarray:
@@ -50,11 +57,12 @@ class Region:
     @classmethod
     def from_rings(cls, outer: np.ndarray, holes: Sequence[np.ndarray] = (),
                    features: Sequence[Sequence[int]] | None = None,
-                   feature_angle_deg: float = FEATURE_ANGLE_DEG, polyline: bool = True) -> "Region":
+                   feature_angle_deg: float | None = None, polyline: bool = True) -> "Region":
         """A region from its outer ring and hole rings (either orientation; each must be simple).
 
         ``features``: per ring (outer first) the sample indices that must be patch corners, in the caller's
-        indexing; None chooses every sample where the ring turns by more than ``feature_angle_deg``. The
+        indexing; None chooses every sample where the ring turns by more than ``feature_angle_deg`` (default
+        :data:`POLYLINE_FEATURE_ANGLE_DEG` for a polyline, :data:`FEATURE_ANGLE_DEG` for sampled curves). The
         features given are kept, and the sharp turns are added to them. ``polyline``: see the attribute.
 
         Raises:
@@ -63,6 +71,8 @@ class Region:
         """
         import shapely
 
+        if feature_angle_deg is None:
+            feature_angle_deg = POLYLINE_FEATURE_ANGLE_DEG if polyline else FEATURE_ANGLE_DEG
         raw = [outer, *holes]
         rings, feats = [], []
         for r, pts in enumerate(raw):

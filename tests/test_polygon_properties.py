@@ -5,8 +5,9 @@ a long one, near-collinear runs (issue 15, item 5).
 For every drawn polygon: no exception (a valid simple polygon is never refused), every patch that claims
 ``certified_regular`` has a positive det J at a dense grid by finite differences of the map's values (not the
 derivative code the certificate uses), and every patch's geometric boundary error is not below the Hausdorff
-distance that shapely measures between the densely sampled image of the square's boundary and the patch's
-polyline (a lower estimate of the true distance, up to the chords' sag of the dense sampling), and so is the
+distance that shapely (GEOS) defines between the densely sampled image of the square's boundary and the patch's
+polyline (a lower estimate of the true distance, up to the chords' sag of the dense sampling; computed here by
+nearest-segment queries, the same figure as ``shapely.hausdorff_distance``), and so is the
 face's error against the input polygon itself (its rings are simplified within a share of the tolerance before
 the split, :mod:`thbcad.layout.simplify`).
 """
@@ -76,6 +77,31 @@ def _fd_det(spline) -> np.ndarray:
     return su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
 
 
+def _segments(geometry):
+    """The segments of every line of a (multi-)line geometry, as an array of two-point LineStrings."""
+    import shapely
+
+    out = []
+    for line in shapely.get_parts(geometry):
+        c = shapely.get_coordinates(line)
+        out.append(shapely.linestrings(np.stack([c[:-1], c[1:]], axis=1)))
+    return np.concatenate(out)
+
+
+def _hausdorff(a, b) -> float:
+    """The discrete Hausdorff distance GEOS computes (``shapely.hausdorff_distance``: the largest distance of a
+    vertex of either geometry from the other geometry), by nearest-segment queries of an STRtree (n log m
+    instead of GEOS's n m: the rings here have thousands of vertices)."""
+    import shapely
+
+    def directed(x, y) -> float:
+        _, dist = shapely.STRtree(_segments(y)).query_nearest(shapely.points(shapely.get_coordinates(x)),
+                                                               return_distance=True, all_matches=False)
+        return float(dist.max())
+
+    return max(directed(a, b), directed(b, a))
+
+
 def _check(points: np.ndarray) -> None:
     import shapely
 
@@ -90,7 +116,7 @@ def _check(points: np.ndarray) -> None:
         # GEOS measures from the vertices of each ring to the other ring: both sampled at most diag / 2000 apart
         image = shapely.LinearRing(_boundary_image(patch.spline))
         polyline = shapely.segmentize(shapely.LinearRing(ring), diag / 2000.0)
-        seen = shapely.hausdorff_distance(image, polyline)
+        seen = _hausdorff(image, polyline)
         bound = q.geometric_boundary_error * diag
         assert seen <= bound * (1 + 1e-9) + 1e-6 * diag, f"geometric error {bound:.3g} below shapely's {seen:.3g}"
     if getattr(result, "is_multipatch", False):
@@ -108,8 +134,7 @@ def _check_face_against_input(result, points: np.ndarray) -> None:
     image = shapely.MultiLineString(sides)
     diag = result.diagonal
     polygon = shapely.segmentize(shapely.LinearRing(points), diag / 4000.0)
-    samples = shapely.points(np.vstack(sides))
-    seen = max(shapely.hausdorff_distance(image, polygon), float(shapely.distance(samples, polygon).max()))
+    seen = _hausdorff(image, polygon)  # the samples of the sides are the image's vertices
     bound = result.geometric_boundary_error * diag
     assert seen <= bound * (1 + 1e-9) + 1e-6 * diag, f"face's geometric error {bound:.3g} below shapely's {seen:.3g}"
 
@@ -125,3 +150,15 @@ def test_random_polygons_quick(points):
 @given(polygons(max_vertices=150))
 def test_random_polygons_long(points):
     _check(points)
+
+
+def test_nearest_segment_hausdorff_is_shapelys():
+    """The helper that replaces ``shapely.hausdorff_distance`` for speed gives its figure: rings and multi-line
+    geometries of random walks."""
+    import shapely
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        ring = shapely.LinearRing(rng.normal(size=(200, 2)).cumsum(axis=0))
+        lines = shapely.MultiLineString([rng.normal(size=(40, 2)).cumsum(axis=0) for _ in range(3)])
+        assert _hausdorff(ring, lines) == pytest.approx(shapely.hausdorff_distance(ring, lines), rel=1e-12)

@@ -31,6 +31,8 @@ by the general route.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -56,49 +58,72 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _corner_coefficients(g: np.ndarray, coefficients: np.ndarray) -> np.ndarray | None:
-    """The coefficients at the square's corners (the map's corner values: open knot vectors interpolate
-    there), given the Greville points ``g`` of the functions; None when some corner has no function whose
-    Greville point is that corner."""
+@dataclass(frozen=True)
+class _SpaceConstants:
+    """What the closed form needs of a single-level space, computed once per space (the bilinear patches of a
+    split face share one): the Greville points, the functions at the square's corners (None when a corner has
+    none: open knot vectors interpolate there), 2p / h_u and 2q / h_v (h the smallest knot span), the leaf
+    cells with their boxes and corners, and the Gauss points and weights of the general route's rule."""
+
+    greville: np.ndarray
+    corner_functions: list[int] | None
+    derivative_factors: tuple[float, float]
+    cells: np.ndarray
+    cell_corners: np.ndarray
+    gauss_points: np.ndarray
+    gauss_weights: np.ndarray
+
+
+#: Spaces whose constants are kept (by signature; in use order, the oldest dropped first).
+CACHE_SIZE = 16
+_cache: "OrderedDict[tuple, _SpaceConstants]" = OrderedDict()
+
+
+def _space_constants(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:
+    key = (space.signature, order)
+    if key not in _cache:
+        _cache[key] = _constants_of(space, order)
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    _cache.move_to_end(key)
+    return _cache[key]
+
+
+def _constants_of(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:
+    g = space.greville()
     ids = [np.flatnonzero(np.all(g == c, axis=1)) for c in CORNERS]
-    if any(i.size != 1 for i in ids):
-        return None
-    return coefficients[[int(i[0]) for i in ids]]
-
-
-def _min_span(knots: np.ndarray) -> float:
-    spans = np.diff(np.unique(knots))
-    return float(spans.min())
+    spans = [float(np.diff(np.unique(k)).min()) for k in space.level_knots(0)]
+    cells, box = _leaf_cells(space)
+    gu, gv, w = gauss_nodes(box, _default_order(space.degree) if order is None else order)
+    return _SpaceConstants(g, None if any(i.size != 1 for i in ids) else [int(i[0]) for i in ids],
+                           (2 * space.degree[0] / spans[0], 2 * space.degree[1] / spans[1]), cells,
+                           _cell_points(box, np.array([0.0, 1.0]), np.array([0.0, 1.0])), _cell_points(box, gu, gv),
+                           w)
 
 
 def _geometric_distance(points: np.ndarray, parameters: np.ndarray, boundary: Any, q: np.ndarray,
                         e: float) -> BoundaryDistance | None:
     """The Hausdorff distance between the map's boundary (four segments between the corners ``q``, up to e) and
     the boundary's sides (the module docstring), or None when a side's points do not run in order along its
-    chord between its corners."""
+    chord between its corners. ``points``: the boundary's points in the working coordinates of ``q``."""
+    side, along, across, length = replace(boundary, points=points).chord_coordinates()
+    if not np.all(length > 0.0):
+        return None
+    # in order along the chord, up to the rounding of ``along`` (8 round-offs of the length, which moves a
+    # point that far at most: added to the bound)
+    slack_along = 8 * EPS * length[side]
+    if np.any(np.diff(along)[np.diff(side) == 0] < -slack_along[1:][np.diff(side) == 0]) \
+            or np.any(along < -slack_along) or np.any(along > length[side] + slack_along):
+        return None
+    # the map's side is the segment q_k q_k+1; the input side's chord joins the boundary's corners: they differ
+    # by the corners' offsets (a few round-offs), added to the bound and taken from the lower estimate
+    offset = np.hypot(*(points[boundary.corners] - q).T)
+    slack = np.maximum(offset, np.roll(offset, -1)) + e + 16 * EPS * length
     bounds, lows, worst = np.zeros(4), np.zeros(4), np.zeros(4, dtype=int)
     for k in range(4):
-        idx = boundary.side_indices(k)
-        side = points[idx]
-        start, end = side[0], side[-1]
-        edge = end - start
-        length = float(np.hypot(*edge))
-        if length == 0.0:
-            return None
-        d = side - start
-        along = d @ edge / length
-        across = np.abs(_cross(d, edge)) / length
-        # in order along the chord, up to the rounding of ``along`` (8 round-offs of the length, which moves a
-        # point that far at most: added to the bound)
-        if np.any(np.diff(along) < -8 * EPS * length) or along.min() < -8 * EPS * length \
-                or along.max() > (1 + 8 * EPS) * length:
-            return None
-        # the map's side is the segment q_k q_k+1; the input side's chord is start end: they differ by the
-        # corners' offsets (a few round-offs), added to the bound and taken from the lower estimate
-        offset = max(float(np.hypot(*(start - q[k]))), float(np.hypot(*(end - q[(k + 1) % 4]))))
-        slack = offset + e + 16 * EPS * length
-        j = int(np.argmax(across))
-        bounds[k], lows[k], worst[k] = across[j] + slack, max(across[j] - slack, 0.0), idx[j]
+        on = np.flatnonzero(side == k)
+        j = int(on[np.argmax(across[on])])
+        bounds[k], lows[k], worst[k] = across[j] + slack[k], max(across[j] - slack[k], 0.0), j
     diagonal = box_diagonal(points)
     k = int(np.argmax(bounds))
     error, lower = float(bounds[k]), float(lows.max())
@@ -127,18 +152,17 @@ def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,
     c = np.asarray(spline.coefficients, dtype=float)
     if space.num_levels != 1 or c.ndim != 2 or c.shape[1] != 2 or boundary.curves is not None:
         return None
+    known = _space_constants(space, order)
+    if known.corner_functions is None:
+        return None
     local = LocalCoordinates.of(boundary.points)
     coef = local.to_local(c)
     points = local.to_local(boundary.points)
     parameters = np.asarray(boundary.parameters, dtype=float)
-    greville = space.greville()
-    q = _corner_coefficients(greville, coef)
-    if q is None:
-        return None
+    q = coef[known.corner_functions]
     size = float(np.abs(q).max())
-    e = float(np.abs(coef - bilinear_points(q, greville)).max()) + 2 * FORMULA_ULPS * EPS * size
-    (p, pq), (ku, kv) = space.degree, space.level_knots(0)
-    eta_u, eta_v = e * 2 * p / _min_span(ku), e * 2 * pq / _min_span(kv)
+    e = float(np.abs(coef - bilinear_points(q, known.greville)).max()) + 2 * FORMULA_ULPS * EPS * size
+    eta_u, eta_v = e * known.derivative_factors[0], e * known.derivative_factors[1]
 
     # x_u and x_v at the corners (0,0), (1,0), (1,1), (0,1); det J and its rounding there
     xu = np.array([q[1] - q[0], q[1] - q[0], q[2] - q[3], q[2] - q[3]])
@@ -162,8 +186,7 @@ def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,
         return (sj - rounding - rho_u - rho_v - rho_u * rho_v) / ((1 + rho_u) * (1 + rho_v))
 
     corner_sj = det / (nu * nv)
-    cells, cell_box = _leaf_cells(space)
-    grid = _cell_points(cell_box, np.array([0.0, 1.0]), np.array([0.0, 1.0]))
+    cells, grid = known.cells, known.cell_corners
     grid_u = (1 - grid[:, 1:2]) * xu[0] + grid[:, 1:2] * xu[3]
     grid_v = (1 - grid[:, :1]) * xv[0] + grid[:, :1] * xv[1]
     cell_sj = _scaled_jacobian(_det(grid_u, grid_v), grid_u, grid_v).reshape(-1, 4).min(axis=1)
@@ -176,8 +199,7 @@ def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,
                                  roundoff=(sampled_sj - value) / max(abs(sampled_sj), EPS))
 
     # area-weighted figures: the general route's Gauss rule, x_u and x_v in closed form
-    gu, gv, w = gauss_nodes(cell_box, _default_order(space.degree) if order is None else order)
-    uv = _cell_points(cell_box, gu, gv)
+    uv, w = known.gauss_points, known.gauss_weights
     su = (1 - uv[:, 1:2]) * xu[0] + uv[:, 1:2] * xu[3]
     sv = (1 - uv[:, :1]) * xv[0] + uv[:, :1] * xv[1]
     quad_det = _det(su, sv)

@@ -139,6 +139,20 @@ class Boundary:
         idx = np.arange(start, stop + 1)
         return idx % n
 
+    def chord_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every point's place relative to the chord of its side (corner k to corner k + 1; a corner belongs to
+        the side it starts): (side (n,), along (n,): distance along the chord from its start, across (n,):
+        distance from the chord's line, chord lengths (4,)), all ``nan`` where a chord has zero length."""
+        side = self.side_ids
+        start, end = self.corner_points, np.roll(self.corner_points, -1, axis=0)
+        edge = end - start
+        length = np.hypot(edge[:, 0], edge[:, 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            d, e = self.points - start[side], edge[side] / length[side, None]
+            along = d[:, 0] * e[:, 0] + d[:, 1] * e[:, 1]
+            across = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0])
+        return side, along, across, length
+
     def sides(self) -> list[np.ndarray]:
         """The four sides as (k, 2) point arrays, each including both end corners, in CCW order."""
         return [self.points[self.side_indices(k)] for k in range(4)]

@@ -41,13 +41,11 @@ def convex_quadrilateral(boundary: Any) -> np.ndarray | None:
     length = np.linalg.norm(edges, axis=1)
     if np.any(length == 0.0) or np.any(turns <= STRICT_RTOL * length * np.roll(length, -1)):
         return None
-    slack = STRICT_RTOL * box_diagonal(boundary.points)
-    for k, side in enumerate(boundary.sides()):
-        d = side - corners[k]
-        along = d @ edges[k] / length[k]
-        across = np.abs(d[:, 0] * edges[k, 1] - d[:, 1] * edges[k, 0]) / length[k]
-        if across.max() > slack or np.any(np.diff(along) < 0.0):
-            return None
+    side, along, across, _ = boundary.chord_coordinates()
+    same_side = np.diff(side) == 0
+    if across.max() > STRICT_RTOL * box_diagonal(boundary.points) or np.any(np.diff(along)[same_side] < 0.0) \
+            or np.any(along > length[side]):
+        return None
     return corners
 
 

@@ -630,3 +630,41 @@ def test_simplification_that_moves_farther_than_asked_is_refused():
     assert simple.bound <= 0.0078125
     if moved > 0.0078125:  # what GEOS 3.x does here: refused
         assert simple.region is region and simple.vertices == (len(SEAM_POLYGON), len(SEAM_POLYGON))
+
+
+def test_patch_boundaries_by_the_shortcut_equal_the_validated_ones(plate_result):
+    """Boundary.of_patch_ring (the layout's rings, simple by construction) gives the Boundary that
+    from_points gives, field by field, for every patch (also densified for a fit); a ring that breaks the
+    shortcut's conditions (clockwise, a repeated point) takes the validated route and gets its notes."""
+    from thbcad.boundary import Boundary
+
+    fields = ("points", "corners", "parameters", "corner_angles", "source_indices")
+    for patch in plate_result.layout.patches:
+        for gap in (None, 0.05):
+            fast = patch.boundary(max_gap=gap)
+            points, corners = fast.points, fast.corners.tolist()
+            slow = Boundary.from_points(points, corners=corners)
+            assert all(np.array_equal(getattr(fast, f), getattr(slow, f)) for f in fields)
+            assert (fast.diagonal, fast.notes, fast.corners_automatic) == (slow.diagonal, slow.notes, False)
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    repeated = Boundary.of_patch_ring(np.insert(square, 1, square[0], axis=0), [0, 2, 3, 4])
+    assert repeated.points.shape == (4, 2) and any("repeated" in note for note in repeated.notes)
+    clockwise = Boundary.of_patch_ring(square[::-1], [0, 1, 2, 3])
+    assert any("reversed" in note for note in clockwise.notes)
+
+
+def test_area_check_is_made_once_and_carried_to_the_user_coordinates():
+    """split_region checks the tiling once, in working coordinates; the layout it returns (in the region's
+    coordinates) carries that check with the areas scaled, equal to a check made there afresh."""
+    from dataclasses import replace
+
+    from thbcad.layout import split_region
+
+    outer = _densified(np.array([[0, 0], [8, 0], [8, 5], [0, 5]], float), 8) * 3.0 + [1000.0, -250.0]
+    layout = split_region(Region.from_rings(outer, [_circle(1004.0, -242.5, 2.0, 24)]))
+    assert "_areas" in layout.__dict__  # made before the layout was mapped back, not on request
+    carried, fresh = layout.check(), replace(layout).check()
+    assert "_areas" not in replace(layout).__dict__
+    for key in ("region_area", "patch_area_sum", "union_area"):
+        assert carried[key] == pytest.approx(fresh[key], rel=1e-9)
+    assert carried["region_area"] == pytest.approx(24.0 * 15.0 - np.pi * 4.0, rel=1e-2)

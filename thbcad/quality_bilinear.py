@@ -32,7 +32,7 @@ by the general route.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -101,12 +101,15 @@ def _constants_of(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:
                            w)
 
 
-def _geometric_distance(points: np.ndarray, parameters: np.ndarray, boundary: Any, q: np.ndarray,
-                        e: float) -> BoundaryDistance | None:
+def _geometric_distance(points: np.ndarray, parameters: np.ndarray, boundary: Any, q: np.ndarray, e: float,
+                        scale: float) -> BoundaryDistance | None:
     """The Hausdorff distance between the map's boundary (four segments between the corners ``q``, up to e) and
     the boundary's sides (the module docstring), or None when a side's points do not run in order along its
-    chord between its corners. ``points``: the boundary's points in the working coordinates of ``q``."""
-    side, along, across, length = replace(boundary, points=points).chord_coordinates()
+    chord between its corners. ``points``: the boundary's points in the working coordinates of ``q``, whose unit
+    is ``scale``."""
+    # the chord coordinates of the boundary as given, in working units (the similarity scales them by 1 / scale;
+    # differences of the given points are rounded once, as in working coordinates)
+    side, along, across, length = (x if k == 0 else x / scale for k, x in enumerate(boundary.chord_coordinates()))
     if not np.all(length > 0.0):
         return None
     # in order along the chord, up to the rounding of ``along`` (8 round-offs of the length, which moves a
@@ -118,7 +121,7 @@ def _geometric_distance(points: np.ndarray, parameters: np.ndarray, boundary: An
     # the map's side is the segment q_k q_k+1; the input side's chord joins the boundary's corners: they differ
     # by the corners' offsets (a few round-offs), added to the bound and taken from the lower estimate
     offset = np.hypot(*(points[boundary.corners] - q).T)
-    slack = np.maximum(offset, np.roll(offset, -1)) + e + 16 * EPS * length
+    slack = np.maximum(offset, offset[[1, 2, 3, 0]]) + e + 16 * EPS * length
     bounds, lows, worst = np.zeros(4), np.zeros(4), np.zeros(4, dtype=int)
     for k in range(4):
         on = np.flatnonzero(side == k)
@@ -212,7 +215,7 @@ def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,
                                min_scaled_jacobian=sampled_sj, argmin=CORNERS[lowest].copy(), num_samples=4,
                                num_nonpositive=int(np.count_nonzero(det <= 0)))
 
-    geo = _geometric_distance(points, parameters, boundary, q, e)
+    geo = _geometric_distance(points, parameters, boundary, q, e, local.scale)
     if geo is None:
         return None
     residual = np.hypot(*(bilinear_points(q, parameters) - points).T) + e + FORMULA_ULPS * EPS * size

@@ -21,11 +21,11 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import BoundaryError, FormatError, ReflexCornerError
-from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, subdivide_segments,
+from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, signed_area, subdivide_segments,
                                 turning_angles)
 from ..geometry.square import side_parameter, side_points
 from ..io.points import read_points
-from .checks import prepare_ring
+from .checks import REPEAT_TOLERANCE, prepare_ring
 from .corners import REFLEX_TOLERANCE_DEG, check_user_corners, choose_corners, order_corners
 from .kinks import KINK_ANGLE_DEG, Kink, curve_turning, is_kink
 
@@ -144,7 +144,8 @@ class Boundary:
         the side it starts): (side (n,), along (n,): distance along the chord from its start, across (n,):
         distance from the chord's line, chord lengths (4,)), all ``nan`` where a chord has zero length."""
         side = self.side_ids
-        start, end = self.corner_points, np.roll(self.corner_points, -1, axis=0)
+        start = self.corner_points
+        end = start[[1, 2, 3, 0]]
         edge = end - start
         length = np.hypot(edge[:, 0], edge[:, 1])
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -246,6 +247,24 @@ class Boundary:
             automatic = True
             notes.append("corners chosen automatically")
         return _assemble(pts, corner_idx, src, automatic, parameterization, force, None, None, notes)
+
+    @classmethod
+    def of_patch_ring(cls, points: np.ndarray, corners: Sequence[int]) -> "Boundary":
+        """``from_points(points, corners)`` for a ring that is simple by construction: a patch of a
+        :class:`thbcad.layout.PatchLayout`, whose rings the layout checks (simple, positive area, convex corners)
+        before it returns them. The simplicity test and the other validation of user input
+        (:func:`~thbcad.boundary.checks.prepare_ring`) cost more than the rest for a ring of a few points and
+        are skipped; where the cheap conditions of the shortcut fail (a repeated point, a clockwise ring, corners
+        not in order from the first point), the ring takes the full route of :meth:`from_points`."""
+        pts = np.asarray(points, dtype=float)
+        corner_idx = np.asarray(corners, dtype=int)
+        n = pts.shape[0]
+        step = pts - np.concatenate([pts[-1:], pts[:-1]])
+        if (n < 4 or corner_idx.shape != (4,) or corner_idx[0] != 0 or np.any(np.diff(corner_idx) <= 0)
+                or corner_idx[-1] >= n or signed_area(pts) <= 0.0
+                or np.any(np.hypot(step[:, 0], step[:, 1]) <= REPEAT_TOLERANCE * box_diagonal(pts))):
+            return cls.from_points(pts, corners=corner_idx)
+        return _assemble(pts, corner_idx, np.arange(n), False, "chord", False, None, None, [])
 
     @classmethod
     def from_callable(

@@ -22,6 +22,7 @@ patch adjacency graphs" (why a conforming layout of four-sided patches is the ba
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -95,7 +96,7 @@ class Patch:
         if max_gap is not None:
             points, new_index = subdivide_segments(points, pieces_for_max_length(points, max_gap))
             corners = new_index[corners].tolist()
-        return Boundary.from_points(points, corners=corners)
+        return Boundary.of_patch_ring(points, corners)  # simple and counter-clockwise: checked by the layout
 
     @property
     def area(self) -> float:
@@ -146,8 +147,13 @@ class PatchLayout:
         to the region's area and to the area of their union (no overlap), up to round-off.
 
         Returns {"region_area", "patch_area_sum", "union_area", "relative_gap"}; raises BoundaryError when
-        the patches do not tile the region to 1e-9 of its area.
+        the patches do not tile the region to 1e-9 of its area. Computed once per layout (the union of
+        thousands of patches takes about a second).
         """
+        return dict(self._areas)
+
+    @cached_property
+    def _areas(self) -> dict[str, float]:
         import shapely
 
         polys = [shapely.Polygon(p.ring()[0]) for p in self.patches]
@@ -166,7 +172,12 @@ class PatchLayout:
         patches = tuple(Patch(tuple(replace(s, points=f(s.points)) for s in p.sides), p.nodes)
                         for p in self.patches)
         tri = Triangulation(f(self.triangulation.vertices), self.triangulation.vertex_of, self.triangulation.triangles)
-        return PatchLayout(region, patches, self.interfaces, f(self.nodes), tri)
+        out = PatchLayout(region, patches, self.interfaces, f(self.nodes), tri)
+        if "_areas" in self.__dict__:  # an area check made: areas scale by the map's determinant, the gap not
+            o, (e1, e2) = f(np.zeros((1, 2)))[0], f(np.eye(2))
+            det = float((e1 - o)[0] * (e2 - o)[1] - (e1 - o)[1] * (e2 - o)[0])
+            out.__dict__["_areas"] = {k: v if k == "relative_gap" else v * det for k, v in self._areas.items()}
+        return out
 
     def __repr__(self) -> str:
         return (f"PatchLayout({len(self.patches)} patches, {len(self.interfaces)} interfaces, "
@@ -433,6 +444,7 @@ def split_region(region: Region) -> PatchLayout:
     """
     local = LocalCoordinates.of(region.rings[0])
     layout = _split(replace(region, rings=tuple(local.to_local(r) for r in region.rings)))
+    layout.check()  # in working coordinates, carried over by mapped()
     return layout.mapped(local.to_user)
 
 
@@ -448,9 +460,7 @@ def _split(region: Region) -> PatchLayout:
         patches, nodes = builder.build(cells)
         bad = _bad_patches(patches)
         if not bad:
-            layout = PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
-            layout.check()
-            return layout
+            return PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
         # the same bad patches as the round before: the bisections do not reach them (no progress)
         signature = frozenset(patches[i].corners.round(12).tobytes() for i in bad)
         if signature == previous:

@@ -28,6 +28,9 @@ from .outcome import MethodOutcome
 
 __all__ = ["convex_quadrilateral", "bilinear"]
 
+#: The next corner of each of the four (an index array: np.roll is slow on four rows).
+NEXT = np.array([1, 2, 3, 0])
+
 
 def convex_quadrilateral(boundary: Any) -> np.ndarray | None:
     """The (4, 2) corners of a boundary whose sides are straight (every sample within :data:`STRICT_RTOL`
@@ -36,10 +39,10 @@ def convex_quadrilateral(boundary: Any) -> np.ndarray | None:
     corners = boundary.corner_points
     if corners.shape[0] != 4:
         return None
-    edges = np.roll(corners, -1, axis=0) - corners
-    turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
-    length = np.linalg.norm(edges, axis=1)
-    if np.any(length == 0.0) or np.any(turns <= STRICT_RTOL * length * np.roll(length, -1)):
+    edges = corners[NEXT] - corners
+    turns = edges[:, 0] * edges[NEXT, 1] - edges[:, 1] * edges[NEXT, 0]
+    length = np.hypot(edges[:, 0], edges[:, 1])
+    if np.any(length == 0.0) or np.any(turns <= STRICT_RTOL * length * length[NEXT]):
         return None
     side, along, across, _ = boundary.chord_coordinates()
     same_side = np.diff(side) == 0

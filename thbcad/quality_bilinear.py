@@ -49,6 +49,9 @@ from .tolerances import CERTIFICATE_RTOL
 __all__ = ["assess_bilinear"]
 
 EPS = float(np.finfo(float).eps)
+#: The middle of every side of the square (where the report places each side's bound).
+SIDE_MIDPOINTS = side_points(np.arange(4), np.full(4, 0.5))
+SIDE_MIDPOINTS.setflags(write=False)
 #: Bound (units of round-off times the largest corner's size) of the rounding of the bilinear formula at a point
 #: of the square: four weights of at most three roundings each, four products and three sums.
 FORMULA_ULPS = 16.0
@@ -130,12 +133,11 @@ def _geometric_distance(points: np.ndarray, parameters: np.ndarray, boundary: An
     diagonal = box_diagonal(points)
     k = int(np.argmax(bounds))
     error, lower = float(bounds[k]), float(lows.max())
-    mid = side_points(np.arange(4), np.full(4, 0.5))
     return BoundaryDistance(
         error=error / diagonal, error_absolute=error, lower=lower / diagonal, lower_absolute=lower,
         map_to_input=error, input_to_map=error, worst_parameter=np.asarray(parameters[worst[k]], dtype=float),
         diagonal=diagonal, converged=True, exact_curves=False, map_pieces=4, input_pieces=int(points.shape[0]),
-        _map_bound=bounds, _map_uv=mid, _input_bound=np.zeros(0), _input_uv=np.zeros((0, 2)))
+        _map_bound=bounds, _map_uv=SIDE_MIDPOINTS, _input_bound=np.zeros(0), _input_uv=np.zeros((0, 2)))
 
 
 def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,

@@ -81,10 +81,16 @@ class Patch:
 
     def ring(self) -> tuple[np.ndarray, list[int]]:
         """(points, corner indices): the closed boundary, every side's points but its last (the next side's
-        first)."""
+        first). The points are read-only (made once per patch)."""
+        points, starts = self._ring
+        return points, list(starts)
+
+    @cached_property
+    def _ring(self) -> tuple[np.ndarray, tuple[int, ...]]:
         pieces = [s.points[:-1] for s in self.sides]
-        starts = np.cumsum([0] + [len(p) for p in pieces[:-1]]).tolist()
-        return np.vstack(pieces), starts
+        points = np.vstack(pieces)
+        points.setflags(write=False)
+        return points, tuple(np.cumsum([0] + [len(p) for p in pieces[:-1]]).tolist())
 
     def boundary(self, max_gap: float | None = None):
         """The patch's :class:`thbcad.Boundary` (its corners given, chord-length parameters); with ``max_gap``,

@@ -190,11 +190,14 @@ class MultiPatchResult:
         if not entries:
             return None
 
+        def bound(patch: Any, when: str) -> float | None:
+            entry = patch.details.get("improvement")
+            if entry is None:  # the stage did not run: a bilinear patch keeps its own bound
+                return patch.quality.certified_min_scaled_jacobian if patch.method == "bilinear" else None
+            return None if entry[when] is None else entry[when]["certified_min_scaled_jacobian"]
+
         def smallest(when: str) -> float | None:
-            values = [(None if e[when] is None else e[when]["certified_min_scaled_jacobian"])
-                      if (e := p.details.get("improvement")) is not None
-                      else (p.quality.certified_min_scaled_jacobian if p.method == "bilinear" else None)
-                      for p in self.patches]
+            values = [bound(p, when) for p in self.patches]
             return None if None in values else min(values)
 
         return {"patches": len(entries), "accepted": sum(bool(e["accepted"]) for e in entries),

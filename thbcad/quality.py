@@ -69,6 +69,7 @@ __all__ = [
     "certify_regularity",
     "sample_jacobian",
     "functionals",
+    "gauss_nodes",
     "negative_jacobian_area_fraction",
     "scaled_jacobian_bound",
     "ScaledJacobianBound",

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..boundary.checks import prepare_ring
 from ..errors import BoundaryError
-from ..geometry.polygon import angle_between, box_diagonal, pieces_for_max_length, subdivide_segments
+from ..geometry.polygon import box_diagonal, pieces_for_max_length, subdivide_segments, turning_angles
 
 __all__ = ["Region", "FEATURE_ANGLE_DEG", "POLYLINE_FEATURE_ANGLE_DEG"]
 
@@ -29,13 +29,6 @@ FEATURE_ANGLE_DEG = 30.0
 #: degrees instead of 30, 1,799 of colorado's 1,846 patches are bilinear (556 of 606), and its split takes
 #: 5.9 s instead of 12.2 s (BENCHMARKS.md, "Real outlines").
 POLYLINE_FEATURE_ANGLE_DEG = 5.0
-
-
-def _turning(ring: np.ndarray) -> np.ndarray:
-    """Signed turning angle (radians, left positive) at every vertex of a closed ring."""
-    d_in = ring - np.roll(ring, 1, axis=0)
-    d_out = np.roll(ring, -1, axis=0) - ring
-    return angle_between(d_in, d_out)
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +77,7 @@ class Region:
             if r > 0:  # holes clockwise: material on the left
                 stored = stored[::-1]
                 to_stored = stored.shape[0] - 1 - to_stored
-            sharp = np.flatnonzero(np.abs(_turning(stored)) > np.radians(feature_angle_deg))
+            sharp = np.flatnonzero(np.abs(turning_angles(stored)) > np.radians(feature_angle_deg))
             given = to_stored[np.asarray(features[r], dtype=int)] if features is not None else np.empty(0, int)
             rings.append(np.ascontiguousarray(stored))
             feats.append(np.unique(np.concatenate([sharp, given]).astype(int)))

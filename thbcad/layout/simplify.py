@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BoundaryError
-from .region import Region, _turning
+from ..geometry.polygon import turning_angles
+from .region import Region
 
 __all__ = ["Simplification", "simplified", "SIMPLIFICATION_SHARE"]
 
@@ -75,7 +76,7 @@ def _chain_bound(ring: np.ndarray, kept: np.ndarray) -> float:
 
 def _sharpest(rings) -> float:
     """The smallest angle (radians) between the two segments at any vertex of the rings."""
-    return min(float(np.min(np.pi - np.abs(_turning(np.asarray(r, dtype=float))))) for r in rings)
+    return min(float(np.min(np.pi - np.abs(turning_angles(r)))) for r in rings)
 
 
 def _kept_indices(ring: np.ndarray, simple: np.ndarray) -> np.ndarray | None:

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BoundaryError
-from .region import Region, _turning
+from ..geometry.polygon import turning_angles
+from .region import Region
 
 __all__ = ["CoarseVertices", "Triangulation", "triangulate", "MAX_ARC_TURN_DEG", "MAX_ARC_BULGE",
            "MIN_TRIANGLE_DEG"]
@@ -149,7 +150,7 @@ class CoarseVertices:
 
     def _flatten(self, r: int) -> None:
         ring = self.region.rings[r]
-        turn = np.abs(_turning(ring))
+        turn = np.abs(turning_angles(ring))
         changed = True
         while changed:
             changed = False

@@ -31,12 +31,12 @@ by the general route.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .caching import KeyedCache
 from .geometry.local import LocalCoordinates
 from .geometry.polygon import box_diagonal
 from .geometry.square import CORNERS, bilinear_points, side_points
@@ -79,17 +79,11 @@ class _SpaceConstants:
 
 #: Spaces whose constants are kept (by signature; in use order, the oldest dropped first).
 CACHE_SIZE = 16
-_cache: "OrderedDict[tuple, _SpaceConstants]" = OrderedDict()
+_cache = KeyedCache(CACHE_SIZE)
 
 
 def _space_constants(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:
-    key = (space.signature, order)
-    if key not in _cache:
-        _cache[key] = _constants_of(space, order)
-        while len(_cache) > CACHE_SIZE:
-            _cache.popitem(last=False)
-    _cache.move_to_end(key)
-    return _cache[key]
+    return _cache.get((space.signature, order), lambda: _constants_of(space, order))
 
 
 def _constants_of(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:

@@ -16,12 +16,12 @@ maps (Q_u), which the boundary term of the method removes.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 
+from ..caching import KeyedCache
 from ..errors import ParameterizationError
 from ..splines.quadrature import gauss_legendre, gauss_rule
 
@@ -87,7 +87,7 @@ INTEGRANDS = {"length": ((1, 0, 1.0), (0, 1, 1.0)), "uniformity": ((2, 0, 1.0), 
 #: Matrices kept for reuse, keyed by the space's signature, the functional, the order and the cell weights: the
 #: patches of a split face start from one space (colorado, 774 patches: 785 of 911 assemblies on one space).
 CACHE_SIZE = 8
-_cache: "OrderedDict[tuple, sp.csr_matrix]" = OrderedDict()
+_cache = KeyedCache(CACHE_SIZE)
 
 #: Entries of the dense cell matrices assembled at once (bounds the memory of deep hierarchies, where a cell
 #: carries functions of many levels).
@@ -193,12 +193,7 @@ def functional_matrix(
             raise ParameterizationError(f"cell_weights must be {space.num_leaf_cells} non-negative numbers, one per "
                                         "leaf cell")
     key = (space.signature, name, tuple(order), None if cell_weights is None else cell_weights.tobytes())
-    if key not in _cache:
-        _cache[key] = _assemble(space, list(INTEGRANDS[name]), order, cell_weights)
-        while len(_cache) > CACHE_SIZE:
-            _cache.popitem(last=False)
-    _cache.move_to_end(key)
-    return _cache[key].copy()
+    return _cache.get(key, lambda: _assemble(space, list(INTEGRANDS[name]), order, cell_weights)).copy()
 
 
 def level_weights(space, kind: str = "uniformity") -> np.ndarray:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable, Sequence
 
 import numpy as np
@@ -142,7 +143,12 @@ class Boundary:
     def chord_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every point's place relative to the chord of its side (corner k to corner k + 1; a corner belongs to
         the side it starts): (side (n,), along (n,): distance along the chord from its start, across (n,):
-        distance from the chord's line, chord lengths (4,)), all ``nan`` where a chord has zero length."""
+        distance from the chord's line, chord lengths (4,)), all ``nan`` where a chord has zero length. Computed
+        once per boundary (a bilinear patch's checks and closed-form report ask for it), read-only."""
+        return self._chord_coordinates
+
+    @cached_property
+    def _chord_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         side = self.side_ids
         start = self.corner_points
         end = start[[1, 2, 3, 0]]
@@ -152,6 +158,8 @@ class Boundary:
             d, e = self.points - start[side], edge[side] / length[side, None]
             along = d[:, 0] * e[:, 0] + d[:, 1] * e[:, 1]
             across = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0])
+        for a in (side, along, across, length):
+            a.setflags(write=False)
         return side, along, across, length
 
     def sides(self) -> list[np.ndarray]:

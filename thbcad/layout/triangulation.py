@@ -325,6 +325,54 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
     return any([coarse.bisect(r, start) for r, start in sorted(arcs)]) or changed
 
 
+def _vertex_count(coarse: CoarseVertices, steiner: list[np.ndarray]) -> int:
+    return sum(idx.size for idx in coarse.indices) + len(steiner)
+
+
+def _refine(coarse: CoarseVertices, tri: Triangulation, bad: np.ndarray, steiner: list[np.ndarray],
+            budget: int) -> bool:
+    """One round of Ruppert's refinement on the triangles ``bad``, in their order: a circumcentre that
+    encroaches on chords (lies in their diametral circles) has those chords bisected; else, inside the polygon
+    and farther than 1e-3 of the region's diagonal from every vertex and every Steiner point so far, it becomes
+    a Steiner point; until the vertices number ``budget``. The encroachment, inside and distance tests of all
+    circumcentres are made at once (k-d trees: one by one they cost quadratic time, west_virginia's 16,000
+    patches), only the distance to this round's own new points one after another. Returns whether anything was
+    changed."""
+    import shapely
+    from scipy.spatial import cKDTree
+
+    rings = coarse.polygon_rings()
+    owners = [(k, int(start)) for k, idx in enumerate(coarse.indices) for start in idx]
+    mid, half = _chord_circles(rings)
+    poly = shapely.Polygon(rings[0], rings[1:])
+    spacing = 1e-3 * coarse.region.diagonal
+    with np.errstate(divide="ignore", invalid="ignore"):  # a flat triangle has no circumcentre
+        centres = _circumcentres(tri.vertices[tri.triangles[bad]])
+    centres = centres[np.all(np.isfinite(centres), axis=1)]
+    if centres.shape[0] == 0:
+        return False
+    # every chord whose circle may hold the centre (the tree's radius a little above the largest), tested below
+    near = cKDTree(mid).query_ball_point(centres, float(half.max()) * (1.0 + 1e-9))
+    inside = shapely.contains_xy(poly, centres[:, 0], centres[:, 1])
+    clearance = cKDTree(np.vstack([tri.vertices, *steiner])).query(centres)[0]
+    added = np.empty_like(centres)
+    count, changed = 0, False
+    for c, candidates, is_inside, clear in zip(centres, near, inside, clearance):
+        candidates = np.sort(np.asarray(candidates, dtype=int))
+        encroached = candidates[np.linalg.norm(mid[candidates] - c, axis=1) < half[candidates]]
+        if encroached.size:
+            changed |= any([coarse.bisect(*owners[k]) for k in encroached])
+        elif is_inside and clear > spacing and (count == 0 or
+                                                np.linalg.norm(added[:count] - c, axis=1).min() > spacing):
+            steiner.append(c)
+            added[count] = c
+            count += 1
+            changed = True
+        if _vertex_count(coarse, steiner) >= budget:
+            break
+    return changed
+
+
 def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
     """A conforming Delaunay triangulation of the coarse polygon refined in the manner of Ruppert (1995): the
     circumcentre of a triangle with an angle below :data:`MIN_TRIANGLE_DEG` becomes a Steiner point, unless it
@@ -332,8 +380,6 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
     are no Delaunay edge are bisected too, and arcs whose chords cross are bisected before anything else.
     At most :data:`REFINEMENT_BUDGET` new vertices per initial vertex; an odd number of triangles gets its longest chord bisected, so
     that the triangles can be paired into quadrilaterals. ``coarse`` is updated in place."""
-    import shapely
-
     steiner: list[np.ndarray] = []
     tri = None
     densified = 0
@@ -356,24 +402,8 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
             continue
         bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
         changed = _fix_arc_corners(coarse, tri, steiner)
-        if bad.size and sum(idx.size for idx in coarse.indices) + len(steiner) < budget:
-            rings = coarse.polygon_rings()
-            owners = [(k, int(start)) for k, idx in enumerate(coarse.indices) for start in idx]
-            mid, half = _chord_circles(rings)
-            poly = shapely.Polygon(rings[0], rings[1:])
-            spacing = 1e-3 * coarse.region.diagonal
-            with np.errstate(divide="ignore", invalid="ignore"):  # a flat triangle has no circumcentre
-                centres = _circumcentres(tri.vertices[tri.triangles[bad]])
-            for c in centres[np.all(np.isfinite(centres), axis=1)]:
-                enc = np.flatnonzero(np.linalg.norm(mid - c, axis=1) < half)
-                if enc.size:
-                    changed |= any([coarse.bisect(*owners[k]) for k in enc])
-                elif (shapely.contains_xy(poly, c[0], c[1])
-                      and np.linalg.norm(np.vstack([tri.vertices, *steiner]) - c, axis=1).min() > spacing):
-                    steiner.append(c)
-                    changed = True
-                if sum(idx.size for idx in coarse.indices) + len(steiner) >= budget:
-                    break
+        if bad.size and _vertex_count(coarse, steiner) < budget:
+            changed |= _refine(coarse, tri, bad, steiner, budget)
         if changed:
             continue
         if len(tri.triangles) % 2:

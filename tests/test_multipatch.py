@@ -635,7 +635,8 @@ def test_simplification_that_moves_farther_than_asked_is_refused():
 def test_patch_boundaries_by_the_shortcut_equal_the_validated_ones(plate_result):
     """Boundary.of_patch_ring (the layout's rings, simple by construction) gives the Boundary that
     from_points gives, field by field, for every patch (also densified for a fit); a ring that breaks the
-    shortcut's conditions (clockwise, a repeated point) takes the validated route and gets its notes."""
+    shortcut's conditions (clockwise, a repeated point) takes the validated route and gets its notes; and so
+    does Boundary.of_patch_rings of all rings at once, those two among them."""
     from thbcad.boundary import Boundary
 
     fields = ("points", "corners", "parameters", "corner_angles", "source_indices")
@@ -651,6 +652,15 @@ def test_patch_boundaries_by_the_shortcut_equal_the_validated_ones(plate_result)
     assert repeated.points.shape == (4, 2) and any("repeated" in note for note in repeated.notes)
     clockwise = Boundary.of_patch_ring(square[::-1], [0, 1, 2, 3])
     assert any("reversed" in note for note in clockwise.notes)
+    # all rings at once, the ones that break the shortcut among them: each as from_points gives it
+    rings = [patch.ring() for patch in plate_result.layout.patches]
+    rings[3:3] = [(np.insert(square, 1, square[0], axis=0), [0, 2, 3, 4]), (square[::-1], [0, 1, 2, 3])]
+    together = Boundary.of_patch_rings(rings)
+    assert len(together) == len(rings)
+    for (points, corners), fast in zip(rings, together):
+        slow = Boundary.from_points(points, corners=corners)
+        assert all(np.array_equal(getattr(fast, f), getattr(slow, f)) for f in fields)
+        assert (fast.diagonal, fast.notes, fast.corners_automatic) == (slow.diagonal, slow.notes, False)
 
 
 def test_area_check_is_made_once_and_carried_to_the_user_coordinates():

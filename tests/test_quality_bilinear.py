@@ -13,7 +13,7 @@ from thbcad import THBSpace, THBSpline
 from thbcad.boundary.boundary import Boundary
 from thbcad.errors import BoundaryError
 from thbcad.quality import assess
-from thbcad.quality_bilinear import assess_bilinear
+from thbcad.quality_bilinear import assess_bilinear, assess_bilinear_many
 
 SPACE = THBSpace(degree=(3, 3), elements=(4, 4))
 
@@ -139,3 +139,42 @@ def test_declines_what_it_cannot_assess():
     with pytest.warns(UserWarning, match="reflex corner"):
         forced = Boundary.from_points(folded, corners=[0, 1, 2, 3], force=True)
     assert assess_bilinear(THBSpline.bilinear(SPACE, folded), forced) is None
+
+
+def _report_fields(report):
+    """The figures of a report, and of its certificate, samples, distance and scaled-Jacobian bound."""
+    d = {k: v for k, v in report.to_dict().items() if isinstance(v, (bool, int, float))}
+    geo, bound = report.boundary_distance, report.scaled_jacobian_bound
+    return {**d, "distance": (geo.error_absolute, geo.lower_absolute, geo.diagonal, geo.input_pieces,
+                              *geo.worst_parameter),
+            "bound": (bound.value, bound.sampled, *bound.worst_cell, *bound.cell_bounds),
+            "samples": (report.samples.min_det_j, report.samples.max_det_j, *report.samples.argmin),
+            "threshold": tuple(report.certificate.threshold)}
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(st.lists(convex_quadrilaterals(), min_size=2, max_size=12), st.integers(0, 11))
+def test_many_patches_at_once_give_each_patch_its_own_report(quads, declined_at):
+    """assess_bilinear_many over patches with different point counts, scales and offsets, a patch it declines
+    (a refined space) and one of a second space among them: patch by patch the report of assess_bilinear of
+    that patch alone (figure by figure, to round-off), None exactly where that is None."""
+    splines = [THBSpline.bilinear(SPACE, corners) for corners, _ in quads]
+    boundaries = [b for _, b in quads]
+    k = declined_at % (len(quads) - 1)
+    splines[k] = THBSpline.bilinear(SPACE.refine([(0, 0, 0)]), quads[k][0])
+    other = THBSpace(degree=(2, 2), elements=(3, 2))
+    splines[-1] = THBSpline.bilinear(other, quads[-1][0])
+    together = assess_bilinear_many(splines, boundaries)
+    for i, (spline, boundary, report) in enumerate(zip(splines, boundaries, together)):
+        alone = assess_bilinear(spline, boundary)
+        if i == k:
+            assert report is None and alone is None
+            continue
+        assert (report is None) == (alone is None)
+        if report is None:
+            continue
+        a, b = _report_fields(report), _report_fields(alone)
+        assert a.keys() == b.keys()
+        for key in a:
+            x, y = np.asarray(a[key], dtype=float), np.asarray(b[key], dtype=float)
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-14 * (1 + np.abs(y).max(initial=0)), err_msg=key)

@@ -29,7 +29,8 @@ from .methods.options import (
     MethodSettings,
     NonlinearOptions,
 )
-from .methods.registry import METHODS, PATCH_METHODS
+from .methods.outcome import MethodOutcome
+from .methods.registry import METHODS
 from .quality import meets_tolerance
 from .splines.knots import MAX_KINK_LINES
 
@@ -562,9 +563,32 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
             return _run(patch_boundary, method, patch_settings, None, {}, time.perf_counter(), assess_map=False)
         return run_patch
 
+    def quadrilaterals(boundaries, patch_tols):
+        return _bilinear_patches(boundaries, patch_tols, settings)
+
     return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
                                details=details, retry=None if first is None else runner(name),
-                               improve=_stage(settings, name, patch=True), quadrilateral=runner("bilinear"))
+                               improve=_stage(settings, name, patch=True), quadrilaterals=quadrilaterals)
+
+
+def _bilinear_patches(boundaries: Sequence[Any], patch_tols: Sequence[float], settings: MethodSettings) -> list:
+    """The :class:`Result` of every patch boundary of four straight sides making a convex quadrilateral
+    (:func:`thbcad.methods.quadrilateral.convex_quadrilaterals` must accept each): its bilinear map
+    (:func:`~thbcad.methods.quadrilateral.bilinear_maps`) and the map's closed-form report
+    (:func:`~thbcad.quality_bilinear.assess_bilinear_many`; None where it does not pass, for the caller to
+    assess), all patches at once; ``patch_tols``: each patch's relative tolerance. Each result's ``seconds``
+    is its share of the batch's time."""
+    from .boundary.batch import BoundaryBatch
+    from .methods.quadrilateral import bilinear_maps
+    from .quality_bilinear import assess_bilinear_many
+
+    t0 = time.perf_counter()
+    splines = bilinear_maps(BoundaryBatch.of(boundaries), settings.fit.degree, settings.fit.elements)
+    reports = assess_bilinear_many(splines, boundaries)
+    seconds = (time.perf_counter() - t0) / max(len(boundaries), 1)
+    return [_result_of(MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True}), spline,
+                       report, boundary, "bilinear", replace(settings.fit, tol=float(tol)), None, seconds)
+            for spline, report, boundary, tol in zip(splines, reports, boundaries, patch_tols)]
 
 
 def _stage(settings: MethodSettings, name: str, patch: bool = False) -> Callable[[Any, float], Any] | None:
@@ -645,7 +669,7 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     fit_options = settings.fit
     local = LocalCoordinates.of(boundary.points)
     t_method = time.perf_counter()
-    method = METHODS[name] if name in METHODS else PATCH_METHODS[name]
+    method = METHODS[name]
     outcome = method(local.boundary_to_local(boundary), settings)
     timings = dict(outcome.timings)
     q = outcome.quality
@@ -665,12 +689,22 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
         tq = time.perf_counter()
         quality = assess(spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
+    return _result_of(outcome, spline, quality, boundary, name, fit_options, frame, time.perf_counter() - t0,
+                      timings, cad_details)
+
+
+def _result_of(outcome: MethodOutcome, spline: Any, quality: Any, boundary: Any, name: str, fit_options: FitOptions,
+               frame: Any, seconds: float, timings: Mapping[str, float] | None = None,
+               cad_details: Mapping[str, Any] | None = None) -> Result:
+    """The :class:`Result` of method ``name``'s ``outcome`` with its map ``spline`` in the user's coordinates and
+    its report ``quality`` (or None)."""
     made_by = outcome.details.get("chosen_method", name)
     return Result(
         spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=made_by,
         degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by, requested_method=None if made_by == name else name,
         tolerance_met=bool(quality is not None and meets_tolerance(quality, fit_options.tol)),
-        seconds=time.perf_counter() - t0, box=fit_options.box, exact_boundary=outcome.exact_boundary,
-        timings=timings, frame=frame, details={**outcome.details, **cad_details},
+        seconds=seconds, box=fit_options.box, exact_boundary=outcome.exact_boundary,
+        timings=dict(outcome.timings) if timings is None else timings, frame=frame,
+        details={**outcome.details, **(cad_details or {})},
     )

@@ -27,10 +27,10 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
+import numpy as np
 
 from .errors import BoundaryError, FormatError
 from .frozen import freeze_fields
-from .geometry.polygon import box_diagonal
 from .geometry.square import interface_mismatch
 
 __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
@@ -296,54 +296,44 @@ class MultiPatchResult:
         return os.fspath(path)
 
 
+def _patch_error(quality: Any, polyline: bool) -> float:
+    """The figure a patch's tolerance is measured by: the geometric (Hausdorff) error on a polyline, the fit
+    residual at the samples of a sampled curve."""
+    return quality.geometric_boundary_error if polyline else quality.boundary_error
+
+
 def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any],
                retry: Callable[[Any, float], Any] | None = None,
-               improve: Callable[[Any, float], Any] | None = None,
-               quadrilateral: Callable[[Any, float], Any] | None = None) -> Any:
-    """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by the
-    geometric (Hausdorff) error for a polyline (its points along every segment, fitted again with points
+               improve: Callable[[Any, float], Any] | None = None) -> Any:
+    """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by
+    :func:`_patch_error`; for a polyline at its points along every segment, fitted again with points
     :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
-    times, while that error is above the tolerance: between its points a fit can round a kink or stray from a
-    long segment), by the fit residual at the samples of a sampled curve. Where that map is not certified
-    regular within the tolerance, ``retry`` (if given) fits the patch the same way, and its map is kept when it
-    is, or when it is certified and the first is not. ``improve(map, seconds)`` (the quality stage,
+    times, while that error is above the tolerance (between its points a fit can round a kink or stray from a
+    long segment). Where that map is not certified regular within the tolerance, ``retry`` (if given) fits the
+    patch the same way (:func:`_better`). ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
     snapped certified map, the patch's time setting its safety cap only; it keeps the boundary coefficients bit
     for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``.
-    It does not run on a bilinear patch: the scaled Jacobian of a map at a corner is the sine of the corner's
-    angle whatever the map, and the bilinear map's minimum is the smallest of those
-    (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one.
-    ``quadrilateral(boundary, tol)`` (if given) makes the map of a patch whose sides are four straight segments
-    of a convex quadrilateral instead of ``run_patch`` (:func:`thbcad.methods.quadrilateral.bilinear`: its
-    bilinear map, exact, its sides the segments as snapping makes them)."""
+    """
     from .layout import snap_straight_sides
-    from .methods.quadrilateral import convex_quadrilateral
     from .quality import assess
-    from .quality_bilinear import assess_bilinear
 
     outline = patch.boundary()
-    patch_tol = tol_absolute / box_diagonal(outline.points)
+    patch_tol = tol_absolute / outline.diagonal
     gap, fit_tol = outline.perimeter / POLYLINE_SAMPLES_PER_PATCH, patch_tol
-    exact = quadrilateral is not None and convex_quadrilateral(outline) is not None
     for _ in range(MAX_RESAMPLINGS + 1):
         # the geometric error is measured against the polyline's own vertices (the same curve: the collinear
         # pieces of the fit's points would only slow its bisection down)
-        boundary = patch.boundary(max_gap=gap) if polyline and not exact else outline
-        if exact:
-            r = quadrilateral(boundary, fit_tol)
-            snapped = r.spline
-        else:
-            r = run_patch(boundary, fit_tol)
-            snapped = snap_straight_sides(r.spline, patch.straight_sides())
-        quality = assess_bilinear(snapped, outline) if exact else None  # closed form, None where it does not pass
-        if quality is None:
-            quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
-        error = quality.geometric_boundary_error if polyline else quality.boundary_error
-        if exact or not polyline or error <= patch_tol:
+        boundary = patch.boundary(max_gap=gap) if polyline else outline
+        r = run_patch(boundary, fit_tol)
+        snapped = snap_straight_sides(r.spline, patch.straight_sides())
+        quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
+        error = _patch_error(quality, polyline)
+        if not polyline or error <= patch_tol:
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
     details = r.details
-    if improve is not None and quality.certified_regular and not exact:
+    if improve is not None and quality.certified_regular:
         stage = improve(snapped, r.seconds)
         details = {**details, "improvement": stage.to_dict()}
         if stage.accepted:
@@ -351,10 +341,44 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
             quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
     result = replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol), details=details)
     if retry is not None and not result.ok:
-        again = _fit_patch(patch, polyline, tol_absolute, retry, improve=improve)
-        if again.ok or (again.quality.certified_regular and not result.quality.certified_regular):
-            return again
+        return _better(result, _fit_patch(patch, polyline, tol_absolute, retry, improve=improve))
     return result
+
+
+def _better(first: Any, again: Any) -> Any:
+    """The retry's map ``again`` where it is certified regular within the tolerance, or certified and
+    ``first`` is not; else ``first``."""
+    if again.ok or (again.quality.certified_regular and not first.quality.certified_regular):
+        return again
+    return first
+
+
+def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
+                           quadrilaterals: Callable[[list, list], list]) -> dict[int, Any]:
+    """patch index -> :class:`thbcad.Result` of every patch whose sides are four straight segments of a
+    convex quadrilateral (:func:`thbcad.methods.quadrilateral.convex_quadrilaterals`), all made at once by
+    ``quadrilaterals(boundaries, patch_tols)`` (their bilinear maps, exact: their sides are the segments, as
+    snapping makes them), assessed in closed form or, where that does not pass, by the general route, with
+    ``tolerance_met`` by :func:`_patch_error`. The quality stage does not run on them: the scaled Jacobian of a
+    map at a corner is the sine of the corner's angle whatever the map, and the bilinear map's minimum is the
+    smallest of those (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one."""
+    from .boundary.batch import BoundaryBatch
+    from .layout import patch_boundaries
+    from .methods.quadrilateral import convex_quadrilaterals
+    from .quality import assess
+
+    outlines = patch_boundaries(patches)
+    chosen = np.flatnonzero(convex_quadrilaterals(BoundaryBatch.of(outlines)))
+    if chosen.size == 0:
+        return {}
+    boundaries = [outlines[i] for i in chosen]
+    tols = [tol_absolute / b.diagonal for b in boundaries]
+    made = {}
+    for i, r, patch_tol in zip(chosen.tolist(), quadrilaterals(boundaries, tols), tols):
+        quality = r.quality if r.quality is not None else assess(
+            r.spline, r.boundary.parameters, r.boundary.points, boundary=r.boundary, tol=patch_tol)
+        made[i] = replace(r, quality=quality, tolerance_met=bool(_patch_error(quality, polyline) <= patch_tol))
+    return made
 
 
 def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol: float, method: str,
@@ -362,17 +386,17 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
                         details: Mapping[str, Any] | None = None,
                         retry: Callable[[Any, float], Any] | None = None,
                         improve: Callable[[Any, float], Any] | None = None,
-                        quadrilateral: Callable[[Any, float], Any] | None = None) -> MultiPatchResult:
+                        quadrilaterals: Callable[[list, list], list] | None = None) -> MultiPatchResult:
     """Split ``region`` and parameterize every patch (see the module docstring).
 
     ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary, ``method`` is
     the method asked for; ``retry``, the same for a patch whose first map is not certified regular within its
-    tolerance (:func:`_fit_patch`); ``improve``, the quality stage run on every patch's map (:func:`_fit_patch`);
-    ``quadrilateral``, the map of a patch of four straight sides (:func:`_fit_patch`); ``progress(done, total)``
-    is called after every patch.
+    tolerance (:func:`_fit_patch`); ``improve``, the quality stage run on every fitted patch's map
+    (:func:`_fit_patch`); ``quadrilaterals(boundaries, patch_tols)``, the results of the patches of four
+    straight sides, made together (:func:`_quadrilateral_patches`), the others by ``run_patch``;
+    ``progress(done, total)`` is called after the quadrilaterals and after every other patch.
     """
     from .layout import SIMPLIFICATION_SHARE, Simplification, simplified, split_region
-    from .methods.registry import PATCH_METHODS
 
     t0 = time.perf_counter()
     diagonal = region.diagonal
@@ -386,14 +410,27 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
         # (west_virginia at 1e-5): the rings as given
         simple = Simplification.none(region)
         layout = split_region(region)
+    tol_absolute = tol * diagonal - simple.bound
+    patches = list(layout.patches)
+    made = {} if quadrilaterals is None or not patches else \
+        _quadrilateral_patches(patches, region.polyline, tol_absolute, quadrilaterals)
+    done = len(made)
+    if progress is not None and done:
+        progress(done, len(patches))
     results = []
-    for i, patch in enumerate(layout.patches):
-        results.append(_fit_patch(patch, region.polyline, tol * diagonal - simple.bound, run_patch, retry, improve,
-                                  quadrilateral))
-        if progress is not None:
-            progress(i + 1, len(layout.patches))
+    for i, patch in enumerate(patches):
+        if i not in made:
+            results.append(_fit_patch(patch, region.polyline, tol_absolute, run_patch, retry, improve))
+            done += 1
+            if progress is not None:
+                progress(done, len(patches))
+        elif retry is not None and not made[i].ok:
+            results.append(_better(made[i], _fit_patch(patch, region.polyline, tol_absolute, retry,
+                                                       improve=improve)))
+        else:
+            results.append(made[i])
     gap = interface_gap(tuple(results), layout.interfaces)
-    made_by = "+".join(sorted(dict.fromkeys(r.method for r in results), key=lambda m: m in PATCH_METHODS))
+    made_by = "+".join(sorted(dict.fromkeys(r.method for r in results), key=lambda m: m == "bilinear"))
     return MultiPatchResult(tuple(results), layout, made_by, tol, diagonal, time.perf_counter() - t0, frame,
                             layout.check(), gap, dict(details or {}),
                             requested_method=None if made_by == method else method,

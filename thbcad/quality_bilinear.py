@@ -27,26 +27,30 @@ adds these, and a bound of the rounding of its own formulas (a few units of roun
 Where the closed-form certificate does not pass its threshold (the general route's: ``rtol`` times the largest
 |x_u| |x_v|) or the map is not of this kind, :func:`assess_bilinear` returns None and the caller assesses the map
 by the general route.
+
+:func:`assess_bilinear_many` computes the reports of many patches at once (one numpy call per figure over all
+of them, :class:`thbcad.boundary.batch.BoundaryBatch`): a split face has thousands of such patches, and one call
+per patch and figure costs more than the arithmetic. :func:`assess_bilinear` is the batch of one.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
+from .boundary.batch import BoundaryBatch
 from .caching import KeyedCache
-from .geometry.local import LocalCoordinates
-from .geometry.polygon import box_diagonal
-from .geometry.square import CORNERS, bilinear_points, side_points
-from .quality import (Certificate, QualityReport, SampleStatistics, _cell_points, _default_order, _det,
-                      _functionals_from, _leaf_cells, _scaled_jacobian, gauss_nodes)
+from .geometry.local import power_of_two_scale
+from .geometry.square import CORNERS, bilinear_points, bilinear_weights, side_points
+from .quality import Certificate, QualityReport, SampleStatistics, _default_order, _leaf_cells
+from .splines.quadrature import gauss_legendre
 from .quality_boundary import BoundaryDistance
 from .quality_scaled import ScaledJacobianBound
 from .tolerances import CERTIFICATE_RTOL
 
-__all__ = ["assess_bilinear"]
+__all__ = ["assess_bilinear", "assess_bilinear_many"]
 
 EPS = float(np.finfo(float).eps)
 #: The middle of every side of the square (where the report places each side's bound).
@@ -55,6 +59,8 @@ SIDE_MIDPOINTS.setflags(write=False)
 #: Bound (units of round-off times the largest corner's size) of the rounding of the bilinear formula at a point
 #: of the square: four weights of at most three roundings each, four products and three sums.
 FORMULA_ULPS = 16.0
+#: Patches assessed together (bounds the memory of the Gauss-point arrays: patches x points x 2 doubles).
+CHUNK = 256
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -65,16 +71,18 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class _SpaceConstants:
     """What the closed form needs of a single-level space, computed once per space (the bilinear patches of a
     split face share one): the Greville points, the functions at the square's corners (None when a corner has
-    none: open knot vectors interpolate there), 2p / h_u and 2q / h_v (h the smallest knot span), the leaf
-    cells with their boxes and corners, and the Gauss points and weights of the general route's rule."""
+    none, or when the leaf cells are no full tensor grid), 2p / h_u and 2q / h_v (h the smallest knot span), the
+    leaf cells, the breakpoints in u and v with every cell's first breakpoint in each, and the general route's
+    Gauss rule on those cells as the tensor product of its nodes and weights in u and in v."""
 
     greville: np.ndarray
     corner_functions: list[int] | None
     derivative_factors: tuple[float, float]
     cells: np.ndarray
-    cell_corners: np.ndarray
-    gauss_points: np.ndarray
-    gauss_weights: np.ndarray
+    breaks: tuple[np.ndarray, np.ndarray]
+    cell_start: tuple[np.ndarray, np.ndarray]
+    gauss: tuple[np.ndarray, np.ndarray]
+    weights: tuple[np.ndarray, np.ndarray]
 
 
 #: Spaces whose constants are kept (by signature; in use order, the oldest dropped first).
@@ -91,47 +99,42 @@ def _constants_of(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:
     ids = [np.flatnonzero(np.all(g == c, axis=1)) for c in CORNERS]
     spans = [float(np.diff(np.unique(k)).min()) for k in space.level_knots(0)]
     cells, box = _leaf_cells(space)
-    gu, gv, w = gauss_nodes(box, _default_order(space.degree) if order is None else order)
-    return _SpaceConstants(g, None if any(i.size != 1 for i in ids) else [int(i[0]) for i in ids],
-                           (2 * space.degree[0] / spans[0], 2 * space.degree[1] / spans[1]), cells,
-                           _cell_points(box, np.array([0.0, 1.0]), np.array([0.0, 1.0])), _cell_points(box, gu, gv),
-                           w)
+    order = _default_order(space.degree) if order is None else order
+    breaks, starts, nodes, weights = [], [], [], []
+    for axis in range(2):
+        ends = box[:, 2 * axis:2 * axis + 2]
+        intervals = np.unique(ends, axis=0)
+        x, w = gauss_legendre(int(order[axis]))
+        length = (intervals[:, 1] - intervals[:, 0])[:, None]
+        nodes.append((intervals[:, :1] + length * (x + 1) / 2).ravel())
+        weights.append((length * w / 2).ravel())
+        breaks.append(np.unique(ends))
+        starts.append(np.searchsorted(breaks[-1], ends[:, 0]))
+    grid = len(np.unique(box[:, :2], axis=0)) * len(np.unique(box[:, 2:], axis=0)) == cells.shape[0]
+    corners = None if not grid or any(i.size != 1 for i in ids) else [int(i[0]) for i in ids]
+    return _SpaceConstants(g, corners, (2 * space.degree[0] / spans[0], 2 * space.degree[1] / spans[1]), cells,
+                           tuple(breaks), tuple(starts), tuple(nodes), tuple(weights))
 
 
-def _geometric_distance(points: np.ndarray, parameters: np.ndarray, boundary: Any, q: np.ndarray, e: float,
-                        scale: float) -> BoundaryDistance | None:
-    """The Hausdorff distance between the map's boundary (four segments between the corners ``q``, up to e) and
-    the boundary's sides (the module docstring), or None when a side's points do not run in order along its
-    chord between its corners. ``points``: the boundary's points in the working coordinates of ``q``, whose unit
-    is ``scale``."""
-    # the chord coordinates of the boundary as given, in working units (the similarity scales them by 1 / scale;
-    # differences of the given points are rounded once, as in working coordinates)
-    side, along, across, length = (x if k == 0 else x / scale for k, x in enumerate(boundary.chord_coordinates()))
-    if not np.all(length > 0.0):
-        return None
-    # in order along the chord, up to the rounding of ``along`` (8 round-offs of the length, which moves a
-    # point that far at most: added to the bound)
-    slack_along = 8 * EPS * length[side]
-    if np.any(np.diff(along)[np.diff(side) == 0] < -slack_along[1:][np.diff(side) == 0]) \
-            or np.any(along < -slack_along) or np.any(along > length[side] + slack_along):
-        return None
-    # the map's side is the segment q_k q_k+1; the input side's chord joins the boundary's corners: they differ
-    # by the corners' offsets (a few round-offs), added to the bound and taken from the lower estimate
-    offset = np.hypot(*(points[boundary.corners] - q).T)
-    slack = np.maximum(offset, offset[[1, 2, 3, 0]]) + e + 16 * EPS * length
-    bounds, lows, worst = np.zeros(4), np.zeros(4), np.zeros(4, dtype=int)
-    for k in range(4):
-        on = np.flatnonzero(side == k)
-        j = int(on[np.argmax(across[on])])
-        bounds[k], lows[k], worst[k] = across[j] + slack[k], max(across[j] - slack[k], 0.0), j
-    diagonal = box_diagonal(points)
-    k = int(np.argmax(bounds))
-    error, lower = float(bounds[k]), float(lows.max())
-    return BoundaryDistance(
-        error=error / diagonal, error_absolute=error, lower=lower / diagonal, lower_absolute=lower,
-        map_to_input=error, input_to_map=error, worst_parameter=np.asarray(parameters[worst[k]], dtype=float),
-        diagonal=diagonal, converged=True, exact_curves=False, map_pieces=4, input_pieces=int(points.shape[0]),
-        _map_bound=bounds, _map_uv=SIDE_MIDPOINTS, _input_bound=np.zeros(0), _input_uv=np.zeros((0, 2)))
+def _tensor_jacobians(u: np.ndarray, v: np.ndarray, xu: np.ndarray, xv: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """det J, |x_u|^2 |x_v|^2 and x_u . x_v of every patch at the tensor points (u_i, v_j): (b, m_u, m_v) each,
+    from the corner derivatives ``xu``, ``xv`` (b, 4, 2). A bilinear map's x_u = (1 - v) x_u(0, 0) + v x_u(0, 1)
+    depends on v only and x_v = (1 - u) x_v(0, 0) + u x_v(1, 0) on u only, so each is computed once per node
+    and the products on the grid are outer products."""
+    su = (1 - v)[None, :, None] * xu[:, None, 0] + v[None, :, None] * xu[:, None, 3]  # (b, m_v, 2)
+    sv = (1 - u)[None, :, None] * xv[:, None, 0] + u[None, :, None] * xv[:, None, 1]  # (b, m_u, 2)
+    det = np.einsum("bjd,bid->bij", su, np.stack([sv[..., 1], -sv[..., 0]], axis=-1))
+    den = np.einsum("bi,bj->bij", np.einsum("bid,bid->bi", sv, sv), np.einsum("bjd,bjd->bj", su, su))
+    return det, den, np.einsum("bid,bjd->bij", sv, su)
+
+
+def _sj(det: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """det J / (|x_u| |x_v|) from det J and |x_u|^2 |x_v|^2, 0 where the latter is 0 (as
+    :func:`thbcad.quality._scaled_jacobian`)."""
+    out = np.zeros_like(det)
+    np.divide(det, np.sqrt(den), out=out, where=den > 0)
+    return out
 
 
 def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,
@@ -147,82 +150,168 @@ def assess_bilinear(spline: Any, boundary: Any, rtol: float = CERTIFICATE_RTOL,
     per leaf cell, the extremes of det J (at the corners), and the area-weighted figures by the same Gauss rule
     on the same leaf cells (default ``order``: 2p + 2 nodes per direction).
     """
-    space = spline.space
-    c = np.asarray(spline.coefficients, dtype=float)
-    if space.num_levels != 1 or c.ndim != 2 or c.shape[1] != 2 or boundary.curves is not None:
-        return None
-    known = _space_constants(space, order)
-    if known.corner_functions is None:
-        return None
-    local = LocalCoordinates.of(boundary.points)
-    coef = local.to_local(c)
-    points = local.to_local(boundary.points)
-    parameters = np.asarray(boundary.parameters, dtype=float)
-    q = coef[known.corner_functions]
-    size = float(np.abs(q).max())
-    e = float(np.abs(coef - bilinear_points(q, known.greville)).max()) + 2 * FORMULA_ULPS * EPS * size
+    return assess_bilinear_many([spline], [boundary], rtol, order)[0]
+
+
+def assess_bilinear_many(splines: Sequence[Any], boundaries: Sequence[Any], rtol: float = CERTIFICATE_RTOL,
+                         order: tuple[int, int] | None = None) -> list[QualityReport | None]:
+    """:func:`assess_bilinear` of every ``splines[i]`` against ``boundaries[i]``, computed together per space
+    (in chunks of :data:`CHUNK` patches)."""
+    out: list[QualityReport | None] = [None] * len(splines)
+    by_space: dict[int, list[int]] = {}
+    for i, (spline, boundary) in enumerate(zip(splines, boundaries)):
+        c = spline.coefficients
+        if spline.space.num_levels == 1 and c.ndim == 2 and c.shape[1] == 2 and boundary.curves is None:
+            by_space.setdefault(id(spline.space), []).append(i)
+    for members in by_space.values():
+        known = _space_constants(splines[members[0]].space, order)
+        if known.corner_functions is None:
+            continue
+        for k in range(0, len(members), CHUNK):
+            chunk = members[k:k + CHUNK]
+            reports = _assess_chunk([splines[i].coefficients for i in chunk], [boundaries[i] for i in chunk],
+                                    known, rtol)
+            for i, report in zip(chunk, reports):
+                out[i] = report
+    return out
+
+
+def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: _SpaceConstants,
+                  rtol: float) -> list[QualityReport | None]:
+    """The closed-form reports of patches of one space (the module docstring; every array has the patches
+    first)."""
+    batch = BoundaryBatch.of(boundaries)
+    owner = batch.owner
+    # the working coordinates of every boundary (thbcad.geometry.local.LocalCoordinates.of, per patch)
+    lo, hi = batch.boxes()
+    centre, scale = (lo + hi) / 2.0, power_of_two_scale(np.hypot(*(hi - lo).T))
+    coef = (np.stack(coefficients) - centre[:, None]) / scale[:, None, None]
+    points = (batch.points - centre[owner]) / scale[owner, None]
+    q = coef[:, known.corner_functions]
+    size = np.abs(q).max(axis=(1, 2))
+    e = np.abs(coef - bilinear_points(q, known.greville)).max(axis=(1, 2)) + 2 * FORMULA_ULPS * EPS * size
     eta_u, eta_v = e * known.derivative_factors[0], e * known.derivative_factors[1]
 
     # x_u and x_v at the corners (0,0), (1,0), (1,1), (0,1); det J and its rounding there
-    xu = np.array([q[1] - q[0], q[1] - q[0], q[2] - q[3], q[2] - q[3]])
-    xv = np.array([q[3] - q[0], q[2] - q[1], q[2] - q[1], q[3] - q[0]])
-    nu, nv = np.hypot(xu[:, 0], xu[:, 1]), np.hypot(xv[:, 0], xv[:, 1])
+    xu = q[:, [1, 1, 2, 2]] - q[:, [0, 0, 3, 3]]
+    xv = q[:, [3, 2, 2, 3]] - q[:, [0, 1, 1, 0]]
+    nu, nv = np.hypot(xu[..., 0], xu[..., 1]), np.hypot(xv[..., 0], xv[..., 1])
     det = _cross(xu, xv)
-    mu, mv = float(nu.max()), float(nv.max())  # the largest |x_u|, |x_v| (norms of affine maps: at the ends)
-    det_low = float((det - 8 * EPS * nu * nv).min()) - (eta_u * mv + mu * eta_v + eta_u * eta_v)
+    mu, mv = nu.max(axis=1), nv.max(axis=1)  # the largest |x_u|, |x_v| (norms of affine maps: at the ends)
+    det_low = (det - 8 * EPS * nu * nv).min(axis=1) - (eta_u * mv + mu * eta_v + eta_u * eta_v)
     tau = rtol * mu * mv
-    if not det_low > tau:
-        return None
+    passed = det_low > tau
+    det_low = np.where(passed, det_low, 1.0)  # the patches that do not pass get None below
 
     # the scaled Jacobian: exact minimum at the corners (at leaf-cell corners on every cell), less the share
     # of the coefficients' offset e (rho: the derivatives' offsets over the smallest |x_u|, |x_v|, which are at
     # least det J / max |x_v| and det J / max |x_u|) and of rounding: x_u, x_v at a point carry 3 round-offs of
     # max |x_u|, max |x_v|, which is at most mu mv / det_low times their size; 16 round-offs of that, relative
-    rho_u, rho_v = eta_u * mv / det_low, eta_v * mu / det_low
-    rounding = 16 * EPS * mu * mv / det_low
-
-    def lower(sj: np.ndarray) -> np.ndarray:
-        return (sj - rounding - rho_u - rho_v - rho_u * rho_v) / ((1 + rho_u) * (1 + rho_v))
-
+    rho_u, rho_v = (eta_u * mv / det_low)[:, None], (eta_v * mu / det_low)[:, None]
+    rounding = (16 * EPS * mu * mv / det_low)[:, None]
     corner_sj = det / (nu * nv)
-    cells, grid = known.cells, known.cell_corners
-    grid_u = (1 - grid[:, 1:2]) * xu[0] + grid[:, 1:2] * xu[3]
-    grid_v = (1 - grid[:, :1]) * xv[0] + grid[:, :1] * xv[1]
-    cell_sj = _scaled_jacobian(_det(grid_u, grid_v), grid_u, grid_v).reshape(-1, 4).min(axis=1)
-    cell_bounds = lower(cell_sj)
-    worst = int(np.argmin(cell_bounds))
-    value = float(cell_bounds[worst])
-    sampled_sj = float(corner_sj.min())
-    scaled = ScaledJacobianBound(value=value, reason=None, cell_bounds=cell_bounds, sampled=sampled_sj,
-                                 worst_cell=tuple(int(x) for x in cells[worst]), rounds=0, subcells=0,
-                                 roundoff=(sampled_sj - value) / max(abs(sampled_sj), EPS))
+    (bu, bv), (iu, iv) = known.breaks, known.cell_start
+    at_breaks = _sj(*_tensor_jacobians(bu, bv, xu, xv)[:2])
+    cell_sj = np.minimum.reduce([at_breaks[:, iu + a, iv + c] for a in (0, 1) for c in (0, 1)])
+    cell_bounds = (cell_sj - rounding - rho_u - rho_v - rho_u * rho_v) / ((1 + rho_u) * (1 + rho_v))
+    sampled_sj = corner_sj.min(axis=1)
 
-    # area-weighted figures: the general route's Gauss rule, x_u and x_v in closed form
-    uv, w = known.gauss_points, known.gauss_weights
-    su = (1 - uv[:, 1:2]) * xu[0] + uv[:, 1:2] * xu[3]
-    sv = (1 - uv[:, :1]) * xv[0] + uv[:, :1] * xv[1]
-    quad_det = _det(su, sv)
-    f = _functionals_from({"su": su, "sv": sv, "suu": np.zeros_like(su), "svv": np.zeros_like(sv), "w": w})
-    sj = _scaled_jacobian(quad_det, su, sv)
-    lowest = int(np.argmin(det))
-    cert = Certificate(True, np.zeros((0, 3), dtype=np.int64), np.zeros((0, 4)), np.zeros(0, dtype=bool),
-                       np.zeros((0, 2)), np.zeros(0), float(det.min()), 0, np.full(cells.shape[0], tau))
-    samples = SampleStatistics(min_det_j=float(det.min()), max_det_j=float(det.max()),
-                               min_scaled_jacobian=sampled_sj, argmin=CORNERS[lowest].copy(), num_samples=4,
-                               num_nonpositive=int(np.count_nonzero(det <= 0)))
+    # area-weighted figures: the general route's Gauss rule (thbcad.quality.functionals: Q_o = int (x_u .
+    # x_v)^2, Q_s = int ((x_u . x_v)^2 / (|x_u|^2 |x_v|^2))^2; Q_e = 0 as x_uu = x_vv = 0) on the tensor grid
+    (gu, gv), (wu, wv) = known.gauss, known.weights
+    quad_det, den, dot = _tensor_jacobians(gu, gv, xu, xv)
+    cos2 = np.zeros_like(den)
+    np.divide(dot**2, den, out=cos2, where=den > 0)
+    sj = _sj(quad_det, den)
 
-    geo = _geometric_distance(points, parameters, boundary, q, e, local.scale)
-    if geo is None:
-        return None
-    residual = np.hypot(*(bilinear_points(q, parameters) - points).T) + e + FORMULA_ULPS * EPS * size
-    k = int(np.argmax(residual))
-    diagonal = box_diagonal(points)
-    report = QualityReport(
-        boundary_error=float(residual[k] / diagonal), boundary_error_absolute=float(residual[k]),
-        boundary_error_argmax=k, geometric_boundary_error=geo.error,
-        geometric_boundary_error_absolute=geo.error_absolute, regular=True, certified_regular=True,
-        min_det_j=float(min(det.min(), quad_det.min())), min_scaled_jacobian=min(sampled_sj, float(sj.min())),
-        mean_scaled_jacobian=float(w @ sj / w.sum()), negative_jacobian_area_fraction=0.0,
-        orthogonality=f["orthogonality"], skewness=f["skewness"], eccentricity=f["eccentricity"],
-        uncertified_cells=0, certificate=cert, samples=samples, boundary_distance=geo, scaled_jacobian_bound=scaled)
-    return report.scaled(local.scale)
+    def integral(f: np.ndarray) -> np.ndarray:
+        return np.einsum("bij,i,j->b", f, wu, wv)
+
+    orthogonality, skewness, mean_sj = integral(dot**2), integral(cos2**2), integral(sj) / (wu.sum() * wv.sum())
+
+    geometric = _geometric_distances(batch, points, q, e, scale)
+    residual = np.hypot(*(np.einsum("nk,nkd->nd", bilinear_weights(batch.parameters), q[owner]) - points).T) \
+        + (e + FORMULA_ULPS * EPS * size)[owner]
+    worst_sample = batch.per_boundary(np.maximum, residual)
+    worst_index = np.minimum.reduceat(np.where(residual == worst_sample[owner], np.arange(owner.size), owner.size),
+                                      batch.starts)
+    diagonals = np.hypot(*(batch.per_boundary(np.maximum, points) - batch.per_boundary(np.minimum, points)).T)
+
+    out: list[QualityReport | None] = []
+    for b in range(len(batch)):
+        if not passed[b] or geometric[b] is None:
+            out.append(None)
+            continue
+        worst = int(np.argmin(cell_bounds[b]))
+        value = float(cell_bounds[b, worst])
+        sampled = float(sampled_sj[b])
+        scaled = ScaledJacobianBound(value=value, reason=None, cell_bounds=cell_bounds[b], sampled=sampled,
+                                     worst_cell=tuple(int(x) for x in known.cells[worst]), rounds=0, subcells=0,
+                                     roundoff=(sampled - value) / max(abs(sampled), EPS))
+        lowest = int(np.argmin(det[b]))
+        cert = Certificate(True, np.zeros((0, 3), dtype=np.int64), np.zeros((0, 4)), np.zeros(0, dtype=bool),
+                           np.zeros((0, 2)), np.zeros(0), float(det[b].min()), 0,
+                           np.full(known.cells.shape[0], tau[b]))
+        samples = SampleStatistics(min_det_j=float(det[b].min()), max_det_j=float(det[b].max()),
+                                   min_scaled_jacobian=sampled, argmin=CORNERS[lowest].copy(), num_samples=4,
+                                   num_nonpositive=int(np.count_nonzero(det[b] <= 0)))
+        k = int(worst_index[b])
+        geo = geometric[b]
+        report = QualityReport(
+            boundary_error=float(residual[k] / diagonals[b]), boundary_error_absolute=float(residual[k]),
+            boundary_error_argmax=k - int(batch.starts[b]), geometric_boundary_error=geo.error,
+            geometric_boundary_error_absolute=geo.error_absolute, regular=True, certified_regular=True,
+            min_det_j=float(min(det[b].min(), quad_det[b].min())),
+            min_scaled_jacobian=min(sampled, float(sj[b].min())), mean_scaled_jacobian=float(mean_sj[b]),
+            negative_jacobian_area_fraction=0.0, orthogonality=float(orthogonality[b]),
+            skewness=float(skewness[b]), eccentricity=0.0, uncertified_cells=0,
+            certificate=cert, samples=samples, boundary_distance=geo, scaled_jacobian_bound=scaled)
+        out.append(report.scaled(float(scale[b])))
+    return out
+
+
+def _geometric_distances(batch: BoundaryBatch, points: np.ndarray, q: np.ndarray, e: np.ndarray,
+                         scale: np.ndarray) -> list[BoundaryDistance | None]:
+    """Per patch, the Hausdorff distance between the map's boundary (four segments between the corners ``q``
+    (b, 4, 2), up to e) and the boundary's sides (the module docstring), or None when a side's points do not run
+    in order along its chord between its corners. ``points``: the boundaries' points in the working coordinates
+    of ``q``, whose unit is ``scale``."""
+    owner, groups = batch.owner, batch.groups
+    # the chord coordinates of the boundaries as given, in working units (the similarity scales them by
+    # 1 / scale; differences of the given points are rounded once, as in working coordinates)
+    along, across, length = batch.chord_coordinates()
+    along, across, length = along / scale[owner], across / scale[owner], length / scale[:, None]
+    chord = length.ravel()[groups]
+    # in order along the chord, up to the rounding of ``along`` (8 round-offs of the length, which moves a
+    # point that far at most: added to the bound)
+    slack_along = 8 * EPS * chord
+    same = np.diff(groups) == 0
+    backwards = same & (np.diff(along) < -slack_along[1:])
+    outside = (along < -slack_along) | (along > chord + slack_along)
+    with np.errstate(invalid="ignore"):
+        refused = (np.bincount(owner[:-1][backwards], minlength=len(batch)) > 0) \
+            | (np.bincount(owner[outside], minlength=len(batch)) > 0) | ~np.all(length > 0.0, axis=1)
+    # the map's side is the segment q_k q_k+1; the input side's chord joins the boundary's corners: they differ
+    # by the corners' offsets (a few round-offs), added to the bound and taken from the lower estimate
+    offset = np.hypot(*np.moveaxis(points[batch.corners] - q, -1, 0))
+    slack = np.maximum(offset, offset[:, [1, 2, 3, 0]]) + e[:, None] + 16 * EPS * length
+    farthest = batch.per_side_argmax(np.nan_to_num(across, nan=np.inf))
+    widest = across[farthest]
+    bounds, lows = widest + slack, np.maximum(widest - slack, 0.0)
+    lo, hi = batch.per_boundary(np.minimum, points), batch.per_boundary(np.maximum, points)
+    diagonals = np.hypot(*(hi - lo).T)
+    out: list[BoundaryDistance | None] = []
+    for b in range(len(batch)):
+        if refused[b]:
+            out.append(None)
+            continue
+        k = int(np.argmax(bounds[b]))
+        error, lower, diagonal = float(bounds[b, k]), float(lows[b].max()), float(diagonals[b])
+        out.append(BoundaryDistance(
+            error=error / diagonal, error_absolute=error, lower=lower / diagonal, lower_absolute=lower,
+            map_to_input=error, input_to_map=error,
+            worst_parameter=np.asarray(batch.parameters[farthest[b, k]], dtype=float), diagonal=diagonal,
+            converged=True, exact_curves=False, map_pieces=4,
+            input_pieces=int(np.count_nonzero(owner == b)), _map_bound=bounds[b], _map_uv=SIDE_MIDPOINTS,
+            _input_bound=np.zeros(0), _input_uv=np.zeros((0, 2))))
+    return out

@@ -16,13 +16,12 @@ from __future__ import annotations
 import os
 import warnings
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Callable, Sequence
 
 import numpy as np
 
 from ..errors import BoundaryError, FormatError, ReflexCornerError
-from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, signed_area, subdivide_segments,
+from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, subdivide_segments,
                                 turning_angles)
 from ..geometry.square import side_parameter, side_points
 from ..io.points import read_points
@@ -140,28 +139,6 @@ class Boundary:
         idx = np.arange(start, stop + 1)
         return idx % n
 
-    def chord_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Every point's place relative to the chord of its side (corner k to corner k + 1; a corner belongs to
-        the side it starts): (side (n,), along (n,): distance along the chord from its start, across (n,):
-        distance from the chord's line, chord lengths (4,)), all ``nan`` where a chord has zero length. Computed
-        once per boundary (a bilinear patch's checks and closed-form report ask for it), read-only."""
-        return self._chord_coordinates
-
-    @cached_property
-    def _chord_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        side = self.side_ids
-        start = self.corner_points
-        end = start[[1, 2, 3, 0]]
-        edge = end - start
-        length = np.hypot(edge[:, 0], edge[:, 1])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            d, e = self.points - start[side], edge[side] / length[side, None]
-            along = d[:, 0] * e[:, 0] + d[:, 1] * e[:, 1]
-            across = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0])
-        for a in (side, along, across, length):
-            a.setflags(write=False)
-        return side, along, across, length
-
     def sides(self) -> list[np.ndarray]:
         """The four sides as (k, 2) point arrays, each including both end corners, in CCW order."""
         return [self.points[self.side_indices(k)] for k in range(4)]
@@ -258,21 +235,69 @@ class Boundary:
 
     @classmethod
     def of_patch_ring(cls, points: np.ndarray, corners: Sequence[int]) -> "Boundary":
-        """``from_points(points, corners)`` for a ring that is simple by construction: a patch of a
-        :class:`thbcad.layout.PatchLayout`, whose rings the layout checks (simple, positive area, convex corners)
-        before it returns them. The simplicity test and the other validation of user input
-        (:func:`~thbcad.boundary.checks.prepare_ring`) cost more than the rest for a ring of a few points and
-        are skipped; where the cheap conditions of the shortcut fail (a repeated point, a clockwise ring, corners
-        not in order from the first point), the ring takes the full route of :meth:`from_points`."""
-        pts = np.asarray(points, dtype=float)
-        corner_idx = np.asarray(corners, dtype=int)
-        n = pts.shape[0]
-        step = pts - np.concatenate([pts[-1:], pts[:-1]])
-        if (n < 4 or corner_idx.shape != (4,) or corner_idx[0] != 0 or np.any(np.diff(corner_idx) <= 0)
-                or corner_idx[-1] >= n or signed_area(pts) <= 0.0
-                or np.any(np.hypot(step[:, 0], step[:, 1]) <= REPEAT_TOLERANCE * box_diagonal(pts))):
-            return cls.from_points(pts, corners=corner_idx)
-        return _assemble(pts, corner_idx, np.arange(n), False, "chord", False, None, None, [])
+        """``from_points(points, corners)`` for a ring that is simple by construction (:meth:`of_patch_rings`)."""
+        return cls.of_patch_rings([(points, corners)])[0]
+
+    @classmethod
+    def of_patch_rings(cls, rings: Sequence[tuple[np.ndarray, Sequence[int]]]) -> list["Boundary"]:
+        """``from_points(points, corners)`` of every (points, corners) of ``rings`` that is simple by
+        construction: a patch of a :class:`thbcad.layout.PatchLayout`, whose rings the layout checks (simple,
+        positive area, convex corners) before it returns them. The simplicity test and the other validation of
+        user input (:func:`~thbcad.boundary.checks.prepare_ring`) cost more than the rest for a ring of a few
+        points and are skipped; where the cheap conditions of the shortcut fail (a repeated point, a clockwise
+        ring, corners not in order from the first point, a reflex corner), the ring takes the full route of
+        :meth:`from_points`. The chord-length parameters and corner angles of all rings are computed together
+        (a split face has thousands), the same figures as :meth:`from_points` gives, bit for bit."""
+        from .batch import ring_neighbours, segment_cumsum
+
+        pts = [np.asarray(p, dtype=float).reshape(-1, 2) for p, _ in rings]
+        corner_idx = [np.asarray(c, dtype=int) for _, c in rings]
+        counts = np.array([p.shape[0] for p in pts])
+        shaped = np.array([c.shape == (4,) and c[0] == 0 and bool(np.all(np.diff(c) > 0)) and c[-1] < n
+                           for c, n in zip(corner_idx, counts)], dtype=bool) & (counts >= 4)
+        out: list[Boundary | None] = [None] * len(rings)
+        fast = np.flatnonzero(shaped)
+        if fast.size:
+            points = np.concatenate([pts[i] for i in fast])
+            n = counts[fast]
+            starts = np.concatenate([[0], np.cumsum(n)[:-1]])
+            owner = np.repeat(np.arange(fast.size), n)
+            corners = starts[:, None] + np.stack([corner_idx[i] for i in fast])
+            previous, following = ring_neighbours(starts, points.shape[0])
+            lo, hi = np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)
+            diagonal = np.sqrt(((hi - lo) ** 2).sum(axis=1))
+            step = points - points[previous]
+            repeated = np.bincount(owner[np.hypot(step[:, 0], step[:, 1]) <= REPEAT_TOLERANCE * diagonal[owner]],
+                                   minlength=fast.size) > 0
+            q = points - (np.add.reduceat(points, starts) / n[:, None])[owner]
+            area = 0.5 * np.add.reduceat(q[:, 0] * q[following, 1] - q[following, 0] * q[:, 1], starts)
+            # chord-length parameters per side (side k from corner k to corner k + 1), as _side_parameters
+            groups = np.sort(corners.ravel())
+            seg = np.sqrt(((points[following] - points) ** 2).sum(axis=1))
+            total = segment_cumsum(seg, groups)
+            marks = np.zeros(points.shape[0] + 1, dtype=np.int64)
+            np.add.at(marks, corners[:, 1:].ravel(), 1)
+            np.add.at(marks, starts[1:], -3)
+            side = np.cumsum(marks[:-1])
+            first = np.zeros(points.shape[0], dtype=bool)
+            first[groups] = True
+            last = np.append(groups[1:], points.shape[0]) - 1
+            group_of = np.cumsum(first) - 1
+            t = np.where(first, 0.0, np.roll(total, 1)) / total[last][group_of]
+            params = side_points(side, t)
+            params[corners.ravel()] = np.tile(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
+                                              (fast.size, 1))
+            at = corners.ravel()
+            angles = (180.0 - np.degrees(angle_between(points[at] - points[previous[at]],
+                                                        points[following[at]] - points[at]))).reshape(-1, 4)
+            good = (area > 0.0) & ~repeated & np.all(angles <= 180.0 + REFLEX_TOLERANCE_DEG, axis=1)
+            for j, i in enumerate(fast):
+                if good[j]:
+                    s, e = starts[j], starts[j] + n[j]
+                    out[i] = Boundary(points=points[s:e], corners=corner_idx[i], parameters=params[s:e],
+                                      corner_angles=angles[j], corners_automatic=False, diagonal=float(diagonal[j]),
+                                      source_indices=np.arange(n[j]), parameterization="chord")
+        return [b if b is not None else cls.from_points(p, corners=c) for b, p, c in zip(out, pts, corner_idx)]
 
     @classmethod
     def from_callable(

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import BoundaryError
 
-__all__ = ["LocalCoordinates", "REPRESENTABLE_ULPS", "check_representable"]
+__all__ = ["LocalCoordinates", "REPRESENTABLE_ULPS", "check_representable", "power_of_two_scale"]
 
 #: A relative tolerance ``tol`` of a boundary with bounding-box diagonal D is refused when tol * D is below
 #: this many units in the last place u = ``np.spacing(M)`` of the largest coordinate magnitude M of the input.
@@ -61,10 +61,7 @@ class LocalCoordinates:
         diagonal = float(np.linalg.norm(hi - lo))
         if not (np.isfinite(diagonal) and diagonal > 0.0):
             raise BoundaryError("the points have a zero or non-finite bounding box")
-        if exact_scale:
-            mantissa, exponent = math.frexp(diagonal)  # diagonal = mantissa * 2^exponent, mantissa in [1/2, 1)
-            diagonal = math.ldexp(1.0, exponent if mantissa >= math.sqrt(0.5) else exponent - 1)
-        return cls((lo + hi) / 2.0, diagonal)
+        return cls((lo + hi) / 2.0, float(power_of_two_scale(diagonal)) if exact_scale else diagonal)
 
     def to_local(self, x: Any) -> np.ndarray:
         """x_hat = (x - centre) / scale."""
@@ -94,6 +91,13 @@ class LocalCoordinates:
         curves = None if boundary.curves is None else self.curves_to_local(boundary.curves)
         return dataclasses.replace(boundary, points=self.to_local(boundary.points), curves=curves,
                                    diagonal=float(boundary.diagonal) / self.scale)
+
+
+def power_of_two_scale(diagonal: Any) -> np.ndarray:
+    """The power of two nearest to each positive ``diagonal`` (in ratio: 2^k with diagonal / 2^k in
+    [1/sqrt 2, sqrt 2)), the scale of :class:`LocalCoordinates`."""
+    mantissa, exponent = np.frexp(np.asarray(diagonal, dtype=float))  # diagonal = mantissa 2^exponent, [1/2, 1)
+    return np.ldexp(1.0, np.where(mantissa >= math.sqrt(0.5), exponent, exponent - 1))
 
 
 def check_representable(points: Any, tol: float, diagonal: float, frame: Any = None) -> None:

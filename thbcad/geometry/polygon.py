@@ -36,7 +36,7 @@ def box_diagonal(points: np.ndarray, box: str = "axis") -> float:
     5.0
     """
     points = np.asarray(points, dtype=float)
-    size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    size = float(np.sqrt(np.sum((points.max(axis=0) - points.min(axis=0)) ** 2)))  # as batches compute it
     if box == "axis":
         return size
     if box == "oriented":

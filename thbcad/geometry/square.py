@@ -24,7 +24,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 __all__ = ["CORNERS", "SIDES", "side_points", "side_parameter", "side_of", "edge_points", "along_axis", "fixed_value", "grid",
-           "interface_mismatch", "bilinear_points"]
+           "interface_mismatch", "bilinear_weights", "bilinear_points"]
 
 #: The corners (0,0), (1,0), (1,1), (0,1) of the unit square, in a Boundary's corner order.
 CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -32,16 +32,23 @@ CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 SIDES = (0, 1, 2, 3)
 
 
+def bilinear_weights(uv: np.ndarray) -> np.ndarray:
+    """(n, 4) weights (1-u)(1-v), u(1-v), uv, (1-u)v of the corners :data:`CORNERS` in the bilinear map at the
+    points ``uv`` (n, 2)."""
+    uv = np.asarray(uv, dtype=float)
+    u, v = uv[:, 0], uv[:, 1]
+    return np.column_stack([(1 - u) * (1 - v), u * (1 - v), u * v, (1 - u) * v])
+
+
 def bilinear_points(corners: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """The bilinear map of the square onto the quadrilateral of ``corners`` (4, d) (corner k the image of
-    :data:`CORNERS` [k]) at the points ``uv`` (n, 2): x = (1-u)(1-v) c0 + u(1-v) c1 + uv c2 + (1-u)v c3.
+    :data:`CORNERS` [k]) at the points ``uv`` (n, 2): x = (1-u)(1-v) c0 + u(1-v) c1 + uv c2 + (1-u)v c3; for a
+    stack of quadrilaterals ``corners`` (b, 4, d), (b, n, d).
 
     >>> bilinear_points(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]]), np.array([[0.5, 0.5]])).tolist()
     [[1.0, 0.5]]
     """
-    c = np.asarray(corners, dtype=float)
-    u, v = np.asarray(uv, dtype=float)[:, :1], np.asarray(uv, dtype=float)[:, 1:2]
-    return (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + u * v * c[2] + (1 - u) * v * c[3]
+    return bilinear_weights(uv) @ np.asarray(corners, dtype=float)
 
 
 def along_axis(side: int) -> int:

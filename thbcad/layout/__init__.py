@@ -8,9 +8,10 @@ polyline region smaller than a share of the tolerance first (:mod:`thbcad.layout
 """
 
 from .interfaces import snap_straight_sides
-from .patches import Interface, Patch, PatchLayout, PatchSide, split_region
+from .patches import Interface, Patch, PatchLayout, PatchSide, patch_boundaries, split_region
 from .region import Region
 from .simplify import SIMPLIFICATION_SHARE, Simplification, simplified
 
-__all__ = ["Region", "Patch", "PatchSide", "PatchLayout", "Interface", "split_region", "snap_straight_sides",
+__all__ = ["Region", "Patch", "PatchSide", "PatchLayout", "Interface", "split_region", "patch_boundaries",
+           "snap_straight_sides",
            "Simplification", "simplified", "SIMPLIFICATION_SHARE"]

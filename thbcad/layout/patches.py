@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -33,7 +33,8 @@ from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area
 from .region import Region
 from .triangulation import CoarseVertices, Triangulation, triangulate
 
-__all__ = ["PatchSide", "Patch", "Interface", "PatchLayout", "split_region", "MAX_LAYOUT_ROUNDS"]
+__all__ = ["PatchSide", "Patch", "Interface", "PatchLayout", "split_region", "patch_boundaries",
+           "MAX_LAYOUT_ROUNDS"]
 
 #: Rebuilds of the layout (after bisecting arcs that cross cuts) before the region is refused.
 MAX_LAYOUT_ROUNDS = 8
@@ -111,6 +112,14 @@ class Patch:
     def straight_sides(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """side -> (start, end) of every straight side."""
         return {k: (s.start, s.end) for k, s in enumerate(self.sides) if s.straight}
+
+
+def patch_boundaries(patches: Sequence[Patch]) -> list:
+    """Every patch's :meth:`Patch.boundary` (without ``max_gap``), computed together
+    (:meth:`thbcad.Boundary.of_patch_rings`)."""
+    from ..boundary import Boundary
+
+    return Boundary.of_patch_rings([patch.ring() for patch in patches])
 
 
 @dataclass(frozen=True)

@@ -16,40 +16,44 @@ only those boundaries are taken (:func:`convex_quadrilateral`).
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from ..geometry.polygon import box_diagonal
+from ..boundary.batch import NEXT, BoundaryBatch
+from ..geometry.local import power_of_two_scale
+from ..geometry.square import bilinear_points
 from ..splines.thb import THBSpace, THBSpline
 from ..tolerances import STRICT_RTOL
-from .options import MethodSettings
-from .outcome import MethodOutcome
 
-__all__ = ["convex_quadrilateral", "bilinear"]
+__all__ = ["convex_quadrilateral", "convex_quadrilaterals", "bilinear_maps", "level0_space"]
 
-#: The next corner of each of the four (an index array: np.roll is slow on four rows).
-NEXT = np.array([1, 2, 3, 0])
+
+def convex_quadrilaterals(batch: BoundaryBatch) -> np.ndarray:
+    """(n,) which boundaries of ``batch`` have straight sides (every sample within :data:`STRICT_RTOL` of its
+    boundary's diagonal from its side's chord, in order along it) and corners that make a strictly convex
+    counter-clockwise quadrilateral."""
+    corners = batch.corner_points
+    edges = corners[:, NEXT] - corners
+    turns = edges[..., 0] * edges[:, NEXT, 1] - edges[..., 1] * edges[:, NEXT, 0]
+    length = np.hypot(edges[..., 0], edges[..., 1])
+    convex = np.all(length > 0.0, axis=1) & np.all(turns > STRICT_RTOL * length * length[:, NEXT], axis=1)
+    along, across, _ = batch.chord_coordinates()
+    owner, groups = batch.owner, batch.groups
+    with np.errstate(invalid="ignore"):
+        bent = across > STRICT_RTOL * batch.box_diagonals()[owner]
+        backwards = (np.diff(groups) == 0) & (np.diff(along) < 0.0)
+        beyond = along > length.ravel()[groups]
+    n = len(batch)
+    straight = ~((np.bincount(owner[bent], minlength=n) > 0) | (np.bincount(owner[:-1][backwards], minlength=n) > 0)
+                 | (np.bincount(owner[beyond], minlength=n) > 0))
+    return convex & straight
 
 
 def convex_quadrilateral(boundary: Any) -> np.ndarray | None:
-    """The (4, 2) corners of a boundary whose sides are straight (every sample within :data:`STRICT_RTOL`
-    of the boundary's diagonal from its side's chord, in order along it) and whose corners make a strictly
-    convex counter-clockwise quadrilateral; None for any other boundary."""
-    corners = boundary.corner_points
-    if corners.shape[0] != 4:
-        return None
-    edges = corners[NEXT] - corners
-    turns = edges[:, 0] * edges[NEXT, 1] - edges[:, 1] * edges[NEXT, 0]
-    length = np.hypot(edges[:, 0], edges[:, 1])
-    if np.any(length == 0.0) or np.any(turns <= STRICT_RTOL * length * length[NEXT]):
-        return None
-    side, along, across, _ = boundary.chord_coordinates()
-    same_side = np.diff(side) == 0
-    if across.max() > STRICT_RTOL * box_diagonal(boundary.points) or np.any(np.diff(along)[same_side] < 0.0) \
-            or np.any(along > length[side]):
-        return None
-    return corners
+    """The (4, 2) corners of a boundary that :func:`convex_quadrilaterals` accepts; None for any other
+    boundary."""
+    return boundary.corner_points if convex_quadrilaterals(BoundaryBatch.of([boundary]))[0] else None
 
 
 @lru_cache(maxsize=8)
@@ -59,11 +63,13 @@ def level0_space(degree: tuple[int, int], elements: tuple[int, int]) -> THBSpace
     return THBSpace(degree=degree, elements=elements)
 
 
-def bilinear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
-    """The bilinear map of a convex quadrilateral (:func:`convex_quadrilateral` must have accepted
-    ``boundary``) in the level-0 space of ``settings`` (its degree and elements), as a one-step outcome."""
-    corners = convex_quadrilateral(boundary)
-    if corners is None:
-        raise ValueError("bilinear() takes a boundary of four straight sides making a convex quadrilateral")
-    spline = THBSpline.bilinear(level0_space(tuple(settings.fit.degree), tuple(settings.fit.elements)), corners)
-    return MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True})
+def bilinear_maps(batch: BoundaryBatch, degree: Sequence[int], elements: Sequence[int]) -> list[THBSpline]:
+    """The bilinear map (:meth:`thbcad.THBSpline.bilinear`) of every boundary of ``batch`` (each accepted by
+    :func:`convex_quadrilaterals`) in the level-0 space of ``degree`` and ``elements``, computed in every
+    boundary's working coordinates (:class:`thbcad.geometry.local.LocalCoordinates`) and written in the
+    user's."""
+    space = level0_space(tuple(degree), tuple(elements))
+    lo, hi = batch.boxes()
+    centre, scale = (lo + hi) / 2.0, power_of_two_scale(np.hypot(*(hi - lo).T))[:, None, None]
+    local = bilinear_points((batch.corner_points - centre[:, None]) / scale, space.greville())
+    return [THBSpline(space, c) for c in local * scale + centre[:, None]]

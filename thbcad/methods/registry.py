@@ -15,10 +15,9 @@ from ..quality import ANALYSIS_SCALED_JACOBIAN, meets_tolerance
 from .adaptive import Iteration, refine_loop
 from .boundary_fit import BoundaryFit
 from .options import MethodSettings
-from . import quadrilateral
 from .outcome import MethodOutcome
 
-__all__ = ["METHODS", "PATCH_METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "AUTO_INDIRECT_TIME_FACTOR",
+__all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "AUTO_INDIRECT_TIME_FACTOR",
            "AutoTimeBudget", "linear", "nonlinear", "indirect", "auto"]
 
 
@@ -237,10 +236,4 @@ METHODS: dict[str, Callable[[Any, MethodSettings], MethodOutcome]] = {
     "nonlinear": nonlinear,
     "indirect": indirect,
     "auto": auto,
-}
-
-#: name -> callable(boundary, settings) -> MethodOutcome, for the patches of a split face only (not a
-#: method a user asks for): the bilinear map of a convex quadrilateral
-PATCH_METHODS: dict[str, Callable[[Any, MethodSettings], MethodOutcome]] = {
-    "bilinear": quadrilateral.bilinear,
 }

@@ -458,9 +458,10 @@ def test_auto_splits_a_boundary_with_more_kinks_than_knot_lines_without_trying_o
 @settings(max_examples=40, deadline=None)
 @given(st.integers(4, 24), st.floats(0.05, 0.6), st.integers(0, 2**31 - 1))
 def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, density, seed):
-    """The layout's pairing matches each connected component alone; on random weighted graphs (several
-    components, some isolated nodes) it has the same cardinality and weight as networkx's matching of the
-    whole graph, and it is a matching of the graph's edges."""
+    """The layout's pairing matches each connected component alone (rustworkx, integer weights); on random
+    weighted graphs (several components, some isolated nodes) it has the same cardinality and weight (to the
+    integers' resolution) as networkx's matching of the whole graph, an independent implementation, and it is a
+    matching of the graph's edges, its pairs sorted."""
     import networkx as nx
 
     from thbcad.layout.patches import max_weight_matching
@@ -469,14 +470,16 @@ def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, densit
     graph = nx.gnp_random_graph(nodes, density, seed=int(seed))
     for a, b in graph.edges:
         graph[a][b]["weight"] = float(rng.uniform(0.01, 1.0))
-    ours = max_weight_matching(graph)
+    edges = list(graph.edges)
+    ours = max_weight_matching(nodes, edges, [graph[a][b]["weight"] for a, b in edges])
     whole = nx.max_weight_matching(graph, maxcardinality=True)
     assert all(graph.has_edge(a, b) for a, b in ours)
     touched = [v for pair in ours for v in pair]
     assert len(touched) == len(set(touched))
     assert len(ours) == len(whole)
     weight = lambda m: sum(graph[a][b]["weight"] for a, b in m)  # noqa: E731
-    assert weight(ours) == pytest.approx(weight(whole), rel=1e-12)
+    assert weight(ours) == pytest.approx(weight(whole), rel=1e-9)
+    assert ours == sorted(ours) and all(a < b for a, b in ours)
 
 
 @st.composite

@@ -367,31 +367,40 @@ def _cell_angles(cell: tuple[int, ...], builder: "_Builder") -> np.ndarray:
     return 180.0 - np.degrees(angle_between(d_in, d_out))
 
 
-def max_weight_matching(graph) -> list[tuple[int, int]]:
-    """A maximum-weight matching among the maximum-cardinality ones of a networkx graph (edge key
-    ``weight``), by networkx's Blossom algorithm run on each connected component alone: the optimum splits
-    over the components (cardinality and weight add up), and the algorithm costs far more than linear time
-    (west_virginia's layout, 7,006 triangles: 236 s with one matching of the whole graph, 21 s by components)."""
-    import networkx as nx
+#: Matching weights are integers (rustworkx): a pair's weight, in [0, 1], times this, rounded.
+WEIGHT_SCALE = 2.0**40
 
-    return [pair for part in nx.connected_components(graph) if len(part) > 1
-            for pair in nx.max_weight_matching(graph.subgraph(part).copy(), maxcardinality=True)]
+
+def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[float]) -> list[tuple[int, int]]:
+    """A maximum-weight matching among the maximum-cardinality ones of the graph of ``nodes`` nodes and
+    ``edges`` with ``weights`` in [0, 1] (as integers: times :data:`WEIGHT_SCALE`), by rustworkx's Blossom
+    algorithm (Edmonds) run on each connected component alone: the optimum splits over the components
+    (cardinality and weight add up), and the algorithm costs far more than linear time (west_virginia's layout,
+    7,006 triangles: 3.3 s as one graph, 0.07 s by components; networkx's, by components: 1.1 s). The pairs
+    come sorted."""
+    import rustworkx as rx
+
+    graph = rx.PyGraph()
+    graph.add_nodes_from(range(nodes))  # a node's payload: its index here
+    graph.add_edges_from([(u, v, int(round(w * WEIGHT_SCALE))) for (u, v), w in zip(edges, weights)])
+    pairs = []
+    for part in rx.connected_components(graph):
+        if len(part) > 1:
+            sub = graph.subgraph(sorted(part))
+            pairs += [tuple(sorted((sub[x], sub[y])))
+                      for x, y in rx.max_weight_matching(sub, max_cardinality=True, weight_fn=int)]
+    return sorted(pairs)
 
 
 def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, ...]]:
     """Cells for the patches: triangles paired across cuts into convex quadrilaterals by a maximum-weight
-    matching of the dual graph (networkx; Blossom-quad, Remacle et al. 2012), the weight of a pair its worst
-    corner's sin(angle), computed component by component of that graph. Returns the quadrilaterals and the
-    unpaired triangles."""
-    import networkx as nx
-
+    matching of the dual graph (:func:`max_weight_matching`; Blossom-quad, Remacle et al. 2012), the weight of a
+    pair its worst corner's sin(angle). Returns the quadrilaterals and the unpaired triangles."""
     owner: dict[tuple[int, int], int] = {}
     for t, (a, b, c) in enumerate(tri.triangles):
         for e in ((a, b), (b, c), (c, a)):
             owner[e] = t
-    graph = nx.Graph()
-    graph.add_nodes_from(range(len(tri.triangles)))
-    quads = {}
+    quads, weights = {}, []
     for (x, y), t1 in owner.items():
         t2 = owner.get((y, x))
         if t2 is None or t1 > t2 or (x, y) in builder.chords:
@@ -402,12 +411,12 @@ def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, 
         angles = _cell_angles(quad, builder)
         if angles.max() >= MAX_QUAD_ANGLE_DEG or angles.min() <= 180.0 - MAX_QUAD_ANGLE_DEG:
             continue
-        graph.add_edge(t1, t2, weight=float(np.sin(np.radians(angles)).min()))
+        weights.append(float(np.sin(np.radians(angles)).min()))
         quads[(t1, t2)] = quad
-    matching = max_weight_matching(graph)
+    matching = max_weight_matching(len(tri.triangles), list(quads), weights)
     cells, paired = [], set()
     for t1, t2 in matching:
-        cells.append(quads[(min(t1, t2), max(t1, t2))])
+        cells.append(quads[(t1, t2)])
         paired.update((t1, t2))
     cells.extend(tuple(int(v) for v in tri.triangles[t]) for t in range(len(tri.triangles)) if t not in paired)
     return cells

@@ -681,3 +681,57 @@ def test_area_check_is_made_once_and_carried_to_the_user_coordinates():
     for key in ("region_area", "patch_area_sum", "union_area"):
         assert carried[key] == pytest.approx(fresh[key], rel=1e-9)
     assert carried["region_area"] == pytest.approx(24.0 * 15.0 - np.pi * 4.0, rel=1e-2)
+
+
+def _rectangle_patch(x0: float, x1: float, y0: float, y1: float):
+    """A rectangle as a four-sided patch, its sides straight."""
+    from thbcad.layout import PatchSide
+    from thbcad.layout.patches import Patch
+
+    c = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+    return Patch(tuple(PatchSide(c[[k, (k + 1) % 4]], True) for k in range(4)), (0, 1, 2, 3))
+
+
+def test_area_check_decides_without_the_coverage_shortcut_and_finds_an_overlap(plate_result):
+    """The tiling check takes GEOS's coverage union where the patches make a valid coverage (no overlaps,
+    neighbours' edges vertex for vertex, as the layout's are); where they do not, the general union decides:
+    a tiling with a T-junction passes, patches whose areas add up to the region's but overlap (and leave a
+    gap) are refused."""
+    from dataclasses import replace
+
+    import shapely
+
+    from thbcad.layout.patches import _polygons
+
+    assert shapely.coverage_is_valid(_polygons(plate_result.layout.patches))
+    region = Region.from_rings(np.array([[0, 0], [2, 0], [2, 1], [0, 1]], float))
+    tiling = (_rectangle_patch(0, 1, 0, 1), _rectangle_patch(1, 2, 0, 0.5), _rectangle_patch(1, 2, 0.5, 1))
+    assert not shapely.coverage_is_valid(_polygons(tiling))  # (1, 0.5) is no vertex of the left square
+    check = replace(plate_result.layout, region=region, patches=tiling).check()
+    assert check["union_area"] == pytest.approx(2.0, rel=1e-15) and check["relative_gap"] < 1e-15
+    overlapping = (_rectangle_patch(0, 1.2, 0, 0.5), _rectangle_patch(1, 2, 0, 0.5), _rectangle_patch(0, 1.8, 0.5, 1))
+    assert float(shapely.area(_polygons(overlapping)).sum()) == pytest.approx(2.0)
+    with pytest.raises(BoundaryError, match="do not tile"):
+        replace(plate_result.layout, region=region, patches=overlapping).check()
+
+
+def test_bad_patches_are_the_rings_a_patch_cannot_have():
+    """The layout's test of its patches (all at once) against the definition ring by ring: a clockwise ring, one
+    crossing itself and one with a reflex corner are bad, a convex one and one with a reflex turn between its
+    corners (a wiggly side) are not."""
+    from thbcad.layout import PatchSide
+    from thbcad.layout.patches import Patch, _bad_patches
+
+    def patch(points, corners):
+        closed = np.vstack([points, points[:1]]).astype(float)
+        ends = list(corners) + [len(points)]
+        return Patch(tuple(PatchSide(closed[ends[k]:ends[k + 1] + 1], True) for k in range(4)), (0, 1, 2, 3))
+
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    wiggly = [[0, 0], [0.5, 0.1], [1, 0], [1, 1], [0, 1]]  # a reflex turn at (0.5, 0.1), inside side 0
+    dart = [[0, 0], [1, 0], [0.3, 0.3], [0, 1]]  # corner 2 reflex
+    crossed = [[0, 0], [1, 0], [0, 1], [1, 1]]  # a bow tie
+    cases = [patch(square, [0, 1, 2, 3]), patch(square[::-1], [0, 1, 2, 3]), patch(wiggly, [0, 2, 3, 4]),
+             patch(dart, [0, 1, 2, 3]), patch(crossed, [0, 1, 2, 3])]
+    assert [p.ring()[0].shape[0] for p in cases] == [4, 4, 5, 4, 4]
+    assert _bad_patches(cases) == [1, 3, 4]

@@ -21,15 +21,16 @@ patch adjacency graphs" (why a conforming layout of four-sided patches is the ba
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable, Sequence
 
 import numpy as np
 
 from ..errors import BoundaryError
 from ..geometry.local import LocalCoordinates
-from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments, turning_angles
+from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
 from .region import Region
 from .triangulation import CoarseVertices, Triangulation, triangulate
 
@@ -171,9 +172,13 @@ class PatchLayout:
     def _areas(self) -> dict[str, float]:
         import shapely
 
-        polys = [shapely.Polygon(p.ring()[0]) for p in self.patches]
-        total = float(sum(p.area for p in polys))
-        union = float(shapely.union_all(polys).area)
+        polys = _polygons(self.patches)
+        total = float(shapely.area(polys).sum())
+        # a valid coverage (no overlaps, neighbours' edges matching vertex for vertex, as a conforming layout's
+        # do: GEOS's CoverageValidator) has the union its coverage union, several times faster to compute than
+        # the general union, which decides where it is not valid
+        union = float((shapely.coverage_union_all(polys) if shapely.coverage_is_valid(polys)
+                       else shapely.union_all(polys)).area)
         region = self.region.area
         gap = max(abs(total - region), abs(union - region)) / region
         if gap > 1e-9:
@@ -199,6 +204,14 @@ class PatchLayout:
                 f"{self.region.num_holes} hole(s))")
 
 
+@lru_cache(maxsize=32)
+def _unit_steps(n: int) -> np.ndarray:
+    """(n, 1) n equally spaced parameters from 0 to 1 (read-only)."""
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    t.setflags(write=False)
+    return t
+
+
 class _Builder:
     """Patches of one triangulation; records the arcs that cross cuts."""
 
@@ -215,6 +228,7 @@ class _Builder:
                     self.chords[(where[(r, start)], where[(r, end)])] = (r, start, end)
         self.node_index: dict[tuple, int] = {}
         self.node_points: list[np.ndarray] = []
+        self.cuts: dict[tuple, np.ndarray] = {}
 
     def node(self, key: tuple, point: np.ndarray) -> int:
         if key not in self.node_index:
@@ -259,15 +273,21 @@ class _Builder:
         return self.cut(("v", a), va, ("m", m), mid), self.cut(("m", m), mid, ("v", b), vb), m
 
     def cut(self, key_a: tuple, pa: np.ndarray, key_b: tuple, pb: np.ndarray) -> PatchSide:
-        """A straight side from pa to pb, its samples computed from the end with the smaller key, so that the
-        two patches sharing it get the same points bit for bit."""
+        """A straight side from pa to pb, its samples computed once from the end with the smaller key, so that
+        the two patches sharing it get the same points bit for bit (read-only: one array, the other patch's
+        side runs through it backwards)."""
         flip = key_b < key_a
-        p0, p1 = (pb, pa) if flip else (pa, pb)
-        lo, hi = CUT_SAMPLES
-        n = int(np.clip(np.ceil(np.linalg.norm(p1 - p0) / self.spacing), lo, hi)) + 1
-        t = np.linspace(0.0, 1.0, n)[:, None]
-        pts = p0[None, :] * (1.0 - t) + p1[None, :] * t
-        pts[0], pts[-1] = p0, p1
+        key = (key_b, key_a) if flip else (key_a, key_b)
+        pts = self.cuts.get(key)
+        if pts is None:
+            p0, p1 = (pb, pa) if flip else (pa, pb)
+            lo, hi = CUT_SAMPLES
+            n = min(max(math.ceil(math.hypot(*(p1 - p0)) / self.spacing), lo), hi) + 1
+            t = _unit_steps(n)
+            pts = p0[None, :] * (1.0 - t) + p1[None, :] * t
+            pts[0], pts[-1] = p0, p1
+            pts.setflags(write=False)
+            self.cuts[key] = pts
         return PatchSide(pts[::-1] if flip else pts, True)
 
     def build(self, cells: list[tuple[int, ...]]) -> tuple[list[Patch], np.ndarray]:
@@ -440,18 +460,35 @@ def _interfaces(patches: list[Patch]) -> list[Interface]:
     return out
 
 
-def _bad_patches(patches: list[Patch]) -> list[int]:
+def _polygons(patches: Sequence[Patch]) -> np.ndarray:
+    """The patches' rings as an array of shapely polygons (made in one call)."""
     import shapely
 
-    bad = []
-    for i, p in enumerate(patches):
-        pts, corners = p.ring()
-        # a corner is measured between its two ring segments, as the patch's Boundary measures it: a wiggly
-        # ring can turn a corner reflex right at the vertex that the arcs' chords showed convex
-        reflex = np.any(turning_angles(pts, 1)[corners] < 0.0)
-        if p.area <= 0.0 or reflex or not shapely.LinearRing(pts).is_simple:
-            bad.append(i)
-    return bad
+    rings = [p.ring()[0] for p in patches]
+    owner = np.repeat(np.arange(len(rings)), [r.shape[0] for r in rings])
+    return shapely.polygons(shapely.linearrings(np.concatenate(rings), indices=owner))
+
+
+def _bad_patches(patches: list[Patch]) -> list[int]:
+    """The patches whose ring is not simple, has no positive area or a reflex corner (measured between its two
+    ring segments, as the patch's Boundary measures it: a wiggly ring can turn a corner reflex right at the
+    vertex that the arcs' chords showed convex); all rings tested together."""
+    import shapely
+
+    from ..boundary.batch import ring_neighbours
+
+    rings = [p.ring() for p in patches]
+    points = np.concatenate([r[0] for r in rings])
+    counts = np.array([r[0].shape[0] for r in rings])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    previous, following = ring_neighbours(starts, points.shape[0])
+    at = (starts[:, None] + np.array([r[1] for r in rings])).ravel()
+    turns = angle_between(points[at] - points[previous[at]], points[following[at]] - points[at]).reshape(-1, 4)
+    owner = np.repeat(np.arange(len(rings)), counts)
+    q = points - (np.add.reduceat(points, starts) / counts[:, None])[owner]  # centred, as signed_area
+    area = 0.5 * np.add.reduceat(q[:, 0] * q[following, 1] - q[following, 0] * q[:, 1], starts)
+    simple = shapely.is_simple(shapely.linearrings(points, indices=owner))
+    return np.flatnonzero((area <= 0.0) | np.any(turns < 0.0, axis=1) | ~simple).tolist()
 
 
 def split_region(region: Region) -> PatchLayout:

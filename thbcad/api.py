@@ -587,7 +587,7 @@ def _bilinear_patches(boundaries: Sequence[Any], patch_tols: Sequence[float], se
     reports = assess_bilinear_many(splines, boundaries)
     seconds = (time.perf_counter() - t0) / max(len(boundaries), 1)
     return [_result_of(MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True}), spline,
-                       report, boundary, "bilinear", replace(settings.fit, tol=float(tol)), None, seconds)
+                       report, boundary, "bilinear", settings.fit, None, seconds, tol=float(tol))
             for spline, report, boundary, tol in zip(splines, reports, boundaries, patch_tols)]
 
 
@@ -695,15 +695,16 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
 
 def _result_of(outcome: MethodOutcome, spline: Any, quality: Any, boundary: Any, name: str, fit_options: FitOptions,
                frame: Any, seconds: float, timings: Mapping[str, float] | None = None,
-               cad_details: Mapping[str, Any] | None = None) -> Result:
+               cad_details: Mapping[str, Any] | None = None, tol: float | None = None) -> Result:
     """The :class:`Result` of method ``name``'s ``outcome`` with its map ``spline`` in the user's coordinates and
-    its report ``quality`` (or None)."""
+    its report ``quality`` (or None); its tolerance ``tol`` (default ``fit_options.tol``)."""
     made_by = outcome.details.get("chosen_method", name)
+    tol = fit_options.tol if tol is None else tol
     return Result(
         spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=made_by,
-        degree=fit_options.degree, tol=fit_options.tol, lam=outcome.lam, functional=fit_options.functional,
+        degree=fit_options.degree, tol=tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by, requested_method=None if made_by == name else name,
-        tolerance_met=bool(quality is not None and meets_tolerance(quality, fit_options.tol)),
+        tolerance_met=bool(quality is not None and meets_tolerance(quality, tol)),
         seconds=seconds, box=fit_options.box, exact_boundary=outcome.exact_boundary,
         timings=dict(outcome.timings) if timings is None else timings, frame=frame,
         details={**outcome.details, **(cad_details or {})},

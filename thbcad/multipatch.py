@@ -377,7 +377,9 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     for i, r, patch_tol in zip(chosen.tolist(), quadrilaterals(boundaries, tols), tols):
         quality = r.quality if r.quality is not None else assess(
             r.spline, r.boundary.parameters, r.boundary.points, boundary=r.boundary, tol=patch_tol)
-        made[i] = replace(r, quality=quality, tolerance_met=bool(_patch_error(quality, polyline) <= patch_tol))
+        met = bool(_patch_error(quality, polyline) <= patch_tol)
+        made[i] = r if (quality is r.quality and met == r.tolerance_met) else \
+            replace(r, quality=quality, tolerance_met=met)
     return made
 
 

@@ -34,7 +34,7 @@ leaf cell.  A fold the certificate finds therefore also makes ``regular`` False.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from math import comb
 from typing import Any
 
@@ -42,6 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import BoundaryError, SpaceError
+from .frozen import replaced
 from .geometry.local import LocalCoordinates
 from .geometry.polygon import box_diagonal
 from .quality_boundary import BoundaryDistance, boundary_distance, square_order
@@ -385,7 +386,7 @@ class Certificate:
     def scaled(self, scale: float) -> "Certificate":
         """The certificate of the map scaled by ``scale`` (det J and its thresholds times scale^2)."""
         s2 = float(scale) ** 2
-        return replace(self, witness_values=self.witness_values * s2, min_sample=self.min_sample * s2,
+        return replaced(self, witness_values=self.witness_values * s2, min_sample=self.min_sample * s2,
                        threshold=self.threshold * s2)
 
     def to_dict(self) -> dict[str, Any]:
@@ -555,7 +556,7 @@ class SampleStatistics:
     def scaled(self, scale: float) -> "SampleStatistics":
         """The statistics of the map scaled by ``scale`` (det J times scale^2)."""
         s2 = float(scale) ** 2
-        return replace(self, min_det_j=self.min_det_j * s2, max_det_j=self.max_det_j * s2)
+        return replaced(self, min_det_j=self.min_det_j * s2, max_det_j=self.max_det_j * s2)
 
 
 def sample_jacobian(
@@ -708,7 +709,7 @@ class QualityReport:
         def times(value: float | None, power: int) -> float | None:
             return None if value is None else value * s**power
 
-        return replace(
+        return replaced(
             self, boundary_error_absolute=times(self.boundary_error_absolute, 1),
             geometric_boundary_error_absolute=times(self.geometric_boundary_error_absolute, 1),
             min_det_j=self.min_det_j * s**2, orthogonality=self.orthogonality * s**4,

@@ -59,6 +59,11 @@ SIDE_MIDPOINTS.setflags(write=False)
 #: Bound (units of round-off times the largest corner's size) of the rounding of the bilinear formula at a point
 #: of the square: four weights of at most three roundings each, four products and three sums.
 FORMULA_ULPS = 16.0
+#: The certificate's empty fields (no uncertified cell, no witness of a fold), shared by the reports.
+_NO_CELLS, _NO_BOXES, _NO_FLAGS = np.zeros((0, 3), dtype=np.int64), np.zeros((0, 4)), np.zeros(0, dtype=bool)
+_NO_POINTS, _NO_VALUES = np.zeros((0, 2)), np.zeros(0)
+for _empty in (_NO_CELLS, _NO_BOXES, _NO_FLAGS, _NO_POINTS, _NO_VALUES):
+    _empty.setflags(write=False)
 #: Patches assessed together (bounds the memory of the Gauss-point arrays: patches x points x 2 doubles).
 CHUNK = 256
 
@@ -237,36 +242,39 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
                                       batch.starts)
     diagonals = np.hypot(*(batch.per_boundary(np.maximum, points) - batch.per_boundary(np.minimum, points)).T)
 
+    # every patch's figures as Python numbers, the reports then made one by one
+    rows = np.arange(len(batch))
+    worst = cell_bounds.argmin(axis=1)
+    value, sampled = cell_bounds[rows, worst], sampled_sj
+    figures = zip(
+        passed.tolist(), geometric, value.tolist(), sampled.tolist(), worst.tolist(),
+        ((sampled - value) / np.maximum(np.abs(sampled), EPS)).tolist(), det.argmin(axis=1).tolist(),
+        det.min(axis=1).tolist(), det.max(axis=1).tolist(), np.count_nonzero(det <= 0, axis=1).tolist(),
+        np.minimum(det.min(axis=1), quad_det.min(axis=(1, 2))).tolist(),
+        np.minimum(sampled, sj.min(axis=(1, 2))).tolist(), mean_sj.tolist(), orthogonality.tolist(),
+        skewness.tolist(), residual[worst_index].tolist(), (residual[worst_index] / diagonals).tolist(),
+        (worst_index - batch.starts).tolist(), tau.tolist(), scale.tolist(), cell_bounds)
+    cells = [tuple(c) for c in known.cells.tolist()]
     out: list[QualityReport | None] = []
-    for b in range(len(batch)):
-        if not passed[b] or geometric[b] is None:
+    for (ok, geo, value, sampled, worst, roundoff, lowest, det_min, det_max, nonpositive, min_det, min_sj, mean,
+         ortho, skew, residual_max, relative, argmax, threshold, unit, bounds) in figures:
+        if not ok or geo is None:
             out.append(None)
             continue
-        worst = int(np.argmin(cell_bounds[b]))
-        value = float(cell_bounds[b, worst])
-        sampled = float(sampled_sj[b])
-        scaled = ScaledJacobianBound(value=value, reason=None, cell_bounds=cell_bounds[b], sampled=sampled,
-                                     worst_cell=tuple(int(x) for x in known.cells[worst]), rounds=0, subcells=0,
-                                     roundoff=(sampled - value) / max(abs(sampled), EPS))
-        lowest = int(np.argmin(det[b]))
-        cert = Certificate(True, np.zeros((0, 3), dtype=np.int64), np.zeros((0, 4)), np.zeros(0, dtype=bool),
-                           np.zeros((0, 2)), np.zeros(0), float(det[b].min()), 0,
-                           np.full(known.cells.shape[0], tau[b]))
-        samples = SampleStatistics(min_det_j=float(det[b].min()), max_det_j=float(det[b].max()),
-                                   min_scaled_jacobian=sampled, argmin=CORNERS[lowest].copy(), num_samples=4,
-                                   num_nonpositive=int(np.count_nonzero(det[b] <= 0)))
-        k = int(worst_index[b])
-        geo = geometric[b]
+        bound = ScaledJacobianBound(value=value, reason=None, cell_bounds=bounds, sampled=sampled,
+                                    worst_cell=cells[worst], rounds=0, subcells=0, roundoff=roundoff)
+        cert = Certificate(True, _NO_CELLS, _NO_BOXES, _NO_FLAGS, _NO_POINTS, _NO_VALUES, det_min, 0,
+                           np.full(len(cells), threshold))
+        samples = SampleStatistics(min_det_j=det_min, max_det_j=det_max, min_scaled_jacobian=sampled,
+                                   argmin=CORNERS[lowest].copy(), num_samples=4, num_nonpositive=nonpositive)
         report = QualityReport(
-            boundary_error=float(residual[k] / diagonals[b]), boundary_error_absolute=float(residual[k]),
-            boundary_error_argmax=k - int(batch.starts[b]), geometric_boundary_error=geo.error,
-            geometric_boundary_error_absolute=geo.error_absolute, regular=True, certified_regular=True,
-            min_det_j=float(min(det[b].min(), quad_det[b].min())),
-            min_scaled_jacobian=min(sampled, float(sj[b].min())), mean_scaled_jacobian=float(mean_sj[b]),
-            negative_jacobian_area_fraction=0.0, orthogonality=float(orthogonality[b]),
-            skewness=float(skewness[b]), eccentricity=0.0, uncertified_cells=0,
-            certificate=cert, samples=samples, boundary_distance=geo, scaled_jacobian_bound=scaled)
-        out.append(report.scaled(float(scale[b])))
+            boundary_error=relative, boundary_error_absolute=residual_max, boundary_error_argmax=argmax,
+            geometric_boundary_error=geo.error, geometric_boundary_error_absolute=geo.error_absolute, regular=True,
+            certified_regular=True, min_det_j=min_det, min_scaled_jacobian=min_sj, mean_scaled_jacobian=mean,
+            negative_jacobian_area_fraction=0.0, orthogonality=ortho, skewness=skew, eccentricity=0.0,
+            uncertified_cells=0, certificate=cert, samples=samples, boundary_distance=geo,
+            scaled_jacobian_bound=bound)
+        out.append(report.scaled(unit))
     return out
 
 

@@ -58,7 +58,7 @@ rounds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from math import comb
 from typing import Any
 
@@ -67,6 +67,7 @@ from scipy.interpolate import BSpline
 from scipy.spatial import cKDTree
 
 from .errors import BoundaryError, SpaceError
+from .frozen import replaced
 from .geometry.polygon import box_diagonal
 from .geometry.square import side_of, side_parameter, side_points
 
@@ -469,7 +470,7 @@ class BoundaryDistance:
     def scaled(self, scale: float) -> "BoundaryDistance":
         """The distance of the map and the boundary both scaled by ``scale``: lengths times scale."""
         s = float(scale)
-        return replace(self, error_absolute=self.error_absolute * s, lower_absolute=self.lower_absolute * s,
+        return replaced(self, error_absolute=self.error_absolute * s, lower_absolute=self.lower_absolute * s,
                        map_to_input=self.map_to_input * s, input_to_map=self.input_to_map * s,
                        diagonal=self.diagonal * s, _map_bound=self._map_bound * s, _input_bound=self._input_bound * s)
 

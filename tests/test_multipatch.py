@@ -735,3 +735,51 @@ def test_bad_patches_are_the_rings_a_patch_cannot_have():
              patch(dart, [0, 1, 2, 3]), patch(crossed, [0, 1, 2, 3])]
     assert [p.ring()[0].shape[0] for p in cases] == [4, 4, 5, 4, 4]
     assert _bad_patches(cases) == [1, 3, 4]
+
+
+def _bumped_star(amplitudes, inner: int = 9) -> np.ndarray:
+    """A star (radii 1 and 0.6 in turn) whose edge i bulges outwards by ``amplitudes[i]`` of its length (a sine
+    arch through ``inner`` vertices, each turning by a few degrees at most: no features)."""
+    k = len(amplitudes)
+    a = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    radius = np.where(np.arange(k) % 2 == 0, 1.0, 0.6)
+    corners = np.column_stack([radius * np.cos(a), radius * np.sin(a)])
+    pieces = []
+    for i in range(k):
+        p, d = corners[i], corners[(i + 1) % k] - corners[i]
+        normal = np.array([d[1], -d[0]]) / np.linalg.norm(d)
+        t = np.linspace(0, 1, inner + 2)[:-1]
+        pieces.append(p + t[:, None] * d + (amplitudes[i] * np.linalg.norm(d) * np.sin(np.pi * t))[:, None] * normal)
+    return np.vstack(pieces)
+
+
+@pytest.mark.parametrize("tol", [1e-3, 1e-2])
+def test_patches_whose_border_is_within_the_tolerance_of_its_chords_get_the_bilinear_map(tol):
+    """A patch whose sides on the face's border stray from their chords by at most CHORD_SHARE of the
+    tolerance gets the bilinear map of its corners: measured here patch by patch (shapely distances of the ring's
+    points from the chords), the patches well below that share are bilinear, those well above it fitted; a
+    bilinear patch's geometric error is its largest distance from the chords (shapely's Hausdorff distance of
+    the ring and the quadrilateral), within the tolerance."""
+    import shapely
+
+    from thbcad.multipatch import CHORD_SHARE
+
+    r = thbcad.parameterize(_bumped_star([1e-4, 0.03] * 6), method="linear", tol=tol, split=True)
+    assert r.ok and r.certified_regular
+    tol_absolute = tol * r.diagonal - r.report()["simplification"]["hausdorff_bound"] * r.diagonal
+    kinds = []
+    for patch, result in zip(r.layout.patches, r.patches):
+        points, corners = patch.ring()
+        quad = shapely.LinearRing(points[corners])
+        away = float(shapely.hausdorff_distance(shapely.LinearRing(points), quad))
+        if away < 0.9 * CHORD_SHARE * tol_absolute:
+            assert result.method == "bilinear"
+            error = result.quality.geometric_boundary_error_absolute
+            assert away * (1 - 1e-9) <= error <= away + 1e-12 * r.diagonal and error <= tol_absolute
+        elif away > 1.1 * CHORD_SHARE * tol_absolute:
+            assert result.method != "bilinear"
+        kinds.append(result.method == "bilinear")
+    if tol == 1e-3:
+        assert 0 < sum(kinds) < len(kinds)  # both kinds
+    else:
+        assert all(kinds)

@@ -29,10 +29,10 @@ from ..tolerances import STRICT_RTOL
 __all__ = ["convex_quadrilateral", "convex_quadrilaterals", "bilinear_maps", "level0_space"]
 
 
-def convex_quadrilaterals(batch: BoundaryBatch) -> np.ndarray:
-    """(n,) which boundaries of ``batch`` have straight sides (every sample within :data:`STRICT_RTOL` of its
-    boundary's diagonal from its side's chord, in order along it) and corners that make a strictly convex
-    counter-clockwise quadrilateral."""
+def convex_quadrilaterals(batch: BoundaryBatch, straightness: np.ndarray | None = None) -> np.ndarray:
+    """(n,) which boundaries of ``batch`` have straight sides (every sample within ``straightness`` (n,)
+    of its side's chord, in order along it; by default :data:`STRICT_RTOL` of its boundary's diagonal) and
+    corners that make a strictly convex counter-clockwise quadrilateral."""
     corners = batch.corner_points
     edges = corners[:, NEXT] - corners
     turns = edges[..., 0] * edges[:, NEXT, 1] - edges[..., 1] * edges[:, NEXT, 0]
@@ -41,7 +41,8 @@ def convex_quadrilaterals(batch: BoundaryBatch) -> np.ndarray:
     along, across, _ = batch.chord_coordinates()
     owner, groups = batch.owner, batch.groups
     with np.errstate(invalid="ignore"):
-        bent = across > STRICT_RTOL * batch.box_diagonals()[owner]
+        limit = STRICT_RTOL * batch.box_diagonals() if straightness is None else np.asarray(straightness)
+        bent = across > limit[owner]
         backwards = (np.diff(groups) == 0) & (np.diff(along) < 0.0)
         beyond = along > length.ravel()[groups]
     n = len(batch)

@@ -92,13 +92,17 @@ class CoarseVertices:
 
         for _ in range(max_rounds):
             lines, owners = self._chords()
+            lines = np.asarray(lines, dtype=object)
             tree = shapely.STRtree(lines)
-            ends = [{(o[0], o[1]), (o[0], o[2])} for o in owners]
+            # every (chord, chord nearer than its length / MAX_CHORD_TO_GAP) at once; a pair sharing a vertex
+            # (the same ring, an end in common) does not count
+            i, j = tree.query(lines, predicate="dwithin", distance=shapely.length(lines) / MAX_CHORD_TO_GAP)
+            o = np.asarray(owners)
+            shared = (o[i, 0] == o[j, 0]) & ((o[i, 1] == o[j, 1]) | (o[i, 1] == o[j, 2])
+                                             | (o[i, 2] == o[j, 1]) | (o[i, 2] == o[j, 2]))
             split = False
-            for i, line in enumerate(lines):
-                near = tree.query(line, predicate="dwithin", distance=line.length / MAX_CHORD_TO_GAP)
-                if any(j != i and not (ends[i] & ends[j]) for j in near):
-                    split |= self.bisect(owners[i][0], owners[i][1])
+            for k in np.unique(i[(i != j) & ~shared]).tolist():
+                split |= self.bisect(owners[k][0], owners[k][1])
             if not split:
                 return
 

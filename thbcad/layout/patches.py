@@ -367,24 +367,24 @@ def _split_edges(cells: list[tuple[int, ...]]) -> set[frozenset]:
     return split
 
 
-def _cell_angles(cell: tuple[int, ...], builder: "_Builder") -> np.ndarray:
-    """Interior angles (degrees) of a cell as its patch will have them: at the ends of an arc the direction
-    of the arc's first or last segment, not of its chord (two arcs of a smooth ring meet at about 180)."""
-    n = len(cell)
-    outgoing, incoming = [], []
-    for k in range(n):
-        a, b = cell[k], cell[(k + 1) % n]
-        found = builder.arc(a, b)
-        if found is None:
-            d = builder.tri.vertices[b] - builder.tri.vertices[a]
-            outgoing.append(d), incoming.append(d)
-        else:
-            r, ids, _ = found
-            ring = builder.coarse.region.rings[r]
-            outgoing.append(ring[ids[1]] - ring[ids[0]]), incoming.append(ring[ids[-1]] - ring[ids[-2]])
-    d_in = np.roll(np.array(incoming), 1, axis=0)
-    d_out = np.array(outgoing)
-    return 180.0 - np.degrees(angle_between(d_in, d_out))
+def _quad_angles(quads: np.ndarray, builder: "_Builder") -> np.ndarray:
+    """(m, 4) interior angles (degrees) of quadrilateral cells ``quads`` (m, 4) of coarse vertices as their
+    patches will have them: at the ends of an arc the direction of the arc's first or last segment, not of its
+    chord (two arcs of a smooth ring meet at about 180)."""
+    vertices = builder.tri.vertices
+    start, end = quads, np.roll(quads, -1, axis=1)
+    outgoing = vertices[end] - vertices[start]  # edge k leaves corner k ...
+    incoming = outgoing.copy()  # ... and arrives at corner k + 1
+    ends = {}  # chord -> the directions of its arc's first and last segments
+    for flat, edge in enumerate(zip(start.ravel().tolist(), end.ravel().tolist())):
+        if edge in builder.chords:
+            if edge not in ends:
+                r, ids, _ = builder.arc(*edge)
+                ring = builder.coarse.region.rings[r]
+                ends[edge] = (ring[ids[1]] - ring[ids[0]], ring[ids[-1]] - ring[ids[-2]])
+            m, k = divmod(flat, 4)
+            outgoing[m, k], incoming[m, k] = ends[edge]
+    return 180.0 - np.degrees(angle_between(np.roll(incoming, 1, axis=1), outgoing))
 
 
 #: Matching weights are integers (rustworkx): a pair's weight, in [0, 1], times this, rounded.
@@ -420,19 +420,20 @@ def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, 
     for t, (a, b, c) in enumerate(tri.triangles):
         for e in ((a, b), (b, c), (c, a)):
             owner[e] = t
-    quads, weights = {}, []
+    pairs, candidates = [], []
     for (x, y), t1 in owner.items():
         t2 = owner.get((y, x))
         if t2 is None or t1 > t2 or (x, y) in builder.chords:
             continue
         p = next(v for v in tri.triangles[t1] if v not in (x, y))
         q = next(v for v in tri.triangles[t2] if v not in (x, y))
-        quad = (x, q, y, p)
-        angles = _cell_angles(quad, builder)
-        if angles.max() >= MAX_QUAD_ANGLE_DEG or angles.min() <= 180.0 - MAX_QUAD_ANGLE_DEG:
-            continue
-        weights.append(float(np.sin(np.radians(angles)).min()))
-        quads[(t1, t2)] = quad
+        pairs.append((t1, t2))
+        candidates.append((x, q, y, p))
+    angles = _quad_angles(np.array(candidates, dtype=int).reshape(-1, 4), builder)
+    convex = (angles.max(axis=1) < MAX_QUAD_ANGLE_DEG) & (angles.min(axis=1) > 180.0 - MAX_QUAD_ANGLE_DEG)
+    weights = np.sin(np.radians(angles)).min(axis=1)
+    quads = {pairs[k]: candidates[k] for k in np.flatnonzero(convex).tolist()}
+    weights = weights[convex].tolist()
     matching = max_weight_matching(len(tri.triangles), list(quads), weights)
     cells, paired = [], set()
     for t1, t2 in matching:

@@ -273,9 +273,9 @@ def _chord_circles(chord_rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarra
     return 0.5 * (ends[:, :2] + ends[:, 2:]), 0.5 * np.linalg.norm(ends[:, 2:] - ends[:, :2], axis=1)
 
 
-def _ccw_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Angle in degrees turning direction a counter-clockwise into direction b, in (-180, 180]."""
-    return float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)))
+def _ccw_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angles in degrees turning directions a (m, 2) counter-clockwise into directions b, in (-180, 180]."""
+    return np.degrees(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]))
 
 
 def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[np.ndarray]) -> bool:
@@ -294,38 +294,40 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
     chord_rings = coarse.polygon_rings()
     poly = shapely.Polygon(chord_rings[0], chord_rings[1:])
     mid, half = _chord_circles(chord_rings)
+    # every triangle corner v with its neighbours u (before) and w (after), triangle by triangle
+    v = tri.triangles.ravel()
+    u, w = tri.triangles[:, [2, 0, 1]].ravel(), tri.triangles[:, [1, 2, 0]].ravel()
+    of = np.asarray(tri.vertex_of, dtype=np.int64).reshape(-1, 2)
+    ring_of, sample_of = of[:, 0], of[:, 1]
+    r, i = ring_of[v], sample_of[v]
+    prev_i, next_i = np.zeros_like(i), np.zeros_like(i)
+    tangent_out, tangent_back = np.zeros((v.size, 2)), np.zeros((v.size, 2))
+    for k, (ring, idx) in enumerate(zip(rings, coarse.indices)):
+        on = r == k
+        pos = np.searchsorted(idx, i[on])
+        prev_i[on], next_i[on] = idx[pos - 1], idx[(pos + 1) % idx.size]
+        n = ring.shape[0]
+        tangent_out[on] = ring[(i[on] + 1) % n] - ring[i[on]]  # along the ring, away from v
+        tangent_back[on] = ring[(i[on] - 1) % n] - ring[i[on]]  # against the ring, away from v
+    on_ring = r >= 0
+    arc_out = on_ring & (ring_of[w] == r) & (sample_of[w] == next_i)  # v -> w: the chord of the arc leaving v
+    arc_in = on_ring & (ring_of[u] == r) & (sample_of[u] == prev_i)  # u -> v: the chord of the arc arriving
+    pv, pu, pw = tri.vertices[v], tri.vertices[u], tri.vertices[w]
+    ear = arc_out & arc_in
     changed = False
-    arcs: set[tuple[int, int]] = set()  # bisected after the pass, which reads the current arcs
-    for t in tri.triangles:
-        for k in range(3):
-            u, v, w = t[k - 1], t[k], t[(k + 1) % 3]
-            (ru, iu), (r, i), (rw, iw) = tri.vertex_of[u], tri.vertex_of[v], tri.vertex_of[w]
-            if r < 0:
-                continue
-            idx = coarse.indices[r]
-            pos = int(np.searchsorted(idx, i))
-            prev_i, next_i = int(idx[pos - 1]), int(idx[(pos + 1) % idx.size])
-            arc_out = rw == r and iw == next_i  # v -> w is the chord of the arc that leaves v
-            arc_in = ru == r and iu == prev_i  # u -> v is the chord of the arc that arrives at v
-            ring, n = rings[r], rings[r].shape[0]
-            tangent_out = ring[(i + 1) % n] - ring[i]  # along the ring, away from v
-            tangent_back = ring[(i - 1) % n] - ring[i]  # against the ring, away from v
-            pv, pu, pw = tri.vertices[v], tri.vertices[u], tri.vertices[w]
-            if arc_out and arc_in:
-                if _ccw_angle(tangent_out, tangent_back) > MAX_EAR_ANGLE_DEG:
-                    # an apex over v, inward: outside the diametral circles of the two chords at v
-                    along = ring[(i + 1) % n] - ring[(i - 1) % n]
-                    inward = np.array([-along[1], along[0]]) / np.linalg.norm(along)
-                    point = pv + 0.75 * max(np.linalg.norm(pu - pv), np.linalg.norm(pw - pv)) * inward
-                    if (shapely.contains_xy(poly, point[0], point[1])
-                            and not np.any(np.linalg.norm(mid - point, axis=1) < half)):
-                        steiner.append(point)
-                        changed = True
-                continue
-            if arc_out and _ccw_angle(tangent_out, pu - pv) < MIN_ARC_CORNER_DEG:
-                arcs.add((r, i))
-            if arc_in and _ccw_angle(pw - pv, tangent_back) < MIN_ARC_CORNER_DEG:
-                arcs.add((r, prev_i))
+    for c in np.flatnonzero(ear & (_ccw_angles(tangent_out, tangent_back) > MAX_EAR_ANGLE_DEG)).tolist():
+        # an apex over v, inward: outside the diametral circles of the two chords at v
+        along = tangent_out[c] - tangent_back[c]
+        inward = np.array([-along[1], along[0]]) / np.linalg.norm(along)
+        point = pv[c] + 0.75 * max(np.linalg.norm(pu[c] - pv[c]), np.linalg.norm(pw[c] - pv[c])) * inward
+        if shapely.contains_xy(poly, point[0], point[1]) and not np.any(np.linalg.norm(mid - point, axis=1) < half):
+            steiner.append(point)
+            changed = True
+    leaving = arc_out & ~ear & (_ccw_angles(tangent_out, pu - pv) < MIN_ARC_CORNER_DEG)
+    arriving = arc_in & ~ear & (_ccw_angles(pw - pv, tangent_back) < MIN_ARC_CORNER_DEG)
+    # bisected after the pass, which reads the current arcs
+    arcs = set(zip(r[leaving].tolist(), i[leaving].tolist())) | set(zip(r[arriving].tolist(),
+                                                                        prev_i[arriving].tolist()))
     return any([coarse.bisect(r, start) for r, start in sorted(arcs)]) or changed
 
 

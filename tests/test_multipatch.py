@@ -668,7 +668,8 @@ def test_patch_boundaries_by_the_shortcut_equal_the_validated_ones(plate_result)
 
 def test_area_check_is_made_once_and_carried_to_the_user_coordinates():
     """split_region checks the tiling once, in working coordinates; the layout it returns (in the region's
-    coordinates) carries that check with the areas scaled, equal to a check made there afresh."""
+    coordinates) carries that check with the areas scaled, equal to a check made there afresh, and the patches'
+    rings, mapped."""
     from dataclasses import replace
 
     from thbcad.layout import split_region
@@ -681,6 +682,10 @@ def test_area_check_is_made_once_and_carried_to_the_user_coordinates():
     for key in ("region_area", "patch_area_sum", "union_area"):
         assert carried[key] == pytest.approx(fresh[key], rel=1e-9)
     assert carried["region_area"] == pytest.approx(24.0 * 15.0 - np.pi * 4.0, rel=1e-2)
+    # the patches' rings, stacked for the check, are carried too: each the stack of its mapped sides
+    for patch in layout.patches:
+        assert "_ring" in patch.__dict__
+        assert np.array_equal(patch.ring()[0], np.vstack([side.points[:-1] for side in patch.sides]))
 
 
 def _rectangle_patch(x0: float, x1: float, y0: float, y1: float):

@@ -189,8 +189,20 @@ class PatchLayout:
         """The same layout with every point array (rings, patch sides, nodes, triangulation vertices) mapped by
         ``f`` (an affine map of the plane that keeps orientation, e.g. back from working coordinates)."""
         region = replace(self.region, rings=tuple(f(r) for r in self.region.rings))
-        patches = tuple(Patch(tuple(replace(s, points=f(s.points)) for s in p.sides), p.nodes)
-                        for p in self.patches)
+        # every side's points (and every ring a patch has stacked already) mapped in one call, then cut apart
+        sides = [s for p in self.patches for s in p.sides]
+        rings = [p.__dict__["_ring"] if "_ring" in p.__dict__ else None for p in self.patches]
+        arrays = [s.points for s in sides] + [r[0] for r in rings if r is not None]
+        mapped = np.split(f(np.concatenate(arrays)), np.cumsum([a.shape[0] for a in arrays])[:-1])
+        patches, stacked = [], iter(mapped[len(sides):])
+        for k, (p, ring) in enumerate(zip(self.patches, rings)):
+            patch = Patch(tuple(replace(s, points=pts) for s, pts in zip(p.sides, mapped[4 * k:4 * k + 4])), p.nodes)
+            if ring is not None:  # f maps point by point: the mapped ring is the ring of the mapped sides
+                points = next(stacked)
+                points.setflags(write=False)
+                patch.__dict__["_ring"] = (points, ring[1])
+            patches.append(patch)
+        patches = tuple(patches)
         tri = Triangulation(f(self.triangulation.vertices), self.triangulation.vertex_of, self.triangulation.triangles)
         out = PatchLayout(region, patches, self.interfaces, f(self.nodes), tri)
         if "_areas" in self.__dict__:  # an area check made: areas scale by the map's determinant, the gap not

@@ -129,9 +129,9 @@ def _tensor_jacobians(u: np.ndarray, v: np.ndarray, xu: np.ndarray, xv: np.ndarr
     and the products on the grid are outer products."""
     su = (1 - v)[None, :, None] * xu[:, None, 0] + v[None, :, None] * xu[:, None, 3]  # (b, m_v, 2)
     sv = (1 - u)[None, :, None] * xv[:, None, 0] + u[None, :, None] * xv[:, None, 1]  # (b, m_u, 2)
-    det = np.einsum("bjd,bid->bij", su, np.stack([sv[..., 1], -sv[..., 0]], axis=-1))
-    den = np.einsum("bi,bj->bij", np.einsum("bid,bid->bi", sv, sv), np.einsum("bjd,bjd->bj", su, su))
-    return det, den, np.einsum("bid,bjd->bij", sv, su)
+    sx, sy = su[:, None, :, 0], su[:, None, :, 1]  # x_u at (i, j): the same for every i
+    vx, vy = sv[:, :, None, 0], sv[:, :, None, 1]  # x_v at (i, j): the same for every j
+    return sx * vy - sy * vx, (vx * vx + vy * vy) * (sx * sx + sy * sy), vx * sx + vy * sy
 
 
 def _sj(det: np.ndarray, den: np.ndarray) -> np.ndarray:

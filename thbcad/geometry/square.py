@@ -123,24 +123,31 @@ def interface_mismatch(functions: Sequence[Any], interfaces: Iterable[tuple[int,
     t of |f_a(side_a, t) - f_b(side_b, 1 - t)| (Euclidean norm for vector values). Zero up to round-off
     where the functions are C0 across the interfaces. ``functions``: anything with ``evaluate(uv)``; splines
     with one ``space`` object in common (the bilinear patches of a split face) share one basis evaluation."""
-    interfaces = list(interfaces)
+    interfaces = np.asarray(list(interfaces), dtype=np.int64).reshape(-1, 4)
+    if interfaces.shape[0] == 0:
+        return 0.0
     t = np.linspace(0.0, 1.0, samples)
     uv = np.vstack([side_points(k, t) for k in SIDES])  # every side of the square, at the same parameters
-    used = sorted({f for a, _, b, _ in interfaces for f in (a, b)})
-    bases: dict[int, Any] = {}
-    values = {}
-    for f in used:
+    used = np.unique(interfaces[:, [0, 2]])
+    groups: dict[int, list[int]] = {}  # a space object's id -> the functions on it (in used order)
+    values: list[Any] = [None] * used.size
+    for k, f in enumerate(used.tolist()):
         function = functions[f]
-        space, coefficients = getattr(function, "space", None), getattr(function, "coefficients", None)
-        if space is None or coefficients is None:
-            values[f] = np.asarray(function.evaluate(uv))
-            continue
-        if id(space) not in bases:
-            bases[id(space)] = (space, space.evaluate(uv))  # the space kept alive, so its id stays its own
-        values[f] = np.asarray(bases[id(space)][1] @ coefficients)
-    worst = 0.0
-    for a, side_a, b, side_b in interfaces:
-        diff = values[a][side_a * samples:(side_a + 1) * samples] - values[b][side_b * samples:(side_b + 1) * samples][::-1]
-        size = np.abs(diff) if diff.ndim == 1 else np.linalg.norm(diff.reshape(samples, -1), axis=1)
-        worst = max(worst, float(size.max()))
-    return worst
+        if getattr(function, "space", None) is None or getattr(function, "coefficients", None) is None:
+            values[k] = np.asarray(function.evaluate(uv), dtype=float).reshape(uv.shape[0], -1)
+        else:
+            groups.setdefault(id(function.space), []).append(k)
+    for members in groups.values():
+        space = functions[int(used[members[0]])].space
+        basis = space.evaluate(uv)
+        basis = basis.toarray() if hasattr(basis, "toarray") else np.asarray(basis)
+        stacked = np.stack([np.asarray(functions[int(used[k])].coefficients, dtype=float).reshape(
+            basis.shape[1], -1) for k in members])
+        for k, v in zip(members, basis @ stacked):  # (functions, points, d) at once
+            values[k] = v
+    values = np.stack(values)
+    position = np.searchsorted(used, interfaces[:, [0, 2]])
+    steps = np.arange(samples)
+    on_a = values[position[:, :1], interfaces[:, 1:2] * samples + steps]
+    on_b = values[position[:, 1:], interfaces[:, 3:4] * samples + samples - 1 - steps]
+    return float(np.linalg.norm(on_a - on_b, axis=-1).max())

@@ -24,11 +24,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property, lru_cache
+from itertools import accumulate
 from typing import Callable, Sequence
 
 import numpy as np
 
 from ..errors import BoundaryError
+from ..frozen import replaced
 from ..geometry.local import LocalCoordinates
 from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
 from .region import Region
@@ -90,9 +92,9 @@ class Patch:
     @cached_property
     def _ring(self) -> tuple[np.ndarray, tuple[int, ...]]:
         pieces = [s.points[:-1] for s in self.sides]
-        points = np.vstack(pieces)
+        points = np.concatenate(pieces)
         points.setflags(write=False)
-        return points, tuple(np.cumsum([0] + [len(p) for p in pieces[:-1]]).tolist())
+        return points, tuple(accumulate([len(p) for p in pieces[:-1]], initial=0))
 
     def boundary(self, max_gap: float | None = None):
         """The patch's :class:`thbcad.Boundary` (its corners given, chord-length parameters); with ``max_gap``,
@@ -196,7 +198,7 @@ class PatchLayout:
         mapped = np.split(f(np.concatenate(arrays)), np.cumsum([a.shape[0] for a in arrays])[:-1])
         patches, stacked = [], iter(mapped[len(sides):])
         for k, (p, ring) in enumerate(zip(self.patches, rings)):
-            patch = Patch(tuple(replace(s, points=pts) for s, pts in zip(p.sides, mapped[4 * k:4 * k + 4])), p.nodes)
+            patch = Patch(tuple(replaced(s, points=pts) for s, pts in zip(p.sides, mapped[4 * k:4 * k + 4])), p.nodes)
             if ring is not None:  # f maps point by point: the mapped ring is the ring of the mapped sides
                 points = next(stacked)
                 points.setflags(write=False)

@@ -193,3 +193,38 @@ def _folded(linear, boundary, settings):
     c = out.spline.coefficients.copy()
     c[[0, -1]] = c[[-1, 0]]  # two corners swapped: folded
     return replace(out, spline=THBSpline(out.spline.space, c))
+
+
+def test_auto_splits_a_face_whose_single_patch_is_poor_for_analysis_and_keeps_the_better_map():
+    """An ellipse face (build123d): its single patch is certified within the tolerance but poor for analysis (its
+    four corners are points where the boundary is smooth, 179 degrees); auto then tries the split into patches,
+    whose corners are the layout's, and keeps it: certified within the tolerance, a larger minimum scaled
+    Jacobian, no longer poor; the report says what the single patch gave and why; split=False keeps one patch."""
+    bd = pytest.importorskip("build123d")
+    from thbcad.api import _scaled_jacobian_rank
+
+    with bd.BuildSketch() as sketch:
+        bd.Ellipse(2.0, 1.0)
+    face = sketch.sketch.faces()[0]
+    one = parameterize(face, tol=1e-4, split=False)
+    assert one.ok and "poor for analysis" in one.analysis_warning
+    best = parameterize(face, tol=1e-4)
+    assert best.is_multipatch and best.ok and best.analysis_warning is None
+    assert _scaled_jacobian_rank(best)[0] > 0.3 > 0.01 > _scaled_jacobian_rank(one)[0]
+    single = best.report()["single_patch"]
+    assert single["certified_regular"] and single["tolerance_met"] and "poor for analysis" in single["analysis_warning"]
+    assert single["certified_min_scaled_jacobian"] == pytest.approx(one.quality.certified_min_scaled_jacobian)
+
+
+def test_scaled_jacobian_rank_is_certified_then_sampled_over_every_patch():
+    from thbcad.api import _scaled_jacobian_rank
+
+    def result(bound, sampled):
+        return SimpleNamespace(quality=SimpleNamespace(certified_min_scaled_jacobian=bound,
+                                                       min_scaled_jacobian=sampled))
+
+    assert _scaled_jacobian_rank(result(0.3, 0.4)) == (0.3, 0.4)
+    split = SimpleNamespace(is_multipatch=True, patches=[result(0.5, 0.6), result(0.2, 0.9)])
+    assert _scaled_jacobian_rank(split) == (0.2, 0.6)  # the smallest over the patches
+    unbounded = SimpleNamespace(is_multipatch=True, patches=[result(0.5, 0.6), result(None, 0.9)])
+    assert _scaled_jacobian_rank(unbounded) == (-np.inf, 0.6)

@@ -68,3 +68,31 @@ def test_cad_faces_with_holes(make, holes, tmp_path):
     r.to_step(tmp_path / "face.step")
     back = bd.import_step(tmp_path / "face.step")
     assert back.area == pytest.approx(r.area_check["region_area"], rel=1e-3)
+
+
+def test_a_boundary_of_sampled_curves_is_split_as_curves_not_as_a_polyline():
+    """thbcad convert hands parameterize the face's Boundary (its edges sampled), not the face: auto's split of
+    it must treat the points as samples of curves (features at 30 degrees, the fit residual at the samples),
+    as for the face itself, not as a polyline (a corner at every 5-degree turn, fitted along every segment).
+    A Boundary of given points stays a polyline; one of exact curves is sampled curves."""
+    import numpy as np
+
+    from thbcad.api import InputOptions, _region_from
+    from thbcad.boundary import Boundary
+    from thbcad.cad import face_boundary
+
+    with bd.BuildSketch() as sketch:
+        bd.Ellipse(2.0, 1.0)
+    face = sketch.sketch.faces()[0]
+    sampled, _ = face_boundary(face).boundary_and_sides((3, 3))
+    assert sampled.sampled_curves
+    region, _ = _region_from(sampled, InputOptions(split=True))
+    assert not region.polyline
+    points = Boundary.from_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), corners=[0, 1, 2, 3])
+    assert not points.sampled_curves and _region_from(points, InputOptions(split=True))[0].polyline
+    from thbcad.api import _scaled_jacobian_rank
+
+    one = thbcad.parameterize(sampled, tol=1e-4, split=False)
+    split = thbcad.parameterize(sampled, tol=1e-4)  # its single patch is poor for analysis: auto splits
+    assert one.analysis_warning is not None and split.is_multipatch and split.ok
+    assert _scaled_jacobian_rank(split) > _scaled_jacobian_rank(one)

@@ -473,7 +473,8 @@ def test_far_off_cad_face(tmp_path):
     from thbcad.convert import ConvertOptions, face_to_bytes, process_face
     from thbcad.errors import BoundaryError
 
-    runs = [parameterize(_ellipse_face(offset), tol=1e-4) for offset in (0.0, 1e6)]
+    # one patch (auto would split the ellipse: its single patch has nearly flat corners, poor for analysis)
+    runs = [parameterize(_ellipse_face(offset), tol=1e-4, split=False) for offset in (0.0, 1e6)]
     assert runs[0].dofs == runs[1].dofs and runs[0].ok and runs[1].ok
     assert runs[1].quality.certified_min_scaled_jacobian == pytest.approx(
         runs[0].quality.certified_min_scaled_jacobian, rel=1e-3)

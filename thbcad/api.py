@@ -338,12 +338,9 @@ def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         from .boundary import Boundary
         from .io.points import read_points
 
-        if isinstance(obj, Boundary):
-            ring = obj.points
-        elif isinstance(obj, (str, os.PathLike)):
-            ring = read_points(obj)
-        else:
-            ring = np.asarray(obj, dtype=float)
+        if isinstance(obj, Boundary):  # samples of curves (a CAD face's edges) or the polyline itself
+            return Region.from_rings(obj.points, polyline=not obj.sampled_curves), None
+        ring = read_points(obj) if isinstance(obj, (str, os.PathLike)) else np.asarray(obj, dtype=float)
         return Region.from_rings(ring), None
     return None
 
@@ -542,9 +539,18 @@ def parameterize(
         return _split_after_single_patch(_TooManyKinks(kinks), boundary_or_path, inputs, settings, library,
                                          run_single)
     result = run_single()
-    if may_split and not result.ok:
+    if may_split and (not result.ok or result.analysis_warning is not None):
         return _split_after_single_patch(result, boundary_or_path, inputs, settings, library)
     return result
+
+
+def _scaled_jacobian_rank(result: Any) -> tuple[float, float]:
+    """(certified minimum scaled Jacobian, sampled minimum) of a map or of a split face's patches (the smallest
+    over them); a missing certified bound counts as -inf."""
+    patches = result.patches if getattr(result, "is_multipatch", False) else (result,)
+    bounds = [p.quality.certified_min_scaled_jacobian for p in patches]
+    certified = -np.inf if any(b is None for b in bounds) else float(min(bounds))
+    return certified, float(min(p.quality.min_scaled_jacobian for p in patches))
 
 
 def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details: Mapping[str, Any] | None = None,
@@ -621,17 +627,22 @@ def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks
                               settings: MethodSettings, details: Mapping[str, Any],
                               run_single: Callable[[], Result] | None = None):
     """``auto``'s split of a face without holes: when one patch gives no certified regular map within the
-    tolerance, cannot be made at all (a reflex corner), or is not tried (``_TooManyKinks``), the face split into
-    four-sided patches (:mod:`thbcad.multipatch`), each by the linear method, and by ``auto`` where that map is
-    not certified within the tolerance. The split is returned when every patch is certified regular (its
-    ``details["single_patch"]`` says what one patch gave or why there is none); else the single patch (made now
-    by ``run_single`` if it was not tried; a refused one is raised again), its ``details["split_attempt"]``
-    saying what the split gave or why it failed."""
+    tolerance, cannot be made at all (a reflex corner), is not tried (``_TooManyKinks``), or is certified within
+    the tolerance but poor for analysis (:attr:`Result.analysis_warning`: its patch corners may be nearly flat
+    points of the boundary, which the split does not take as corners), the face split into four-sided patches
+    (:mod:`thbcad.multipatch`), each by the linear method, and by ``auto`` where that map is not certified within
+    the tolerance. The split is returned when every patch is certified regular (and, against a single patch
+    certified within the tolerance, when it meets the tolerance too and has the larger minimum scaled Jacobian,
+    certified then sampled: auto keeps the better map); its ``details["single_patch"]`` says what one patch gave
+    or why there is none. Else the single patch (made now by ``run_single`` if it was not tried; a refused one
+    is raised again), its ``details["split_attempt"]`` saying what the split gave or why it failed."""
     t0 = time.perf_counter()
     if isinstance(single, Result):
         one = {"method": single.method, "certified_regular": bool(single.quality.certified_regular),
                "tolerance_met": bool(single.tolerance_met),
-               "min_scaled_jacobian": float(single.quality.min_scaled_jacobian), "seconds": float(single.seconds)}
+               "certified_min_scaled_jacobian": single.quality.certified_min_scaled_jacobian,
+               "min_scaled_jacobian": float(single.quality.min_scaled_jacobian), "seconds": float(single.seconds),
+               **({} if single.analysis_warning is None else {"analysis_warning": single.analysis_warning})}
     else:
         one = ({"error": f"{type(single).__name__}: {single}"} if isinstance(single, SinglePatchError)
                else {"skipped": str(single)})
@@ -641,10 +652,13 @@ def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks
     except Exception as exc:  # noqa: BLE001 -- the split's failure, internal or not, must not cost the single patch
         attempt = {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}
     else:
-        if split.certified_regular:
+        good_single = isinstance(single, Result) and single.ok
+        if split.certified_regular and (not good_single or (
+                split.ok and _scaled_jacobian_rank(split) > _scaled_jacobian_rank(single))):
             return split
         attempt = {"patches": len(split.patches),
                    "certified_patches": sum(bool(p.quality.certified_regular) for p in split.patches),
+                   "tolerance_met": bool(split.tolerance_met),
                    "min_scaled_jacobian": split.min_scaled_jacobian, "seconds": split.seconds}
     if isinstance(single, SinglePatchError):
         raise single

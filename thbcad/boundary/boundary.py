@@ -54,6 +54,9 @@ class Boundary:
             to :meth:`from_points`, or the samples of the chained curves for :meth:`from_curves`).
         parameterization: "chord", "centripetal" or "curve" (the exact curves' own parameter).
         notes: what was done to the input (reversed, repeated points dropped, how corners were chosen...).
+        sampled_curves: the points are samples of curves (exact side curves, a CAD face's edges), not the
+            boundary itself (a polyline): a split of the face then treats them so
+            (:attr:`thbcad.layout.Region.polyline`).
     """
 
     points: np.ndarray
@@ -66,6 +69,7 @@ class Boundary:
     parameterization: str = "chord"
     curves: list | None = None
     notes: tuple = field(default_factory=tuple)
+    sampled_curves: bool = False
 
     def __post_init__(self) -> None:
         for name in ("points", "corners", "parameters", "corner_angles", "source_indices"):
@@ -583,6 +587,7 @@ def _assemble(
         parameterization=parameterization,
         curves=curves,
         notes=tuple(notes),
+        sampled_curves=curves is not None,
     )
 
 

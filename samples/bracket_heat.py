@@ -63,7 +63,9 @@ def main(outdir: str | os.PathLike = "out/bracket_heat", fillet: float = 6.0, to
             continue
         try:
             fb = face_boundary(face, index=k)
-            results[k] = r = parameterize(fb.to_boundary(), method=method, tol=tol, max_levels=6 if quick() else 10)
+            # one patch per face: the heat solve below runs on a single-patch map
+            results[k] = r = parameterize(fb.to_boundary(), method=method, tol=tol, max_levels=6 if quick() else 10,
+                                          split=False)
             boundaries[k] = fb
             print(f"face {k}: {len(fb.edges)} edges, {r.dofs} DOFs, boundary error {r.quality.boundary_error:.1e}, "
                   f"certified regular {r.quality.certified_regular}")

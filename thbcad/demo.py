@@ -46,7 +46,8 @@ def best_method() -> str:
 
 
 def run_methods(boundary: Any, methods: list[str], verbose: bool = True, **settings) -> tuple[dict, dict]:
-    """Run :func:`thbcad.parameterize` with each method and ``settings``; prints one line per method.
+    """Run :func:`thbcad.parameterize` with each method and ``settings`` (one patch each: ``split=False``
+    unless ``settings`` say otherwise); prints one line per method.
 
     Returns ({name: Result}, {name: why it failed}) -- a method raising a ThbcadError is a failure.
     """
@@ -56,7 +57,7 @@ def run_methods(boundary: Any, methods: list[str], verbose: bool = True, **setti
     results, failures = {}, {}
     for name in methods:
         try:
-            results[name] = r = parameterize(boundary, method=name, **settings)
+            results[name] = r = parameterize(boundary, method=name, **{"split": False, **settings})  # one patch
             q = r.quality
             if verbose:
                 print(f"{name:9s}: {r.levels} levels, {r.dofs} DOFs, boundary error {q.boundary_error:.2e}, "
@@ -91,7 +92,9 @@ def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAI
     tol = tol if tol is not None else (1e-4 if quick() else 1e-5)
     face = make_face(domain, plane=DEMO_PLANE)
     fb = face_boundary(face)
-    result = parameterize(fb.to_boundary(), method=method, tol=tol)
+    # one patch, the pipeline this demo shows (auto alone would split the face: its single patch is poor for
+    # analysis at a corner of 174 degrees; `thbcad parameterize` and `convert` do)
+    result = parameterize(fb.to_boundary(), method=method, tol=tol, split=False)
     files = {
         "step": to_step(result.spline, out / "demo.step", frame=fb.frame),
         "vtu": mesh(result.spline, kind="triangle", frame=fb.frame).write(out / "demo.vtu"),

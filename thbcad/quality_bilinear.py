@@ -221,18 +221,24 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
     cell_bounds = (cell_sj - rounding - rho_u - rho_v - rho_u * rho_v) / ((1 + rho_u) * (1 + rho_v))
     sampled_sj = corner_sj.min(axis=1)
 
-    # area-weighted figures: the general route's Gauss rule (thbcad.quality.functionals: Q_o = int (x_u .
-    # x_v)^2, Q_s = int ((x_u . x_v)^2 / (|x_u|^2 |x_v|^2))^2; Q_e = 0 as x_uu = x_vv = 0) on the tensor grid
+    # area-weighted figures: the general route's Gauss rule on the tensor grid of its nodes (u_i, v_j), whose
+    # sums separate, as x_u = a_j depends on v only and x_v = c_i on u only (thbcad.quality.functionals):
+    # Q_o = sum w_i w_j (a_j . c_i)^2 = sum_pq (sum_i w_i c_ip c_iq) (sum_j w_j a_jp a_jq);
+    # Q_s = sum w_i w_j (^a_j . ^c_i)^4 (unit vectors; |x_u|, |x_v| > 0 on a convex quadrilateral) likewise with
+    # the fourth powers; mean SJ = sum w_i w_j (^a_j x ^c_i) / sum w_i w_j; Q_e = 0 as x_uu = x_vv = 0
     (gu, gv), (wu, wv) = known.gauss, known.weights
-    quad_det, den, dot = _tensor_jacobians(gu, gv, xu, xv)
-    cos2 = np.zeros_like(den)
-    np.divide(dot**2, den, out=cos2, where=den > 0)
-    sj = _sj(quad_det, den)
-
-    def integral(f: np.ndarray) -> np.ndarray:
-        return np.einsum("bij,i,j->b", f, wu, wv)
-
-    orthogonality, skewness, mean_sj = integral(dot**2), integral(cos2**2), integral(sj) / (wu.sum() * wv.sum())
+    a = (1 - gv)[None, :, None] * xu[:, None, 0] + gv[None, :, None] * xu[:, None, 3]  # (b, m_v, 2)
+    c = (1 - gu)[None, :, None] * xv[:, None, 0] + gu[None, :, None] * xv[:, None, 1]  # (b, m_u, 2)
+    orthogonality = np.einsum("bpq,bpq->b", np.einsum("i,bip,biq->bpq", wu, c, c), np.einsum("j,bjp,bjq->bpq", wv, a, a))
+    a_hat = a / np.hypot(a[..., 0], a[..., 1])[..., None]
+    c_hat = c / np.hypot(c[..., 0], c[..., 1])[..., None]
+    skewness = np.einsum("bpqrs,bpqrs->b", np.einsum("i,bip,biq,bir,bis->bpqrs", wu, c_hat, c_hat, c_hat, c_hat),
+                         np.einsum("j,bjp,bjq,bjr,bjs->bpqrs", wv, a_hat, a_hat, a_hat, a_hat))
+    a_mean, c_mean = np.einsum("j,bjp->bp", wv, a_hat), np.einsum("i,bip->bp", wu, c_hat)
+    mean_sj = _cross(a_mean, c_mean) / (wu.sum() * wv.sum())
+    # det J is affine in u and in v: its least value on the grid is at one of the extreme nodes' four products
+    ends_u, ends_v = [int(np.argmin(gu)), int(np.argmax(gu))], [int(np.argmin(gv)), int(np.argmax(gv))]
+    grid_det_min = _cross(a[:, ends_v][:, None, :, :], c[:, ends_u][:, :, None, :]).min(axis=(1, 2))
 
     geometric = _geometric_distances(batch, points, q, e, scale)
     residual = np.hypot(*(np.einsum("nk,nkd->nd", bilinear_weights(batch.parameters), q[owner]) - points).T) \
@@ -242,7 +248,8 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
                                       batch.starts)
     diagonals = np.hypot(*(batch.per_boundary(np.maximum, points) - batch.per_boundary(np.minimum, points)).T)
 
-    # every patch's figures as Python numbers, the reports then made one by one
+    # every patch's figures as Python numbers, the reports then made one by one; the sampled minimum scaled
+    # Jacobian is the corners' (the module docstring: no point of the square, a Gauss node neither, is lower)
     rows = np.arange(len(batch))
     worst = cell_bounds.argmin(axis=1)
     value, sampled = cell_bounds[rows, worst], sampled_sj
@@ -250,9 +257,8 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
         passed.tolist(), geometric, value.tolist(), sampled.tolist(), worst.tolist(),
         ((sampled - value) / np.maximum(np.abs(sampled), EPS)).tolist(), det.argmin(axis=1).tolist(),
         det.min(axis=1).tolist(), det.max(axis=1).tolist(), np.count_nonzero(det <= 0, axis=1).tolist(),
-        np.minimum(det.min(axis=1), quad_det.min(axis=(1, 2))).tolist(),
-        np.minimum(sampled, sj.min(axis=(1, 2))).tolist(), mean_sj.tolist(), orthogonality.tolist(),
-        skewness.tolist(), residual[worst_index].tolist(), (residual[worst_index] / diagonals).tolist(),
+        np.minimum(det.min(axis=1), grid_det_min).tolist(), sampled.tolist(), mean_sj.tolist(),
+        orthogonality.tolist(), skewness.tolist(), residual[worst_index].tolist(), (residual[worst_index] / diagonals).tolist(),
         (worst_index - batch.starts).tolist(), tau.tolist(), scale.tolist(), cell_bounds)
     cells = [tuple(c) for c in known.cells.tolist()]
     out: list[QualityReport | None] = []

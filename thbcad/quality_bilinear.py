@@ -249,21 +249,26 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
     diagonals = np.hypot(*(batch.per_boundary(np.maximum, points) - batch.per_boundary(np.minimum, points)).T)
 
     # every patch's figures as Python numbers, the reports then made one by one; the sampled minimum scaled
-    # Jacobian is the corners' (the module docstring: no point of the square, a Gauss node neither, is lower)
+    # Jacobian is the corners' (the module docstring: no point of the square, a Gauss node neither, is lower).
+    # The reports are of the map in the user's units (thbcad.quality.QualityReport.scaled: lengths times the
+    # working unit s, det J times s^2, Q_o times s^4; s a power of two, so exactly), the relative figures as
+    # they are
     rows = np.arange(len(batch))
     worst = cell_bounds.argmin(axis=1)
     value, sampled = cell_bounds[rows, worst], sampled_sj
+    s2 = scale**2
     figures = zip(
         passed.tolist(), geometric, value.tolist(), sampled.tolist(), worst.tolist(),
         ((sampled - value) / np.maximum(np.abs(sampled), EPS)).tolist(), det.argmin(axis=1).tolist(),
-        det.min(axis=1).tolist(), det.max(axis=1).tolist(), np.count_nonzero(det <= 0, axis=1).tolist(),
-        np.minimum(det.min(axis=1), grid_det_min).tolist(), sampled.tolist(), mean_sj.tolist(),
-        orthogonality.tolist(), skewness.tolist(), residual[worst_index].tolist(), (residual[worst_index] / diagonals).tolist(),
-        (worst_index - batch.starts).tolist(), tau.tolist(), scale.tolist(), cell_bounds)
+        (det.min(axis=1) * s2).tolist(), (det.max(axis=1) * s2).tolist(), np.count_nonzero(det <= 0, axis=1).tolist(),
+        (np.minimum(det.min(axis=1), grid_det_min) * s2).tolist(), sampled.tolist(), mean_sj.tolist(),
+        (orthogonality * s2**2).tolist(), skewness.tolist(), (residual[worst_index] * scale).tolist(),
+        (residual[worst_index] / diagonals).tolist(), (worst_index - batch.starts).tolist(), (tau * s2).tolist(),
+        cell_bounds)
     cells = [tuple(c) for c in known.cells.tolist()]
     out: list[QualityReport | None] = []
     for (ok, geo, value, sampled, worst, roundoff, lowest, det_min, det_max, nonpositive, min_det, min_sj, mean,
-         ortho, skew, residual_max, relative, argmax, threshold, unit, bounds) in figures:
+         ortho, skew, residual_max, relative, argmax, threshold, bounds) in figures:
         if not ok or geo is None:
             out.append(None)
             continue
@@ -273,14 +278,13 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
                            np.full(len(cells), threshold))
         samples = SampleStatistics(min_det_j=det_min, max_det_j=det_max, min_scaled_jacobian=sampled,
                                    argmin=CORNERS[lowest].copy(), num_samples=4, num_nonpositive=nonpositive)
-        report = QualityReport(
+        out.append(QualityReport(
             boundary_error=relative, boundary_error_absolute=residual_max, boundary_error_argmax=argmax,
             geometric_boundary_error=geo.error, geometric_boundary_error_absolute=geo.error_absolute, regular=True,
             certified_regular=True, min_det_j=min_det, min_scaled_jacobian=min_sj, mean_scaled_jacobian=mean,
             negative_jacobian_area_fraction=0.0, orthogonality=ortho, skewness=skew, eccentricity=0.0,
             uncertified_cells=0, certificate=cert, samples=samples, boundary_distance=geo,
-            scaled_jacobian_bound=bound)
-        out.append(report.scaled(unit))
+            scaled_jacobian_bound=bound))
     return out
 
 
@@ -314,18 +318,19 @@ def _geometric_distances(batch: BoundaryBatch, points: np.ndarray, q: np.ndarray
     bounds, lows = widest + slack, np.maximum(widest - slack, 0.0)
     lo, hi = batch.per_boundary(np.minimum, points), batch.per_boundary(np.maximum, points)
     diagonals = np.hypot(*(hi - lo).T)
+    rows = np.arange(len(batch))
+    k = bounds.argmax(axis=1)
+    error, lower = bounds[rows, k], lows.max(axis=1)
+    counts = np.diff(np.append(batch.starts, owner.size))
     out: list[BoundaryDistance | None] = []
-    for b in range(len(batch)):
-        if refused[b]:
-            out.append(None)
-            continue
-        k = int(np.argmax(bounds[b]))
-        error, lower, diagonal = float(bounds[b, k]), float(lows[b].max()), float(diagonals[b])
-        out.append(BoundaryDistance(
-            error=error / diagonal, error_absolute=error, lower=lower / diagonal, lower_absolute=lower,
-            map_to_input=error, input_to_map=error,
-            worst_parameter=np.asarray(batch.parameters[farthest[b, k]], dtype=float), diagonal=diagonal,
-            converged=True, exact_curves=False, map_pieces=4,
-            input_pieces=int(np.count_nonzero(owner == b)), _map_bound=bounds[b], _map_uv=SIDE_MIDPOINTS,
-            _input_bound=np.zeros(0), _input_uv=np.zeros((0, 2))))
+    # in the user's units: lengths times the working unit, a power of two (exact; the relative figures as they are)
+    for refuse, rel, low_rel, err, low, diagonal, at, n, side_bounds in zip(
+            refused.tolist(), (error / diagonals).tolist(), (lower / diagonals).tolist(), (error * scale).tolist(),
+            (lower * scale).tolist(), (diagonals * scale).tolist(), farthest[rows, k].tolist(), counts.tolist(),
+            bounds * scale[:, None]):
+        out.append(None if refuse else BoundaryDistance(
+            error=rel, error_absolute=err, lower=low_rel, lower_absolute=low, map_to_input=err, input_to_map=err,
+            worst_parameter=np.asarray(batch.parameters[at], dtype=float), diagonal=diagonal, converged=True,
+            exact_curves=False, map_pieces=4, input_pieces=n, _map_bound=side_bounds, _map_uv=SIDE_MIDPOINTS,
+            _input_bound=_NO_VALUES, _input_uv=_NO_POINTS))
     return out

@@ -51,3 +51,20 @@ def test_parameter_lines_bounds(square):
     ax = plot.parameter_lines(square, lines=5, points=np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]))
     x0, x1 = ax.get_xlim()
     assert x0 < 0 < 1 < x1
+
+
+def test_overview_of_a_split_face_draws_every_patch(tmp_path):
+    """overview() of a face split into patches (auto splits a face whose single patch is poor for analysis) is
+    the split's picture (every patch, one colour scale), written as a PNG, not an AttributeError."""
+    import matplotlib.image
+
+    from thbcad import parameterize
+    from thbcad.layout import Region
+
+    square = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)  # an L: split
+    r = parameterize(Region.from_rings(square), method="linear", tol=1e-3)
+    assert r.is_multipatch
+    fig = plot.overview(r, "an L-shape", tmp_path / "l.png")
+    image = matplotlib.image.imread(tmp_path / "l.png")
+    assert min(image.shape[:2]) > 200 and float(image[..., :3].std()) > 0.05  # not blank
+    assert len(fig.axes) >= 2 and "patches" in fig.axes[0].get_title()

@@ -416,7 +416,14 @@ def basis_functions(space: Any, indices: Sequence[int], ax: Any = None, title_te
 def overview(result: Any, case: str, path: str | os.PathLike | None = None, points: bool = True,
              lines: int | str = "cells") -> Any:
     """Three panels of a :class:`thbcad.Result`: hierarchical mesh, parameter lines with the input boundary,
-    scaled Jacobian; the figure title names the case, the method and the key figures. Saved to ``path``."""
+    scaled Jacobian; the figure title names the case, the method and the key figures. Saved to ``path``. A face
+    split into patches (``auto`` splits a face whose single patch is poor for analysis) has no one hierarchical
+    mesh: its picture is :func:`result_figure`'s, every patch drawn."""
+    if getattr(result, "is_multipatch", False):
+        fig = result_figure(result, case, lines=lines, points=points)
+        if path is not None:
+            save(fig, path)
+        return fig
     fig, axes = new_axes(3, size=4.4)
     labels = axis_labels(result)
     hierarchical_mesh(result.spline.space, axes[0], "hierarchical mesh")

@@ -788,3 +788,9 @@ def test_patches_whose_border_is_within_the_tolerance_of_its_chords_get_the_bili
         assert 0 < sum(kinds) < len(kinds)  # both kinds
     else:
         assert all(kinds)
+
+
+def test_a_split_face_says_it_has_no_single_spline(plate_result):
+    with pytest.raises(AttributeError, match=r"no single spline: use \.splines or \.patches.*split=False"):
+        plate_result.spline
+    assert not hasattr(plate_result, "spline") and len(plate_result.splines) == len(plate_result.patches)

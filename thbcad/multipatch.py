@@ -240,6 +240,13 @@ class MultiPatchResult:
 
     # ------------------------------------------------------------------------------------------ outputs
     @property
+    def spline(self) -> Any:
+        """There is none: raises AttributeError saying where the maps are (``splines``, ``patches``) and how to
+        get one patch (``split=False``; auto splits a face whose single patch is poor for analysis)."""
+        raise AttributeError(f"a face split into {len(self.patches)} patches has no single spline: use .splines or "
+                             ".patches (one Result per patch), or parameterize(..., split=False) for one patch")
+
+    @property
     def splines(self) -> list:
         return [p.spline for p in self.patches]
 

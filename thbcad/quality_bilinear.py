@@ -40,7 +40,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .boundary.batch import BoundaryBatch
+from .boundary.batch import BoundaryBatch, box_diagonals
 from .caching import KeyedCache
 from .geometry.local import power_of_two_scale
 from .geometry.square import CORNERS, bilinear_points, bilinear_weights, side_points
@@ -64,7 +64,7 @@ _NO_CELLS, _NO_BOXES, _NO_FLAGS = np.zeros((0, 3), dtype=np.int64), np.zeros((0,
 _NO_POINTS, _NO_VALUES = np.zeros((0, 2)), np.zeros(0)
 for _empty in (_NO_CELLS, _NO_BOXES, _NO_FLAGS, _NO_POINTS, _NO_VALUES):
     _empty.setflags(write=False)
-#: Patches assessed together (bounds the memory of the Gauss-point arrays: patches x points x 2 doubles).
+#: Patches assessed together (bounds the memory of the per-patch arrays: the breakpoint grids, the points).
 CHUNK = 256
 
 
@@ -121,22 +121,22 @@ def _constants_of(space: Any, order: tuple[int, int] | None) -> _SpaceConstants:
                            tuple(breaks), tuple(starts), tuple(nodes), tuple(weights))
 
 
-def _tensor_jacobians(u: np.ndarray, v: np.ndarray, xu: np.ndarray, xv: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """det J, |x_u|^2 |x_v|^2 and x_u . x_v of every patch at the tensor points (u_i, v_j): (b, m_u, m_v) each,
-    from the corner derivatives ``xu``, ``xv`` (b, 4, 2). A bilinear map's x_u = (1 - v) x_u(0, 0) + v x_u(0, 1)
-    depends on v only and x_v = (1 - u) x_v(0, 0) + u x_v(1, 0) on u only, so each is computed once per node
-    and the products on the grid are outer products."""
-    su = (1 - v)[None, :, None] * xu[:, None, 0] + v[None, :, None] * xu[:, None, 3]  # (b, m_v, 2)
-    sv = (1 - u)[None, :, None] * xv[:, None, 0] + u[None, :, None] * xv[:, None, 1]  # (b, m_u, 2)
+def _derivatives_at(u: np.ndarray, v: np.ndarray, xu: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x_u at the nodes ``v`` (b, m_v, 2) and x_v at the nodes ``u`` (b, m_u, 2) of every patch, from the corner
+    derivatives ``xu``, ``xv`` (b, 4, 2): a bilinear map's x_u = (1 - v) x_u(0, 0) + v x_u(0, 1) depends on v only
+    and x_v = (1 - u) x_v(0, 0) + u x_v(1, 0) on u only."""
+    return ((1 - v)[None, :, None] * xu[:, None, 0] + v[None, :, None] * xu[:, None, 3],
+            (1 - u)[None, :, None] * xv[:, None, 0] + u[None, :, None] * xv[:, None, 1])
+
+
+def _scaled_jacobians_at(u: np.ndarray, v: np.ndarray, xu: np.ndarray, xv: np.ndarray) -> np.ndarray:
+    """det J / (|x_u| |x_v|) of every patch at the tensor points (u_i, v_j): (b, m_u, m_v), the products on the
+    grid outer products of :func:`_derivatives_at`'s values; 0 where |x_u| |x_v| = 0 (as
+    :func:`thbcad.quality._scaled_jacobian`)."""
+    su, sv = _derivatives_at(u, v, xu, xv)
     sx, sy = su[:, None, :, 0], su[:, None, :, 1]  # x_u at (i, j): the same for every i
     vx, vy = sv[:, :, None, 0], sv[:, :, None, 1]  # x_v at (i, j): the same for every j
-    return sx * vy - sy * vx, (vx * vx + vy * vy) * (sx * sx + sy * sy), vx * sx + vy * sy
-
-
-def _sj(det: np.ndarray, den: np.ndarray) -> np.ndarray:
-    """det J / (|x_u| |x_v|) from det J and |x_u|^2 |x_v|^2, 0 where the latter is 0 (as
-    :func:`thbcad.quality._scaled_jacobian`)."""
+    det, den = sx * vy - sy * vx, (vx * vx + vy * vy) * (sx * sx + sy * sy)
     out = np.zeros_like(det)
     np.divide(det, np.sqrt(den), out=out, where=den > 0)
     return out
@@ -216,7 +216,7 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
     rounding = (16 * EPS * mu * mv / det_low)[:, None]
     corner_sj = det / (nu * nv)
     (bu, bv), (iu, iv) = known.breaks, known.cell_start
-    at_breaks = _sj(*_tensor_jacobians(bu, bv, xu, xv)[:2])
+    at_breaks = _scaled_jacobians_at(bu, bv, xu, xv)
     cell_sj = np.minimum.reduce([at_breaks[:, iu + a, iv + c] for a in (0, 1) for c in (0, 1)])
     cell_bounds = (cell_sj - rounding - rho_u - rho_v - rho_u * rho_v) / ((1 + rho_u) * (1 + rho_v))
     sampled_sj = corner_sj.min(axis=1)
@@ -227,8 +227,7 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
     # Q_s = sum w_i w_j (^a_j . ^c_i)^4 (unit vectors; |x_u|, |x_v| > 0 on a convex quadrilateral) likewise with
     # the fourth powers; mean SJ = sum w_i w_j (^a_j x ^c_i) / sum w_i w_j; Q_e = 0 as x_uu = x_vv = 0
     (gu, gv), (wu, wv) = known.gauss, known.weights
-    a = (1 - gv)[None, :, None] * xu[:, None, 0] + gv[None, :, None] * xu[:, None, 3]  # (b, m_v, 2)
-    c = (1 - gu)[None, :, None] * xv[:, None, 0] + gu[None, :, None] * xv[:, None, 1]  # (b, m_u, 2)
+    a, c = _derivatives_at(gu, gv, xu, xv)  # (b, m_v, 2), (b, m_u, 2)
     orthogonality = np.einsum("bpq,bpq->b", np.einsum("i,bip,biq->bpq", wu, c, c), np.einsum("j,bjp,bjq->bpq", wv, a, a))
     a_hat = a / np.hypot(a[..., 0], a[..., 1])[..., None]
     c_hat = c / np.hypot(c[..., 0], c[..., 1])[..., None]
@@ -240,13 +239,13 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
     ends_u, ends_v = [int(np.argmin(gu)), int(np.argmax(gu))], [int(np.argmin(gv)), int(np.argmax(gv))]
     grid_det_min = _cross(a[:, ends_v][:, None, :, :], c[:, ends_u][:, :, None, :]).min(axis=(1, 2))
 
-    geometric = _geometric_distances(batch, points, q, e, scale)
+    diagonals = box_diagonals(points, batch.starts)  # of the working coordinates' points
+    geometric = _geometric_distances(batch, points, q, e, scale, diagonals)
     residual = np.hypot(*(np.einsum("nk,nkd->nd", bilinear_weights(batch.parameters), q[owner]) - points).T) \
         + (e + FORMULA_ULPS * EPS * size)[owner]
     worst_sample = batch.per_boundary(np.maximum, residual)
     worst_index = np.minimum.reduceat(np.where(residual == worst_sample[owner], np.arange(owner.size), owner.size),
                                       batch.starts)
-    diagonals = np.hypot(*(batch.per_boundary(np.maximum, points) - batch.per_boundary(np.minimum, points)).T)
 
     # every patch's figures as Python numbers, the reports then made one by one; the sampled minimum scaled
     # Jacobian is the corners' (the module docstring: no point of the square, a Gauss node neither, is lower).
@@ -289,11 +288,11 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
 
 
 def _geometric_distances(batch: BoundaryBatch, points: np.ndarray, q: np.ndarray, e: np.ndarray,
-                         scale: np.ndarray) -> list[BoundaryDistance | None]:
+                         scale: np.ndarray, diagonals: np.ndarray) -> list[BoundaryDistance | None]:
     """Per patch, the Hausdorff distance between the map's boundary (four segments between the corners ``q``
     (b, 4, 2), up to e) and the boundary's sides (the module docstring), or None when a side's points do not run
     in order along its chord between its corners. ``points``: the boundaries' points in the working coordinates
-    of ``q``, whose unit is ``scale``."""
+    of ``q``, whose unit is ``scale``; ``diagonals``: their boxes' diagonals."""
     owner, groups = batch.owner, batch.groups
     # the chord coordinates of the boundaries as given, in working units (the similarity scales them by
     # 1 / scale; differences of the given points are rounded once, as in working coordinates)
@@ -316,8 +315,6 @@ def _geometric_distances(batch: BoundaryBatch, points: np.ndarray, q: np.ndarray
     farthest = batch.per_side_argmax(np.nan_to_num(across, nan=np.inf))
     widest = across[farthest]
     bounds, lows = widest + slack, np.maximum(widest - slack, 0.0)
-    lo, hi = batch.per_boundary(np.minimum, points), batch.per_boundary(np.maximum, points)
-    diagonals = np.hypot(*(hi - lo).T)
     rows = np.arange(len(batch))
     k = bounds.argmax(axis=1)
     error, lower = bounds[rows, k], lows.max(axis=1)

@@ -15,7 +15,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["BoundaryBatch", "segment_cumsum", "ring_neighbours"]
+from ..geometry.polygon import angle_between
+
+__all__ = ["BoundaryBatch", "stack_rings", "side_of_points", "box_diagonals", "ring_areas", "corner_turns",
+           "segment_cumsum", "ring_neighbours"]
 
 #: The next corner of each of the four.
 NEXT = np.array([1, 2, 3, 0])
@@ -48,16 +51,10 @@ class BoundaryBatch:
         has it; at least one)."""
         if len(boundaries) == 0:
             raise ValueError("a BoundaryBatch holds at least one boundary")
-        counts = np.array([b.points.shape[0] for b in boundaries], dtype=np.int64)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        points, starts, owner = stack_rings([b.points for b in boundaries])
         corners = starts[:, None] + np.array([b.corners for b in boundaries], dtype=np.int64).reshape(-1, 4)
-        owner = np.repeat(np.arange(len(boundaries)), counts)
-        marks = np.zeros(int(counts.sum()) + 1, dtype=np.int64)
-        np.add.at(marks, corners[:, 1:].ravel(), 1)
-        np.add.at(marks, starts[1:], -3)  # a new boundary starts again at side 0
-        side = np.cumsum(marks[:-1])
-        return cls(np.concatenate([b.points for b in boundaries]).reshape(-1, 2),
-                   np.concatenate([b.parameters for b in boundaries]).reshape(-1, 2), starts, corners, owner, side)
+        return cls(points, np.concatenate([b.parameters for b in boundaries]).reshape(-1, 2), starts, corners, owner,
+                   side_of_points(starts, corners, points.shape[0]))
 
     def __len__(self) -> int:
         return int(self.starts.shape[0])
@@ -91,9 +88,8 @@ class BoundaryBatch:
         return self.per_boundary(np.minimum, self.points), self.per_boundary(np.maximum, self.points)
 
     def box_diagonals(self) -> np.ndarray:
-        """(n,) the diagonal of every boundary's bounding box."""
-        lo, hi = self.boxes()
-        return np.hypot(*(hi - lo).T)
+        """(n,) the diagonal of every boundary's bounding box (:func:`box_diagonals`)."""
+        return box_diagonals(self.points, self.starts)
 
     def chord_coordinates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every point's place relative to the chord of its side (corner k to corner k + 1): along (N,),
@@ -109,6 +105,44 @@ class BoundaryBatch:
             along = d[:, 0] * e[:, 0] + d[:, 1] * e[:, 1]
             across = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0])
         return along, across, length
+
+
+def stack_rings(rings: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points (N, 2), starts (n,), owner (N,)): the rings' points one ring after the other, every ring's first
+    index, and the ring of every point."""
+    counts = np.array([r.shape[0] for r in rings], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    return np.concatenate(rings).reshape(-1, 2), starts, np.repeat(np.arange(len(rings)), counts)
+
+
+def side_of_points(starts: np.ndarray, corners: np.ndarray, total: int) -> np.ndarray:
+    """(total,) the side (0..3) of every point of stacked rings whose corners (n, 4) are indices into the stack,
+    each ring's corner 0 its first point (a corner starts its side)."""
+    marks = np.zeros(total + 1, dtype=np.int64)
+    np.add.at(marks, corners[:, 1:].ravel(), 1)
+    np.add.at(marks, starts[1:], -3)  # a new ring starts again at side 0
+    return np.cumsum(marks[:-1])
+
+
+def box_diagonals(points: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """(n,) the diagonal of every stacked ring's axis-aligned bounding box, computed as
+    :func:`thbcad.geometry.polygon.box_diagonal` computes one (the same bits)."""
+    lo, hi = np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)
+    return np.sqrt(((hi - lo) ** 2).sum(axis=1))
+
+
+def ring_areas(points: np.ndarray, starts: np.ndarray, owner: np.ndarray, following: np.ndarray) -> np.ndarray:
+    """(n,) the signed area of every stacked ring (positive counter-clockwise): the shoelace formula on the ring
+    centred first, as :func:`thbcad.geometry.polygon.signed_area`; ``following`` from :func:`ring_neighbours`."""
+    counts = np.diff(np.append(starts, points.shape[0]))
+    q = points - (np.add.reduceat(points, starts) / counts[:, None])[owner]
+    return 0.5 * np.add.reduceat(q[:, 0] * q[following, 1] - q[following, 0] * q[:, 1], starts)
+
+
+def corner_turns(points: np.ndarray, at: np.ndarray, previous: np.ndarray, following: np.ndarray) -> np.ndarray:
+    """The turning angle (radians, left positive) of stacked rings at their points ``at``, between the segment
+    arriving there and the one leaving, as :func:`thbcad.geometry.polygon.turning_angles` (scale 1) has it."""
+    return angle_between(points[at] - points[previous[at]], points[following[at]] - points[at])
 
 
 def segment_cumsum(values: np.ndarray, starts: np.ndarray) -> np.ndarray:

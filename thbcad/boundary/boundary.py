@@ -252,7 +252,8 @@ class Boundary:
         ring, corners not in order from the first point, a reflex corner), the ring takes the full route of
         :meth:`from_points`. The chord-length parameters and corner angles of all rings are computed together
         (a split face has thousands), the same figures as :meth:`from_points` gives, bit for bit."""
-        from .batch import ring_neighbours, segment_cumsum
+        from .batch import (box_diagonals, corner_turns, ring_areas, ring_neighbours, segment_cumsum,
+                            side_of_points, stack_rings)
 
         pts = [np.asarray(p, dtype=float).reshape(-1, 2) for p, _ in rings]
         corner_idx = [np.asarray(c, dtype=int) for _, c in rings]
@@ -262,27 +263,20 @@ class Boundary:
         out: list[Boundary | None] = [None] * len(rings)
         fast = np.flatnonzero(shaped)
         if fast.size:
-            points = np.concatenate([pts[i] for i in fast])
+            points, starts, owner = stack_rings([pts[i] for i in fast])
             n = counts[fast]
-            starts = np.concatenate([[0], np.cumsum(n)[:-1]])
-            owner = np.repeat(np.arange(fast.size), n)
             corners = starts[:, None] + np.stack([corner_idx[i] for i in fast])
             previous, following = ring_neighbours(starts, points.shape[0])
-            lo, hi = np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)
-            diagonal = np.sqrt(((hi - lo) ** 2).sum(axis=1))
+            diagonal = box_diagonals(points, starts)
             step = points - points[previous]
             repeated = np.bincount(owner[np.hypot(step[:, 0], step[:, 1]) <= REPEAT_TOLERANCE * diagonal[owner]],
                                    minlength=fast.size) > 0
-            q = points - (np.add.reduceat(points, starts) / n[:, None])[owner]
-            area = 0.5 * np.add.reduceat(q[:, 0] * q[following, 1] - q[following, 0] * q[:, 1], starts)
+            area = ring_areas(points, starts, owner, following)
             # chord-length parameters per side (side k from corner k to corner k + 1), as _side_parameters
             groups = np.sort(corners.ravel())
             seg = np.sqrt(((points[following] - points) ** 2).sum(axis=1))
             total = segment_cumsum(seg, groups)
-            marks = np.zeros(points.shape[0] + 1, dtype=np.int64)
-            np.add.at(marks, corners[:, 1:].ravel(), 1)
-            np.add.at(marks, starts[1:], -3)
-            side = np.cumsum(marks[:-1])
+            side = side_of_points(starts, corners, points.shape[0])
             first = np.zeros(points.shape[0], dtype=bool)
             first[groups] = True
             last = np.append(groups[1:], points.shape[0]) - 1
@@ -291,9 +285,7 @@ class Boundary:
             params = side_points(side, t)
             params[corners.ravel()] = np.tile(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
                                               (fast.size, 1))
-            at = corners.ravel()
-            angles = (180.0 - np.degrees(angle_between(points[at] - points[previous[at]],
-                                                        points[following[at]] - points[at]))).reshape(-1, 4)
+            angles = (180.0 - np.degrees(corner_turns(points, corners.ravel(), previous, following))).reshape(-1, 4)
             good = (area > 0.0) & ~repeated & np.all(angles <= 180.0 + REFLEX_TOLERANCE_DEG, axis=1)
             for j, i in enumerate(fast):
                 if good[j]:

@@ -479,9 +479,10 @@ def _polygons(patches: Sequence[Patch]) -> np.ndarray:
     """The patches' rings as an array of shapely polygons (made in one call)."""
     import shapely
 
-    rings = [p.ring()[0] for p in patches]
-    owner = np.repeat(np.arange(len(rings)), [r.shape[0] for r in rings])
-    return shapely.polygons(shapely.linearrings(np.concatenate(rings), indices=owner))
+    from ..boundary.batch import stack_rings
+
+    points, _, owner = stack_rings([p.ring()[0] for p in patches])
+    return shapely.polygons(shapely.linearrings(points, indices=owner))
 
 
 def _bad_patches(patches: list[Patch]) -> list[int]:
@@ -490,18 +491,14 @@ def _bad_patches(patches: list[Patch]) -> list[int]:
     vertex that the arcs' chords showed convex); all rings tested together."""
     import shapely
 
-    from ..boundary.batch import ring_neighbours
+    from ..boundary.batch import corner_turns, ring_areas, ring_neighbours, stack_rings
 
     rings = [p.ring() for p in patches]
-    points = np.concatenate([r[0] for r in rings])
-    counts = np.array([r[0].shape[0] for r in rings])
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    points, starts, owner = stack_rings([r[0] for r in rings])
     previous, following = ring_neighbours(starts, points.shape[0])
     at = (starts[:, None] + np.array([r[1] for r in rings])).ravel()
-    turns = angle_between(points[at] - points[previous[at]], points[following[at]] - points[at]).reshape(-1, 4)
-    owner = np.repeat(np.arange(len(rings)), counts)
-    q = points - (np.add.reduceat(points, starts) / counts[:, None])[owner]  # centred, as signed_area
-    area = 0.5 * np.add.reduceat(q[:, 0] * q[following, 1] - q[following, 0] * q[:, 1], starts)
+    turns = corner_turns(points, at, previous, following).reshape(-1, 4)
+    area = ring_areas(points, starts, owner, following)
     simple = shapely.is_simple(shapely.linearrings(points, indices=owner))
     return np.flatnonzero((area <= 0.0) | np.any(turns < 0.0, axis=1) | ~simple).tolist()
 

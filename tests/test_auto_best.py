@@ -228,3 +228,66 @@ def test_scaled_jacobian_rank_is_certified_then_sampled_over_every_patch():
     assert _scaled_jacobian_rank(split) == (0.2, 0.6)  # the smallest over the patches
     unbounded = SimpleNamespace(is_multipatch=True, patches=[result(0.5, 0.6), result(None, 0.9)])
     assert _scaled_jacobian_rank(unbounded) == (-np.inf, 0.6)
+
+
+def _quadrilateral_samples(corners: np.ndarray, per_side: int = 17) -> np.ndarray:
+    """Points along the four segments between ``corners``, crowded towards each side's end (t^2 spacing: a
+    non-uniform parameterization of straight sides)."""
+    t = (np.arange(per_side) / per_side) ** 2
+    return np.concatenate([corners[k] + t[:, None] * (corners[(k + 1) % 4] - corners[k]) for k in range(4)])
+
+
+def test_auto_gives_a_straight_sided_quadrilateral_its_bilinear_map():
+    """No fit: the bilinear map of the corners, whose minimum scaled Jacobian is the smallest sine of the corner
+    angles (no map with these sides has more), assessed at the samples' chord-length parameters."""
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.5, 1.0], [0.0, 1.2]])
+    points = _quadrilateral_samples(corners)
+    result = parameterize(points, tol=1e-5)
+    assert result.method == "bilinear" and result.ok and result.details["attempts"][0]["method"] == "bilinear"
+    assert [a["method"] for a in result.details["attempts"]] == ["bilinear"]  # nothing else was tried
+    assert "improvement" not in result.details  # the stage cannot raise the corners' bound
+    np.testing.assert_allclose(result.spline.evaluate(np.array([[0.0, 0], [1, 0], [1, 1], [0, 1]])),
+                               result.boundary.corner_points, atol=1e-14)
+    assert {tuple(c) for c in result.boundary.corner_points} == {tuple(c) for c in corners}
+    edges = np.roll(corners, -1, axis=0) - corners
+    incoming = np.roll(edges, 1, axis=0)
+    turn = incoming[:, 0] * edges[:, 1] - incoming[:, 1] * edges[:, 0]
+    sines = np.abs(turn) / (np.linalg.norm(edges, axis=1) * np.linalg.norm(incoming, axis=1))
+    q = result.quality
+    assert q.min_scaled_jacobian == pytest.approx(sines.min(), rel=1e-9)
+    assert sines.min() * (1 - 0.05) <= q.certified_min_scaled_jacobian <= sines.min() + 1e-12
+    assert q.boundary_error < 1e-14 and q.geometric_boundary_error <= 1e-3 * 1e-5  # the bound's floor
+    # the linear method's fit of the same points has no larger minimum: the corner's sine bounds every map's
+    linear = parameterize(points, method="linear", tol=1e-5)
+    assert linear.quality.min_scaled_jacobian <= sines.min() + 1e-6  # its corners within its boundary error
+
+
+def test_a_side_bent_beyond_half_the_tolerance_is_fitted():
+    """A sample CHORD_SHARE x tol x 3 off its side's chord: no bilinear map, the linear method's."""
+    from thbcad.methods.quadrilateral import CHORD_SHARE
+
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.5, 1.0], [0.0, 1.2]])
+    points = _quadrilateral_samples(corners)
+    tol = 1e-4
+    diagonal = float(np.hypot(*(points.max(axis=0) - points.min(axis=0))))
+    within, beyond = points.copy(), points.copy()
+    within[8, 1] -= 0.5 * CHORD_SHARE * tol * diagonal  # outward, below side 0
+    beyond[8, 1] -= 3.0 * CHORD_SHARE * tol * diagonal
+    near = parameterize(within, tol=tol)
+    assert near.method == "bilinear" and near.ok and near.quality.geometric_boundary_error <= tol
+    far = parameterize(beyond, tol=tol)
+    assert far.method == "linear" and "bilinear" not in [a["method"] for a in far.details["attempts"]]
+
+
+def test_gismo_deformed_square_gets_the_bilinear_map_and_its_exact_curves_when_kept():
+    """deformedSquare is the unit square with a non-uniform parameterization of its sides: the bilinear map
+    (min SJ 1; the linear fit of the curves' parameters had 0.987).  In a space that keeps its quadratic side
+    curves exactly (degree 2, Remark 1) the curves stay the map's sides."""
+    from fixtures_path import gismo_file
+
+    path = gismo_file("paper-era/deformedSquare.xml")
+    square = parameterize(path, tol=1e-5)
+    assert square.method == "bilinear" and square.ok
+    assert square.quality.certified_min_scaled_jacobian > 0.9999 and square.quality.geometric_boundary_error < 1e-8
+    kept = parameterize(path, tol=1e-5, degree=2)
+    assert kept.method == "linear" and kept.exact_boundary and kept.ok

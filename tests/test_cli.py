@@ -40,10 +40,11 @@ def test_info_shows_the_method_that_made_a_map(tmp_path, capsys):
     from thbcad import domains
 
     points = tmp_path / "b.csv"
-    np.savetxt(points, domains.unit_square().points, delimiter=",")
-    assert main(["parameterize", str(points), "-o", str(tmp_path / "m.json"), "--tol", "1e-3", "--quiet"]) == 0
-    assert main(["info", str(tmp_path / "m.json")]) == 0
-    assert "method          linear (chosen by auto)\n" in capsys.readouterr().out
+    for domain, method in ((domains.wiggly_rectangle(), "linear"), (domains.unit_square(), "bilinear")):
+        np.savetxt(points, domain.points, delimiter=",")
+        assert main(["parameterize", str(points), "-o", str(tmp_path / "m.json"), "--tol", "1e-3", "--quiet"]) == 0
+        assert main(["info", str(tmp_path / "m.json")]) == 0
+        assert f"method          {method} (chosen by auto)\n" in capsys.readouterr().out
 
 
 def test_bad_input_exits_2_with_one_line(tmp_path):

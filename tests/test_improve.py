@@ -65,6 +65,22 @@ def test_gismo_male_nonlinear_map_is_improved():
     assert out.after.certified_min_scaled_jacobian > 0.6 > out.before.certified_min_scaled_jacobian
 
 
+def test_the_stage_sees_the_reflex_vertex_of_curvedL(monkeypatch):
+    """G+Smo's curvedL is an L whose reflex vertex lies inside a side, (0.5, 0), on a C0 kink line.  The stage's
+    Lobatto nodes include that vertex: its certified bound rises past splipy's Coons patch (0.58).  With
+    Gauss-Legendre nodes, which never sample a cell's corner, the iterates turn s_v there toward the boundary
+    while the functional falls, and no iterate is as good as the input (the bound 0.52 -> 0.000)."""
+    r = thbcad.parameterize(gismo_file("paper-era/curvedL.xml"), method="linear", tol=1e-5, improve=False)
+    out = improve(r.spline)
+    _check_improved(r.spline, out, strictly=True)
+    assert out.after.certified_min_scaled_jacobian > 0.62 > 0.53 > out.before.certified_min_scaled_jacobian
+
+    real = stage_module.Residuals
+    monkeypatch.setattr(stage_module, "Residuals", lambda *a, **k: real(*a, **{**k, "lobatto": False}))
+    gauss = improve(r.spline)
+    assert not gauss.accepted and min(h["certified_min_scaled_jacobian"] for h in gauss.history) < 0.01
+
+
 def test_linear_map_of_the_wiggly_rectangle_is_improved():
     r = thbcad.parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-3, improve=False)
     out = improve(r.spline)

@@ -767,7 +767,7 @@ def test_patches_whose_border_is_within_the_tolerance_of_its_chords_get_the_bili
     the ring and the quadrilateral), within the tolerance."""
     import shapely
 
-    from thbcad.multipatch import CHORD_SHARE
+    from thbcad.methods.quadrilateral import CHORD_SHARE
 
     r = thbcad.parameterize(_bumped_star([1e-4, 0.03] * 6), method="linear", tol=tol, split=True)
     assert r.ok and r.certified_regular

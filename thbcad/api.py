@@ -679,7 +679,7 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     ``settings.improve`` asks for it, :func:`_stage`) runs on the method's map in working coordinates, the
     method's time setting its safety cap only (:func:`thbcad.methods.improve.time_cap`); a map it improves is
     assessed again. It does not run where ``settings.split_follows`` and the method's map misses the tolerance
-    (the split will be tried instead)."""
+    (the split will be tried instead), nor on ``auto``'s bilinear map of a straight-sided boundary."""
     fit_options = settings.fit
     local = LocalCoordinates.of(boundary.points)
     t_method = time.perf_counter()
@@ -689,7 +689,8 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     q = outcome.quality
     split_next = settings.split_follows and q is not None and not meets_tolerance(q, fit_options.tol)
     # a patch of a split face: after its snapping; a map a split will replace (it misses the tolerance): none
-    stage = _stage(settings, name) if assess_map and not split_next else None
+    # none on a bilinear map either: no map with its sides has a larger minimum scaled Jacobian
+    stage = _stage(settings, name) if assess_map and not split_next and not outcome.details.get("bilinear") else None
     if stage is not None:
         improvement = stage(outcome.spline, time.perf_counter() - t_method)
         timings["improve"] = improvement.seconds

@@ -32,15 +32,11 @@ import numpy as np
 from .errors import BoundaryError, FormatError
 from .frozen import freeze_fields
 from .geometry.square import interface_mismatch
-from .tolerances import STRICT_RTOL
 
 __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
 
 #: Samples per interface at which the two patches' traces are compared.
 INTERFACE_SAMPLES = 33
-#: A patch whose boundary sides stray from their chords by at most this share of the tolerance (absolute) gets
-#: the bilinear map of its corners: its sides the chords, within the tolerance of the boundary.
-CHORD_SHARE = 0.5
 #: A patch of a polyline region is fitted at points at most its perimeter over this apart, at first.
 POLYLINE_SAMPLES_PER_PATCH = 256
 #: While its geometric error is above the tolerance, it is fitted again with points this many times closer ...
@@ -368,7 +364,7 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
                            quadrilaterals: Callable[[list, list], list]) -> dict[int, Any]:
     """patch index -> :class:`thbcad.Result` of every patch whose sides are four straight segments of a
     convex quadrilateral (:func:`thbcad.methods.quadrilateral.convex_quadrilaterals`), or whose sides on the
-    region's boundary stray from their chords by at most :data:`CHORD_SHARE` of the tolerance (a border with
+    region's boundary stray from their chords by at most :data:`~thbcad.methods.quadrilateral.CHORD_SHARE` of the tolerance (a border with
     small turns between two features: the chord is within the tolerance of it), all made at once by
     ``quadrilaterals(boundaries, patch_tols)`` (their bilinear maps: their sides are the chords, the cuts as
     snapping makes them), assessed in closed form or, where that does not pass, by the general route, with
@@ -377,13 +373,12 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     smallest of those (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one."""
     from .boundary.batch import BoundaryBatch
     from .layout import patch_boundaries
-    from .methods.quadrilateral import convex_quadrilaterals
+    from .methods.quadrilateral import chord_limits, convex_quadrilaterals
     from .quality import assess
 
     outlines = patch_boundaries(patches)
     batch = BoundaryBatch.of(outlines)
-    chosen = np.flatnonzero(convex_quadrilaterals(batch, np.maximum(STRICT_RTOL * batch.box_diagonals(),
-                                                                    CHORD_SHARE * tol_absolute)))
+    chosen = np.flatnonzero(convex_quadrilaterals(batch, chord_limits(batch, tol_absolute)))
     if chosen.size == 0:
         return {}
     boundaries = [outlines[i] for i in chosen]

@@ -3,15 +3,16 @@
 Input: a planar THB map s certified regular (:func:`thbcad.quality.certify_regularity`).  Only the inner
 coefficients move (the complement of ``space.boundary_functions()``): with clamped knot vectors the boundary
 curve depends on the boundary coefficients alone, which are copied bit for bit into the result, so the boundary
-error is the input's and neighbouring patches stay conforming.  The functional, by tensor Gauss quadrature with
-(p + 1) x (q + 1) nodes x_i, weights w_i on every leaf cell, in coordinates normalised by the bounding box of the
+error is the input's and neighbouring patches stay conforming.  The functional, by tensor Gauss-Lobatto
+quadrature with (p + 1) x (q + 1) nodes x_i, weights w_i on every leaf cell
+(:func:`thbcad.splines.quadrature.lobatto_rule`), in coordinates normalised by the bounding box of the
 coefficients (c -> (c - centre) / L), is, with d = det J, a = |s_u|^2, b = |s_v|^2,
 
     E(c*) = sum_i w_i [ (a + b) / d  +  (mu / U0) (d / A - 1)^2  +  kappa (sqrt(a b) / d)^k ](x_i)   if every d_i > 0,
     E = +inf otherwise,
 
-with A = int det J du dv the area of the domain (fixed by the boundary: det J is a polynomial that the rule
-integrates exactly, so A is computed once), U0 = max(:data:`UNIFORMITY_FLOOR`, sum_i w_i (d_i / A - 1)^2) of the
+with A = int det J du dv the area of the domain (fixed by the boundary: det J is a polynomial of degree 2p - 1
+that the rule integrates exactly, so A is computed once), U0 = max(:data:`UNIFORMITY_FLOOR`, sum_i w_i (d_i / A - 1)^2) of the
 input map (so the uniformity term starts at mu whatever the input's spread of det J), mu =
 :data:`DEFAULT_UNIFORMITY`, kappa = :data:`DEFAULT_SKEW`, k = :data:`DEFAULT_POWER`.
 
@@ -31,6 +32,12 @@ input map (so the uniformity term starts at mu whatever the input's spread of de
   Int. J. Numer. Meth. Engng 48 (2000) 1165-1185).  k = 4 already reaches the corner-limited minimum on
   ``male``; higher powers only make the problem stiffer.
 
+Why Lobatto nodes: the barrier terms only see the map at the nodes, and the minimum of SJ often sits on a cell's
+edge or at a corner of the domain, where Gauss-Legendre nodes never look.  On G+Smo's ``curvedL`` (an L whose
+reflex vertex lies on a side, a C0 kink line through it) the Gauss-rule iterates turn s_v at that vertex toward
+the boundary while E falls: the certified bound goes 0.52 -> 0.34 -> 0.005 -> 0.000 and no iterate is kept; with
+the Lobatto nodes, which include the vertex, it rises to 0.65 in 20 iterations (BENCHMARKS.md, "Quality stage").
+
 The gradient is analytic and sparse: with W = (a + b) / d, r = sqrt(a b) / d and adj_u = d d / d s_u =
 (s_v,y, -s_v,x), adj_v = (-s_u,y, s_u,x),
 
@@ -47,7 +54,7 @@ need the Hessian of the rational barrier and a factorisation per step, this one 
 scipy's L-BFGS-B is not used because its line search cannot be told that a step is inadmissible for a reason
 other than the value: here a step is accepted only if
 
-1. E is finite (d > 0 at every Gauss node) and it satisfies Armijo's condition E(c + t p) <= E + 1e-4 t g.p;
+1. E is finite (d > 0 at every node of the rule) and it satisfies Armijo's condition E(c + t p) <= E + 1e-4 t g.p;
 2. the map passes a dense sampling of det J (:func:`thbcad.quality.sample_jacobian`, cheap) and then the
    certificate (:func:`thbcad.quality.certify_regularity`);
 
@@ -162,7 +169,7 @@ class MapFigures:
         min_scaled_jacobian: the smallest SJ on the dense sample (:func:`thbcad.quality.sample_jacobian`).
         det_j_ratio: max / min det J on the dense sample.
         det_j_variation: the coefficient of variation of det J over [0,1]^2,
-            sqrt(int (det J / A - 1)^2 du dv) (Gauss rule of the stage), 0 for a uniform map.
+            sqrt(int (det J / A - 1)^2 du dv) (the stage's Lobatto rule), 0 for a uniform map.
     """
 
     certified_min_scaled_jacobian: float
@@ -355,7 +362,7 @@ def improve(
     if free.size == 0:
         return unchanged("no inner coefficients", None)
     p, q = space.degree
-    res = Residuals(space, (c - centre) / scale, free, {"l": 1.0}, order=(p + 1, q + 1))
+    res = Residuals(space, (c - centre) / scale, free, {"l": 1.0}, order=(p + 1, q + 1), lobatto=True)
     x = res.pack((c[free] - centre) / scale)
     spread = _variation(res, res.unpack(x))
     energy = _Functional(res, uniformity / max(UNIFORMITY_FLOOR, spread**2), skew, power)

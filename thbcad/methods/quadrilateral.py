@@ -26,7 +26,19 @@ from ..geometry.square import bilinear_points
 from ..splines.thb import THBSpace, THBSpline
 from ..tolerances import STRICT_RTOL
 
-__all__ = ["convex_quadrilateral", "convex_quadrilaterals", "bilinear_maps", "level0_space"]
+__all__ = ["CHORD_SHARE", "chord_limits", "convex_quadrilateral", "convex_quadrilaterals", "bilinear_maps",
+           "level0_space"]
+
+#: A boundary whose sides stray from their chords by at most this share of the tolerance (absolute) gets the
+#: bilinear map of its corners: its sides the chords, within the tolerance of the boundary.
+CHORD_SHARE = 0.5
+
+
+def chord_limits(batch: BoundaryBatch, tol_absolute: float | np.ndarray) -> np.ndarray:
+    """(n,) how far each boundary of ``batch`` may stray from its sides' chords and still count as straight for
+    :func:`convex_quadrilaterals`: :data:`CHORD_SHARE` of the absolute tolerance, at least :data:`STRICT_RTOL`
+    of its diagonal."""
+    return np.maximum(STRICT_RTOL * batch.box_diagonals(), CHORD_SHARE * np.asarray(tol_absolute, dtype=float))
 
 
 def convex_quadrilaterals(batch: BoundaryBatch, straightness: np.ndarray | None = None) -> np.ndarray:

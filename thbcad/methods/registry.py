@@ -18,7 +18,7 @@ from .options import MethodSettings
 from .outcome import MethodOutcome
 
 __all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "AUTO_INDIRECT_TIME_FACTOR",
-           "AutoTimeBudget", "linear", "nonlinear", "indirect", "auto"]
+           "AutoTimeBudget", "linear", "nonlinear", "indirect", "straight_quadrilateral", "bilinear", "auto"]
 
 
 def linear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
@@ -127,6 +127,45 @@ def _with_deadline(settings: MethodSettings, seconds: float, why: str) -> Method
     return replace(settings, callback=callback)
 
 
+def straight_quadrilateral(boundary: Any, settings: MethodSettings) -> bool:
+    """The boundary's four sides stray from their chords by at most
+    :data:`~thbcad.methods.quadrilateral.CHORD_SHARE` of the tolerance and its corners make a strictly convex
+    quadrilateral (:func:`~thbcad.methods.quadrilateral.convex_quadrilaterals`): :func:`bilinear` applies.
+    Not where the settings' space keeps exact side curves exactly (Remark 1, ``exact``): the user's curves,
+    parameterization included, stay the map's sides then."""
+    from ..boundary.batch import BoundaryBatch
+    from ..geometry.polygon import box_diagonal
+    from ..splines.knots import curve_base_knots
+    from .quadrilateral import chord_limits, convex_quadrilaterals
+
+    fit = settings.fit
+    if fit.exact and boundary.curves is not None and curve_base_knots(boundary.curves, fit.degree,
+                                                                      fit.elements) is not None:
+        return False
+    batch = BoundaryBatch.of([boundary])
+    tol_absolute = fit.tol * box_diagonal(boundary.points, fit.box)
+    return bool(convex_quadrilaterals(batch, chord_limits(batch, tol_absolute))[0])
+
+
+def bilinear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
+    """The bilinear map of the corners of a boundary that :func:`straight_quadrilateral` accepts
+    (:func:`~thbcad.methods.quadrilateral.bilinear_maps`), in the level-0 space of the settings: no fit, and
+    assessed (``quality``) against the boundary's points at their chord-length parameters, since it runs every
+    side at constant speed whatever parameters the input's samples had (a side with a non-uniform
+    parameterization is the same segment).  Its scaled Jacobian is smallest at a corner, where it is the sine of
+    the corner's angle for any map with these sides (:mod:`thbcad.quality_bilinear`), so no map of the boundary
+    has a larger minimum and the quality stage does not run on it (``details["bilinear"]``)."""
+    from ..boundary import Boundary
+    from ..boundary.batch import BoundaryBatch
+    from ..quality import assess
+    from .quadrilateral import bilinear_maps
+
+    spline = bilinear_maps(BoundaryBatch.of([boundary]), settings.fit.degree, settings.fit.elements)[0]
+    chords = Boundary.of_patch_ring(boundary.points, boundary.corners)
+    quality = assess(spline, chords, box=settings.fit.box, tol=settings.fit.tol)
+    return MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True}, quality=quality)
+
+
 def _scaled_jacobian_target(boundary: Any) -> float:
     """min(AUTO_SCALED_JACOBIAN_TARGET, sin(smallest corner angle) / 2), 0 for a corner at 0 or 180+ degrees."""
     angles = np.radians(np.asarray(boundary.corner_angles, dtype=float))
@@ -144,8 +183,10 @@ def _rank(outcome: MethodOutcome, tol: float) -> tuple[float, float, float, floa
 
 
 def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
-    """Linear, then the nonlinear improvement of the linear map (the ``auto`` weight schedule), then indirect,
-    keeping the best map found (:func:`_rank`: certified regular, then the tolerance met, then the certified
+    """The bilinear map where the boundary is a convex quadrilateral of straight sides
+    (:func:`straight_quadrilateral`; it ends auto when certified within the tolerance: no map has a larger
+    minimum scaled Jacobian), else linear, then the nonlinear improvement of the linear map (the ``auto`` weight
+    schedule), then indirect, keeping the best map found (:func:`_rank`: certified regular, then the tolerance met, then the certified
     minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum; if none is certified,
     the one folding on the least parameter area).
 
@@ -203,6 +244,11 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         return any(c.quality.certified_regular and (c.quality.certified_min_scaled_jacobian >= target or (
             settings.patch_of_split and meets_tolerance(c.quality, fit.tol))) for _, c in candidates)
 
+    quad = attempt("bilinear", lambda: bilinear(boundary, settings)) if straight_quadrilateral(boundary, settings) \
+        else None
+    if quad is not None and quad.quality.certified_regular and meets_tolerance(quad.quality, fit.tol):
+        return replace(quad, details={**quad.details, "attempts": attempts, "chosen_method": "bilinear",
+                                      "auto_scaled_jacobian_target": target})
     first = attempt("linear", lambda: linear(boundary, settings))
     first_met = first is not None and meets_tolerance(first.quality, fit.tol)
     if first is not None and not good() and (first_met or not settings.split_follows):

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ParameterizationError
-from ..splines.quadrature import gauss_rule
+from ..splines.quadrature import gauss_rule, lobatto_rule
 
 __all__ = ["TERMS", "DEFAULT_EPS", "Residuals"]
 
@@ -73,6 +73,8 @@ class Residuals:
         eps: relative guard of the denominators (see the module docstring).
         untangle_order: Gauss nodes per direction and cell of the untangling term (default (p + 1, q + 1):
             more than the functionals' (p, q) so that folds between their nodes are seen).
+        lobatto: the functionals' rule has Gauss-Lobatto nodes (:func:`thbcad.splines.quadrature.lobatto_rule`,
+            ``order`` of them, on the cells' edges and corners too) instead of Gauss-Legendre ones.
 
     ``sum(values(X)**2)`` is the weighted functional sum_k omega_k Q_k (+ untangling term).
     """
@@ -88,6 +90,7 @@ class Residuals:
         order: tuple[int, int] | None = None,
         eps: float = DEFAULT_EPS,
         untangle_order: tuple[int, int] | None = None,
+        lobatto: bool = False,
     ):
         c = np.asarray(coefficients, dtype=float)
         if c.ndim != 2 or c.shape != (space.num_functions, 2):
@@ -125,8 +128,8 @@ class Residuals:
         self._pattern(space)
         x0 = c[self.free]
         orders = sorted({o for k in active if k != "untangle" for o in _ORDERS[k]} | {(1, 0), (0, 1)})
-        self.main = self._rule(space, c, self.order, orders)
-        self.unt = self._rule(space, c, self.untangle_order, ((1, 0), (0, 1))) if self.untangle > 0 else None
+        self.main = self._rule(space, c, self.order, orders, lobatto_rule if lobatto else gauss_rule)
+        self.unt = self._rule(space, c, self.untangle_order, ((1, 0), (0, 1)), gauss_rule) if self.untangle > 0 else None
         self.uv, self.w, self.sqw, self.m, self.npc = (
             self.main["uv"], self.main["w"], self.main["sqw"], self.main["m"], self.main["npc"])
         d = self._derivs(x0, self.main)
@@ -186,10 +189,11 @@ class Residuals:
             idx[blk] = s.indices + (self.n if k in (1, 3) else 0)
         self._big_indices, self._big_indptr = idx, big_indptr
 
-    def _rule(self, space, c: np.ndarray, order: tuple[int, int], orders) -> dict:
-        """Gauss rule with ``order`` nodes per cell direction; dense per-cell basis blocks of the free functions
-        (cells, npc, nmax) for each derivative order and the contribution of the fixed coefficients (m, 2)."""
-        uv, w = gauss_rule(space, order)
+    def _rule(self, space, c: np.ndarray, order: tuple[int, int], orders, tensor_rule) -> dict:
+        """``tensor_rule`` (:mod:`thbcad.splines.quadrature`) with ``order`` nodes per cell direction; dense per-cell
+        basis blocks of the free functions (cells, npc, nmax) for each derivative order and the contribution of the
+        fixed coefficients (m, 2)."""
+        uv, w = tensor_rule(space, order)
         npc = order[0] * order[1]
         m = uv.shape[0]
         n = max(self.n, 1)

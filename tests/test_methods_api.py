@@ -88,3 +88,13 @@ def test_cli_nonlinear_report(tmp_path):
     diagonal = np.linalg.norm(np.ptp(b.points, axis=0))
     assert np.abs(spline.evaluate(square) - b.points[rep["corners"]]).max() <= 1e-4 * diagonal
     assert code == (0 if rep["tolerance_met"] and rep["certified_regular"] else 3)
+
+
+def test_corners_as_a_numpy_array_are_given_corners():
+    """``corners`` may be any sequence of four indices, a numpy array too (auto's check for automatic corners
+    compared it with None and "auto" and raised numpy's truth-value error)."""
+    points = domains.wiggly_rectangle().points
+    given = parameterize(points, corners=np.array([0, 71, 142, 230]), tol=1e-3)
+    as_list = parameterize(points, corners=[0, 71, 142, 230], tol=1e-3)
+    assert given.boundary.corners.tolist() == as_list.boundary.corners.tolist() == [0, 71, 142, 230]
+    assert np.array_equal(given.spline.coefficients, as_list.spline.coefficients)

@@ -794,3 +794,32 @@ def test_a_split_face_says_it_has_no_single_spline(plate_result):
     with pytest.raises(AttributeError, match=r"no single spline: use \.splines or \.patches.*split=False"):
         plate_result.spline
     assert not hasattr(plate_result, "spline") and len(plate_result.splines) == len(plate_result.patches)
+
+
+def test_a_map_folded_by_snapping_is_untangled_with_its_boundary_kept():
+    """_untangle: an identity map with one inner coefficient next to a corner pushed across the boundary folds;
+    the untangling moves inner coefficients only and is certified."""
+    from thbcad.multipatch import _untangle
+    from thbcad.quality import certify_regularity
+
+    space = thbcad.THBSpace(degree=(3, 3), elements=(4, 4))
+    c = thbcad.THBSpline.fit_identity(space).coefficients.copy()
+    inner = np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
+    nearest = inner[np.argmin(np.hypot(*c[inner].T))]  # the inner coefficient nearest the corner (0, 0)
+    c[nearest] = [-0.2, -0.2]
+    folded = thbcad.THBSpline(space, c)
+    assert not certify_regularity(folded).certified_regular
+    untangled = _untangle(folded)
+    assert untangled is not None and certify_regularity(untangled).certified_regular
+    rows = space.boundary_functions()
+    assert np.array_equal(untangled.coefficients[rows], folded.coefficients[rows])
+
+
+@pytest.mark.slow  # about 5 s
+def test_butterfly_split_is_certified_where_a_snapped_patch_folded():
+    """One of butterfly's 756 patches (an 8-degree turn of the border four samples from its corner) was certified
+    before its straight sides were snapped and folded after (min SJ -0.20): the split was refused and auto
+    raised the single patch's reflex corner.  Untangled after the snapping, every patch is certified."""
+    result = thbcad.parameterize(gismo_file("barrier-era/butterfly_bdry.xml"), improve=False)
+    assert result.is_multipatch and result.certified_regular and result.ok
+    assert any(p.details.get("untangled_after_snapping") for p in result.patches)

@@ -71,11 +71,13 @@ r.indirect = _refuse
 
 
 def test_auto_keeps_the_linear_result_when_later_attempts_fail(tmp_path):
-    """AustriaSmooth: linear meets the tolerance but folds; nonlinear and indirect made to fail (an internal
-    error, a typed error): auto still writes the linear map, exits 3 and lists the attempts with their errors."""
+    """AustriaSmooth as one patch (``--no-split``: the split, whose patches are untangled after snapping, would
+    be certified): linear meets the tolerance but folds; nonlinear and indirect made to fail (an internal error,
+    a typed error): auto still writes the linear map, exits 3 and lists the attempts with their errors."""
     src = gismo_file("paper-era/AustriaSmooth.xml")
     out, rep = tmp_path / "m.json", tmp_path / "r.json"
-    res = run_patched(FAIL_NONLINEAR, "parameterize", src, "-o", out, "--report", rep, "--method", "auto", "--quiet")
+    res = run_patched(FAIL_NONLINEAR, "parameterize", src, "-o", out, "--report", rep, "--method", "auto", "--quiet",
+                      "--no-split")
     assert res.returncode == 3, res.stderr
     report = json.loads(rep.read_text())
     assert out.is_file() and report["chosen_method"] == "linear"

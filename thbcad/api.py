@@ -275,7 +275,7 @@ def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
     else:
         target, index = obj, None
     extra = {} if sample_tol is None else {"tolerance": sample_tol}
-    fb = face_boundary(target, corners=None if corners in (None, "auto") else corners, index=index, **extra)
+    fb = face_boundary(target, corners=None if _automatic(corners) else corners, index=index, **extra)
     boundary, sides = fb.boundary_and_sides(degree)
     return boundary, fb.frame, ({} if degree is None else {"cad_sides": [s.to_dict() for s in sides]})
 
@@ -365,6 +365,16 @@ class InputOptions:
     force: bool = False
     sample_tol: float | None = None
     split: bool | None = None
+
+    @property
+    def automatic_corners(self) -> bool:
+        """The corners are left to thbcad (None or "auto"; given ones may be any sequence, a numpy array too)."""
+        return _automatic(self.corners)
+
+
+def _automatic(corners: Any) -> bool:
+    """``corners`` asks for automatic corners: None or the string "auto"."""
+    return corners is None or (isinstance(corners, str) and corners == "auto")
 
 
 #: keyword -> the option group it belongs to (the keywords of :func:`parameterize`)
@@ -519,7 +529,7 @@ def parameterize(
     region = _region_from(boundary_or_path, inputs)
     if region is not None:
         return _split(region, name, settings, details=library)
-    may_split = name == "auto" and inputs.split is None and inputs.corners in (None, "auto")
+    may_split = name == "auto" and inputs.split is None and inputs.automatic_corners
     try:
         cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
                             fit_options.degree if fit_options.exact else None, inputs.sample_tol)

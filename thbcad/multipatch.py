@@ -317,7 +317,8 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
     times, while that error is above the tolerance (between its points a fit can round a kink or stray from a
     long segment). Where that map is not certified regular within the tolerance, ``retry`` (if given) fits the
-    patch the same way (:func:`_better`). ``improve(map, seconds)`` (the quality stage,
+    patch the same way (:func:`_better`); where the last fit's snapped map is not certified, its untangling
+    with the snapped boundary kept (:func:`_untangle`) takes its place when that is. ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
     snapped certified map, the patch's time setting its safety cap only; it keeps the boundary coefficients bit
     for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``.
@@ -340,6 +341,11 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
     details = r.details
+    if not quality.certified_regular and retry is None:  # the last fit of the patch
+        untangled = _untangle(snapped)
+        if untangled is not None:
+            snapped, details = untangled, {**details, "untangled_after_snapping": True}
+            quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
     if improve is not None and quality.certified_regular:
         stage = improve(snapped, r.seconds)
         details = {**details, "improvement": stage.to_dict()}
@@ -350,6 +356,19 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     if retry is not None and not result.ok:
         return _better(result, _fit_patch(patch, polyline, tol_absolute, retry, improve=improve))
     return result
+
+
+def _untangle(spline: Any) -> Any:
+    """The nonlinear method's untangling (:func:`thbcad.methods.nonlinear.optimize_auto`, to its first certified
+    map) of a patch's map whose snapping folded it, boundary coefficients kept: None where it is not certified
+    either.  Snapping moves the boundary coefficients of nearly straight sides onto the segment; a map certified
+    with little margin can fold next to a corner then (a butterfly patch with an 8-degree turn four samples
+    from its corner: certified min SJ 0.034 before snapping, min SJ -0.20 after, certified again by this)."""
+    from .methods.nonlinear import optimize_auto
+    from .quality import certify_regularity
+
+    best = optimize_auto(spline, stop_at_first=True).best.spline
+    return best if certify_regularity(best).certified_regular else None
 
 
 def _better(first: Any, again: Any) -> Any:

@@ -256,13 +256,16 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
     worst = cell_bounds.argmin(axis=1)
     value, sampled = cell_bounds[rows, worst], sampled_sj
     s2 = scale**2
+    # every cell's round-off threshold, the patch's tau (a row per patch, read-only views of one array)
+    thresholds = np.repeat((tau * s2)[:, None], known.cells.shape[0], axis=1)
+    thresholds.setflags(write=False)
     figures = zip(
         passed.tolist(), geometric, value.tolist(), sampled.tolist(), worst.tolist(),
         ((sampled - value) / np.maximum(np.abs(sampled), EPS)).tolist(), det.argmin(axis=1).tolist(),
         (det.min(axis=1) * s2).tolist(), (det.max(axis=1) * s2).tolist(), np.count_nonzero(det <= 0, axis=1).tolist(),
         (np.minimum(det.min(axis=1), grid_det_min) * s2).tolist(), sampled.tolist(), mean_sj.tolist(),
         (orthogonality * s2**2).tolist(), skewness.tolist(), (residual[worst_index] * scale).tolist(),
-        (residual[worst_index] / diagonals).tolist(), (worst_index - batch.starts).tolist(), (tau * s2).tolist(),
+        (residual[worst_index] / diagonals).tolist(), (worst_index - batch.starts).tolist(), thresholds,
         cell_bounds)
     cells = [tuple(c) for c in known.cells.tolist()]
     out: list[QualityReport | None] = []
@@ -273,8 +276,7 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
             continue
         bound = ScaledJacobianBound(value=value, reason=None, cell_bounds=bounds, sampled=sampled,
                                     worst_cell=cells[worst], rounds=0, subcells=0, roundoff=roundoff)
-        cert = Certificate(True, _NO_CELLS, _NO_BOXES, _NO_FLAGS, _NO_POINTS, _NO_VALUES, det_min, 0,
-                           np.full(len(cells), threshold))
+        cert = Certificate(True, _NO_CELLS, _NO_BOXES, _NO_FLAGS, _NO_POINTS, _NO_VALUES, det_min, 0, threshold)
         samples = SampleStatistics(min_det_j=det_min, max_det_j=det_max, min_scaled_jacobian=sampled,
                                    argmin=CORNERS[lowest].copy(), num_samples=4, num_nonpositive=nonpositive)
         out.append(QualityReport(

@@ -823,3 +823,12 @@ def test_butterfly_split_is_certified_where_a_snapped_patch_folded():
     result = thbcad.parameterize(gismo_file("barrier-era/butterfly_bdry.xml"), improve=False)
     assert result.is_multipatch and result.certified_regular and result.ok
     assert any(p.details.get("untangled_after_snapping") for p in result.patches)
+
+
+@pytest.mark.slow  # about 5 s
+def test_heart2p_split_meets_the_tolerance_after_snapping():
+    """heart2p at 1e-5: a patch fitted at 3.07e-5 of its tolerance 3.49e-5 was at 3.61e-5 once its three straight
+    sides were snapped (their corners with the border arc move); fitted again with half the residual tolerance,
+    every patch is certified within the tolerance."""
+    result = thbcad.parameterize(gismo_file("paper-era/heart2p.xml"), tol=1e-5, improve=False)
+    assert result.is_multipatch and result.ok and result.tolerance_met and result.boundary_error <= 1e-5

@@ -39,7 +39,8 @@ __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
 INTERFACE_SAMPLES = 33
 #: A patch of a polyline region is fitted at points at most its perimeter over this apart, at first.
 POLYLINE_SAMPLES_PER_PATCH = 256
-#: While its geometric error is above the tolerance, it is fitted again with points this many times closer ...
+#: While a patch's error is above the tolerance, it is fitted again with half the residual tolerance and, on a
+#: polyline, points this many times closer ...
 RESAMPLING_FACTOR = 4
 #: ... at most this many times.
 MAX_RESAMPLINGS = 2
@@ -313,10 +314,11 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
                retry: Callable[[Any, float], Any] | None = None,
                improve: Callable[[Any, float], Any] | None = None) -> Any:
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by
-    :func:`_patch_error`; for a polyline at its points along every segment, fitted again with points
-    :data:`RESAMPLING_FACTOR` times closer and half the residual tolerance, up to :data:`MAX_RESAMPLINGS`
-    times, while that error is above the tolerance (between its points a fit can round a kink or stray from a
-    long segment). Where that map is not certified regular within the tolerance, ``retry`` (if given) fits the
+    :func:`_patch_error`, fitted again with half the residual tolerance, up to :data:`MAX_RESAMPLINGS` times,
+    while that error is above the tolerance: for a polyline at its points along every segment, each time
+    :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
+    segment); for samples of curves at the same samples (snapping the straight sides moves the corners they share
+    with a curved side: on heart2p a fit at 3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it). Where that map is not certified regular within the tolerance, ``retry`` (if given) fits the
     patch the same way (:func:`_better`); where the last fit's snapped map is not certified, its untangling
     with the snapped boundary kept (:func:`_untangle`) takes its place when that is. ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
@@ -337,7 +339,7 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         snapped = snap_straight_sides(r.spline, patch.straight_sides())
         quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
         error = _patch_error(quality, polyline)
-        if not polyline or error <= patch_tol:
+        if error <= patch_tol:
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
     details = r.details

@@ -698,17 +698,22 @@ def _rectangle_patch(x0: float, x1: float, y0: float, y1: float):
 
 
 def test_area_check_decides_without_the_coverage_shortcut_and_finds_an_overlap(plate_result):
-    """The tiling check takes GEOS's coverage union where the patches make a valid coverage (no overlaps,
-    neighbours' edges vertex for vertex, as the layout's are); where they do not, the general union decides:
-    a tiling with a T-junction passes, patches whose areas add up to the region's but overlap (and leave a
-    gap) are refused."""
+    """Where the patches make a valid coverage (no overlaps, neighbours' edges vertex for vertex, as the
+    layout's are: GEOS's coverage validation) the tiling check takes the sum of their areas as their union's
+    (equal to the general union's area, computed here independently); where they do not, the general union
+    decides: a tiling with a T-junction passes, patches whose areas add up to the region's but overlap (and leave
+    a gap) are refused."""
     from dataclasses import replace
 
     import shapely
 
     from thbcad.layout.patches import _polygons
 
-    assert shapely.coverage_is_valid(_polygons(plate_result.layout.patches))
+    polygons = _polygons(plate_result.layout.patches)
+    assert shapely.coverage_is_valid(polygons)
+    fresh = replace(plate_result.layout).check()
+    assert fresh["union_area"] == fresh["patch_area_sum"]
+    assert fresh["union_area"] == pytest.approx(float(shapely.union_all(polygons).area), rel=1e-12)
     region = Region.from_rings(np.array([[0, 0], [2, 0], [2, 1], [0, 1]], float))
     tiling = (_rectangle_patch(0, 1, 0, 1), _rectangle_patch(1, 2, 0, 0.5), _rectangle_patch(1, 2, 0.5, 1))
     assert not shapely.coverage_is_valid(_polygons(tiling))  # (1, 0.5) is no vertex of the left square

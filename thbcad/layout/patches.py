@@ -177,10 +177,9 @@ class PatchLayout:
         polys = _polygons(self.patches)
         total = float(shapely.area(polys).sum())
         # a valid coverage (no overlaps, neighbours' edges matching vertex for vertex, as a conforming layout's
-        # do: GEOS's CoverageValidator) has the union its coverage union, several times faster to compute than
-        # the general union, which decides where it is not valid
-        union = float((shapely.coverage_union_all(polys) if shapely.coverage_is_valid(polys)
-                       else shapely.union_all(polys)).area)
+        # do: GEOS's CoverageValidator) has interiors that do not overlap, so the area of its union is the sum of
+        # the areas; where it is not valid the general union decides
+        union = total if shapely.coverage_is_valid(polys) else float(shapely.union_all(polys).area)
         region = self.region.area
         gap = max(abs(total - region), abs(union - region)) / region
         if gap > 1e-9:

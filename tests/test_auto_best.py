@@ -291,3 +291,55 @@ def test_gismo_deformed_square_gets_the_bilinear_map_and_its_exact_curves_when_k
     assert square.quality.certified_min_scaled_jacobian > 0.9999 and square.quality.geometric_boundary_error < 1e-8
     kept = parameterize(path, tol=1e-5, degree=2)
     assert kept.method == "linear" and kept.exact_boundary and kept.ok
+
+
+def _zigzag_quadrilateral(tol: float) -> np.ndarray:
+    """A quadrilateral whose side 0 zigzags within half the tolerance of its chord on its first half (400 points)
+    and runs straight on its second: straight by the chord test, but its chord-length parameters run ahead of the
+    position along the side, so the bilinear map misses the tolerance at the samples."""
+    from thbcad.methods.quadrilateral import CHORD_SHARE
+
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.5, 1.0], [0.0, 1.2]])
+    diagonal = float(np.hypot(2.5, 1.2))
+    x = np.linspace(0.0, 1.0, 400, endpoint=False)
+    zigzag = np.column_stack([x, np.where(np.arange(x.size) % 2 == 0, 1.0, -1.0) * 0.4 * CHORD_SHARE * tol * diagonal])
+    straight = np.column_stack([np.linspace(1.0, 2.0, 5, endpoint=False), np.zeros(5)])
+    others = [corners[k] + (np.arange(16) / 16)[:, None] * (corners[(k + 1) % 4] - corners[k]) for k in (1, 2, 3)]
+    return np.vstack([zigzag, straight, *others])
+
+
+def test_a_bilinear_map_that_misses_the_tolerance_does_not_end_the_search(monkeypatch):
+    """The bilinear attempt is listed, and the fitted maps compete without it: its certified bound (a corner's
+    sine) is above the target, which would end auto after the linear attempt although it misses the tolerance.
+    With the linear and indirect methods made to fail, auto still tries the indirect method and returns the
+    bilinear map (the only map made), not within the tolerance."""
+    tol = 1e-4
+    points = _zigzag_quadrilateral(tol)
+    result = parameterize(points, tol=tol)
+    attempts = [a["method"] for a in result.details["attempts"]]
+    assert attempts[0] == "bilinear" and result.details["attempts"][0]["boundary_error"] > tol
+    assert result.method == "linear" and result.ok
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("made to fail")
+
+    monkeypatch.setattr(registry, "linear", boom)
+    monkeypatch.setattr(registry, "indirect", boom)
+    fallback = parameterize(points, tol=tol, split=False)
+    assert [a["method"] for a in fallback.details["attempts"]] == ["bilinear", "linear", "indirect"]
+    assert fallback.method == "bilinear" and fallback.quality.certified_regular and not fallback.tolerance_met
+
+
+def test_the_bilinear_result_is_measured_against_its_own_boundary():
+    """The result's boundary is the input's samples at chord-length parameters (its exact side curves kept), so
+    the report is what an assessment of the returned map against the returned boundary gives."""
+    from fixtures_path import gismo_file
+    from thbcad.quality import assess
+
+    result = parameterize(gismo_file("paper-era/deformedSquare.xml"), tol=1e-5)
+    assert result.method == "bilinear" and result.boundary.parameterization == "chord"
+    assert result.boundary.curves is not None
+    again = assess(result.spline, result.boundary, tol=1e-5)
+    assert again.boundary_error == pytest.approx(result.quality.boundary_error, abs=1e-15)
+    assert again.geometric_boundary_error == pytest.approx(result.quality.geometric_boundary_error, rel=1e-9)
+    assert result.quality.boundary_error < 1e-14

@@ -98,3 +98,14 @@ def test_corners_as_a_numpy_array_are_given_corners():
     as_list = parameterize(points, corners=[0, 71, 142, 230], tol=1e-3)
     assert given.boundary.corners.tolist() == as_list.boundary.corners.tolist() == [0, 71, 142, 230]
     assert np.array_equal(given.spline.coefficients, as_list.spline.coefficients)
+
+
+def test_corners_as_a_numpy_array_with_a_split_get_the_typed_error():
+    """A split face takes its patch corners from its layout: corners given as a numpy array are refused with the
+    same ParameterizationError as a list (it was numpy's truth-value ValueError)."""
+    from thbcad.errors import ParameterizationError
+
+    points = domains.wiggly_rectangle().points
+    for corners in (np.array([0, 71, 142, 230]), [0, 71, 142, 230]):
+        with pytest.raises(ParameterizationError, match="corners= applies to one patch"):
+            parameterize(points, corners=corners, split=True, tol=1e-3)

@@ -712,7 +712,6 @@ def test_area_check_decides_without_the_coverage_shortcut_and_finds_an_overlap(p
     polygons = _polygons(plate_result.layout.patches)
     assert shapely.coverage_is_valid(polygons)
     fresh = replace(plate_result.layout).check()
-    assert fresh["union_area"] == fresh["patch_area_sum"]
     assert fresh["union_area"] == pytest.approx(float(shapely.union_all(polygons).area), rel=1e-12)
     region = Region.from_rings(np.array([[0, 0], [2, 0], [2, 1], [0, 1]], float))
     tiling = (_rectangle_patch(0, 1, 0, 1), _rectangle_patch(1, 2, 0, 0.5), _rectangle_patch(1, 2, 0.5, 1))
@@ -837,3 +836,4 @@ def test_heart2p_split_meets_the_tolerance_after_snapping():
     every patch is certified within the tolerance."""
     result = thbcad.parameterize(gismo_file("paper-era/heart2p.xml"), tol=1e-5, improve=False)
     assert result.is_multipatch and result.ok and result.tolerance_met and result.boundary_error <= 1e-5
+    assert any(p.details.get("refits") for p in result.patches)

@@ -32,16 +32,17 @@ def test_lobatto_rule_needs_two_nodes():
         gauss_lobatto(1)
 
 
-@pytest.mark.parametrize("rule, order, degree", [(gauss_rule, (3, 2), (5, 3)), (lobatto_rule, (4, 3), (5, 3))])
-def test_rules_integrate_polynomials_of_their_degree_exactly(rule, order, degree):
+# the Lobatto end nodes lie LOBATTO_INSET inside each cell: exact to a few times that; Gauss to round-off
+@pytest.mark.parametrize("rule, order, degree, rtol", [(gauss_rule, (3, 2), (5, 3), 1e-13),
+                                                        (lobatto_rule, (4, 3), (5, 3), 20 * LOBATTO_INSET)])
+def test_rules_integrate_polynomials_of_their_degree_exactly(rule, order, degree, rtol):
     space = _hierarchical_space()
     uv, w = rule(space, order)
     assert uv.shape == (space.num_leaf_cells * order[0] * order[1], 2)
     for a in range(degree[0] + 1):
         for b in range(degree[1] + 1):
             exact = 1.0 / ((a + 1) * (b + 1))
-            # the Lobatto end nodes lie LOBATTO_INSET inside each cell: exact to that relative distance
-            assert w @ (uv[:, 0] ** a * uv[:, 1] ** b) == pytest.approx(exact, rel=20 * LOBATTO_INSET, abs=1e-14)
+            assert w @ (uv[:, 0] ** a * uv[:, 1] ** b) == pytest.approx(exact, rel=rtol)
 
 
 def test_lobatto_nodes_lie_on_each_cells_edges_and_corners_inside_their_cell():

@@ -300,7 +300,7 @@ def _region_from(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         raise ParameterizationError(
             f"the face has {region.num_holes} hole(s) and one patch was asked for (--no-split, split=False); "
             "allow the split into patches (the default) or remove the holes")
-    if inputs.corners is not None and inputs.corners != "auto":
+    if not inputs.automatic_corners:
         raise ParameterizationError("corners= applies to one patch; a split face gets its patch corners from "
                                     "its layout")
     return region, frame
@@ -714,6 +714,10 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
         tq = time.perf_counter()
         quality = assess(spline, boundary, box=fit_options.box, tol=fit_options.tol)
         timings["quality"] = time.perf_counter() - tq
+    if outcome.boundary is not None:  # the map was made for other parameters (invariant under the similarity)
+        made_for = outcome.boundary
+        boundary = replace(boundary, parameters=made_for.parameters, parameterization=made_for.parameterization,
+                           notes=made_for.notes)
     return _result_of(outcome, spline, quality, boundary, name, fit_options, frame, time.perf_counter() - t0,
                       timings, cad_details)
 

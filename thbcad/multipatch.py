@@ -29,7 +29,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from .errors import BoundaryError, FormatError
+from .errors import BoundaryError, FormatError, ThbcadError
 from .frozen import freeze_fields
 from .geometry.square import interface_mismatch
 
@@ -319,11 +319,16 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
     segment); for samples of curves at the same samples (snapping the straight sides moves the corners they share
     with a curved side: on heart2p a fit at 3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it). Where that map is not certified regular within the tolerance, ``retry`` (if given) fits the
-    patch the same way (:func:`_better`); where the last fit's snapped map is not certified, its untangling
-    with the snapped boundary kept (:func:`_untangle`) takes its place when that is. ``improve(map, seconds)`` (the quality stage,
+    patch the same way (:func:`_better`); where the last fit was certified but its snapped map is not, its
+    untangling with the snapped boundary kept (:func:`_untangle`) takes its place when that is certified.
+    Of the fits the best is kept (certified within the tolerance, then certified, then the smallest error); a
+    fit of sampled curves is fitted again only when it met its own residual tolerance (then the snapping made it
+    miss). ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
-    snapped certified map, the patch's time setting its safety cap only; it keeps the boundary coefficients bit
-    for bit, so the interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``.
+    snapped certified map (not on a bilinear one: no map with its sides has a larger minimum scaled Jacobian),
+    the patch's time setting its safety cap only; it keeps the boundary coefficients bit for bit, so the
+    interfaces stay as conforming as before. Its entry is the patch's ``details["improvement"]``, the number of
+    fits after the first ``details["refits"]``.
     """
     from .layout import snap_straight_sides
     from .quality import assess
@@ -331,6 +336,7 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     outline = patch.boundary()
     patch_tol = tol_absolute / outline.diagonal
     gap, fit_tol = outline.perimeter / POLYLINE_SAMPLES_PER_PATCH, patch_tol
+    fits = []
     for _ in range(MAX_RESAMPLINGS + 1):
         # the geometric error is measured against the polyline's own vertices (the same curve: the collinear
         # pieces of the fit's points would only slow its bisection down)
@@ -339,16 +345,21 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         snapped = snap_straight_sides(r.spline, patch.straight_sides())
         quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
         error = _patch_error(quality, polyline)
-        if error <= patch_tol:
+        fits.append((r, boundary, snapped, quality, error))
+        # a fit of sampled curves that stopped short of its own tolerance would stop short again
+        if error <= patch_tol or not (polyline or r.stopped_by == "tolerance"):
             break
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
-    details = r.details
-    if not quality.certified_regular and retry is None:  # the last fit of the patch
+    # the best fit: certified within the tolerance, then certified, then the smallest error
+    r, boundary, snapped, quality, error = min(fits, key=lambda f: (
+        not (f[3].certified_regular and f[4] <= patch_tol), not f[3].certified_regular, f[4]))
+    details = {**r.details, **({"refits": len(fits) - 1} if len(fits) > 1 else {})}
+    if not quality.certified_regular and retry is None and _certified(r.spline):  # the last fit, folded by snapping
         untangled = _untangle(snapped)
         if untangled is not None:
             snapped, details = untangled, {**details, "untangled_after_snapping": True}
             quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
-    if improve is not None and quality.certified_regular:
+    if improve is not None and quality.certified_regular and not r.details.get("bilinear"):
         stage = improve(snapped, r.seconds)
         details = {**details, "improvement": stage.to_dict()}
         if stage.accepted:
@@ -367,10 +378,20 @@ def _untangle(spline: Any) -> Any:
     with little margin can fold next to a corner then (a butterfly patch with an 8-degree turn four samples
     from its corner: certified min SJ 0.034 before snapping, min SJ -0.20 after, certified again by this)."""
     from .methods.nonlinear import optimize_auto
+
+    try:
+        run = optimize_auto(spline, stop_at_first=True)
+    except ThbcadError:  # e.g. a space without inner coefficients: nothing to move
+        return None
+    # the best run is a certified one whenever any is (optimize_auto's order)
+    return run.best.spline if any(t["certified_regular"] for t in run.tried) else None
+
+
+def _certified(spline: Any) -> bool:
+    """The map is certified regular (:func:`thbcad.quality.certify_regularity`)."""
     from .quality import certify_regularity
 
-    best = optimize_auto(spline, stop_at_first=True).best.spline
-    return best if certify_regularity(best).certified_regular else None
+    return bool(certify_regularity(spline).certified_regular)
 
 
 def _better(first: Any, again: Any) -> Any:

@@ -165,8 +165,8 @@ class PatchLayout:
         to the region's area and to the area of their union (no overlap), up to round-off.
 
         Returns {"region_area", "patch_area_sum", "union_area", "relative_gap"}; raises BoundaryError when
-        the patches do not tile the region to 1e-9 of its area. Computed once per layout (the union of
-        thousands of patches takes about a second).
+        the patches do not tile the region to 1e-9 of its area. Computed once per layout (GEOS's validation of
+        the coverage of thousands of patches takes a few tenths of a second).
         """
         return dict(self._areas)
 

@@ -26,6 +26,8 @@ class MethodOutcome:
         details: method-specific report entries (kink lines, Gauss-Newton iterations, BEM unknowns, ...).
         quality: the :class:`thbcad.quality.QualityReport` of ``spline`` against the boundary when the method
             already assessed it (``auto`` does, to choose), else None.
+        boundary: the boundary the map was made for and ``quality`` measured against when it is not the input's
+            (auto's bilinear map: the input's samples at chord-length parameters), else None.
     """
 
     spline: THBSpline
@@ -36,6 +38,7 @@ class MethodOutcome:
     timings: Mapping[str, float] = field(default_factory=dict)
     details: Mapping[str, Any] = field(default_factory=dict)
     quality: Any = None
+    boundary: Any = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, mappings=("timings", "details"), sequences=("history",))

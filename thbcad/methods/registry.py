@@ -149,21 +149,25 @@ def straight_quadrilateral(boundary: Any, settings: MethodSettings) -> bool:
 
 def bilinear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     """The bilinear map of the corners of a boundary that :func:`straight_quadrilateral` accepts
-    (:func:`~thbcad.methods.quadrilateral.bilinear_maps`), in the level-0 space of the settings: no fit, and
-    assessed (``quality``) against the boundary's points at their chord-length parameters, since it runs every
-    side at constant speed whatever parameters the input's samples had (a side with a non-uniform
-    parameterization is the same segment).  Its scaled Jacobian is smallest at a corner, where it is the sine of
-    the corner's angle for any map with these sides (:mod:`thbcad.quality_bilinear`), so no map of the boundary
-    has a larger minimum and the quality stage does not run on it (``details["bilinear"]``)."""
+    (:func:`~thbcad.methods.quadrilateral.bilinear_maps`), in the level-0 space of the settings: no fit.  It runs
+    every side at constant speed whatever parameters the input's samples had (a side with a non-uniform
+    parameterization is the same segment), so it is made for the input's samples at their chord-length
+    parameters (the outcome's ``boundary``; exact side curves kept for the geometric error) and assessed against
+    them.  Its scaled Jacobian is smallest at a corner, where it is the sine of the corner's angle for any map
+    with these sides (:mod:`thbcad.quality_bilinear`), so no map of the boundary has a larger minimum and the
+    quality stage does not run on it (``details["bilinear"]``)."""
     from ..boundary import Boundary
     from ..boundary.batch import BoundaryBatch
     from ..quality import assess
     from .quadrilateral import bilinear_maps
 
     spline = bilinear_maps(BoundaryBatch.of([boundary]), settings.fit.degree, settings.fit.elements)[0]
-    chords = Boundary.of_patch_ring(boundary.points, boundary.corners)
-    quality = assess(spline, chords, box=settings.fit.box, tol=settings.fit.tol)
-    return MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True}, quality=quality)
+    chords = replace(boundary, parameters=Boundary.of_patch_ring(boundary.points, boundary.corners).parameters,
+                     parameterization="chord",
+                     notes=(*boundary.notes, "chord-length parameters: the bilinear map of the corners"))
+    quality = assess(spline, chords, box=settings.fit.box, tol=settings.fit.tol, boundary=chords)
+    return MethodOutcome(spline, (), "tolerance", float("nan"), details={"bilinear": True}, quality=quality,
+                         boundary=chords)
 
 
 def _scaled_jacobian_target(boundary: Any) -> float:
@@ -246,9 +250,14 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
 
     quad = attempt("bilinear", lambda: bilinear(boundary, settings)) if straight_quadrilateral(boundary, settings) \
         else None
-    if quad is not None and quad.quality.certified_regular and meets_tolerance(quad.quality, fit.tol):
-        return replace(quad, details={**quad.details, "attempts": attempts, "chosen_method": "bilinear",
-                                      "auto_scaled_jacobian_target": target})
+    fallback = []
+    if quad is not None:
+        if quad.quality.certified_regular and meets_tolerance(quad.quality, fit.tol):
+            return replace(quad, details={**quad.details, "attempts": attempts, "chosen_method": "bilinear",
+                                          "kink_lines": None, "auto_scaled_jacobian_target": target})
+        # listed among the attempts, but the fitted maps compete without it (its certified bound, a corner's
+        # sine, would end the search below although it misses the tolerance); kept only if none is made
+        fallback.append(candidates.pop())
     first = attempt("linear", lambda: linear(boundary, settings))
     first_met = first is not None and meets_tolerance(first.quality, fit.tol)
     if first is not None and not good() and (first_met or not settings.split_follows):
@@ -264,11 +273,12 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
             budget, why = SPLIT_FOLLOWS_INDIRECT_SECONDS, "the least time before a split"
         bounded = certified or settings.split_follows
         attempt("indirect", lambda: indirect(boundary, _with_deadline(settings, budget, why) if bounded else settings))
-    if not candidates:
+    pool = candidates or fallback
+    if not pool:
         reasons = "; ".join(f"{a['method']}: {a['error']}" for a in attempts)
         raise ParameterizationError(f"method auto: no method gave a map ({reasons}); check the boundary "
                                     "(corners, kinks, narrow parts) or try another --method with other settings")
-    chosen, best = max(candidates, key=lambda c: _rank(c[1], fit.tol))
+    chosen, best = max(pool, key=lambda c: _rank(c[1], fit.tol))
     # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
     kink_lines = (first or best).details.get("kink_lines")
     details = {**best.details, "attempts": attempts, "chosen_method": chosen, "kink_lines": kink_lines,

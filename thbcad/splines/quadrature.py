@@ -73,8 +73,9 @@ def lobatto_rule(space, order: Sequence[int] | None = None) -> tuple[np.ndarray,
     Gauss nodes never see).
 
     ``order`` = (nu, nv) >= 2 points per direction and cell (default (p+1, q+1)); n points integrate degree
-    2n - 3 exactly (p + 1 nodes: degree 2p - 1, that of det J). The end nodes lie :data:`LOBATTO_INSET` of the
-    cell's width inside it (see there). Returns uv (m, 2) and weights (m,), cell after cell.
+    2n - 3 exactly (p + 1 nodes: degree 2p - 1, that of det J) up to the end nodes' inset: they lie
+    :data:`LOBATTO_INSET` of the cell's width inside it (see there), which moves an integral by a few times that
+    fraction at most. Returns uv (m, 2) and weights (m,), cell after cell.
     """
     p, q = space.degree
     nu, nv = order if order is not None else (p + 1, q + 1)

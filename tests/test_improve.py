@@ -44,11 +44,12 @@ def _bent() -> THBSpline:
     return THBSpline(space, c + 0.1 * np.sin(3 * c[:, ::-1]) * c * (1 - c))
 
 
-def test_gradient_matches_finite_differences():
+@pytest.mark.parametrize("lobatto", [False, True])
+def test_gradient_matches_finite_differences(lobatto):
     s = _bent()
     space = s.space
     free = np.setdiff1d(np.arange(space.num_functions), space.boundary_functions())
-    res = Residuals(space, s.coefficients, free, {"l": 1.0}, order=(3, 3))
+    res = Residuals(space, s.coefficients, free, {"l": 1.0}, order=(3, 3), lobatto=lobatto)
     energy = _Functional(res, 3.0, 0.7, 4)
     x = res.pack(s.coefficients[free])
     dx = np.random.default_rng(1).standard_normal(x.size)

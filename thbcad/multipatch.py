@@ -317,13 +317,13 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     :func:`_patch_error`, fitted again with half the residual tolerance, up to :data:`MAX_RESAMPLINGS` times,
     while that error is above the tolerance: for a polyline at its points along every segment, each time
     :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
-    segment); for samples of curves at the same samples (snapping the straight sides moves the corners they share
-    with a curved side: on heart2p a fit at 3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it). Where that map is not certified regular within the tolerance, ``retry`` (if given) fits the
-    patch the same way (:func:`_better`); where the last fit was certified but its snapped map is not, its
-    untangling with the snapped boundary kept (:func:`_untangle`) takes its place when that is certified.
-    Of the fits the best is kept (certified within the tolerance, then certified, then the smallest error); a
-    fit of sampled curves is fitted again only when it met its own residual tolerance (then the snapping made it
-    miss). ``improve(map, seconds)`` (the quality stage,
+    segment); for samples of curves at the same samples, and only when the fit met its own residual tolerance
+    (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at 3.07e-5
+    of a patch's tolerance 3.49e-5 was at 3.61e-5 after it). Of the fits the best is kept (certified within the
+    tolerance, then certified, then the smallest error). Where that map is not certified regular within the
+    tolerance, ``retry`` (if given) fits the patch the same way (:func:`_better`); where the last fit was
+    certified but its snapped map is not, its untangling with the snapped boundary kept (:func:`_untangle`)
+    takes its place when that is certified. ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the
     snapped certified map (not on a bilinear one: no map with its sides has a larger minimum scaled Jacobian),
     the patch's time setting its safety cap only; it keeps the boundary coefficients bit for bit, so the
@@ -331,7 +331,7 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     fits after the first ``details["refits"]``.
     """
     from .layout import snap_straight_sides
-    from .quality import assess
+    from .quality import assess, certify_regularity
 
     outline = patch.boundary()
     patch_tol = tol_absolute / outline.diagonal
@@ -354,7 +354,8 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     r, boundary, snapped, quality, error = min(fits, key=lambda f: (
         not (f[3].certified_regular and f[4] <= patch_tol), not f[3].certified_regular, f[4]))
     details = {**r.details, **({"refits": len(fits) - 1} if len(fits) > 1 else {})}
-    if not quality.certified_regular and retry is None and _certified(r.spline):  # the last fit, folded by snapping
+    # the last fit of the patch, certified before its snapping and folded by it
+    if not quality.certified_regular and retry is None and certify_regularity(r.spline).certified_regular:
         untangled = _untangle(snapped)
         if untangled is not None:
             snapped, details = untangled, {**details, "untangled_after_snapping": True}
@@ -387,13 +388,6 @@ def _untangle(spline: Any) -> Any:
     return run.best.spline if any(t["certified_regular"] for t in run.tried) else None
 
 
-def _certified(spline: Any) -> bool:
-    """The map is certified regular (:func:`thbcad.quality.certify_regularity`)."""
-    from .quality import certify_regularity
-
-    return bool(certify_regularity(spline).certified_regular)
-
-
 def _better(first: Any, again: Any) -> Any:
     """The retry's map ``again`` where it is certified regular within the tolerance, or certified and
     ``first`` is not; else ``first``."""
@@ -406,8 +400,9 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
                            quadrilaterals: Callable[[list, list], list]) -> dict[int, Any]:
     """patch index -> :class:`thbcad.Result` of every patch whose sides are four straight segments of a
     convex quadrilateral (:func:`thbcad.methods.quadrilateral.convex_quadrilaterals`), or whose sides on the
-    region's boundary stray from their chords by at most :data:`~thbcad.methods.quadrilateral.CHORD_SHARE` of the tolerance (a border with
-    small turns between two features: the chord is within the tolerance of it), all made at once by
+    region's boundary stray from their chords by at most :data:`~thbcad.methods.quadrilateral.CHORD_SHARE` of
+    the tolerance (a border with small turns between two features: the chord is within the tolerance of it),
+    all made at once by
     ``quadrilaterals(boundaries, patch_tols)`` (their bilinear maps: their sides are the chords, the cuts as
     snapping makes them), assessed in closed form or, where that does not pass, by the general route, with
     ``tolerance_met`` by :func:`_patch_error`. The quality stage does not run on them: the scaled Jacobian of a

@@ -12,8 +12,9 @@ coefficients (c -> (c - centre) / L), is, with d = det J, a = |s_u|^2, b = |s_v|
     E = +inf otherwise,
 
 with A = int det J du dv the area of the domain (fixed by the boundary: det J is a polynomial of degree 2p - 1
-that the rule integrates exactly, up to its end nodes' inset of 1e-9, so A is computed once), U0 = max(:data:`UNIFORMITY_FLOOR`, sum_i w_i (d_i / A - 1)^2) of the
-input map (so the uniformity term starts at mu whatever the input's spread of det J), mu =
+that the rule integrates exactly, up to its end nodes' inset of 1e-9, so A is computed once),
+U0 = max(:data:`UNIFORMITY_FLOOR`, sum_i w_i (d_i / A - 1)^2) of the input map (so the uniformity term starts at
+mu whatever the input's spread of det J), mu =
 :data:`DEFAULT_UNIFORMITY`, kappa = :data:`DEFAULT_SKEW`, k = :data:`DEFAULT_POWER`.
 
 * The first term is Winslow's functional (A. M. Winslow, "Numerical solution of the quasilinear Poisson equation

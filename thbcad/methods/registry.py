@@ -135,13 +135,13 @@ def straight_quadrilateral(boundary: Any, settings: MethodSettings) -> bool:
     parameterization included, stay the map's sides then."""
     from ..boundary.batch import BoundaryBatch
     from ..geometry.polygon import box_diagonal
-    from ..splines.knots import curve_base_knots
+    from .linear import initial_space
     from .quadrilateral import chord_limits, convex_quadrilaterals
 
     fit = settings.fit
-    if fit.exact and boundary.curves is not None and curve_base_knots(boundary.curves, fit.degree,
-                                                                      fit.elements) is not None:
-        return False
+    if fit.exact and boundary.curves is not None and initial_space(boundary, fit.degree, fit.elements, fit.exact,
+                                                                   fit.kinks)[1]:
+        return False  # the linear method's space keeps the curves
     batch = BoundaryBatch.of([boundary])
     tol_absolute = fit.tol * box_diagonal(boundary.points, fit.box)
     return bool(convex_quadrilaterals(batch, chord_limits(batch, tol_absolute))[0])
@@ -190,8 +190,8 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     """The bilinear map where the boundary is a convex quadrilateral of straight sides
     (:func:`straight_quadrilateral`; it ends auto when certified within the tolerance: no map has a larger
     minimum scaled Jacobian), else linear, then the nonlinear improvement of the linear map (the ``auto`` weight
-    schedule), then indirect, keeping the best map found (:func:`_rank`: certified regular, then the tolerance met, then the certified
-    minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum; if none is certified,
+    schedule), then indirect, keeping the best map found (:func:`_rank`: certified regular, then the tolerance
+    met, then the certified minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum; if none is certified,
     the one folding on the least parameter area).
 
     Which methods run: each in turn until one gives a map that is good enough, certified with a certified
@@ -244,6 +244,10 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         candidates.append((name, judged))
         return judged
 
+    def finish(chosen: str, best: MethodOutcome, kink_lines: Any) -> MethodOutcome:
+        return replace(best, details={**best.details, "attempts": attempts, "chosen_method": chosen,
+                                      "kink_lines": kink_lines, "auto_scaled_jacobian_target": target})
+
     def good() -> bool:
         return any(c.quality.certified_regular and (c.quality.certified_min_scaled_jacobian >= target or (
             settings.patch_of_split and meets_tolerance(c.quality, fit.tol))) for _, c in candidates)
@@ -253,8 +257,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     fallback = []
     if quad is not None:
         if quad.quality.certified_regular and meets_tolerance(quad.quality, fit.tol):
-            return replace(quad, details={**quad.details, "attempts": attempts, "chosen_method": "bilinear",
-                                          "kink_lines": None, "auto_scaled_jacobian_target": target})
+            return finish("bilinear", quad, None)
         # listed among the attempts, but the fitted maps compete without it (its certified bound, a corner's
         # sine, would end the search below although it misses the tolerance); kept only if none is made
         fallback.append(candidates.pop())
@@ -280,10 +283,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
                                     "(corners, kinks, narrow parts) or try another --method with other settings")
     chosen, best = max(pool, key=lambda c: _rank(c[1], fit.tol))
     # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
-    kink_lines = (first or best).details.get("kink_lines")
-    details = {**best.details, "attempts": attempts, "chosen_method": chosen, "kink_lines": kink_lines,
-               "auto_scaled_jacobian_target": target}
-    return replace(best, details=details)
+    return finish(chosen, best, (first or best).details.get("kink_lines"))
 
 
 #: name -> callable(boundary, settings) -> MethodOutcome

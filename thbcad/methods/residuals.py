@@ -129,7 +129,8 @@ class Residuals:
         x0 = c[self.free]
         orders = sorted({o for k in active if k != "untangle" for o in _ORDERS[k]} | {(1, 0), (0, 1)})
         self.main = self._rule(space, c, self.order, orders, lobatto_rule if lobatto else gauss_rule)
-        self.unt = self._rule(space, c, self.untangle_order, ((1, 0), (0, 1)), gauss_rule) if self.untangle > 0 else None
+        self.unt = (self._rule(space, c, self.untangle_order, ((1, 0), (0, 1)), gauss_rule) if self.untangle > 0
+                    else None)
         self.uv, self.w, self.sqw, self.m, self.npc = (
             self.main["uv"], self.main["w"], self.main["sqw"], self.main["m"], self.main["npc"])
         d = self._derivs(x0, self.main)

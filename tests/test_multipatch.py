@@ -823,10 +823,12 @@ def test_a_map_folded_by_snapping_is_untangled_with_its_boundary_kept():
 def test_butterfly_split_is_certified_where_a_snapped_patch_folded():
     """One of butterfly's 756 patches (an 8-degree turn of the border four samples from its corner) was certified
     before its straight sides were snapped and folded after (min SJ -0.20): the split was refused and auto
-    raised the single patch's reflex corner.  Untangled after the snapping, every patch is certified."""
+    raised the single patch's reflex corner; it was then untangled after the snapping. Now that patches of
+    sampled curves are measured between their samples too, a patch is fitted again (one refit of 756 patches)
+    and no snapped map folds: every patch is certified, by a refit or the untangling."""
     result = thbcad.parameterize(gismo_file("barrier-era/butterfly_bdry.xml"), improve=False)
     assert result.is_multipatch and result.certified_regular and result.ok
-    assert any(p.details.get("untangled_after_snapping") for p in result.patches)
+    assert any(p.details.get("untangled_after_snapping") or p.details.get("refits") for p in result.patches)
 
 
 @pytest.mark.slow  # about 5 s

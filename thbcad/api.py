@@ -311,14 +311,15 @@ def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
     from .layout import Region
 
     if isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(".xml"):
-        from .geometry.curves import loop_samples
+        from .geometry.curves import chord_deviation, loop_samples
         from .io.gismo_curves import read_curves
 
         cs = read_curves(obj)
         if cs.num_loops == 1 and not inputs.split:
             return None
         return Region.from_rings(loop_samples(cs.loops[0]), [loop_samples(loop) for loop in cs.loops[1:]],
-                                 polyline=False), None
+                                 polyline=False,
+                                 sampling_deviation=max(chord_deviation(loop) for loop in cs.loops)), None
     from .cad.occ import is_cad_object
 
     is_path = isinstance(obj, (str, os.PathLike)) and os.fspath(obj).lower().endswith(_CAD_SUFFIXES)
@@ -339,7 +340,8 @@ def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         from .io.points import read_points
 
         if isinstance(obj, Boundary):  # samples of curves (a CAD face's edges) or the polyline itself
-            return Region.from_rings(obj.points, polyline=not obj.sampled_curves), None
+            return Region.from_rings(obj.points, polyline=not obj.sampled_curves,
+                                     sampling_deviation=obj.sampling_deviation), None
         ring = read_points(obj) if isinstance(obj, (str, os.PathLike)) else np.asarray(obj, dtype=float)
         return Region.from_rings(ring), None
     return None

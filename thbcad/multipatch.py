@@ -10,7 +10,10 @@ whose rings are polylines (``Region.polyline``: point inputs) gives every patch 
 1/:data:`POLYLINE_SAMPLES_PER_PATCH` of the patch's perimeter apart and closer where needed: a fit at the
 vertices alone leaves the map free between them, where it strays from a long straight segment and rounds a kink
 by far more than the tolerance. Such a patch meets its tolerance by the geometric (Hausdorff) error against the
-polyline; a patch of sampled curves (CAD edges, G+Smo curves) by the fit residual at the samples. A polyline
+polyline; a patch of sampled curves (CAD edges, G+Smo curves) by the fit residual at the samples or, if larger,
+the geometric error against the samples' polyline less how far that polyline may stray from the curves
+(``Region.sampling_deviation``: a fit that meets the samples but swings out between them misses; it is fitted
+again with points between the samples on the cubic through them). A polyline
 region is simplified first, within :data:`~thbcad.layout.simplify.SIMPLIFICATION_SHARE` of the tolerance
 (:func:`thbcad.layout.simplified`: steps and clusters of vertices smaller than that are merged, so they make no
 thin patches), and its patches are fitted to the tolerance less the simplification's bound.
@@ -31,6 +34,7 @@ import numpy as np
 
 from .errors import BoundaryError, FormatError, ThbcadError
 from .frozen import freeze_fields
+from .geometry.polygon import pieces_for_max_length
 from .geometry.square import interface_mismatch
 
 __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
@@ -304,22 +308,68 @@ class MultiPatchResult:
         return os.fspath(path)
 
 
-def _patch_error(quality: Any, polyline: bool) -> float:
-    """The figure a patch's tolerance is measured by: the geometric (Hausdorff) error on a polyline, the fit
-    residual at the samples of a sampled curve."""
-    return quality.geometric_boundary_error if polyline else quality.boundary_error
+def _patch_error(quality: Any, polyline: bool, allowance: float = 0.0) -> float:
+    """The figure a patch's tolerance is measured by: the geometric (Hausdorff) error on a polyline; on samples
+    of curves the fit residual at the samples, or the geometric error against the samples' polyline less
+    ``allowance`` (how far that polyline may stray from the curves, relative to the patch's diagonal:
+    :attr:`thbcad.layout.Region.sampling_deviation`), whichever is larger: a map that meets the samples but
+    swings out between them misses."""
+    if polyline:
+        return quality.geometric_boundary_error
+    return max(quality.boundary_error, quality.geometric_boundary_error - allowance)
+
+
+def _between_samples(outline: Any, gap: float) -> Any:
+    """The patch boundary ``outline`` (samples of curves) with points inserted wherever two consecutive samples
+    are more than ``gap`` apart, on the cubic spline through its side's samples (scipy's
+    ``make_interp_spline``, chord-length parameter: between samples of a smooth curve it strays from the curve
+    far less than their chord does), each new point's parameter interpolated between its neighbours' (the
+    samples keep theirs): so that a fit has points wherever its boundary elements are, and does not swing out
+    between far-apart samples. ``outline`` itself where no two samples are that far apart, or where the points
+    would not make a valid patch ring."""
+    from scipy.interpolate import make_interp_spline
+
+    from .boundary import Boundary
+
+    points, corners, params = outline.points, outline.corners, outline.parameters
+    n = points.shape[0]
+    pieces = pieces_for_max_length(points, gap)
+    if np.all(pieces == 1):
+        return outline
+    new_points, new_params, new_corners = [], [], []
+    for k in range(4):
+        ids = np.arange(corners[k], (corners[k + 1] if k < 3 else n) + 1) % n  # side k, both corners
+        side = points[ids]
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(side, axis=0).T))])
+        curve = make_interp_spline(s, side, k=min(3, ids.size - 1))
+        counts = pieces[ids[:-1]]
+        owner = np.repeat(np.arange(ids.size - 1), counts)
+        step = np.concatenate([np.arange(c) / c for c in counts])
+        on_curve = curve(s[owner] + step * np.diff(s)[owner])
+        on_curve[step == 0.0] = side[:-1]  # the samples themselves, exactly
+        new_corners.append(sum(len(p) for p in new_points))
+        new_points.append(on_curve)
+        new_params.append(params[ids[owner]] + step[:, None] * (params[ids[owner + 1]] - params[ids[owner]]))
+    try:
+        dense = Boundary.from_points(np.vstack(new_points), corners=new_corners)
+    except BoundaryError:
+        return outline
+    return replace(dense, parameters=np.vstack(new_params))
 
 
 def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any],
                retry: Callable[[Any, float], Any] | None = None,
-               improve: Callable[[Any, float], Any] | None = None) -> Any:
+               improve: Callable[[Any, float], Any] | None = None, deviation: float = 0.0) -> Any:
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by
     :func:`_patch_error`, fitted again with half the residual tolerance, up to :data:`MAX_RESAMPLINGS` times,
     while that error is above the tolerance: for a polyline at its points along every segment, each time
     :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
-    segment); for samples of curves at the same samples, and only when the fit met its own residual tolerance
-    (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at 3.07e-5
-    of a patch's tolerance 3.49e-5 was at 3.61e-5 after it). Of the fits the best is kept (certified within the
+    segment); for samples of curves (``deviation``: :attr:`thbcad.layout.Region.sampling_deviation`) at the
+    same samples while the geometric error is within the tolerance, and only when the fit met its own residual
+    tolerance (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at
+    3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it), else with points between the samples
+    (:func:`_between_samples`; a fit at the samples alone swung out between them by 3 % of the patch's size on
+    a face of gmsh's as1-tu-203, its residual 2e-6), the residual still measured at the samples. Of the fits the best is kept (certified within the
     tolerance, then certified, then the smallest error). Where that map is not certified regular within the
     tolerance, ``retry`` (if given) fits the patch the same way (:func:`_better`); where the last fit was
     certified but its snapped map is not, its untangling with the snapped boundary kept (:func:`_untangle`)
@@ -334,21 +384,28 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     from .quality import assess, certify_regularity
 
     outline = patch.boundary()
-    patch_tol = tol_absolute / outline.diagonal
+    patch_tol, allowance = tol_absolute / outline.diagonal, deviation / outline.diagonal
     gap, fit_tol = outline.perimeter / POLYLINE_SAMPLES_PER_PATCH, patch_tol
     fits = []
+    between = False  # sampled curves: points between the samples too
     for _ in range(MAX_RESAMPLINGS + 1):
         # the geometric error is measured against the polyline's own vertices (the same curve: the collinear
         # pieces of the fit's points would only slow its bisection down)
-        boundary = patch.boundary(max_gap=gap) if polyline else outline
+        boundary = patch.boundary(max_gap=gap) if polyline else _between_samples(outline, gap) if between \
+            else outline
         r = run_patch(boundary, fit_tol)
         snapped = snap_straight_sides(r.spline, patch.straight_sides())
-        quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
-        error = _patch_error(quality, polyline)
-        fits.append((r, boundary, snapped, quality, error))
-        # a fit of sampled curves that stopped short of its own tolerance would stop short again
-        if error <= patch_tol or not (polyline or r.stopped_by == "tolerance"):
+        measured = boundary if polyline else outline  # a sampled curve's residual: at its samples
+        quality = assess(snapped, measured.parameters, measured.points, boundary=outline, tol=patch_tol)
+        error = _patch_error(quality, polyline, allowance)
+        fits.append((r, measured, snapped, quality, error))
+        if error <= patch_tol:
             break
+        swings = not polyline and quality.geometric_boundary_error - allowance > patch_tol
+        # a fit of sampled curves that stopped short of its own tolerance would stop short again
+        if not (polyline or swings or r.stopped_by == "tolerance"):
+            break
+        between |= swings
         gap, fit_tol = gap / RESAMPLING_FACTOR, fit_tol / 2
     # the best fit: certified within the tolerance, then certified, then the smallest error
     r, boundary, snapped, quality, error = min(fits, key=lambda f: (
@@ -368,7 +425,8 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
             quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
     result = replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol), details=details)
     if retry is not None and not result.ok:
-        return _better(result, _fit_patch(patch, polyline, tol_absolute, retry, improve=improve))
+        return _better(result, _fit_patch(patch, polyline, tol_absolute, retry, improve=improve,
+                                          deviation=deviation))
     return result
 
 
@@ -397,7 +455,7 @@ def _better(first: Any, again: Any) -> Any:
 
 
 def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
-                           quadrilaterals: Callable[[list, list], list]) -> dict[int, Any]:
+                           quadrilaterals: Callable[[list, list], list], deviation: float = 0.0) -> dict[int, Any]:
     """patch index -> :class:`thbcad.Result` of every patch whose sides are four straight segments of a
     convex quadrilateral (:func:`thbcad.methods.quadrilateral.convex_quadrilaterals`), or whose sides on the
     region's boundary stray from their chords by at most :data:`~thbcad.methods.quadrilateral.CHORD_SHARE` of
@@ -424,7 +482,7 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     for i, r, patch_tol in zip(chosen.tolist(), quadrilaterals(boundaries, tols), tols):
         quality = r.quality if r.quality is not None else assess(
             r.spline, r.boundary.parameters, r.boundary.points, boundary=r.boundary, tol=patch_tol)
-        met = bool(_patch_error(quality, polyline) <= patch_tol)
+        met = bool(_patch_error(quality, polyline, deviation / r.boundary.diagonal) <= patch_tol)
         made[i] = r if (quality is r.quality and met == r.tolerance_met) else \
             replace(r, quality=quality, tolerance_met=met)
     return made
@@ -460,22 +518,23 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
         simple = Simplification.none(region)
         layout = split_region(region)
     tol_absolute = tol * diagonal - simple.bound
+    deviation = region.sampling_deviation
     patches = list(layout.patches)
     made = {} if quadrilaterals is None or not patches else \
-        _quadrilateral_patches(patches, region.polyline, tol_absolute, quadrilaterals)
+        _quadrilateral_patches(patches, region.polyline, tol_absolute, quadrilaterals, deviation)
     done = len(made)
     if progress is not None and done:
         progress(done, len(patches))
     results = []
     for i, patch in enumerate(patches):
         if i not in made:
-            results.append(_fit_patch(patch, region.polyline, tol_absolute, run_patch, retry, improve))
+            results.append(_fit_patch(patch, region.polyline, tol_absolute, run_patch, retry, improve, deviation))
             done += 1
             if progress is not None:
                 progress(done, len(patches))
         elif retry is not None and not made[i].ok:
             results.append(_better(made[i], _fit_patch(patch, region.polyline, tol_absolute, retry,
-                                                       improve=improve)))
+                                                       improve=improve, deviation=deviation)))
         else:
             results.append(made[i])
     gap = interface_gap(tuple(results), layout.interfaces)

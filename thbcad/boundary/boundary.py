@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -57,6 +57,10 @@ class Boundary:
         sampled_curves: the points are samples of curves (exact side curves, a CAD face's edges), not the
             boundary itself (a polyline): a split of the face then treats them so
             (:attr:`thbcad.layout.Region.polyline`).
+        sampling_deviation: for samples of curves, how far the polyline of the samples may stray from the
+            curves (a CAD sampler's absolute chord tolerance); 0 where it is not known. A split of the face
+            allows its patches that much more geometric error against the samples' polyline
+            (:attr:`thbcad.layout.Region.sampling_deviation`).
     """
 
     points: np.ndarray
@@ -70,6 +74,7 @@ class Boundary:
     curves: list | None = None
     notes: tuple = field(default_factory=tuple)
     sampled_curves: bool = False
+    sampling_deviation: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("points", "corners", "parameters", "corner_angles", "source_indices"):
@@ -431,8 +436,11 @@ class Boundary:
             side_t = None
         else:
             side_t = np.roll(side_t, shift)
-        return _assemble(pts, corner_idx, src, automatic, parameterization, force, side_curves,
-                         side_t if parameterization == "curve" else None, notes)
+        from ..geometry.curves import chord_deviation
+
+        boundary = _assemble(pts, corner_idx, src, automatic, parameterization, force, side_curves,
+                             side_t if parameterization == "curve" else None, notes)
+        return replace(boundary, sampling_deviation=chord_deviation(chained, samples_per_curve))
 
     @classmethod
     def from_file(

@@ -203,7 +203,7 @@ class FaceBoundary:
             notes.append("boundary sampled: " + "; ".join(f"side {s.side} {s.reason}" for s in sides if not s.exact)
                          + (f" (side{'s' if len(exact) > 1 else ''} {', '.join(exact)} could be exact)"
                             if exact else ""))
-        return replace(b, notes=(*b.notes, *notes), sampled_curves=True), sides
+        return replace(b, notes=(*b.notes, *notes), sampled_curves=True, sampling_deviation=self.tolerance), sides
 
     def to_boundary(self, degree: int | Sequence[int] | None = None, **kwargs: Any) -> Any:
         """The :class:`thbcad.boundary.Boundary` of the face: with ``degree=None``,

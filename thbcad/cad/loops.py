@@ -82,4 +82,4 @@ def face_region(face: Any, tolerance: float = DEFAULT_TOLERANCE, *, max_spacing:
     if shoelace_area(frame.to_2d(rings3[0])) < 0:
         frame = frame.flipped()
     rings = [frame.to_2d(r) for r in rings3]
-    return Region.from_rings(rings[0], rings[1:], polyline=False), frame
+    return Region.from_rings(rings[0], rings[1:], polyline=False, sampling_deviation=tolerance * size), frame

@@ -291,6 +291,23 @@ def sample_parameters(curve: BSplineCurve, samples: int, include_end: bool = Fal
     return t
 
 
+def chord_deviation(curves: Sequence[BSplineCurve], samples_per_curve: int = 256) -> float:
+    """How far the polyline of the samples of :func:`loop_samples` strays from the curves: the largest distance
+    of the curve point halfway (in parameter) between two consecutive samples from their chord. An estimate
+    from the midpoints, where a short arc's distance from its chord peaks (exact for a circular arc sampled at
+    equal steps)."""
+    worst = 0.0
+    for curve in curves:
+        t = sample_parameters(curve, samples_per_curve, include_end=True)
+        ends = np.asarray(curve.evaluate(t))[:, :2]
+        middle = np.asarray(curve.evaluate(0.5 * (t[:-1] + t[1:])))[:, :2]
+        a, d = ends[:-1], np.diff(ends, axis=0)
+        length2 = np.maximum((d * d).sum(axis=1), np.finfo(float).tiny)
+        along = np.clip(((middle - a) * d).sum(axis=1) / length2, 0.0, 1.0)
+        worst = max(worst, float(np.hypot(*(middle - a - along[:, None] * d).T).max()))
+    return worst
+
+
 def loop_samples(curves: Sequence[BSplineCurve], samples_per_curve: int = 256) -> np.ndarray:
     """(n, 2) samples of a closed loop of chained curves (:func:`sample_parameters` of each, its end point
     left to the next curve)."""

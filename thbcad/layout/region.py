@@ -42,6 +42,10 @@ class Region:
     #: True: the rings are the curves themselves (a polyline: GIS outlines, point files), so a patch fits them
     #: along every segment; False: they sample smooth curves (CAD edges, G+Smo curves), fitted at the samples
     polyline: bool = True
+    #: For sampled curves: how far the polyline of the samples may stray from the curves (a CAD sampler's
+    #: absolute chord tolerance); 0 for a polyline, or where it is not known. A patch of the split may differ
+    #: from the samples' polyline by that much more than its tolerance (:mod:`thbcad.multipatch`)
+    sampling_deviation: float = 0.0
 
     def __post_init__(self) -> None:
         for a in (*self.rings, *self.features):
@@ -50,13 +54,15 @@ class Region:
     @classmethod
     def from_rings(cls, outer: np.ndarray, holes: Sequence[np.ndarray] = (),
                    features: Sequence[Sequence[int]] | None = None,
-                   feature_angle_deg: float | None = None, polyline: bool = True) -> "Region":
+                   feature_angle_deg: float | None = None, polyline: bool = True,
+                   sampling_deviation: float = 0.0) -> "Region":
         """A region from its outer ring and hole rings (either orientation; each must be simple).
 
         ``features``: per ring (outer first) the sample indices that must be patch corners, in the caller's
         indexing; None chooses every sample where the ring turns by more than ``feature_angle_deg`` (default
         :data:`POLYLINE_FEATURE_ANGLE_DEG` for a polyline, :data:`FEATURE_ANGLE_DEG` for sampled curves). The
-        features given are kept, and the sharp turns are added to them. ``polyline``: see the attribute.
+        features given are kept, and the sharp turns are added to them. ``polyline``, ``sampling_deviation``: see
+        the attributes.
 
         Raises:
             BoundaryError: a ring that is not a simple closed curve, a hole outside the outer ring, rings that
@@ -90,7 +96,7 @@ class Region:
             for s, other in enumerate(rings[1:r], start=1):
                 if hp.intersects(shapely.Polygon(other)):
                     raise BoundaryError(f"holes {s} and {r} overlap or touch: merge them into one hole")
-        return cls(tuple(rings), tuple(feats), polyline)
+        return cls(tuple(rings), tuple(feats), polyline, float(sampling_deviation))
 
     def with_max_segment(self, length: float) -> "Region":
         """The same region with equally spaced samples inserted into every segment longer than ``length`` (a

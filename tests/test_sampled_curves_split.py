@@ -1,0 +1,128 @@
+"""A split face of sampled curves (CAD edges, G+Smo curves): its patches follow the curves between the samples.
+
+A fit at the samples alone can meet them and swing out between them (a face of gmsh's as1-tu-203: a patch at a
+hole, residual 2e-6, 3 % of its size off the samples' polyline, reported within the tolerance). The patch's
+figure is now the larger of the residual and the geometric error against the samples' polyline less how far
+that polyline may stray from the curves (``sampling_deviation``); a patch that swings out is fitted again with
+points between the samples on the cubic through them.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import thbcad
+from thbcad.geometry.curves import BSplineCurve, chord_deviation, sample_parameters
+from thbcad.geometry.square import side_parameter
+
+AS1 = Path(sys.prefix) / "share" / "doc" / "gmsh" / "examples" / "api" / "as1-tu-203.stp"
+need_as1 = pytest.mark.skipif(not AS1.is_file(), reason=f"gmsh's example STEP file is absent ({AS1})")
+
+
+def _map_boundary_distances(result) -> list[float]:
+    """Per patch, the largest distance (relative to the patch's diagonal) of its map's boundary, at 4 x 2,001
+    points, from the patch's own boundary polyline (shapely): an independent dense check."""
+    import shapely
+
+    s = np.linspace(0.0, 1.0, 2001)
+    uv = np.vstack([np.c_[s, 0 * s], np.c_[1 + 0 * s, s], np.c_[s[::-1], 1 + 0 * s], np.c_[0 * s, s[::-1]]])
+    out = []
+    for patch in result.patches:
+        ring = shapely.LinearRing(patch.boundary.points)
+        xy = patch.spline.evaluate(uv)
+        out.append(float(shapely.distance(shapely.points(xy), ring).max()) / patch.boundary.diagonal)
+    return out
+
+
+@pytest.fixture(scope="module")
+def as1_face():
+    from thbcad.cad import read_faces
+
+    return read_faces(str(AS1), "planar")[4].face  # a 20 x 15 plate with a hole of radius 5
+
+
+@need_as1
+def test_a_split_cad_face_follows_its_edges_between_the_samples(as1_face):
+    """At tol 1e-4 every patch's map stays within its tolerance plus the sampling allowance of the samples'
+    polyline, checked densely and independently (before: 3.1e-2 of a patch's size, reported as met); the face's
+    region carries the sampler's chord tolerance."""
+    from thbcad.cad import face_region
+    from thbcad.cad.occ import face_size
+    from thbcad.cad.sampling import DEFAULT_TOLERANCE
+
+    region, _ = face_region(as1_face)
+    assert region.sampling_deviation == pytest.approx(DEFAULT_TOLERANCE * face_size(as1_face), rel=1e-12)
+    result = thbcad.parameterize(as1_face, tol=1e-4)
+    assert result.ok and len(result.patches) > 4
+    absolute = 1e-4 * result.diagonal + region.sampling_deviation
+    for patch, distance in zip(result.patches, _map_boundary_distances(result)):
+        assert distance <= 1.001 * absolute / patch.boundary.diagonal
+    assert max(_map_boundary_distances(result)) < 3e-3
+
+
+@need_as1
+def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(as1_face, monkeypatch):
+    """With one fit per patch at the samples alone (no refit, no points between the samples) a patch at the
+    hole swings out (dense check far above the allowance), and its figure says so: every patch that strays
+    farther than its tolerance plus the allowance is marked as missing it, and the face too."""
+    import thbcad.multipatch as multipatch
+    from thbcad.cad import face_region
+
+    monkeypatch.setattr(multipatch, "_between_samples", lambda outline, gap: outline)
+    monkeypatch.setattr(multipatch, "MAX_RESAMPLINGS", 0)
+    result = thbcad.parameterize(as1_face, tol=1e-4, method="linear")
+    deviation = face_region(as1_face)[0].sampling_deviation
+    distances = _map_boundary_distances(result)
+    assert max(distances) > 1e-2, "the fit at the samples alone no longer swings out: this test lost its subject"
+    for patch, distance in zip(result.patches, distances):
+        allowed = (1e-4 * result.diagonal + deviation) / patch.boundary.diagonal
+        if distance > 1.001 * allowed:
+            assert not patch.tolerance_met
+    assert not result.tolerance_met
+
+
+def test_points_between_samples_lie_on_the_curve_and_keep_the_samples():
+    """_between_samples on a patch of a sparsely sampled circle (12 samples a quarter): the samples kept bit
+    for bit with their parameters, the new points far closer to the circle than the chords are, each side's
+    parameters increasing along it, and the corners where they were."""
+    from thbcad.boundary import Boundary
+    from thbcad.multipatch import _between_samples
+
+    r = 5.0
+    arc = np.linspace(0.0, np.pi / 2, 13)
+    points = np.vstack([[0.0, 0.0], np.c_[r * np.cos(arc), r * np.sin(arc)]])  # a quarter disc
+    outline = Boundary.from_points(points, corners=[0, 1, 7, 13])
+    dense = _between_samples(outline, gap=0.05)
+    assert len(dense.points) > 5 * len(outline.points)
+    kept = np.flatnonzero((dense.points[:, None, :] == outline.points[None, :, :]).all(axis=2).any(axis=1))
+    assert kept.size == outline.points.shape[0]
+    assert np.array_equal(dense.parameters[kept], outline.parameters)
+    assert np.array_equal(dense.points[dense.corners], outline.points[outline.corners])
+    on_arc = np.arange(dense.corners[1], dense.corners[3] + 1)  # sides 1 and 2 (the two radii are straight)
+    chord_sag = r * (1 - np.cos(np.pi / 48))
+    assert np.abs(np.hypot(*dense.points[on_arc].T) - r).max() < 0.05 * chord_sag
+    corners = [*dense.corners.tolist(), len(dense.points)]
+    for k in range(4):
+        t = side_parameter(dense.parameters[corners[k]:corners[k + 1]], k)
+        assert t[0] == 0.0 and np.all(np.diff(t) > 0) and t[-1] < 1.0
+    assert _between_samples(outline, gap=10.0) is outline  # no two samples that far apart
+
+
+def test_chord_deviation_of_a_parabola_is_exact():
+    """A parabola's distance from a chord peaks at the parameter's midpoint, so chord_deviation is exact for
+    it: against the largest distance over 1,001 points of every sampled span (brute force)."""
+    curve = BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]])
+    estimate = chord_deviation([curve], samples_per_curve=8)
+    t = sample_parameters(curve, 8, include_end=True)
+    worst = 0.0
+    for t0, t1 in zip(t[:-1], t[1:]):
+        a, b = curve.evaluate([t0])[0], curve.evaluate([t1])[0]
+        p = curve.evaluate(np.linspace(t0, t1, 1001))
+        d = b - a
+        worst = max(worst, float(np.abs((p - a) @ np.array([-d[1], d[0]])).max() / np.linalg.norm(d)))
+    assert estimate == pytest.approx(worst, rel=1e-6)
+    assert chord_deviation([curve], samples_per_curve=32) < estimate / 10  # ~ 1 / samples^2

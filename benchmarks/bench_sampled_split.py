@@ -4,8 +4,9 @@ glyph faces of a build123d text, by ``thbcad.parameterize(face, tol)`` (default 
 Per face: the patches, the fit residual at the samples, the geometric error against the samples' polyline (the
 report's), the sampling allowance (``Region.sampling_deviation`` relative to the face's diagonal), an
 independent dense check (the largest distance of every patch's map boundary, at 4 x 2,001 points, from its own
-boundary polyline, shapely, relative to the face's diagonal), whether the tolerance is met, the min scaled
-Jacobian and the seconds. Faces that are one patch are listed by their count only (not what this measures).
+boundary polyline, shapely, relative to the face's diagonal), the distance from the CAD edges themselves (every
+patch side on the face's boundary, at 2,001 points, from the face's wires sampled with a chord tolerance of 1e-7
+of the face size), whether the tolerance is met, the min scaled Jacobian and the seconds. Faces that are one patch are listed by their count only (not what this measures).
 
     python benchmarks/bench_sampled_split.py --tol 1e-4 --out benchmarks/results/sampled_split.json
 """
@@ -34,6 +35,26 @@ def dense_distance(result) -> float:
     for patch in result.patches:
         d = shapely.distance(shapely.points(patch.spline.evaluate(uv)), shapely.LinearRing(patch.boundary.points))
         worst = max(worst, float(d.max()))
+    return worst / result.diagonal
+
+
+def edge_distance(result, face) -> float:
+    """Largest distance of the map's boundary sides on the face's boundary from the face's edges (sampled
+    with a chord tolerance of 1e-7 of the face size), relative to the face's diagonal."""
+    import shapely
+
+    from thbcad.cad import face_region
+    from thbcad.geometry.square import side_points
+
+    region, _ = face_region(face, tolerance=1e-7)
+    edges = shapely.MultiLineString([np.vstack([r, r[:1]]) for r in region.rings])
+    s = np.linspace(0.0, 1.0, 2001)
+    worst = 0.0
+    for patch, sides in zip(result.patches, result.layout.patches):
+        for k, side in enumerate(sides.sides):
+            if not side.straight:
+                worst = max(worst, float(shapely.distance(shapely.points(patch.spline.evaluate(side_points(k, s))),
+                                                          edges).max()))
     return worst / result.diagonal
 
 
@@ -69,11 +90,12 @@ def main() -> None:
         rows.append(dict(face=name, patches=len(result.patches), residual=report["boundary_error"],
                          geometric=report["geometric_boundary_error"],
                          allowance=result.layout.region.sampling_deviation / result.diagonal,
-                         dense=dense_distance(result), tolerance_met=bool(result.tolerance_met), ok=bool(result.ok),
+                         dense=dense_distance(result), to_edges=edge_distance(result, face),
+                         tolerance_met=bool(result.tolerance_met), ok=bool(result.ok),
                          min_scaled_jacobian=report["min_scaled_jacobian"], seconds=seconds))
         r = rows[-1]
         print(f"{name:28s} {r['patches']:4d} patches  residual {r['residual']:.2e}  geometric {r['geometric']:.2e}  "
-              f"allowance {r['allowance']:.2e}  dense {r['dense']:.2e}  met {r['tolerance_met']}  "
+              f"allowance {r['allowance']:.2e}  dense {r['dense']:.2e}  edges {r['to_edges']:.2e}  met {r['tolerance_met']}  "
               f"min SJ {r['min_scaled_jacobian']:.3f}  {seconds:.1f} s", flush=True)
     beyond = [r for r in rows if r["tolerance_met"] and r["dense"] > args.tol + r["allowance"]]
     print(f"{len(rows)} split faces ({single} single patches); met but farther than tol + allowance: {len(beyond)}")

@@ -86,10 +86,10 @@ def test_a_boundary_of_sampled_curves_is_split_as_curves_not_as_a_polyline():
     face = sketch.sketch.faces()[0]
     sampled, _ = face_boundary(face).boundary_and_sides((3, 3))
     assert sampled.sampled_curves
-    region, _ = _region_from(sampled, InputOptions(split=True))
-    assert not region.polyline
+    region, _ = _region_from(sampled, InputOptions(split=True), 1e-4)
+    assert not region.polyline and region.sampling_deviation == sampled.sampling_deviation > 0.0
     points = Boundary.from_points(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), corners=[0, 1, 2, 3])
-    assert not points.sampled_curves and _region_from(points, InputOptions(split=True))[0].polyline
+    assert not points.sampled_curves and _region_from(points, InputOptions(split=True), 1e-4)[0].polyline
     from thbcad.api import _scaled_jacobian_rank
 
     one = thbcad.parameterize(sampled, tol=1e-4, split=False)

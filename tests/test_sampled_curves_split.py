@@ -45,36 +45,52 @@ def as1_face():
     return read_faces(str(AS1), "planar")[4].face  # a 20 x 15 plate with a hole of radius 5
 
 
+def _edge_distance(result, face) -> float:
+    """Largest distance of the patch sides on the face's boundary (2,001 points each) from the face's edges
+    sampled at a chord tolerance of 1e-7 of the face size, relative to the face's diagonal."""
+    import shapely
+
+    from thbcad.cad import face_region
+    from thbcad.geometry.square import side_points
+
+    rings = face_region(face, tolerance=1e-7)[0].rings
+    edges = shapely.MultiLineString([np.vstack([r, r[:1]]) for r in rings])
+    s = np.linspace(0.0, 1.0, 2001)
+    on_edges = [result.patches[i].spline.evaluate(side_points(k, s)) for i, k in result.layout.boundary_sides()]
+    return float(shapely.distance(shapely.points(np.vstack(on_edges)), edges).max()) / result.diagonal
+
+
 @need_as1
 def test_a_split_cad_face_follows_its_edges_between_the_samples(as1_face):
-    """At tol 1e-4 every patch's map stays within its tolerance plus the sampling allowance of the samples'
-    polyline, checked densely and independently (before: 3.1e-2 of a patch's size, reported as met); the face's
-    region carries the sampler's chord tolerance."""
-    from thbcad.cad import face_region
+    """At tol 1e-4 the split face is sampled at a quarter of the tolerance (the region carries that chord
+    tolerance); every patch's map stays within its tolerance plus that allowance of the samples' polyline,
+    checked densely, and within the tolerance of the CAD edges themselves (before, sampled at 1e-3 and fitted
+    at the samples only: 3.1e-2 of a patch's size off its samples, reported as met)."""
     from thbcad.cad.occ import face_size
-    from thbcad.cad.sampling import DEFAULT_TOLERANCE
+    from thbcad.cad.sampling import split_sample_tolerance
 
-    region, _ = face_region(as1_face)
-    assert region.sampling_deviation == pytest.approx(DEFAULT_TOLERANCE * face_size(as1_face), rel=1e-12)
     result = thbcad.parameterize(as1_face, tol=1e-4)
+    deviation = result.layout.region.sampling_deviation
+    assert deviation == pytest.approx(split_sample_tolerance(1e-4) * face_size(as1_face), rel=1e-12)
+    assert split_sample_tolerance(1e-4) == 2.5e-5 and split_sample_tolerance(1.0) == 1e-3
     assert result.ok and len(result.patches) > 4
-    absolute = 1e-4 * result.diagonal + region.sampling_deviation
     for patch, distance in zip(result.patches, _map_boundary_distances(result)):
-        assert distance <= 1.001 * absolute / patch.boundary.diagonal
-    assert max(_map_boundary_distances(result)) < 3e-3
+        assert distance <= 1.001 * (1e-4 * result.diagonal + deviation) / patch.boundary.diagonal
+    assert _edge_distance(result, as1_face) <= 1e-4
 
 
+@pytest.mark.slow  # about 2 s
 @need_as1
 def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(as1_face, monkeypatch):
-    """With one fit per patch at the samples alone (no refit, no points between the samples) a patch at the
-    hole swings out (dense check far above the allowance), and its figure says so: every patch that strays
+    """Sampled at 1e-3 and with one fit per patch at the samples alone (no refit, no points between the
+    samples) a patch at the hole swings out (dense check far above the allowance), and its figure says so: every patch that strays
     farther than its tolerance plus the allowance is marked as missing it, and the face too."""
     import thbcad.multipatch as multipatch
     from thbcad.cad import face_region
 
     monkeypatch.setattr(multipatch, "_between_samples", lambda outline, gap: outline)
     monkeypatch.setattr(multipatch, "MAX_RESAMPLINGS", 0)
-    result = thbcad.parameterize(as1_face, tol=1e-4, method="linear")
+    result = thbcad.parameterize(as1_face, tol=1e-4, method="linear", sample_tol=1e-3)  # the former default
     deviation = face_region(as1_face)[0].sampling_deviation
     distances = _map_boundary_distances(result)
     assert max(distances) > 1e-2, "the fit at the samples alone no longer swings out: this test lost its subject"
@@ -126,3 +142,30 @@ def test_chord_deviation_of_a_parabola_is_exact():
         worst = max(worst, float(np.abs((p - a) @ np.array([-d[1], d[0]])).max() / np.linalg.norm(d)))
     assert estimate == pytest.approx(worst, rel=1e-6)
     assert chord_deviation([curve], samples_per_curve=32) < estimate / 10  # ~ 1 / samples^2
+
+
+@pytest.mark.slow  # about 4 s
+def test_convert_samples_a_split_face_at_a_quarter_of_its_tolerance():
+    """thbcad convert, no --sample-tol: a face with a hole, and one without that auto splits (a triangle: its
+    single patch has a 180-degree corner, poor for analysis), are split from samples at a quarter of the tolerance (the
+    patches' region says so), a face that stays one patch at the default 1e-3 (its boundary's points)."""
+    import build123d as bd
+
+    from thbcad.cad import face_boundary
+    from thbcad.cad.occ import face_size
+    from thbcad.cad.sampling import DEFAULT_TOLERANCE, split_sample_tolerance
+    from thbcad.convert import ConvertOptions, _parameterize_face, _parameterize_holed_face
+
+    options = ConvertOptions(tol=1e-4)
+    assert options.sample_tolerance is None
+    holed = (bd.Rectangle(20, 15) - bd.Circle(5)).faces()[0]
+    triangle = bd.Face(bd.Wire.make_polygon([(0, 0), (4, 0), (1, 3)], close=True))
+    for face, split in ((holed, _parameterize_holed_face(holed.wrapped, options, {}, {})),
+                        (triangle, _parameterize_face(face_boundary(triangle.wrapped), options, {}, {}))):
+        assert split.is_multipatch and split.ok
+        assert split.layout.region.sampling_deviation == pytest.approx(
+            split_sample_tolerance(1e-4) * face_size(face.wrapped), rel=1e-12)
+    plate = bd.Rectangle(4, 3).faces()[0]
+    single = _parameterize_face(face_boundary(plate.wrapped), options, {}, {})
+    assert not getattr(single, "is_multipatch", False) and single.ok
+    assert face_boundary(plate.wrapped).tolerance == pytest.approx(DEFAULT_TOLERANCE * face_size(plate.wrapped))

@@ -280,10 +280,11 @@ def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
     return boundary, fb.frame, ({} if degree is None else {"cad_sides": [s.to_dict() for s in sides]})
 
 
-def _region_from(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
+def _region_from(obj: Any, inputs: "InputOptions", tol: float) -> tuple[Any, Any] | None:
     """(Region, frame) when the input is parameterized by several patches (see ``InputOptions.split``), else
     None. Inputs with holes: a :class:`thbcad.layout.Region`, a shapely Polygon, a G+Smo file with several
-    curve loops, a CAD face with inner wires."""
+    curve loops, a CAD face with inner wires (sampled at ``inputs.sample_tol``, by default
+    :func:`thbcad.cad.sampling.split_sample_tolerance` of the fit tolerance ``tol``)."""
     from .layout import Region
 
     if isinstance(obj, Region):
@@ -292,7 +293,7 @@ def _region_from(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
         region, frame = Region.from_rings(np.asarray(obj.exterior.coords)[:-1],
                                           [np.asarray(h.coords)[:-1] for h in obj.interiors]), None
     else:
-        found = _holed_input(obj, inputs)
+        found = _holed_input(obj, inputs, tol)
         if found is None:
             return None
         region, frame = found
@@ -306,7 +307,7 @@ def _region_from(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
     return region, frame
 
 
-def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
+def _holed_input(obj: Any, inputs: "InputOptions", tol: float) -> tuple[Any, Any] | None:
     """(Region, frame) of a G+Smo file or CAD face that has holes (or any, with ``split=True``), else None."""
     from .layout import Region
 
@@ -333,8 +334,10 @@ def _holed_input(obj: Any, inputs: "InputOptions") -> tuple[Any, Any] | None:
             target = as_face(obj)
         if not count_holes(target) and not inputs.split:
             return None
-        extra = {} if inputs.sample_tol is None else {"tolerance": inputs.sample_tol}
-        return face_region(target, **extra)
+        from .cad.sampling import split_sample_tolerance
+
+        return face_region(target, tolerance=split_sample_tolerance(tol) if inputs.sample_tol is None
+                           else inputs.sample_tol)
     if inputs.split:
         from .boundary import Boundary
         from .io.points import read_points
@@ -356,7 +359,8 @@ class InputOptions:
             as :func:`thbcad.cad.face_boundary` takes them (edge numbers or points).
         face: index of the face of a STEP/BREP file or multi-face CAD object (default 0 for files).
         force: accept a reflex corner with a warning instead of an error.
-        sample_tol: CAD input: relative chord tolerance of the edge samples (default 1e-3).
+        sample_tol: CAD input: relative chord tolerance of the edge samples (default 1e-3; for a face split
+            into patches a quarter of the tolerance where that is smaller).
         split: None (default): a face with holes is split into conforming four-sided patches
             (:mod:`thbcad.multipatch`), any other face is one patch (with method auto, split when no single
             patch is certified); True: split any face; False: one patch only (a face with holes is refused).
@@ -492,7 +496,9 @@ def parameterize(
             for files).
         force (bool): accept a reflex corner with a warning instead of an error.
         sample_tol (float | None): CAD input: the relative sampling tolerance of the face's edges
-            (``tolerance`` of :func:`thbcad.cad.face_boundary`, default 1e-3). With ``exact``, a CAD face whose
+            (``tolerance`` of :func:`thbcad.cad.face_boundary`, default 1e-3; a face split into patches by default
+            at :func:`thbcad.cad.sampling.split_sample_tolerance` of ``tol``, a quarter of it where that is
+            smaller). With ``exact``, a CAD face whose
             four sides are each one line or polynomial B-spline edge keeps them as exact curves
             (``details["cad_sides"]``).
         split (bool | None): None (default): a face with holes is split into conforming four-sided patches
@@ -528,7 +534,7 @@ def parameterize(
     settings = MethodSettings(fit_options, groups[NonlinearOptions], groups[IndirectOptions], callback,
                               groups[ImproveOptions])
     library = {"cad_library": "cadquery"} if type(boundary_or_path).__module__.startswith("cadquery") else {}
-    region = _region_from(boundary_or_path, inputs)
+    region = _region_from(boundary_or_path, inputs, fit_options.tol)
     if region is not None:
         return _split(region, name, settings, details=library)
     may_split = name == "auto" and inputs.split is None and inputs.automatic_corners
@@ -659,7 +665,7 @@ def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks
         one = ({"error": f"{type(single).__name__}: {single}"} if isinstance(single, SinglePatchError)
                else {"skipped": str(single)})
     try:
-        split = _split(_region_from(source, replace(inputs, split=True)), "auto", settings,
+        split = _split(_region_from(source, replace(inputs, split=True), settings.fit.tol), "auto", settings,
                        details={**details, "single_patch": one}, first="linear")
     except Exception as exc:  # noqa: BLE001 -- the split's failure, internal or not, must not cost the single patch
         attempt = {"error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0}

@@ -167,7 +167,8 @@ def cmd_convert(args) -> int:
         raise FormatError(f"--workers {args.workers}: give a positive number")
     options = ConvertOptions(method=args.method, degree=args.degree, tol=args.tol, max_levels=args.max_levels,
                              formats=parse_formats(args.format), mesh_kind=args.mesh_kind,
-                             sample_tolerance=check_sample_tolerance(args.sample_tol, "--sample-tol"),
+                             sample_tolerance=None if args.sample_tol is None
+                             else check_sample_tolerance(args.sample_tol, "--sample-tol"),
                              exact=not args.no_exact, coons="coons" in args.compare, kinks=not args.no_kinks,
                              split=not args.no_split, improve=args.improve)
     run = convert(args.input, args.output, args.faces, options, workers=args.workers, scheduler=args.scheduler,
@@ -478,9 +479,10 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--degree", type=int, default=3, help="bidegree p (default 3)")
     con.add_argument("--tol", type=float, default=1e-5, help="boundary error tolerance (default 1e-5)")
     con.add_argument("--max-levels", type=int, default=12, help="most levels of the hierarchy (default 12)")
-    con.add_argument("--sample-tol", default="1e-3", metavar="REL",
+    con.add_argument("--sample-tol", default=None, metavar="REL",
                      help="boundary sampling tolerance: largest deviation of the sampled polygon from the edges, "
-                          "relative to the face size (1e-7 to 0.1; default 1e-3)")
+                          "relative to the face size (1e-7 to 0.1; default 1e-3, and for a face split into "
+                          "patches a quarter of --tol where that is smaller)")
     con.add_argument("--no-exact", action="store_true",
                      help="sample every side, even where the CAD edges are lines or B-splines the map could keep "
                           "exactly")

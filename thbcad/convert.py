@@ -95,7 +95,8 @@ class ConvertOptions:
 
     method, degree, tol, max_levels, kinks, improve: as :func:`thbcad.parameterize`; formats: :data:`FORMATS` names; mesh_kind/per_cell: of the
     mesh files; sample_tolerance: chord deviation of the boundary samples relative to the face size
-    (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.sampling.check_sample_tolerance`); exact: keep
+    (:func:`thbcad.cad.face_boundary`, checked by :func:`thbcad.cad.sampling.check_sample_tolerance`; None: 1e-3,
+    and for a face split into patches :func:`thbcad.cad.sampling.split_sample_tolerance` of ``tol``); exact: keep
     side curves exactly where all four sides are single line/B-spline edges
     (:meth:`thbcad.cad.FaceBoundary.boundary_and_sides`, the paper's Remark 1); coons: compare each map with
     OCC's Coons patch of the same boundary curves (``--compare coons``; off by default, it can take 40 % of a
@@ -111,7 +112,7 @@ class ConvertOptions:
     formats: tuple[str, ...] = DEFAULT_FORMATS
     mesh_kind: str = "quad"
     per_cell: int = 4
-    sample_tolerance: float = 1e-3
+    sample_tolerance: float | None = None
     exact: bool = True
     coons: bool = False
     kinks: bool = True
@@ -133,7 +134,8 @@ class ConvertOptions:
         object.__setattr__(self, "tol", fit.tol)
         object.__setattr__(self, "max_levels", fit.max_levels)
         object.__setattr__(self, "formats", parse_formats(self.formats))
-        check_sample_tolerance(self.sample_tolerance, "sample_tolerance")
+        if self.sample_tolerance is not None:
+            check_sample_tolerance(self.sample_tolerance, "sample_tolerance")
 
 
 @dataclass
@@ -347,7 +349,8 @@ def _sample_face(index: int, face: Any, options: ConvertOptions, rec: dict, timi
 
     t0 = time.perf_counter()
     try:
-        fb = face_boundary(face, tolerance=options.sample_tolerance, index=index)
+        fb = face_boundary(face, index=index, **({} if options.sample_tolerance is None
+                                                  else {"tolerance": options.sample_tolerance}))
     except ThbcadError as exc:
         rec.update(status="refused", reason=str(exc), error=type(exc).__name__)
         return None
@@ -370,7 +373,9 @@ def _parameterize_face(fb: Any, options: ConvertOptions, rec: dict, timings: dic
                    exact_sides=[sd.exact for sd in sides] if options.exact else None)
         # the face's 3-D coordinates are the input's doubles (parameterize sees only its 2-D ones)
         check_representable(boundary.points, options.tol, boundary.diagonal, fb.frame)
-        result = _run_method(boundary, options)
+        # the face itself (sampled alike, the same boundary): one that auto splits is sampled again for its
+        # patches, closer (thbcad.cad.sampling.split_sample_tolerance) unless a sample tolerance is given
+        result = _run_method(fb.face, options, sample_tol=options.sample_tolerance, exact=options.exact)
     except ThbcadError as exc:
         _record_failure(exc, rec)
         return None

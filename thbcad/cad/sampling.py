@@ -33,10 +33,16 @@ __all__ = [
     "sample_edge",
     "outer_wire_edges",
     "outer_wire_samples",
+    "split_sample_tolerance",
 ]
 
 #: Default chord deviation of the boundary samples, a fraction of the face size.
 DEFAULT_TOLERANCE = 1e-3
+#: A face split into patches is sampled with at most this share of the fit tolerance as its chord tolerance (when
+#: none is given): the patches are fitted to the samples, and between them to the cubic through them, so the
+#: samples' polyline must follow the edges well within the tolerance (at the default 1e-3, as1-tu-203's plates
+#: with a hole came 2.4e-4 of the diagonal from their edges at tol 1e-5; sampled at a quarter of it, 1.6e-6).
+SPLIT_SAMPLING_SHARE = 0.25
 #: Default longest sampled segment, a fraction of the face size.
 DEFAULT_MAX_SPACING = 0.02
 #: Default largest turn of the tangent over one sampled segment, degrees.
@@ -52,6 +58,13 @@ PARAM_EPS = 1e-12
 TINY = 1e-300
 #: Deepest bisection of one initial segment.
 MAX_DEPTH = 40
+
+
+def split_sample_tolerance(tol: float) -> float:
+    """The chord tolerance (relative to the face size) of the samples of a face that is split into patches at
+    fit tolerance ``tol``, when none is given: :data:`DEFAULT_TOLERANCE`, or :data:`SPLIT_SAMPLING_SHARE` of
+    ``tol`` where that is smaller (not below :data:`SAMPLE_TOLERANCE_RANGE`)."""
+    return min(DEFAULT_TOLERANCE, max(SAMPLE_TOLERANCE_RANGE[0], SPLIT_SAMPLING_SHARE * float(tol)))
 
 
 def check_sample_tolerance(value: Any, what: str = "sample tolerance") -> float:

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import thbcad
 from thbcad.geometry.curves import BSplineCurve, chord_deviation, sample_parameters
@@ -169,3 +171,31 @@ def test_convert_samples_a_split_face_at_a_quarter_of_its_tolerance():
     single = _parameterize_face(face_boundary(plate.wrapped), options, {}, {})
     assert not getattr(single, "is_multipatch", False) and single.ok
     assert face_boundary(plate.wrapped).tolerance == pytest.approx(DEFAULT_TOLERANCE * face_size(plate.wrapped))
+
+
+@settings(max_examples=25, deadline=None)
+@given(a=st.floats(1.0, 5.0), b=st.floats(0.5, 3.0), n=st.integers(24, 80), seed=st.integers(0, 2**31 - 1))
+def test_points_between_samples_of_an_ellipse_stay_closer_to_it_than_the_chords(a, b, n, seed):
+    """An ellipse sampled at irregular angles (n equal steps, each moved by up to 40 % of a step: a step turns
+    the tangent by some 5-40 degrees, as a CAD sampler's do at most 10), four of the samples its corners: every
+    point _between_samples inserts lies closer to the ellipse than the largest chord sagitta of the samples (measured against 200,000
+    points of the ellipse, a k-d tree), and the samples keep their parameters."""
+    from scipy.spatial import cKDTree
+
+    from thbcad.boundary import Boundary
+    from thbcad.multipatch import _between_samples
+
+    rng = np.random.default_rng(seed)
+    angles = (np.arange(n) + rng.uniform(-0.4, 0.4, n)) * 2 * np.pi / n
+    points = np.c_[a * np.cos(angles), b * np.sin(angles)]
+    corners = [0, len(points) // 4, len(points) // 2, 3 * len(points) // 4]
+    outline = Boundary.from_points(points, corners=corners)
+    dense = _between_samples(outline, gap=outline.perimeter / 256)
+    fine = np.linspace(0.0, 2 * np.pi, 200000, endpoint=False)
+    distance = cKDTree(np.c_[a * np.cos(fine), b * np.sin(fine)]).query  # (distances, indices)
+
+    mid = 0.5 * (outline.points + np.roll(outline.points, -1, axis=0))
+    sagitta = distance(mid)[0].max()
+    assert distance(dense.points)[0].max() <= sagitta + 1e-4  # the ellipse's own discretisation: < 8e-5
+    kept = np.flatnonzero((dense.points[:, None, :] == outline.points[None, :, :]).all(axis=2).any(axis=1))
+    assert np.array_equal(dense.parameters[kept], outline.parameters)

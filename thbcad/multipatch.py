@@ -350,9 +350,12 @@ def _between_samples(outline: Any, gap: float) -> Any:
         new_corners.append(sum(len(p) for p in new_points))
         new_points.append(on_curve)
         new_params.append(params[ids[owner]] + step[:, None] * (params[ids[owner + 1]] - params[ids[owner]]))
+    stacked = np.vstack(new_points)
     try:
-        dense = Boundary.from_points(np.vstack(new_points), corners=new_corners)
+        dense = Boundary.from_points(stacked, corners=new_corners)
     except BoundaryError:
+        return outline
+    if not np.array_equal(dense.points, stacked):  # reordered or thinned out: the parameters would not match
         return outline
     return replace(dense, parameters=np.vstack(new_params))
 

@@ -199,3 +199,25 @@ def test_points_between_samples_of_an_ellipse_stay_closer_to_it_than_the_chords(
     assert distance(dense.points)[0].max() <= sagitta + 1e-4  # the ellipse's own discretisation: < 8e-5
     kept = np.flatnonzero((dense.points[:, None, :] == outline.points[None, :, :]).all(axis=2).any(axis=1))
     assert np.array_equal(dense.parameters[kept], outline.parameters)
+
+
+def test_the_sampling_deviation_is_a_length_in_the_boundarys_units():
+    """A Boundary of exact curves carries its samples' chord deviation (chord_deviation of its curves); in
+    working coordinates it is scaled with the points, as the diagonal is."""
+    from dataclasses import replace
+
+    from thbcad.boundary import Boundary
+    from thbcad.geometry.local import LocalCoordinates
+
+    curve = BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]])
+    back = BSplineCurve(1, [0, 0, 1, 1], [[3.0, 0.0], [0.0, 0.0]])
+    boundary = Boundary.from_curves([curve, back], samples_per_curve=16)
+    assert boundary.sampling_deviation > 0.0
+    assert boundary.sampling_deviation == pytest.approx(chord_deviation([curve, back], 16), rel=1e-12)
+    moved = replace(boundary, points=boundary.points * 1000.0 + 5e5, diagonal=boundary.diagonal * 1000.0,
+                    sampling_deviation=boundary.sampling_deviation * 1000.0)
+    local = LocalCoordinates.of(moved.points)
+    working = local.boundary_to_local(moved)
+    assert working.sampling_deviation == pytest.approx(moved.sampling_deviation / local.scale, rel=1e-15)
+    assert working.sampling_deviation / working.diagonal == pytest.approx(
+        boundary.sampling_deviation / boundary.diagonal, rel=1e-12)

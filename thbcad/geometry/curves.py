@@ -294,8 +294,8 @@ def sample_parameters(curve: BSplineCurve, samples: int, include_end: bool = Fal
 def chord_deviation(curves: Sequence[BSplineCurve], samples_per_curve: int = 256) -> float:
     """How far the polyline of the samples of :func:`loop_samples` strays from the curves: the largest distance
     of the curve point halfway (in parameter) between two consecutive samples from their chord. An estimate
-    from the midpoints, where a short arc's distance from its chord peaks (exact for a circular arc sampled at
-    equal steps)."""
+    from the midpoints, where a short arc's distance from its chord peaks: exact where it peaks at the
+    parameter's midpoint (a parabola; a circle at constant speed)."""
     worst = 0.0
     for curve in curves:
         t = sample_parameters(curve, samples_per_curve, include_end=True)

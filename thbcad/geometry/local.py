@@ -86,11 +86,13 @@ class LocalCoordinates:
         return [c.transformed(np.eye(2) / self.scale, -self.centre / self.scale) for c in curves]
 
     def boundary_to_local(self, boundary: Any) -> Any:
-        """The :class:`thbcad.Boundary` in working coordinates: points, exact side curves and diagonal mapped;
-        corners, parameters, angles and notes unchanged (they are invariant under the similarity)."""
+        """The :class:`thbcad.Boundary` in working coordinates: points, exact side curves, diagonal and sampling
+        deviation mapped; corners, parameters, angles and notes unchanged (they are invariant under the
+        similarity)."""
         curves = None if boundary.curves is None else self.curves_to_local(boundary.curves)
         return dataclasses.replace(boundary, points=self.to_local(boundary.points), curves=curves,
-                                   diagonal=float(boundary.diagonal) / self.scale)
+                                   diagonal=float(boundary.diagonal) / self.scale,
+                                   sampling_deviation=float(boundary.sampling_deviation) / self.scale)
 
 
 def power_of_two_scale(diagonal: Any) -> np.ndarray:

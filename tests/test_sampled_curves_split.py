@@ -4,7 +4,7 @@ A fit at the samples alone can meet them and swing out between them (a face of g
 hole, residual 2e-6, 3 % of its size off the samples' polyline, reported within the tolerance). The patch's
 figure is now the larger of the residual and the geometric error against the samples' polyline less how far
 that polyline may stray from the curves (``sampling_deviation``); a patch that swings out is fitted again with
-points between the samples on the cubic through them.
+points between the samples on a cubic Hermite interpolant of them.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(as1_face
     import thbcad.multipatch as multipatch
     from thbcad.cad import face_region
 
-    monkeypatch.setattr(multipatch, "_between_samples", lambda outline, gap: outline)
+    monkeypatch.setattr(multipatch, "_between_samples", lambda outline, gap, deviation: outline)
     monkeypatch.setattr(multipatch, "MAX_RESAMPLINGS", 0)
     result = thbcad.parameterize(as1_face, tol=1e-4, method="linear", sample_tol=1e-3)  # the former default
     deviation = face_region(as1_face)[0].sampling_deviation
@@ -105,7 +105,7 @@ def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(as1_face
 
 def test_points_between_samples_lie_on_the_curve_and_keep_the_samples():
     """_between_samples on a patch of a sparsely sampled circle (12 samples a quarter): the samples kept bit
-    for bit with their parameters, the new points far closer to the circle than the chords are, each side's
+    for bit with their parameters, the new points a third as far from the circle as the chords at most, each side's
     parameters increasing along it, and the corners where they were."""
     from thbcad.boundary import Boundary
     from thbcad.multipatch import _between_samples
@@ -114,25 +114,29 @@ def test_points_between_samples_lie_on_the_curve_and_keep_the_samples():
     arc = np.linspace(0.0, np.pi / 2, 13)
     points = np.vstack([[0.0, 0.0], np.c_[r * np.cos(arc), r * np.sin(arc)]])  # a quarter disc
     outline = Boundary.from_points(points, corners=[0, 1, 7, 13])
-    dense = _between_samples(outline, gap=0.05)
+    chord_sag = r * (1 - np.cos(np.pi / 48))
+    dense = _between_samples(outline, gap=0.05, deviation=2 * chord_sag)
     assert len(dense.points) > 5 * len(outline.points)
     kept = np.flatnonzero((dense.points[:, None, :] == outline.points[None, :, :]).all(axis=2).any(axis=1))
     assert kept.size == outline.points.shape[0]
     assert np.array_equal(dense.parameters[kept], outline.parameters)
     assert np.array_equal(dense.points[dense.corners], outline.points[outline.corners])
     on_arc = np.arange(dense.corners[1], dense.corners[3] + 1)  # sides 1 and 2 (the two radii are straight)
-    chord_sag = r * (1 - np.cos(np.pi / 48))
-    assert np.abs(np.hypot(*dense.points[on_arc].T) - r).max() < 0.05 * chord_sag
+    assert np.abs(np.hypot(*dense.points[on_arc].T) - r).max() < 0.35 * chord_sag  # PCHIP: 0.29
     corners = [*dense.corners.tolist(), len(dense.points)]
     for k in range(4):
         t = side_parameter(dense.parameters[corners[k]:corners[k + 1]], k)
         assert t[0] == 0.0 and np.all(np.diff(t) > 0) and t[-1] < 1.0
-    assert _between_samples(outline, gap=10.0) is outline  # no two samples that far apart
+    assert _between_samples(outline, gap=10.0, deviation=chord_sag) is outline  # no two samples that far apart
+    # with no deviation allowed the points are the chords' (as a polyline's)
+    flat = _between_samples(outline, gap=0.05, deviation=0.0)
+    assert np.hypot(*flat.points[on_arc].T).max() <= r * (1 + 1e-15)
 
 
-def test_chord_deviation_of_a_parabola_is_exact():
-    """A parabola's distance from a chord peaks at the parameter's midpoint, so chord_deviation is exact for
-    it: against the largest distance over 1,001 points of every sampled span (brute force)."""
+def test_chord_deviation_of_a_parabola_holds_its_largest_distance():
+    """chord_deviation of a parabola (whose distance from a chord peaks at the parameter's midpoint, a probe):
+    at least the largest distance over 1,001 points of every sampled span (brute force), at most its margin
+    (5 %) above."""
     curve = BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]])
     estimate = chord_deviation([curve], samples_per_curve=8)
     t = sample_parameters(curve, 8, include_end=True)
@@ -142,7 +146,7 @@ def test_chord_deviation_of_a_parabola_is_exact():
         p = curve.evaluate(np.linspace(t0, t1, 1001))
         d = b - a
         worst = max(worst, float(np.abs((p - a) @ np.array([-d[1], d[0]])).max() / np.linalg.norm(d)))
-    assert estimate == pytest.approx(worst, rel=1e-6)
+    assert worst <= estimate <= 1.05 * worst * (1 + 1e-9)
     assert chord_deviation([curve], samples_per_curve=32) < estimate / 10  # ~ 1 / samples^2
 
 
@@ -174,31 +178,35 @@ def test_convert_samples_a_split_face_at_a_quarter_of_its_tolerance():
 
 
 @settings(max_examples=25, deadline=None)
-@given(a=st.floats(1.0, 5.0), b=st.floats(0.5, 3.0), n=st.integers(24, 80), seed=st.integers(0, 2**31 - 1))
-def test_points_between_samples_of_an_ellipse_stay_closer_to_it_than_the_chords(a, b, n, seed):
-    """An ellipse sampled at irregular angles (n equal steps, each moved by up to 40 % of a step: a step turns
-    the tangent by some 5-40 degrees, as a CAD sampler's do at most 10), four of the samples its corners: every
-    point _between_samples inserts lies closer to the ellipse than the largest chord sagitta of the samples (measured against 200,000
-    points of the ellipse, a k-d tree), and the samples keep their parameters."""
+@given(a=st.floats(1.0, 5.0), b=st.floats(0.5, 3.0), n=st.integers(6, 40), seed=st.integers(0, 2**31 - 1))
+def test_points_between_samples_of_an_ellipse_stay_near_it(a, b, n, seed):
+    """A quarter ellipse (its centre and n + 1 samples of its arc at irregular angles, the corners the centre,
+    the arc's ends and one sample between): _between_samples with the samples' own chord sagitta as the
+    allowed deviation inserts points (the samples kept with their parameters) that lie within that sagitta of
+    the samples' polyline and within twice it of the ellipse (measured against 200,000 of its points, a k-d
+    tree)."""
+    import shapely
     from scipy.spatial import cKDTree
 
     from thbcad.boundary import Boundary
     from thbcad.multipatch import _between_samples
 
     rng = np.random.default_rng(seed)
-    angles = (np.arange(n) + rng.uniform(-0.4, 0.4, n)) * 2 * np.pi / n
-    points = np.c_[a * np.cos(angles), b * np.sin(angles)]
-    corners = [0, len(points) // 4, len(points) // 2, 3 * len(points) // 4]
-    outline = Boundary.from_points(points, corners=corners)
-    dense = _between_samples(outline, gap=outline.perimeter / 256)
-    fine = np.linspace(0.0, 2 * np.pi, 200000, endpoint=False)
+    angles = np.clip((np.arange(n + 1) + rng.uniform(-0.4, 0.4, n + 1)) * (np.pi / 2) / n, 0.0, np.pi / 2)
+    angles[0], angles[-1] = 0.0, np.pi / 2
+    arc = np.c_[a * np.cos(angles), b * np.sin(angles)]
+    outline = Boundary.from_points(np.vstack([[0.0, 0.0], arc]), corners=[0, 1, 1 + n // 2, n + 1])
+    fine = np.linspace(0.0, np.pi / 2, 200000)
     distance = cKDTree(np.c_[a * np.cos(fine), b * np.sin(fine)]).query  # (distances, indices)
-
-    mid = 0.5 * (outline.points + np.roll(outline.points, -1, axis=0))
-    sagitta = distance(mid)[0].max()
-    assert distance(dense.points)[0].max() <= sagitta + 1e-4  # the ellipse's own discretisation: < 8e-5
+    sagitta = distance(0.5 * (arc[1:] + arc[:-1]))[0].max()
+    dense = _between_samples(outline, gap=outline.perimeter / 256, deviation=sagitta)
+    assert len(dense.points) > 2 * len(outline.points)  # points were inserted (not the samples given back)
     kept = np.flatnonzero((dense.points[:, None, :] == outline.points[None, :, :]).all(axis=2).any(axis=1))
-    assert np.array_equal(dense.parameters[kept], outline.parameters)
+    assert kept.size == len(outline.points) and np.array_equal(dense.parameters[kept], outline.parameters)
+    on_arc = np.arange(dense.corners[1], dense.corners[3] + 1)  # sides 1 and 2: the arc
+    polyline = shapely.LineString(arc)
+    assert shapely.distance(shapely.points(dense.points[on_arc]), polyline).max() <= sagitta * (1 + 1e-9)
+    assert distance(dense.points[on_arc])[0].max() <= 2 * sagitta + 1e-5  # the ellipse's discretisation < 1e-5
 
 
 def test_the_sampling_deviation_is_a_length_in_the_boundarys_units():
@@ -221,3 +229,24 @@ def test_the_sampling_deviation_is_a_length_in_the_boundarys_units():
     assert working.sampling_deviation == pytest.approx(moved.sampling_deviation / local.scale, rel=1e-15)
     assert working.sampling_deviation / working.diagonal == pytest.approx(
         boundary.sampling_deviation / boundary.diagonal, rel=1e-12)
+
+
+@pytest.mark.slow  # about 7 s
+def test_a_split_face_is_sampled_within_a_quarter_of_the_tolerance_of_its_diagonal():
+    """The fit tolerance is relative to the face's box diagonal, the sampler's to the face's size (outer wire
+    length / pi): for a comb with a round hole the size is over twice the diagonal, and split_face_region samples
+    it again so that the samples' chord deviation is at most a quarter of the tolerance of the diagonal (the
+    first guess, the tolerance as if the two were alike, is coarser)."""
+    import build123d as bd
+
+    from thbcad.cad import face_region, split_face_region
+    from thbcad.cad.sampling import split_sample_tolerance
+
+    teeth = [p for i in range(6) for p in ((2 * i, 0), (2 * i + 1, 0), (2 * i + 1, -8), (2 * i + 2, -8))][:-2]
+    comb = bd.Face(bd.Wire.make_polygon([*teeth, (11, 2), (0, 2)], close=True))
+    face = (comb - bd.Pos(5.5, 1.0) * bd.Circle(0.6)).faces()[0]
+    region, _ = split_face_region(face.wrapped, 1e-4)
+    assert region.num_holes == 1
+    assert region.sampling_deviation <= 0.25 * 1e-4 * region.diagonal * (1 + 1e-12)
+    naive, _ = face_region(face.wrapped, tolerance=split_sample_tolerance(1e-4))
+    assert naive.sampling_deviation > 1.5 * region.sampling_deviation

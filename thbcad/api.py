@@ -283,8 +283,8 @@ def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
 def _region_from(obj: Any, inputs: "InputOptions", tol: float) -> tuple[Any, Any] | None:
     """(Region, frame) when the input is parameterized by several patches (see ``InputOptions.split``), else
     None. Inputs with holes: a :class:`thbcad.layout.Region`, a shapely Polygon, a G+Smo file with several
-    curve loops, a CAD face with inner wires (sampled at ``inputs.sample_tol``, by default
-    :func:`thbcad.cad.sampling.split_sample_tolerance` of the fit tolerance ``tol``)."""
+    curve loops, a CAD face with inner wires (sampled at ``inputs.sample_tol``, by default as
+    :func:`thbcad.cad.split_face_region` samples it for the fit tolerance ``tol``)."""
     from .layout import Region
 
     if isinstance(obj, Region):
@@ -334,10 +334,10 @@ def _holed_input(obj: Any, inputs: "InputOptions", tol: float) -> tuple[Any, Any
             target = as_face(obj)
         if not count_holes(target) and not inputs.split:
             return None
-        from .cad.sampling import split_sample_tolerance
+        from .cad import split_face_region
 
-        return face_region(target, tolerance=split_sample_tolerance(tol) if inputs.sample_tol is None
-                           else inputs.sample_tol)
+        return face_region(target, tolerance=inputs.sample_tol) if inputs.sample_tol is not None \
+            else split_face_region(target, tol)
     if inputs.split:
         from .boundary import Boundary
         from .io.points import read_points

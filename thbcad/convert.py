@@ -334,8 +334,12 @@ def _multipatch_record(result: Any, options: ConvertOptions) -> dict:
                status="ok" if result.ok else "missed")
     if not result.ok:
         why = []
-        if not result.tolerance_met:
-            why.append(f"boundary error {result.boundary_error:.3g} above tol {options.tol:g}")
+        if not result.tolerance_met:  # a patch's figure is the residual or, on sampled curves, the geometric part
+            missed = sum(not p.tolerance_met for p in patches)
+            geometric = result.geometric_boundary_error
+            why.append(f"{missed} of {len(patches)} patches miss the tolerance {options.tol:g} (boundary error "
+                       f"{result.boundary_error:.3g}" + ("" if geometric is None else f", geometric {geometric:.3g}")
+                       + ")")
         bad = sum(not p.quality.certified_regular for p in patches)
         if bad:
             why.append(f"{bad} of {len(patches)} patches not certified regular")

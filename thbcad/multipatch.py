@@ -13,7 +13,7 @@ by far more than the tolerance. Such a patch meets its tolerance by the geometri
 polyline; a patch of sampled curves (CAD edges, G+Smo curves) by the fit residual at the samples or, if larger,
 the geometric error against the samples' polyline less how far that polyline may stray from the curves
 (``Region.sampling_deviation``: a fit that meets the samples but swings out between them misses; it is fitted
-again with points between the samples on the cubic through them). A polyline
+again with points between the samples on a cubic Hermite interpolant of them). A polyline
 region is simplified first, within :data:`~thbcad.layout.simplify.SIMPLIFICATION_SHARE` of the tolerance
 (:func:`thbcad.layout.simplified`: steps and clusters of vertices smaller than that are merged, so they make no
 thin patches), and its patches are fitted to the tolerance less the simplification's bound.
@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
@@ -310,24 +311,34 @@ class MultiPatchResult:
 
 def _patch_error(quality: Any, polyline: bool, allowance: float = 0.0) -> float:
     """The figure a patch's tolerance is measured by: the geometric (Hausdorff) error on a polyline; on samples
-    of curves the fit residual at the samples, or the geometric error against the samples' polyline less
-    ``allowance`` (how far that polyline may stray from the curves, relative to the patch's diagonal:
-    :attr:`thbcad.layout.Region.sampling_deviation`), whichever is larger: a map that meets the samples but
-    swings out between them misses."""
+    of curves the fit residual at the samples or, if larger, :func:`_beyond_samples`: a map that meets the
+    samples but swings out between them misses."""
     if polyline:
         return quality.geometric_boundary_error
-    return max(quality.boundary_error, quality.geometric_boundary_error - allowance)
+    return max(quality.boundary_error, _beyond_samples(quality, allowance))
 
 
-def _between_samples(outline: Any, gap: float) -> Any:
+def _beyond_samples(quality: Any, allowance: float) -> float:
+    """How much farther than ``allowance`` (how far the samples' polyline may stray from the curves, relative
+    to the patch's diagonal: :attr:`thbcad.layout.Region.sampling_deviation`) the map's boundary certainly is
+    from that polyline somewhere: the geometric error's lower estimate (a distance attained; the upper bound's
+    slack, 6 % on a border patch of AustriaSmooth that follows its curve, would otherwise count) less the
+    allowance."""
+    distance = quality.boundary_distance
+    return (quality.geometric_boundary_error if distance is None else distance.lower) - allowance
+
+
+def _between_samples(outline: Any, gap: float, deviation: float) -> Any:
     """The patch boundary ``outline`` (samples of curves) with points inserted wherever two consecutive samples
-    are more than ``gap`` apart, on the cubic spline through its side's samples (scipy's
-    ``make_interp_spline``, chord-length parameter: between samples of a smooth curve it strays from the curve
-    far less than their chord does), each new point's parameter interpolated between its neighbours' (the
-    samples keep theirs): so that a fit has points wherever its boundary elements are, and does not swing out
-    between far-apart samples. ``outline`` itself where no two samples are that far apart, or where the points
-    would not make a valid patch ring."""
-    from scipy.interpolate import make_interp_spline
+    are more than ``gap`` apart, on the piecewise cubic Hermite interpolant of its side's samples (scipy's
+    ``PchipInterpolator`` of each coordinate against the chord length: between samples of a smooth curve it
+    strays from the curve far less than their chord does, and, monotone in each coordinate between two samples,
+    it does not overshoot beside a kink as a cubic spline does: lake_pd's patches) but at most ``deviation``
+    (how far the curves may be from the chords, :attr:`thbcad.layout.Region.sampling_deviation`) from the
+    chord, each new point's parameter interpolated between its neighbours' (the samples keep theirs): so that a fit has points wherever its boundary elements are, and does not swing
+    out between far-apart samples. ``outline`` itself where no two samples are that far apart, or where the
+    points would not make a valid patch ring."""
+    from scipy.interpolate import PchipInterpolator
 
     from .boundary import Boundary
 
@@ -341,18 +352,24 @@ def _between_samples(outline: Any, gap: float) -> Any:
         ids = np.arange(corners[k], (corners[k + 1] if k < 3 else n) + 1) % n  # side k, both corners
         side = points[ids]
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(side, axis=0).T))])
-        curve = make_interp_spline(s, side, k=min(3, ids.size - 1))
         counts = pieces[ids[:-1]]
         owner = np.repeat(np.arange(ids.size - 1), counts)
         step = np.concatenate([np.arange(c) / c for c in counts])
-        on_curve = curve(s[owner] + step * np.diff(s)[owner])
+        on_chord = side[owner] + step[:, None] * np.diff(side, axis=0)[owner]
+        offset = PchipInterpolator(s, side, axis=0)(s[owner] + step * np.diff(s)[owner]) - on_chord
+        length = np.hypot(offset[:, 0], offset[:, 1])
+        on_curve = on_chord + offset * np.minimum(1.0, deviation / np.maximum(length, np.finfo(float).tiny))[:, None]
         on_curve[step == 0.0] = side[:-1]  # the samples themselves, exactly
         new_corners.append(sum(len(p) for p in new_points))
         new_points.append(on_curve)
         new_params.append(params[ids[owner]] + step[:, None] * (params[ids[owner + 1]] - params[ids[owner]]))
     stacked = np.vstack(new_points)
     try:
-        dense = Boundary.from_points(stacked, corners=new_corners)
+        # force, quietly: a corner between two sides on a smooth curve is about 180 degrees, and the points
+        # beside it may measure it a degree reflex (it is the samples' corner all the same)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            dense = Boundary.from_points(stacked, corners=new_corners, force=True)
     except BoundaryError:
         return outline
     if not np.array_equal(dense.points, stacked):  # reordered or thinned out: the parameters would not match
@@ -394,8 +411,8 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     for _ in range(MAX_RESAMPLINGS + 1):
         # the geometric error is measured against the polyline's own vertices (the same curve: the collinear
         # pieces of the fit's points would only slow its bisection down)
-        boundary = patch.boundary(max_gap=gap) if polyline else _between_samples(outline, gap) if between \
-            else outline
+        boundary = patch.boundary(max_gap=gap) if polyline else _between_samples(outline, gap, deviation) \
+            if between else outline
         r = run_patch(boundary, fit_tol)
         snapped = snap_straight_sides(r.spline, patch.straight_sides())
         measured = boundary if polyline else outline  # a sampled curve's residual: at its samples
@@ -404,7 +421,7 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         fits.append((r, measured, snapped, quality, error))
         if error <= patch_tol:
             break
-        swings = not polyline and quality.geometric_boundary_error - allowance > patch_tol
+        swings = not polyline and _beyond_samples(quality, allowance) > patch_tol
         # a fit of sampled curves that stopped short of its own tolerance would stop short again
         if not (polyline or swings or r.stopped_by == "tolerance"):
             break
@@ -426,7 +443,9 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         if stage.accepted:
             snapped = stage.spline
             quality = assess(snapped, boundary.parameters, boundary.points, boundary=outline, tol=patch_tol)
-    result = replace(r, spline=snapped, quality=quality, tolerance_met=bool(error <= patch_tol), details=details)
+    # the boundary the map was measured against (a sampled curve's samples, not the points between them)
+    result = replace(r, spline=snapped, quality=quality, boundary=boundary, tolerance_met=bool(error <= patch_tol),
+                     details=details)
     if retry is not None and not result.ok:
         return _better(result, _fit_patch(patch, polyline, tol_absolute, retry, improve=improve,
                                           deviation=deviation))

@@ -37,6 +37,7 @@ _LAZY = {
     "plane_frame": "thbcad.cad.occ",
     "face_boundary": "thbcad.cad.faces",
     "face_region": "thbcad.cad.loops",
+    "split_face_region": "thbcad.cad.loops",
     "count_holes": "thbcad.cad.occ",
     "face_area": "thbcad.cad.occ",
     "face_size": "thbcad.cad.occ",

@@ -17,9 +17,9 @@ from ..geometry.frame import PlaneFrame
 from .corners import shoelace_area
 from .occ import DEFAULT_PLANAR_TOLERANCE, as_face, face_size, plane_frame
 from .sampling import (DEFAULT_MAX_SPACING, DEFAULT_MAX_TURN_DEG, DEFAULT_TOLERANCE, KINK_TOLERANCE,
-                       check_sample_tolerance, sample_edge)
+                       check_sample_tolerance, sample_edge, split_sample_tolerance)
 
-__all__ = ["face_region"]
+__all__ = ["face_region", "split_face_region"]
 
 
 def _wires(face: Any) -> list:
@@ -83,3 +83,16 @@ def face_region(face: Any, tolerance: float = DEFAULT_TOLERANCE, *, max_spacing:
         frame = frame.flipped()
     rings = [frame.to_2d(r) for r in rings3]
     return Region.from_rings(rings[0], rings[1:], polyline=False, sampling_deviation=tolerance * size), frame
+
+
+def split_face_region(face: Any, tol: float) -> tuple[Any, PlaneFrame]:
+    """:func:`face_region` of a face to be split into patches at fit tolerance ``tol`` (relative to the diagonal
+    of the face's box): its chord tolerance :func:`thbcad.cad.sampling.split_sample_tolerance` of ``tol`` in the
+    units of the face's size (the outer wire's length over pi), so that the samples stay within a quarter of
+    the tolerance of the edges however the face's size and its box compare (a comb-shaped face: its size 3.6
+    times its diagonal); sampled again where the first guess, ``tol`` as if the two were alike, was coarser."""
+    first = split_sample_tolerance(tol)
+    region, frame = face_region(face, tolerance=first)
+    size = region.sampling_deviation / first
+    wanted = split_sample_tolerance(tol * region.diagonal / size)
+    return (region, frame) if wanted >= first else face_region(face, tolerance=wanted)

@@ -291,21 +291,28 @@ def sample_parameters(curve: BSplineCurve, samples: int, include_end: bool = Fal
     return t
 
 
+#: Parameters inside every sampled span at which :func:`chord_deviation` measures the curve's distance from the
+#: span's chord (in fractions of the span), and the margin it adds for the peak between them.
+CHORD_PROBES, CHORD_MARGIN = np.arange(1, 8) / 8.0, 1.05
+
+
 def chord_deviation(curves: Sequence[BSplineCurve], samples_per_curve: int = 256) -> float:
     """How far the polyline of the samples of :func:`loop_samples` strays from the curves: the largest distance
-    of the curve point halfway (in parameter) between two consecutive samples from their chord. An estimate
-    from the midpoints, where a short arc's distance from its chord peaks: exact where it peaks at the
-    parameter's midpoint (a parabola; a circle at constant speed)."""
+    of the curve from the chord of two consecutive samples, measured at :data:`CHORD_PROBES` of every span's
+    parameter range and increased by :data:`CHORD_MARGIN` (the distance is smooth in the parameter inside a
+    span, whose ends are samples and whose breakpoints are samples too, so its peak lies within about 2 % of
+    the largest probe's value; the margin covers that). An estimate, not a bound."""
     worst = 0.0
     for curve in curves:
         t = sample_parameters(curve, samples_per_curve, include_end=True)
         ends = np.asarray(curve.evaluate(t))[:, :2]
-        middle = np.asarray(curve.evaluate(0.5 * (t[:-1] + t[1:])))[:, :2]
-        a, d = ends[:-1], np.diff(ends, axis=0)
-        length2 = np.maximum((d * d).sum(axis=1), np.finfo(float).tiny)
-        along = np.clip(((middle - a) * d).sum(axis=1) / length2, 0.0, 1.0)
-        worst = max(worst, float(np.hypot(*(middle - a - along[:, None] * d).T).max()))
-    return worst
+        probes = t[:-1, None] + np.diff(t)[:, None] * CHORD_PROBES[None, :]
+        inner = np.asarray(curve.evaluate(probes.ravel()))[:, :2].reshape(*probes.shape, 2)
+        a, d = ends[:-1, None, :], np.diff(ends, axis=0)[:, None, :]
+        length2 = np.maximum((d * d).sum(axis=2), np.finfo(float).tiny)
+        along = np.clip(((inner - a) * d).sum(axis=2) / length2, 0.0, 1.0)
+        worst = max(worst, float(np.hypot(*np.moveaxis(inner - a - along[..., None] * d, -1, 0)).max()))
+    return CHORD_MARGIN * worst
 
 
 def loop_samples(curves: Sequence[BSplineCurve], samples_per_curve: int = 256) -> np.ndarray:

@@ -250,3 +250,25 @@ def test_a_split_face_is_sampled_within_a_quarter_of_the_tolerance_of_its_diagon
     assert region.sampling_deviation <= 0.25 * 1e-4 * region.diagonal * (1 + 1e-12)
     naive, _ = face_region(face.wrapped, tolerance=split_sample_tolerance(1e-4))
     assert naive.sampling_deviation > 1.5 * region.sampling_deviation
+
+
+@pytest.mark.parametrize("bad", [float("nan"), -1e-3, float("inf")])
+def test_a_region_refuses_a_sampling_deviation_that_is_no_length(bad):
+    """A NaN would switch the patches' check between the samples off (max(x, nan) is x): refused, typed."""
+    from thbcad.errors import BoundaryError
+    from thbcad.layout import Region
+
+    with pytest.raises(BoundaryError, match="sampling_deviation"):
+        Region.from_rings(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float), polyline=False, sampling_deviation=bad)
+
+
+def test_a_transformed_boundary_keeps_its_samples_of_curves():
+    """Boundary.transformed keeps sampled_curves and scales the sampling deviation by the largest stretch."""
+    from thbcad.boundary import Boundary
+
+    curve = BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]])
+    back = BSplineCurve(1, [0, 0, 1, 1], [[3.0, 0.0], [0.0, 0.0]])
+    boundary = Boundary.from_curves([curve, back], samples_per_curve=16)
+    image = boundary.transformed(np.array([[3.0, 0.0], [0.0, 0.5]]), [10.0, -2.0])
+    assert image.sampled_curves == boundary.sampled_curves
+    assert image.sampling_deviation == pytest.approx(3.0 * boundary.sampling_deviation, rel=1e-12)

@@ -477,7 +477,7 @@ class Boundary:
     # ------------------------------------------------------------------------------------------ transforms
     def transformed(self, matrix: np.ndarray, offset: Sequence[float] | None = None) -> "Boundary":
         """The image under x -> M x + offset with the same corners; parameters are recomputed (they are
-        invariant under similarity transforms). A reflection (det M < 0) is reversed back to CCW, keeping
+        invariant under similarity transforms), the sampling deviation scaled by M's largest singular value. A reflection (det M < 0) is reversed back to CCW, keeping
         corner 0 at (0,0) (the parameters are then transposed)."""
         m = np.asarray(matrix, dtype=float).reshape(2, 2)
         det = float(np.linalg.det(m))
@@ -499,8 +499,11 @@ class Boundary:
                 curves = [c.reversed() for c in curves[::-1]]
             if side_t is not None:
                 side_t = 1.0 - side_t[::-1]
-        return _assemble(pts, corners, src, self.corners_automatic, self.parameterization, True, curves,
-                         side_t, list(self.notes), check_reflex=False)
+        image = _assemble(pts, corners, src, self.corners_automatic, self.parameterization, True, curves,
+                          side_t, list(self.notes), check_reflex=False)
+        # samples of curves stay samples; their chord deviation grows by at most M's largest stretch
+        return replace(image, sampled_curves=self.sampled_curves,
+                       sampling_deviation=self.sampling_deviation * float(np.linalg.norm(m, 2)))
 
     @staticmethod
     def choose_corners(points: np.ndarray, **kwargs) -> np.ndarray:

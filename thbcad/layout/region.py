@@ -70,6 +70,9 @@ class Region:
         """
         import shapely
 
+        if not (np.isfinite(sampling_deviation) and sampling_deviation >= 0.0):
+            raise BoundaryError(f"sampling_deviation {sampling_deviation!r}: give a finite length of at least 0 "
+                                "(how far the samples' polyline may stray from the curves; 0 for a polyline)")
         if feature_angle_deg is None:
             feature_angle_deg = POLYLINE_FEATURE_ANGLE_DEG if polyline else FEATURE_ANGLE_DEG
         raw = [outer, *holes]

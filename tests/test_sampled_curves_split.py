@@ -85,8 +85,9 @@ def test_a_split_cad_face_follows_its_edges_between_the_samples(as1_face):
 @need_as1
 def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(as1_face, monkeypatch):
     """Sampled at 1e-3 and with one fit per patch at the samples alone (no refit, no points between the
-    samples) a patch at the hole swings out (dense check far above the allowance), and its figure says so: every patch that strays
-    farther than its tolerance plus the allowance is marked as missing it, and the face too."""
+    samples) a patch at the hole swings out (dense check far above the allowance), and its figure says so:
+    every patch that strays farther than its tolerance plus the allowance is marked as missing it, and the
+    face too."""
     import thbcad.multipatch as multipatch
     from thbcad.cad import face_region
 

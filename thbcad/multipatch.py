@@ -335,9 +335,10 @@ def _between_samples(outline: Any, gap: float, deviation: float) -> Any:
     strays from the curve far less than their chord does, and, monotone in each coordinate between two samples,
     it does not overshoot beside a kink as a cubic spline does: lake_pd's patches) but at most ``deviation``
     (how far the curves may be from the chords, :attr:`thbcad.layout.Region.sampling_deviation`) from the
-    chord, each new point's parameter interpolated between its neighbours' (the samples keep theirs): so that a fit has points wherever its boundary elements are, and does not swing
-    out between far-apart samples. ``outline`` itself where no two samples are that far apart, or where the
-    points would not make a valid patch ring."""
+    chord, each new point's parameter interpolated between its neighbours' (the samples keep theirs): so that
+    a fit has points wherever its boundary elements are, and does not swing out between far-apart samples.
+    ``outline`` itself where no two samples are that far apart, or where the points would not make a valid
+    patch ring."""
     from scipy.interpolate import PchipInterpolator
 
     from .boundary import Boundary
@@ -389,9 +390,10 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     tolerance (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at
     3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it), else with points between the samples
     (:func:`_between_samples`; a fit at the samples alone swung out between them by 3 % of the patch's size on
-    a face of gmsh's as1-tu-203, its residual 2e-6), the residual still measured at the samples. Of the fits the best is kept (certified within the
-    tolerance, then certified, then the smallest error). Where that map is not certified regular within the
-    tolerance, ``retry`` (if given) fits the patch the same way (:func:`_better`); where the last fit was
+    a face of gmsh's as1-tu-203, its residual 2e-6), the residual still measured at the samples. Of the fits
+    the best is kept (certified within the tolerance, then certified, then the smallest error). Where that map
+    is not certified regular within the tolerance, ``retry`` (if given) fits the patch the same way
+    (:func:`_better`); where the last fit was
     certified but its snapped map is not, its untangling with the snapped boundary kept (:func:`_untangle`)
     takes its place when that is certified. ``improve(map, seconds)`` (the quality stage,
     :func:`thbcad.methods.improve.improve`, if given: by default not, ``improve=True`` asks for it) runs on the

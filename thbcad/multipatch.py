@@ -35,7 +35,7 @@ import numpy as np
 
 from .errors import BoundaryError, FormatError, ThbcadError
 from .frozen import freeze_fields
-from .geometry.polygon import pieces_for_max_length
+from .geometry.polygon import pieces_for_max_length, subdivide_segments
 from .geometry.square import interface_mismatch
 
 __all__ = ["MultiPatchResult", "parameterize_region", "interface_gap"]
@@ -343,28 +343,30 @@ def _between_samples(outline: Any, gap: float, deviation: float) -> Any:
 
     from .boundary import Boundary
 
-    points, corners, params = outline.points, outline.corners, outline.parameters
+    points, corners = outline.points, outline.corners
     n = points.shape[0]
     pieces = pieces_for_max_length(points, gap)
     if np.all(pieces == 1):
         return outline
-    new_points, new_params, new_corners = [], [], []
+    # the chords' points and their parameters (the samples' own, linearly between them), then each side's
+    # inserted points moved off the chord toward the interpolant
+    stacked, starts = subdivide_segments(points, pieces)
+    parameters = subdivide_segments(outline.parameters, pieces)[0]
+    step = np.concatenate([np.arange(c) / c for c in pieces])
+    ends = [*starts[corners[1:]].tolist(), stacked.shape[0]]
     for k in range(4):
         ids = np.arange(corners[k], (corners[k + 1] if k < 3 else n) + 1) % n  # side k, both corners
         side = points[ids]
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(side, axis=0).T))])
-        counts = pieces[ids[:-1]]
-        owner = np.repeat(np.arange(ids.size - 1), counts)
-        step = np.concatenate([np.arange(c) / c for c in counts])
-        on_chord = side[owner] + step[:, None] * np.diff(side, axis=0)[owner]
-        offset = PchipInterpolator(s, side, axis=0)(s[owner] + step * np.diff(s)[owner]) - on_chord
+        owner = np.repeat(np.arange(ids.size - 1), pieces[ids[:-1]])
+        at = slice(starts[corners[k]], ends[k])
+        on_side = stacked[at]  # a view: moved in place
+        offset = PchipInterpolator(s, side, axis=0)(s[owner] + step[at] * np.diff(s)[owner]) - on_side
         length = np.hypot(offset[:, 0], offset[:, 1])
-        on_curve = on_chord + offset * np.minimum(1.0, deviation / np.maximum(length, np.finfo(float).tiny))[:, None]
-        on_curve[step == 0.0] = side[:-1]  # the samples themselves, exactly
-        new_corners.append(sum(len(p) for p in new_points))
-        new_points.append(on_curve)
-        new_params.append(params[ids[owner]] + step[:, None] * (params[ids[owner + 1]] - params[ids[owner]]))
-    stacked = np.vstack(new_points)
+        moved = offset * np.minimum(1.0, deviation / np.maximum(length, np.finfo(float).tiny))[:, None]
+        inserted = step[at] > 0.0  # the samples themselves stay, exactly
+        on_side[inserted] += moved[inserted]
+    new_corners = starts[corners].tolist()
     try:
         # force, quietly: a corner between two sides on a smooth curve is about 180 degrees, and the points
         # beside it may measure it a degree reflex (it is the samples' corner all the same)
@@ -375,7 +377,7 @@ def _between_samples(outline: Any, gap: float, deviation: float) -> Any:
         return outline
     if not np.array_equal(dense.points, stacked):  # reordered or thinned out: the parameters would not match
         return outline
-    return replace(dense, parameters=np.vstack(new_params))
+    return replace(dense, parameters=parameters)
 
 
 def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Callable[[Any, float], Any],

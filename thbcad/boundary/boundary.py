@@ -477,8 +477,9 @@ class Boundary:
     # ------------------------------------------------------------------------------------------ transforms
     def transformed(self, matrix: np.ndarray, offset: Sequence[float] | None = None) -> "Boundary":
         """The image under x -> M x + offset with the same corners; parameters are recomputed (they are
-        invariant under similarity transforms), the sampling deviation scaled by M's largest singular value. A reflection (det M < 0) is reversed back to CCW, keeping
-        corner 0 at (0,0) (the parameters are then transposed)."""
+        invariant under similarity transforms), the sampling deviation scaled by M's largest singular value. A
+        reflection (det M < 0) is reversed back to CCW, keeping corner 0 at (0,0) (the parameters are then
+        transposed)."""
         m = np.asarray(matrix, dtype=float).reshape(2, 2)
         det = float(np.linalg.det(m))
         if not np.isfinite(det) or abs(det) <= 1e-300:

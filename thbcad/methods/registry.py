@@ -191,8 +191,8 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     (:func:`straight_quadrilateral`; it ends auto when certified within the tolerance: no map has a larger
     minimum scaled Jacobian), else linear, then the nonlinear improvement of the linear map (the ``auto`` weight
     schedule), then indirect, keeping the best map found (:func:`_rank`: certified regular, then the tolerance
-    met, then the certified minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum; if none is certified,
-    the one folding on the least parameter area).
+    met, then the certified minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum;
+    if none is certified, the one folding on the least parameter area).
 
     Which methods run: each in turn until one gives a map that is good enough, certified with a certified
     minimum scaled Jacobian of at least :data:`AUTO_SCALED_JACOBIAN_TARGET` (or half the sine of the smallest

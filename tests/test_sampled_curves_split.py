@@ -62,6 +62,7 @@ def _edge_distance(result, face) -> float:
     return float(shapely.distance(shapely.points(np.vstack(on_edges)), edges).max()) / result.diagonal
 
 
+@pytest.mark.slow  # about 3 s with the STEP file's reading
 @need_as1
 def test_a_split_cad_face_follows_its_edges_between_the_samples(as1_face):
     """At tol 1e-4 the split face is sampled at a quarter of the tolerance (the region carries that chord

@@ -485,6 +485,39 @@ def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, densit
     assert ours == sorted(ours) and all(a < b for a, b in ours)
 
 
+
+@pytest.mark.slow
+def test_matching_in_blocks_is_a_matching_close_to_the_largest(seed=0):
+    """A component above MATCHING_BLOCK nodes (the dual graph of a quality triangulation of a square, Triangle,
+    about 3,000 triangles, random weights) is matched block by block along the Z-order of the triangles' centres,
+    then around the nodes left single: a matching of the graph's edges, its pairs sorted, with at most 1 % fewer
+    pairs than rustworkx's matching of the whole graph (an exact one) and at most 5 % less weight (3 % measured
+    with these uniformly random weights)."""
+    import rustworkx as rx
+    import triangle
+
+    from thbcad.layout.patches import MATCHING_BLOCK, WEIGHT_SCALE, max_weight_matching
+
+    square = {"vertices": np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]),
+              "segments": np.array([[0, 1], [1, 2], [2, 3], [3, 0]])}
+    mesh = triangle.triangulate(square, "pq30a0.0003nQ")
+    tris, neighbours = mesh["triangles"], mesh["neighbors"]
+    assert len(tris) > 2 * MATCHING_BLOCK
+    edges = sorted({(min(t, int(u)), max(t, int(u))) for t in range(len(tris)) for u in neighbours[t] if u >= 0})
+    weights = np.random.default_rng(seed).uniform(0.01, 1.0, len(edges)).tolist()
+    ours = max_weight_matching(len(tris), edges, weights, mesh["vertices"][tris].mean(axis=1))
+    graph = rx.PyGraph()
+    graph.add_nodes_from(range(len(tris)))
+    graph.add_edges_from([(a, b, int(round(w * WEIGHT_SCALE))) for (a, b), w in zip(edges, weights)])
+    whole = rx.max_weight_matching(graph, max_cardinality=True, weight_fn=int)
+    weight_of = dict(zip(edges, weights))
+    touched = [v for pair in ours for v in pair]
+    assert all(pair in weight_of for pair in ours) and len(touched) == len(set(touched))
+    assert ours == sorted(ours)
+    assert len(ours) >= 0.99 * len(whole)
+    weight = lambda m: sum(weight_of[tuple(sorted(p))] for p in m)  # noqa: E731
+    assert weight(ours) >= 0.95 * weight(whole)
+
 @st.composite
 def _noisy_regions(draw):
     """A star with a zigzag of tiny steps along its edges (1e-5 to 1e-2 of its size) and, sometimes, a square
@@ -776,7 +809,7 @@ def test_patches_whose_border_is_within_the_tolerance_of_its_chords_get_the_bili
 
     from thbcad.methods.quadrilateral import CHORD_SHARE
 
-    r = thbcad.parameterize(_bumped_star([1e-4, 0.03] * 6), method="linear", tol=tol, split=True)
+    r = thbcad.parameterize(_bumped_star([1e-4, 0.1] * 6), method="linear", tol=tol, split=True)
     assert r.ok and r.certified_regular
     tol_absolute = tol * r.diagonal - r.report()["simplification"]["hausdorff_bound"] * r.diagonal
     kinds = []
@@ -826,12 +859,11 @@ def test_a_map_folded_by_snapping_is_untangled_with_its_boundary_kept():
 def test_butterfly_split_is_certified_where_a_snapped_patch_folded():
     """One of butterfly's 756 patches (an 8-degree turn of the border four samples from its corner) was certified
     before its straight sides were snapped and folded after (min SJ -0.20): the split was refused and auto
-    raised the single patch's reflex corner; it was then untangled after the snapping. Now that patches of
-    sampled curves are measured between their samples too, a patch is fitted again (one refit of 756 patches)
-    and no snapped map folds: every patch is certified, by a refit or the untangling."""
+    raised the single patch's reflex corner; it was then untangled after the snapping, later fitted again
+    between its samples. With Triangle's layout (every triangle at least 30 degrees) no patch needs either
+    (``_untangle`` keeps its own test above): the split is certified, and its minimum is a patch corner's."""
     result = thbcad.parameterize(gismo_file("barrier-era/butterfly_bdry.xml"), improve=False)
     assert result.is_multipatch and result.certified_regular and result.ok
-    assert any(p.details.get("untangled_after_snapping") or p.details.get("refits") for p in result.patches)
 
 
 @pytest.mark.slow  # about 5 s

@@ -98,3 +98,44 @@ def test_layout_of_an_outline_with_a_straight_border_on_its_hull():
     area = sum(shapely.Polygon(p.ring()[0]).area for p in layout.patches)
     assert area == pytest.approx(shapely.Polygon(ring).area, rel=1e-9)
     assert all(p.area > 0 for p in layout.patches)
+
+
+def _patch_corner_angles(layout) -> np.ndarray:
+    """(patches, 4) interior angles in degrees at every patch corner, from the sides' first and last segments."""
+    out = []
+    for patch in layout.patches:
+        for k in range(4):
+            back = patch.sides[k - 1].points[-2] - patch.sides[k].points[0]
+            ahead = patch.sides[k].points[1] - patch.sides[k].points[0]
+            out.append(np.degrees(np.arctan2(ahead[0] * back[1] - ahead[1] * back[0], ahead @ back)) % 360.0)
+    return np.array(out).reshape(-1, 4)
+
+
+def test_layout_of_colorado_keeps_its_triangles_and_patch_corners_away_from_zero():
+    """colorado simplified as auto simplifies it at tol 1e-4 (166 vertices): its notches, steps of a few units'
+    thousandths beside borders hundreds of units long, left the hand-made Delaunay refinement (within its budget
+    of new vertices) 162 of 260 triangles below 20 degrees, down to 0.8, and patch corners of 0.8 degrees (min
+    scaled Jacobian 0.014 at 1e-4, 0.0004 at 1e-5). Triangle's refinement, its points on chords made arc
+    bisections: every triangle at least MIN_TRIANGLE_DEG (the outline has no smaller angle), every patch corner
+    between 25 and 165 degrees."""
+    from thbcad.layout import Region, simplified, split_region
+    from thbcad.layout.triangulation import MIN_TRIANGLE_DEG
+
+    points, _ = outline("colorado")
+    region = Region.from_rings(points)
+    layout = split_region(simplified(region, 0.25 * 1e-4 * region.diagonal).region)
+    assert layout.triangulation.angles().min() >= MIN_TRIANGLE_DEG - 1e-6
+    corners = _patch_corner_angles(layout)
+    assert corners.min() > 25.0 and corners.max() < 165.0
+    area = sum(shapely.Polygon(p.ring()[0]).area for p in layout.patches)
+    assert area == pytest.approx(layout.region.polygon().area, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_colorado_split_at_1e5_is_fit_for_analysis():
+    """auto on colorado at tol 1e-5 (about 7 s): certified within the tolerance, and its minimum scaled Jacobian
+    above 0.25 (0.0004 with the hand-made triangulation: a patch corner of 0.02 degrees)."""
+    points, _ = outline("colorado")
+    r = parameterize(points, tol=1e-5)
+    assert r.is_multipatch and r.certified_regular and r.tolerance_met
+    assert r.min_scaled_jacobian > 0.25

@@ -367,7 +367,7 @@ def _blob(n: int = 200) -> np.ndarray:
 def blob_at_origin():
     from thbcad import parameterize
 
-    return parameterize(_blob(), tol=1e-5)
+    return parameterize(_blob(), tol=1e-5, split=False)  # one patch (auto splits it: 0.34 against 0.027)
 
 
 @pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (1e9, 1.0), (0.0, 1e-6), (0.0, 1e6), (-3e7, 1e3)])
@@ -380,7 +380,7 @@ def test_far_off_and_scaled_blob_gives_the_same_map(blob_at_origin, tmp_path, of
 
     o = blob_at_origin
     pts = _blob() * scale + offset
-    r = parameterize(pts, tol=1e-5)
+    r = parameterize(pts, tol=1e-5, split=False)
     q, q0 = r.quality, o.quality
     rounding = float(np.spacing(np.abs(pts).max())) / r.boundary.diagonal  # the input's relative rounding
     assert r.dofs == o.dofs and r.levels == o.levels and r.ok and o.ok
@@ -626,7 +626,7 @@ def test_fuzz_parameterize_auto(tmp_path_factory, radii, scale, dx, dy, hostile)
 def coarse_blob_at_origin():
     from thbcad import parameterize
 
-    return parameterize(_blob(), tol=1e-3)
+    return parameterize(_blob(), tol=1e-3, split=False)  # one patch (auto splits it: a better minimum)
 
 
 @settings(max_examples=6, deadline=None, derandomize=True,
@@ -640,7 +640,7 @@ def test_random_offsets_and_scales_give_the_same_map(coarse_blob_at_origin, ux, 
 
     o = coarse_blob_at_origin
     pts = _blob() * scale + np.array([ux, uy]) * scale
-    r = parameterize(pts, tol=1e-3)
+    r = parameterize(pts, tol=1e-3, split=False)
     rounding = float(np.spacing(np.abs(pts).max())) / r.boundary.diagonal
     assert r.dofs == o.dofs and r.quality.certified_regular == o.quality.certified_regular
     assert r.quality.boundary_error == pytest.approx(o.quality.boundary_error, abs=4 * rounding + 1e-12)

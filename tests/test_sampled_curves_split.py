@@ -82,26 +82,30 @@ def test_a_split_cad_face_follows_its_edges_between_the_samples(as1_face):
     assert _edge_distance(result, as1_face) <= 1e-4
 
 
-@pytest.mark.slow  # about 2 s
-@need_as1
-def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(as1_face, monkeypatch):
-    """Sampled at 1e-3 and with one fit per patch at the samples alone (no refit, no points between the
-    samples) a patch at the hole swings out (dense check far above the allowance), and its figure says so:
-    every patch that strays farther than its tolerance plus the allowance is marked as missing it, and the
-    face too."""
+def test_a_fit_that_swings_out_between_the_samples_misses_the_tolerance(monkeypatch):
+    """A 20 x 15 plate with a hole of radius 5 sampled at 20 points (its samples' polyline up to the sagitta from
+    the circle: the sampling deviation), tol 1e-4, one fit per patch at the samples alone (no refit, no points
+    between the samples): patches at the hole swing out between the samples (dense check above the tolerance
+    plus the allowance; at as1-tu-203's plate before Triangle's layout), and their figure says so: every patch
+    that strays farther than its tolerance plus the allowance is marked as missing it, and the face too."""
     import thbcad.multipatch as multipatch
-    from thbcad.cad import face_region
+    from thbcad.layout import Region
 
     monkeypatch.setattr(multipatch, "_between_samples", lambda outline, gap, deviation: outline)
     monkeypatch.setattr(multipatch, "MAX_RESAMPLINGS", 0)
-    result = thbcad.parameterize(as1_face, tol=1e-4, method="linear", sample_tol=1e-3)  # the former default
-    deviation = face_region(as1_face)[0].sampling_deviation
+    corners = np.array([[-10.0, -7.5], [10.0, -7.5], [10.0, 7.5], [-10.0, 7.5]])
+    s = np.linspace(0.0, 1.0, 9)[:-1, None]
+    outer = np.vstack([a + s * (b - a) for a, b in zip(corners, np.roll(corners, -1, axis=0))])
+    angle = np.linspace(0.0, 2 * np.pi, 20, endpoint=False)
+    deviation = 5.0 * (1.0 - np.cos(np.pi / 20))
+    region = Region.from_rings(outer, [np.c_[5.0 * np.cos(angle), 5.0 * np.sin(angle)]], polyline=False,
+                               sampling_deviation=deviation)
+    result = thbcad.parameterize(region, tol=1e-4, method="linear")
     distances = _map_boundary_distances(result)
-    assert max(distances) > 1e-2, "the fit at the samples alone no longer swings out: this test lost its subject"
-    for patch, distance in zip(result.patches, distances):
-        allowed = (1e-4 * result.diagonal + deviation) / patch.boundary.diagonal
-        if distance > 1.001 * allowed:
-            assert not patch.tolerance_met
+    strays = [patch for patch, distance in zip(result.patches, distances)
+              if distance > 1.001 * (1e-4 * result.diagonal + deviation) / patch.boundary.diagonal]
+    assert strays, "the fit at the samples alone no longer swings out: this test lost its subject"
+    assert not any(patch.tolerance_met for patch in strays)
     assert not result.tolerance_met
 
 

@@ -404,13 +404,31 @@ def _quad_angles(quads: np.ndarray, builder: "_Builder") -> np.ndarray:
 WEIGHT_SCALE = 2.0**40
 
 
-def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[float]) -> list[tuple[int, int]]:
+#: Components of the pairing graph with more nodes than this are matched block by block (see
+#: :func:`max_weight_matching`): Blossom's time grows about quadratically (west_virginia's quality
+#: triangulation, 14,910 triangles in one component: 13.9 s whole, 0.5 s in blocks).
+MATCHING_BLOCK = 1024
+
+
+def _blossom(graph, nodes: list[int]) -> list[tuple[int, int]]:
+    """rustworkx's maximum-weight maximum-cardinality matching of the subgraph on ``nodes`` (indices of
+    ``graph``), as pairs of those indices."""
+    import rustworkx as rx
+
+    sub = graph.subgraph(sorted(nodes))
+    return [(sub[x], sub[y]) for x, y in rx.max_weight_matching(sub, max_cardinality=True, weight_fn=int)]
+
+
+def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[float],
+                        positions: np.ndarray | None = None) -> list[tuple[int, int]]:
     """A maximum-weight matching among the maximum-cardinality ones of the graph of ``nodes`` nodes and
     ``edges`` with ``weights`` in [0, 1] (as integers: times :data:`WEIGHT_SCALE`), by rustworkx's Blossom
     algorithm (Edmonds) run on each connected component alone: the optimum splits over the components
-    (cardinality and weight add up), and the algorithm costs far more than linear time (west_virginia's layout,
-    7,006 triangles: 3.3 s as one graph, 0.07 s by components; networkx's, by components: 1.1 s). The pairs
-    come sorted."""
+    (cardinality and weight add up), and the algorithm costs far more than linear time. A component of more
+    than :data:`MATCHING_BLOCK` nodes with ``positions`` (nodes, 2) is matched in blocks of that many nodes
+    consecutive along the Z-order (Morton) curve of their positions, then the nodes left single and their
+    neighbours two edges deep are matched again together: a matching, not always of the largest cardinality
+    (a heuristic; exact on components up to the block size). The pairs come sorted."""
     import rustworkx as rx
 
     graph = rx.PyGraph()
@@ -418,11 +436,35 @@ def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[
     graph.add_edges_from([(u, v, int(round(w * WEIGHT_SCALE))) for (u, v), w in zip(edges, weights)])
     pairs = []
     for part in rx.connected_components(graph):
-        if len(part) > 1:
-            sub = graph.subgraph(sorted(part))
-            pairs += [tuple(sorted((sub[x], sub[y])))
-                      for x, y in rx.max_weight_matching(sub, max_cardinality=True, weight_fn=int)]
-    return sorted(pairs)
+        if len(part) <= 1:
+            continue
+        if positions is None or len(part) <= MATCHING_BLOCK:
+            pairs += _blossom(graph, list(part))
+            continue
+        part = np.array(sorted(part))
+        block_pairs = []
+        for block in np.array_split(part[np.argsort(_morton(positions[part]), kind="stable")],
+                                    -(-len(part) // MATCHING_BLOCK)):
+            block_pairs += _blossom(graph, block.tolist())
+        # the nodes left single and their neighbours two edges deep are matched again together
+        mate = {v: w for pair in block_pairs for v, w in (pair, pair[::-1])}
+        near = {v for v in part.tolist() if v not in mate}
+        for _ in range(2):
+            near |= {w for v in near for w in graph.neighbors(v)}
+        pairs += [pair for pair in block_pairs if not (pair[0] in near and pair[1] in near)]
+        pairs += _blossom(graph, [v for v in near if v not in mate or mate[v] in near])
+    return sorted(tuple(sorted(pair)) for pair in pairs)
+
+
+def _morton(points: np.ndarray) -> np.ndarray:
+    """Z-order (Morton) keys of points (m, 2) on a 2^16 x 2^16 grid over their bounding box."""
+    lo, span = points.min(axis=0), np.ptp(points, axis=0)
+    cells = np.floor((points - lo) / np.where(span > 0.0, span, 1.0) * 65535.0).astype(np.uint64)
+    key = np.zeros(points.shape[0], dtype=np.uint64)
+    for bit in range(16):
+        for axis in range(2):
+            key |= ((cells[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(2 * bit + axis)
+    return key
 
 
 def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, ...]]:
@@ -447,7 +489,8 @@ def _pair_triangles(tri: Triangulation, builder: "_Builder") -> list[tuple[int, 
     weights = np.sin(np.radians(angles)).min(axis=1)
     quads = {pairs[k]: candidates[k] for k in np.flatnonzero(convex).tolist()}
     weights = weights[convex].tolist()
-    matching = max_weight_matching(len(tri.triangles), list(quads), weights)
+    matching = max_weight_matching(len(tri.triangles), list(quads), weights,
+                                   tri.vertices[tri.triangles].mean(axis=1))
     cells, paired = [], set()
     for t1, t2 in matching:
         cells.append(quads[(t1, t2)])

@@ -3,9 +3,9 @@
 Every ring is cut into arcs at chosen samples (the coarse vertices): the features (sharp turns) first, then, by
 bisection in arc length, wherever an arc turns by more than :data:`MAX_ARC_TURN_DEG`, strays from its chord by
 more than :data:`MAX_ARC_BULGE` of the chord's length, or is longer than :data:`MAX_CHORD_TO_GAP` times its
-distance to the nearest other chord. The polygon of the chords (with holes) is triangulated by a conforming
-Delaunay triangulation with Steiner points inside, refined in the manner of Ruppert, "A Delaunay refinement
-algorithm for quality 2-dimensional mesh generation", J. Algorithms 18 (1995): see :func:`triangulate`.
+distance to the nearest other chord. The polygon of the chords (with holes) is given a quality triangulation
+by Shewchuk's Triangle (Ruppert's Delaunay refinement), whose points on the chords become bisections of
+their arcs at ring samples: see :func:`triangulate`.
 
 The caller (:mod:`thbcad.layout.patches`) replaces every chord by its arc; where an arc then crosses a cut, it
 asks for that arc to be bisected (:meth:`CoarseVertices.bisect`) and triangulates again.
@@ -14,6 +14,7 @@ asks for that arc to be bisected (:meth:`CoarseVertices.bisect`) and triangulate
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -28,20 +29,22 @@ __all__ = ["CoarseVertices", "Triangulation", "triangulate", "MAX_ARC_TURN_DEG",
 MAX_ARC_TURN_DEG = 90.0
 #: An arc strays from its chord by at most this fraction of the chord's length.
 MAX_ARC_BULGE = 0.15
-#: Triangles with a smaller angle (degrees) are refined (:func:`triangulate`).
-MIN_TRIANGLE_DEG = 20.0
+#: The triangulation's quality bound: Triangle refines every triangle with a smaller angle (degrees), except
+#: where the polygon's own angles are smaller. The patches' corners follow the triangles' angles; measured on
+#: the outlines (colorado at tol 1e-5: min scaled Jacobian 0.003 at 20 degrees, where obtuse triangles give
+#: patch corners of 180 degrees at their centroids; 0.30 at 30).
+MIN_TRIANGLE_DEG = 30.0
 #: A triangle made of two consecutive arcs meeting at a larger interior angle (degrees) gets a Steiner point.
 MAX_EAR_ANGLE_DEG = 150.0
-#: Times the rings may get samples inserted so that missing chords can be bisected.
-MAX_DENSIFICATIONS = 3
 #: An arc meets a cut at no smaller angle than this (degrees), else the arc is bisected.
 MIN_ARC_CORNER_DEG = 15.0
 #: A chord is at most this many times as long as its distance to the nearest non-adjacent chord (the local
 #: feature size), so that the triangles between two loops are not thin.
 MAX_CHORD_TO_GAP = 3.0
-#: The refinement adds at most this many vertices (Steiner points and bisections) per vertex it starts with,
-#: and at least 16: near small angles of the input, Delaunay refinement would otherwise never stop.
-REFINEMENT_BUDGET = 1.0
+#: A single segment of a ring is halved for the triangulation only if its halves are at least this share of
+#: the shortest chord at the start: near a small angle of the polygon, Triangle asks for the chords at its apex to
+#: be split again and again (a random 150-gon: patches of 1e-9 of its diagonal before this floor).
+MIN_HALF_SHARE = 0.5
 
 
 def _arc_lengths(ring: np.ndarray) -> np.ndarray:
@@ -56,6 +59,8 @@ class CoarseVertices:
 
     region: Region
     indices: list[np.ndarray]
+    #: single segments are not halved into pieces shorter than this (absolute; set by :meth:`initial`)
+    min_half: float = 0.0
 
     @classmethod
     def initial(cls, region: Region) -> "CoarseVertices":
@@ -73,6 +78,8 @@ class CoarseVertices:
         for r in range(len(region.rings)):
             coarse._flatten(r)
         coarse._fit_to_gaps()
+        coarse.min_half = MIN_HALF_SHARE * min(
+            float(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).min()) for c in coarse.polygon_rings())
         return coarse
 
     def _chords(self) -> tuple[list, list[tuple[int, int, int]]]:
@@ -129,17 +136,47 @@ class CoarseVertices:
     def split_single_segments(self) -> bool:
         """Insert the midpoint of every arc that is a single segment of its ring (a polyline is the same curve),
         so that every arc has a middle sample; False if there was none."""
+        n = [ring.shape[0] for ring in self.region.rings]
+        return self._split_segments([(r, start) for r in range(len(n)) for start, end in self.arcs(r)
+                                     if (end - start) % n[r] == 1])
+
+    def _split_segments(self, arcs: Sequence[tuple[int, int]]) -> bool:
+        """Insert the midpoint of the arcs (ring, start) that are single segments of their rings (their starts
+        before the insertion); False if there was none. Their midpoints are samples, not coarse vertices."""
         changed = False
         for r, ring in enumerate(self.region.rings):
-            n = ring.shape[0]
-            single = [start for start, end in self.arcs(r) if (end - start) % n == 1]
+            single = [start for k, start in arcs if k == r]
             if single:
-                pieces = np.ones(n, dtype=int)
+                pieces = np.ones(ring.shape[0], dtype=int)
                 pieces[single] = 2
                 self.region, new_index = self.region.subdivided(r, pieces)
                 self.indices[r] = new_index[self.indices[r]]
                 changed = True
         return changed
+
+    def bisect_all(self, arcs: Sequence[tuple[int, int]]) -> bool:
+        """Bisect every arc (ring, start), its starts read before any change; an arc that is a single segment
+        of its ring gets its midpoint inserted first (a polyline is the same curve) if its halves are no shorter
+        than :attr:`min_half`. False if nothing changed."""
+        arcs = sorted(set(arcs))
+        rings = self.region.rings
+        shortest = 2.0 * self.min_half
+        single = [(r, s) for r, s in arcs if (self._end(r, s) - s) % rings[r].shape[0] == 1
+                  and np.linalg.norm(rings[r][self._end(r, s)] - rings[r][s]) >= shortest]
+        changed = any([self.bisect(r, s) for r, s in arcs if (r, s) not in set(single)])
+        if not single:
+            return changed
+        # the arcs' starts move with the insertion: renumber them through the ring's new indices
+        old = [idx.copy() for idx in self.indices]
+        self._split_segments(single)
+        for r, s in single:
+            k = int(np.searchsorted(old[r], s))
+            self.bisect(r, int(self.indices[r][k]))
+        return True
+
+    def _end(self, r: int, start: int) -> int:
+        idx = self.indices[r]
+        return int(idx[(int(np.searchsorted(idx, start)) + 1) % idx.size])
 
     def bisect(self, r: int, start: int) -> bool:
         """Add the middle of the arc of ring r that starts at sample ``start``; False if it cannot be split."""
@@ -197,52 +234,40 @@ class Triangulation:
         return out
 
 
-def _delaunay(coarse: CoarseVertices, steiner: list[np.ndarray]) -> tuple[Triangulation, list[tuple[int, int]]]:
-    """Delaunay triangulation (scipy / Qhull) of the coarse vertices and the Steiner points, restricted to the
-    chord polygon, and the arcs (ring, start) whose chord is not an edge of it (to be bisected)."""
+def _triangle(coarse: CoarseVertices, steiner: list[np.ndarray], split_chords: bool
+              ) -> tuple[Triangulation, list[tuple[int, int]]]:
+    """The constrained quality triangulation of the chord polygon (holes too) and the given Steiner points by
+    Shewchuk's Triangle (through the ``triangle`` package): every angle at least :data:`MIN_TRIANGLE_DEG` where
+    the polygon's angles allow. With ``split_chords`` Triangle may put points on the chords (Ruppert's
+    encroachment rule); the arcs (ring, start) whose chords it split are returned, to be bisected at their
+    samples. Without, the chords stay whole edges (Triangle's switch Y) and the list is empty."""
     import shapely
-    from scipy.spatial import Delaunay
+    import triangle
 
     rings = coarse.polygon_rings()
     poly = shapely.Polygon(rings[0], rings[1:])
     if not poly.is_valid:
         raise _InvalidCoarsePolygon(shapely.is_valid_reason(poly))
     vertex_of = [(r, int(i)) for r, idx in enumerate(coarse.indices) for i in idx]
-    vertex_of += [(-1, k) for k in range(len(steiner))]
-    vertices = np.vstack([*rings, *(np.asarray(steiner).reshape(-1, 2),)])
-    # four far points make the convex hull, so that no vertex of the region lies on it: collinear vertices on
-    # the hull (a straight border subdivided) otherwise give flat triangles of three of them (pennsylvania
-    # simplified to 300 vertices: a layout that failed); the triangles at the far points lie outside
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    reach = 10.0 * float(np.linalg.norm(hi - lo))
-    far = (lo + hi) / 2 + reach * np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    simplices = Delaunay(np.vstack([vertices, far])).simplices
-    simplices = simplices[np.all(simplices < len(vertices), axis=1)]
-    p = vertices[simplices]
-    centre = p.mean(axis=1)
-    simplices = simplices[shapely.contains_xy(poly, centre[:, 0], centre[:, 1])]
-    p = vertices[simplices]
+    owners = [(r, int(start)) for r, idx in enumerate(coarse.indices) for start in idx]
+    starts = np.cumsum([0] + [ring.shape[0] for ring in rings])
+    segments = np.concatenate([np.column_stack([np.arange(a, b), np.roll(np.arange(a, b), -1)])
+                               for a, b in zip(starts[:-1], starts[1:])])
+    given = np.vstack([*rings, *(np.asarray(steiner).reshape(-1, 2),)])
+    data = {"vertices": given, "segments": segments, "segment_markers": np.arange(2, segments.shape[0] + 2)}
+    if len(rings) > 1:  # a seed inside every hole's chord polygon
+        data["holes"] = np.array([shapely.Polygon(h).representative_point().coords[0] for h in rings[1:]])
+    out = triangle.triangulate(data, f"pq{MIN_TRIANGLE_DEG}Q" + ("" if split_chords else "Y"))
+    vertices, triangles = out["vertices"], np.asarray(out["triangles"], dtype=np.int64)
+    vertex_of += [(-1, k) for k in range(vertices.shape[0] - len(vertex_of))]
+    p = vertices[triangles]
     cw = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0]) < 0
-    simplices[cw] = simplices[cw][:, [0, 2, 1]]
-    edges = {(min(t[k], t[(k + 1) % 3]), max(t[k], t[(k + 1) % 3])) for t in simplices.tolist() for k in range(3)}
-    where = {v: k for k, v in enumerate(vertex_of)}
-    missing = []
-    for r in range(len(rings)):
-        for start, end in coarse.arcs(r):
-            a, b = where[(r, start)], where[(r, end)]
-            if (min(a, b), max(a, b)) not in edges:
-                missing.append((r, start))
-    return Triangulation(vertices, tuple(vertex_of), np.ascontiguousarray(simplices)), missing
-
-
-def _circumcentres(p: np.ndarray) -> np.ndarray:
-    """(t, 2) circumcentres of triangles p (t, 3, 2)."""
-    a, b, c = p[:, 0], p[:, 1], p[:, 2]
-    d = 2.0 * (a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1]) + c[:, 0] * (a[:, 1] - b[:, 1]))
-    sa, sb, sc = (np.sum(x * x, axis=1) for x in (a, b, c))
-    ux = (sa * (b[:, 1] - c[:, 1]) + sb * (c[:, 1] - a[:, 1]) + sc * (a[:, 1] - b[:, 1])) / d
-    uy = (sa * (c[:, 0] - b[:, 0]) + sb * (a[:, 0] - c[:, 0]) + sc * (b[:, 0] - a[:, 0])) / d
-    return np.column_stack([ux, uy])
+    triangles[cw] = triangles[cw][:, [0, 2, 1]]
+    split = []
+    if split_chords:
+        pieces = np.bincount(np.asarray(out["segment_markers"]).ravel() - 2, minlength=segments.shape[0])
+        split = [owners[k] for k in np.flatnonzero(pieces > 1).tolist()]
+    return Triangulation(vertices, tuple(vertex_of), np.ascontiguousarray(triangles)), split
 
 
 class _InvalidCoarsePolygon(Exception):
@@ -264,7 +289,7 @@ def _repair_invalid(coarse: CoarseVertices) -> bool:
         if shared and chords[i].intersection(chords[j]).geom_type == "Point":
             continue  # consecutive chords meeting at their common vertex
         bad.update((i, j))
-    return any([coarse.bisect(*owners[k][:2]) for k in sorted(bad)])
+    return coarse.bisect_all([owners[k][:2] for k in sorted(bad)])
 
 
 def _chord_circles(chord_rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -328,94 +353,36 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
     # bisected after the pass, which reads the current arcs
     arcs = set(zip(r[leaving].tolist(), i[leaving].tolist())) | set(zip(r[arriving].tolist(),
                                                                         prev_i[arriving].tolist()))
-    return any([coarse.bisect(r, start) for r, start in sorted(arcs)]) or changed
-
-
-def _vertex_count(coarse: CoarseVertices, steiner: list[np.ndarray]) -> int:
-    return sum(idx.size for idx in coarse.indices) + len(steiner)
-
-
-def _refine(coarse: CoarseVertices, tri: Triangulation, bad: np.ndarray, steiner: list[np.ndarray],
-            budget: int) -> bool:
-    """One round of Ruppert's refinement on the triangles ``bad``, in their order: a circumcentre that
-    encroaches on chords (lies in their diametral circles) has those chords bisected; else, inside the polygon
-    and farther than 1e-3 of the region's diagonal from every vertex and every Steiner point so far, it becomes
-    a Steiner point; until the vertices number ``budget``. The encroachment, inside and distance tests of all
-    circumcentres are made at once (k-d trees: one by one they cost quadratic time, west_virginia's 16,000
-    patches), only the distance to this round's own new points one after another. Returns whether anything was
-    changed."""
-    import shapely
-    from scipy.spatial import cKDTree
-
-    rings = coarse.polygon_rings()
-    owners = [(k, int(start)) for k, idx in enumerate(coarse.indices) for start in idx]
-    mid, half = _chord_circles(rings)
-    poly = shapely.Polygon(rings[0], rings[1:])
-    spacing = 1e-3 * coarse.region.diagonal
-    with np.errstate(divide="ignore", invalid="ignore"):  # a flat triangle has no circumcentre
-        centres = _circumcentres(tri.vertices[tri.triangles[bad]])
-    centres = centres[np.all(np.isfinite(centres), axis=1)]
-    if centres.shape[0] == 0:
-        return False
-    # every chord whose circle may hold the centre (the tree's radius a little above the largest), tested below
-    near = cKDTree(mid).query_ball_point(centres, float(half.max()) * (1.0 + 1e-9))
-    inside = shapely.contains_xy(poly, centres[:, 0], centres[:, 1])
-    clearance = cKDTree(np.vstack([tri.vertices, *steiner])).query(centres)[0]
-    added = np.empty_like(centres)
-    count, changed = 0, False
-    for c, candidates, is_inside, clear in zip(centres, near, inside, clearance):
-        candidates = np.sort(np.asarray(candidates, dtype=int))
-        encroached = candidates[np.linalg.norm(mid[candidates] - c, axis=1) < half[candidates]]
-        if encroached.size:
-            changed |= any([coarse.bisect(*owners[k]) for k in encroached])
-        elif is_inside and clear > spacing and (count == 0 or
-                                                np.linalg.norm(added[:count] - c, axis=1).min() > spacing):
-            steiner.append(c)
-            added[count] = c
-            count += 1
-            changed = True
-        if _vertex_count(coarse, steiner) >= budget:
-            break
-    return changed
+    return coarse.bisect_all(list(arcs)) or changed
 
 
 def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
-    """A conforming Delaunay triangulation of the coarse polygon refined in the manner of Ruppert (1995): the
-    circumcentre of a triangle with an angle below :data:`MIN_TRIANGLE_DEG` becomes a Steiner point, unless it
-    encroaches on a chord (lies in the chord's diametral circle), which is then bisected instead; chords that
-    are no Delaunay edge are bisected too, and arcs whose chords cross are bisected before anything else.
-    At most :data:`REFINEMENT_BUDGET` new vertices per initial vertex; an odd number of triangles gets its longest chord bisected, so
-    that the triangles can be paired into quadrilaterals. ``coarse`` is updated in place."""
+    """A quality triangulation of the coarse polygon whose boundary vertices are ring samples: Triangle
+    (J. R. Shewchuk, "Triangle: engineering a 2D quality mesh generator and Delaunay triangulator", 1996;
+    Ruppert's refinement, "A Delaunay refinement algorithm for quality 2-dimensional mesh generation",
+    J. Algorithms 18, 1995) refines it to :data:`MIN_TRIANGLE_DEG`; where it needs a point on a chord, the chord's
+    arc is bisected at its middle sample instead (a single segment at its midpoint) and the polygon triangulated
+    again, until no chord is split; then with the chords kept whole. Arcs whose chords cross are bisected
+    first, the arc corners repaired (:func:`_fix_arc_corners`), and an odd number of triangles gets its longest
+    chord bisected, so that the triangles can be paired into quadrilaterals. ``coarse`` is updated in place."""
     steiner: list[np.ndarray] = []
     tri = None
-    densified = 0
-    initial = sum(idx.size for idx in coarse.indices)
-    budget = initial + max(16, int(REFINEMENT_BUDGET * initial))
     for _ in range(max_rounds):
         try:
-            tri, missing = _delaunay(coarse, steiner)
+            _, split = _triangle(coarse, steiner, split_chords=True)
+            if split and coarse.bisect_all(split):
+                continue
+            tri, _ = _triangle(coarse, steiner, split_chords=False)
         except _InvalidCoarsePolygon as exc:
             if not _repair_invalid(coarse):
                 raise BoundaryError(f"the face's loops are too close to be cut into patches ({exc})") from None
             continue
-        if missing:
-            if not any([coarse.bisect(r, start) for r, start in missing]):
-                if densified >= MAX_DENSIFICATIONS:
-                    raise BoundaryError("the face's loops could not be triangulated (a loop's chords stay out of "
-                                        "the Delaunay triangulation); sample it differently or simplify it")
-                densified += 1
-                coarse.split_single_segments()  # the missing chords' arcs are single segments
-            continue
-        bad = np.flatnonzero(tri.angles().min(axis=1) < MIN_TRIANGLE_DEG)
-        changed = _fix_arc_corners(coarse, tri, steiner)
-        if bad.size and _vertex_count(coarse, steiner) < budget:
-            changed |= _refine(coarse, tri, bad, steiner, budget)
-        if changed:
+        if _fix_arc_corners(coarse, tri, steiner):
             continue
         if len(tri.triangles) % 2:
             longest = max(((float(np.linalg.norm(coarse.region.rings[r][e] - coarse.region.rings[r][s])), r, s)
                            for r in range(len(coarse.region.rings)) for s, e in coarse.arcs(r)))
-            if coarse.bisect(longest[1], longest[2]):
+            if coarse.bisect_all([longest[1:]]):
                 continue
         return tri
     if tri is None:

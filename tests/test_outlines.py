@@ -111,17 +111,19 @@ def _patch_corner_angles(layout) -> np.ndarray:
     return np.array(out).reshape(-1, 4)
 
 
-def test_layout_of_colorado_keeps_its_triangles_and_patch_corners_away_from_zero():
-    """colorado simplified as auto simplifies it at tol 1e-4 (166 vertices): its notches, steps of a few units'
+@pytest.mark.parametrize("name", ["colorado", "slovakia"])
+def test_layout_of_an_outline_keeps_its_triangles_and_patch_corners_away_from_zero(name):
+    """An outline simplified as auto simplifies it at tol 1e-4. colorado's notches, steps of a few units'
     thousandths beside borders hundreds of units long, left the hand-made Delaunay refinement (within its budget
     of new vertices) 162 of 260 triangles below 20 degrees, down to 0.8, and patch corners of 0.8 degrees (min
-    scaled Jacobian 0.014 at 1e-4, 0.0004 at 1e-5). Triangle's refinement, its points on chords made arc
-    bisections: every triangle at least MIN_TRIANGLE_DEG (the outline has no smaller angle), every patch corner
-    between 25 and 165 degrees."""
+    scaled Jacobian 0.014 at 1e-4, 0.0004 at 1e-5). slovakia had an arc halved at a sample beside its end (a
+    179-degree patch corner at the centroid: 0.018). Triangle's refinement, its points on chords made arc
+    bisections, and arcs halved near their middle: every triangle at least MIN_TRIANGLE_DEG (neither outline has
+    a smaller angle), every patch corner between 25 and 165 degrees, and the patches tile the region."""
     from thbcad.layout import Region, simplified, split_region
     from thbcad.layout.triangulation import MIN_TRIANGLE_DEG
 
-    points, _ = outline("colorado")
+    points, _ = outline(name)
     region = Region.from_rings(points)
     layout = split_region(simplified(region, 0.25 * 1e-4 * region.diagonal).region)
     assert layout.triangulation.angles().min() >= MIN_TRIANGLE_DEG - 1e-6

@@ -47,6 +47,9 @@ MAX_QUAD_ANGLE_DEG = 160.0
 #: Ring segments longer than the region's diagonal over this get samples inserted first (so that arcs can be
 #: bisected where the layout needs it).
 MAX_SEGMENTS_PER_DIAGONAL = 64
+#: An arc is halved at its middle sample only if that lies within this share of its length from the middle
+#: by arc length; else at the point at half its length.
+MAX_MIDDLE_OFFSET = 0.25
 #: Samples on a straight cut: its length over the region's median sample spacing, within these bounds.
 CUT_SAMPLES = (4, 16)
 
@@ -272,12 +275,16 @@ class _Builder:
         if found is not None:
             r, ids, start = found
             pts = self.coarse.region.rings[r][ids]
+            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
             mid = self.coarse.middle(r, ids[0], ids[-1])
-            if mid is None:  # a single segment: halved at its midpoint, a point of the same polyline
-                pts = np.vstack([pts[0], 0.5 * (pts[0] + pts[1]), pts[1]])
-                k = 1
-            else:
-                k = int(np.flatnonzero(ids == mid)[0])
+            k = -1 if mid is None else int(np.flatnonzero(ids == mid)[0])
+            if k < 0 or abs(s[k] - 0.5 * s[-1]) > MAX_MIDDLE_OFFSET * s[-1]:
+                # no sample near the arc's middle (a single segment, or one beside an end: slovakia's patch
+                # of a 179-degree corner): the point at half its length, a point of the same polyline
+                j = int(np.clip(np.searchsorted(s, 0.5 * s[-1]) - 1, 0, len(s) - 2))
+                w = (0.5 * s[-1] - s[j]) / (s[j + 1] - s[j])
+                pts = np.vstack([pts[: j + 1], pts[j] + w * (pts[j + 1] - pts[j]), pts[j + 1:]])
+                k = j + 1
             m = self.node(("arc", r, start), pts[k])
             return (PatchSide(pts[: k + 1], False, r, start), PatchSide(pts[k:], False, r, start), m)
         va, vb = self.tri.vertices[a], self.tri.vertices[b]

@@ -308,7 +308,8 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
     along the ring's samples, not the chords):
 
     * two consecutive arcs of a ring meeting at an interior angle above :data:`MAX_EAR_ANGLE_DEG` (on a smooth
-      ring about 180): a Steiner point inside the triangle;
+      ring about 180): a Steiner point inside the triangle, or, where it would lie outside the polygon or
+      encroach on a chord, both arcs bisected;
     * an arc leaving the corner at less than :data:`MIN_ARC_CORNER_DEG` from the triangle's other edge there
       (a cut nearly tangent to a circle): the arc is bisected, so its chord follows it more closely.
 
@@ -339,7 +340,7 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
     arc_in = on_ring & (ring_of[u] == r) & (sample_of[u] == prev_i)  # u -> v: the chord of the arc arriving
     pv, pu, pw = tri.vertices[v], tri.vertices[u], tri.vertices[w]
     ear = arc_out & arc_in
-    changed = False
+    changed, flat_ears = False, set()
     for c in np.flatnonzero(ear & (_ccw_angles(tangent_out, tangent_back) > MAX_EAR_ANGLE_DEG)).tolist():
         # an apex over v, inward: outside the diametral circles of the two chords at v
         along = tangent_out[c] - tangent_back[c]
@@ -348,11 +349,13 @@ def _fix_arc_corners(coarse: CoarseVertices, tri: Triangulation, steiner: list[n
         if shapely.contains_xy(poly, point[0], point[1]) and not np.any(np.linalg.norm(mid - point, axis=1) < half):
             steiner.append(point)
             changed = True
+        else:  # no room for the apex (heart2p: a 178-degree patch corner): both arcs are bisected instead
+            flat_ears.update({(int(r[c]), int(prev_i[c])), (int(r[c]), int(i[c]))})
     leaving = arc_out & ~ear & (_ccw_angles(tangent_out, pu - pv) < MIN_ARC_CORNER_DEG)
     arriving = arc_in & ~ear & (_ccw_angles(pw - pv, tangent_back) < MIN_ARC_CORNER_DEG)
     # bisected after the pass, which reads the current arcs
-    arcs = set(zip(r[leaving].tolist(), i[leaving].tolist())) | set(zip(r[arriving].tolist(),
-                                                                        prev_i[arriving].tolist()))
+    arcs = flat_ears | set(zip(r[leaving].tolist(), i[leaving].tolist())) | set(zip(r[arriving].tolist(),
+                                                                                    prev_i[arriving].tolist()))
     return coarse.bisect_all(list(arcs)) or changed
 
 

@@ -870,7 +870,10 @@ def test_butterfly_split_is_certified_where_a_snapped_patch_folded():
 def test_heart2p_split_meets_the_tolerance_after_snapping():
     """heart2p at 1e-5: a patch fitted at 3.07e-5 of its tolerance 3.49e-5 was at 3.61e-5 once its three straight
     sides were snapped (their corners with the border arc move); fitted again with half the residual tolerance,
-    every patch is certified within the tolerance."""
+    every patch is certified within the tolerance. Its certified minimum scaled Jacobian was 0.031 at a patch
+    corner of 178 degrees (an ear of two arcs of the smooth border whose Steiner apex fell outside the heart:
+    both arcs are now bisected instead); 0.39 measured."""
     result = thbcad.parameterize(gismo_file("paper-era/heart2p.xml"), tol=1e-5, improve=False)
     assert result.is_multipatch and result.ok and result.tolerance_met and result.boundary_error <= 1e-5
     assert any(p.details.get("refits") for p in result.patches)
+    assert min(p.quality.certified_min_scaled_jacobian for p in result.patches) > 0.3

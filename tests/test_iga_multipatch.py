@@ -35,6 +35,7 @@ def plate():
     return result, interfaces
 
 
+@pytest.mark.slow  # 37 s: Triangle's layout has 640 patches here (404 before), two refinements of each
 def test_poisson_converges_at_the_optimal_rates_with_c0_interfaces(plate):
     result, interfaces = plate
     deepest = max(p.levels for p in result.patches) - 1

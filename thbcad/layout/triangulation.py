@@ -161,32 +161,30 @@ class CoarseVertices:
         arcs = sorted(set(arcs))
         rings = self.region.rings
         shortest = 2.0 * self.min_half
-        single = [(r, s) for r, s in arcs if (self._end(r, s) - s) % rings[r].shape[0] == 1
-                  and np.linalg.norm(rings[r][self._end(r, s)] - rings[r][s]) >= shortest]
-        changed = any([self.bisect(r, s) for r, s in arcs if (r, s) not in set(single)])
+        single = {(r, s) for r, s in arcs if (self._end(r, s) - s) % rings[r].shape[0] == 1
+                  and np.linalg.norm(rings[r][self._end(r, s)] - rings[r][s]) >= shortest}
+        changed = any([self.bisect(r, s) for r, s in arcs if (r, s) not in single])
         if not single:
             return changed
         # the arcs' starts move with the insertion: renumber them through the ring's new indices
         old = [idx.copy() for idx in self.indices]
-        self._split_segments(single)
-        for r, s in single:
+        self._split_segments(sorted(single))
+        for r, s in sorted(single):
             k = int(np.searchsorted(old[r], s))
             self.bisect(r, int(self.indices[r][k]))
         return True
 
     def _end(self, r: int, start: int) -> int:
+        """The end sample of the arc of ring r that starts at sample ``start``."""
         idx = self.indices[r]
         return int(idx[(int(np.searchsorted(idx, start)) + 1) % idx.size])
 
     def bisect(self, r: int, start: int) -> bool:
         """Add the middle of the arc of ring r that starts at sample ``start``; False if it cannot be split."""
-        idx = self.indices[r]
-        k = int(np.searchsorted(idx, start))
-        end = int(idx[(k + 1) % idx.size])
-        mid = self.middle(r, start, end)
+        mid = self.middle(r, start, self._end(r, start))
         if mid is None:
             return False
-        self.indices[r] = np.unique(np.append(idx, mid))
+        self.indices[r] = np.unique(np.append(self.indices[r], mid))
         return True
 
     def _flatten(self, r: int) -> None:
@@ -248,8 +246,7 @@ def _triangle(coarse: CoarseVertices, steiner: list[np.ndarray], split_chords: b
     poly = shapely.Polygon(rings[0], rings[1:])
     if not poly.is_valid:
         raise _InvalidCoarsePolygon(shapely.is_valid_reason(poly))
-    vertex_of = [(r, int(i)) for r, idx in enumerate(coarse.indices) for i in idx]
-    owners = [(r, int(start)) for r, idx in enumerate(coarse.indices) for start in idx]
+    vertex_of = [(r, int(i)) for r, idx in enumerate(coarse.indices) for i in idx]  # chord k starts at vertex k
     starts = np.cumsum([0] + [ring.shape[0] for ring in rings])
     segments = np.concatenate([np.column_stack([np.arange(a, b), np.roll(np.arange(a, b), -1)])
                                for a, b in zip(starts[:-1], starts[1:])])
@@ -266,7 +263,7 @@ def _triangle(coarse: CoarseVertices, steiner: list[np.ndarray], split_chords: b
     split = []
     if split_chords:
         pieces = np.bincount(np.asarray(out["segment_markers"]).ravel() - 2, minlength=segments.shape[0])
-        split = [owners[k] for k in np.flatnonzero(pieces > 1).tolist()]
+        split = [vertex_of[k] for k in np.flatnonzero(pieces > 1).tolist()]
     return Triangulation(vertices, tuple(vertex_of), np.ascontiguousarray(triangles)), split
 
 
@@ -365,17 +362,19 @@ def triangulate(coarse: CoarseVertices, max_rounds: int = 60) -> Triangulation:
     Ruppert's refinement, "A Delaunay refinement algorithm for quality 2-dimensional mesh generation",
     J. Algorithms 18, 1995) refines it to :data:`MIN_TRIANGLE_DEG`; where it needs a point on a chord, the chord's
     arc is bisected at its middle sample instead (a single segment at its midpoint) and the polygon triangulated
-    again, until no chord is split; then with the chords kept whole. Arcs whose chords cross are bisected
+    again, until no chord is split (where no split chord can be bisected, once more with the chords kept
+    whole). Arcs whose chords cross are bisected
     first, the arc corners repaired (:func:`_fix_arc_corners`), and an odd number of triangles gets its longest
     chord bisected, so that the triangles can be paired into quadrilaterals. ``coarse`` is updated in place."""
     steiner: list[np.ndarray] = []
     tri = None
     for _ in range(max_rounds):
         try:
-            _, split = _triangle(coarse, steiner, split_chords=True)
-            if split and coarse.bisect_all(split):
-                continue
-            tri, _ = _triangle(coarse, steiner, split_chords=False)
+            tri, split = _triangle(coarse, steiner, split_chords=True)
+            if split:  # bisected and triangulated again, else triangulated with the chords kept whole
+                if coarse.bisect_all(split):
+                    continue
+                tri, _ = _triangle(coarse, steiner, split_chords=False)
         except _InvalidCoarsePolygon as exc:
             if not _repair_invalid(coarse):
                 raise BoundaryError(f"the face's loops are too close to be cut into patches ({exc})") from None

@@ -671,6 +671,28 @@ def test_simplification_that_moves_farther_than_asked_is_refused():
         assert simple.region is region and simple.vertices == (len(SEAM_POLYGON), len(SEAM_POLYGON))
 
 
+def test_simplification_may_sharpen_a_turn_but_never_to_a_needle():
+    """Dropping a vertex of a blunt apex makes the sharpest turn a little sharper: kept while it stays at or
+    above SHARPEST_KEPT_DEG (a 45-degree corner becomes 44.7 degrees); dropping a vertex of a thin spike's
+    blunted tip leaves a needle far sharper than any turn of the input: refused, the region kept as it is."""
+    from thbcad.geometry.polygon import turning_angles
+    from thbcad.layout import simplified
+    from thbcad.layout.simplify import SHARPEST_KEPT_DEG
+
+    def sharpest(rings):
+        return min(float(np.degrees(np.min(np.pi - np.abs(turning_angles(r))))) for r in rings)
+
+    blunt = Region.from_rings(np.array([[0.0, 0.0], [10.0, 0.0], [5.05, 4.95], [4.95, 5.0]]))
+    simple = simplified(blunt, 0.1)
+    assert simple.vertices == (4, 3) and 0.0 < simple.bound <= 0.1
+    assert SHARPEST_KEPT_DEG <= sharpest(simple.region.rings) < sharpest(blunt.rings)
+    spike = Region.from_rings(np.array([[0.5, -0.01], [1.0, 0.0], [0.51, 10.0], [0.49, 10.0], [0.0, 0.0]]))
+    raw = spike.polygon().simplify(0.05, preserve_topology=True)  # what GEOS makes of it: a 5.7-degree needle
+    assert len(raw.exterior.coords) == 4
+    kept = simplified(spike, 0.05)
+    assert kept.region is spike and kept.vertices == (5, 5) and kept.bound == 0.0
+
+
 def test_patch_boundaries_by_the_shortcut_equal_the_validated_ones(plate_result):
     """Boundary.of_patch_ring (the layout's rings, simple by construction) gives the Boundary that
     from_points gives, field by field, for every patch (also densified for a fit); a ring that breaks the

@@ -20,6 +20,7 @@ segment bounds the two-sided Hausdorff distance between the rings.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,10 @@ __all__ = ["Simplification", "simplified", "SIMPLIFICATION_SHARE"]
 #: vertices): share 0.25 at tol 1e-4 leaves 166 vertices, 142 patches instead of 774 and 3.2 s; at tol 1e-5,
 #: 320 vertices, 592 patches, as fast as without (0.5 made the patches' fits miss their halved tolerance).
 SIMPLIFICATION_SHARE = 0.25
+#: The simplified rings may turn more sharply than the input does, but never at an angle below this (degrees)
+#: between two segments: above it the layout's 30-degree triangles fit (oklahoma at 1e-4: 34.9 degrees at the
+#: sharpest before, 33.4 after, 926 of its 2,646 vertices dropped).
+SHARPEST_KEPT_DEG = 30.0
 
 
 @dataclass(frozen=True)
@@ -113,9 +118,9 @@ def simplified(region: Region, distance: float) -> Simplification:
     simple = [np.asarray(shape.exterior.coords)[:-1], *(np.asarray(h.coords)[:-1] for h in shape.interiors)]
     if sum(s.shape[0] for s in simple) == count or any(s.shape[0] < 3 for s in simple):
         return unchanged
-    # no sharper turn than the input has: dropping the vertices of a narrow bay can leave a needle (valid, but
-    # of a far smaller angle; west_virginia at 1e-5: a layout that fails after 170 s)
-    if _sharpest(simple) < _sharpest(region.rings) * (1.0 - 1e-9):
+    # no sharper turn than the input has, or than SHARPEST_KEPT_DEG: dropping the vertices of a narrow bay can
+    # leave a needle (valid, but of a far smaller angle; west_virginia at 1e-5: a layout that fails after 170 s)
+    if _sharpest(simple) < min(_sharpest(region.rings), math.radians(SHARPEST_KEPT_DEG)) * (1.0 - 1e-9):
         return unchanged
     # the holes may come back in another order: each is matched to the input hole whose vertices it keeps
     bound = 0.0

@@ -30,7 +30,6 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import BoundaryError
-from ..frozen import replaced
 from ..geometry.local import LocalCoordinates
 from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
 from .region import Region
@@ -200,7 +199,8 @@ class PatchLayout:
         mapped = np.split(f(np.concatenate(arrays)), np.cumsum([a.shape[0] for a in arrays])[:-1])
         patches, stacked = [], iter(mapped[len(sides):])
         for k, (p, ring) in enumerate(zip(self.patches, rings)):
-            patch = Patch(tuple(replaced(s, points=pts) for s, pts in zip(p.sides, mapped[4 * k:4 * k + 4])), p.nodes)
+            patch = Patch(tuple(PatchSide(pts, s.straight, s.ring, s.arc)
+                                for s, pts in zip(p.sides, mapped[4 * k:4 * k + 4])), p.nodes)
             if ring is not None:  # f maps point by point: the mapped ring is the ring of the mapped sides
                 points = next(stacked)
                 points.setflags(write=False)
@@ -323,7 +323,7 @@ class _Builder:
         for c, cell in enumerate(cells):
             n = len(cell)
             edges = [(cell[k], cell[(k + 1) % n]) for k in range(n)]
-            cut = [frozenset(e) in split for e in edges]
+            cut = [_edge_key(*e) in split for e in edges]
             if not any(cut):
                 sides = tuple(self.whole_edge(*e) for e in edges)
                 patches.append(Patch(sides, tuple(self.node_index[("v", v)] for v in cell)))
@@ -364,15 +364,20 @@ class _Builder:
         return out
 
 
-def _split_edges(cells: list[tuple[int, ...]]) -> set[frozenset]:
+def _edge_key(a: int, b: int) -> tuple[int, int]:
+    """An undirected edge of coarse vertices: its ends in increasing order."""
+    return (a, b) if a < b else (b, a)
+
+
+def _split_edges(cells: list[tuple[int, ...]]) -> set[tuple[int, int]]:
     """Edges to split at their midpoints so that the patches stay conforming: every edge of an unpaired
     triangle, and, closed under the rule that a quadrilateral with a split edge has its opposite edge split too,
     the sheets of quadrilaterals they run through, each ending at the region's boundary or at a triangle."""
-    opposite: dict[frozenset, list[frozenset]] = {}
+    opposite: dict[tuple[int, int], list[tuple[int, int]]] = {}
     start = []
     for cell in cells:
         n = len(cell)
-        edges = [frozenset((cell[k], cell[(k + 1) % n])) for k in range(n)]
+        edges = [_edge_key(cell[k], cell[(k + 1) % n]) for k in range(n)]
         if n == 3:
             start.extend(edges)
         else:

@@ -82,15 +82,18 @@ class CoarseVertices:
             float(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).min()) for c in coarse.polygon_rings())
         return coarse
 
-    def _chords(self) -> tuple[list, list[tuple[int, int, int]]]:
+    def _chords(self) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+        """Every arc's chord as a shapely line (made in one call) and its (ring, start, end), in the order of
+        :meth:`arcs`."""
         import shapely
 
-        lines, owners = [], []
+        ends, owners = [], []
         for r, ring in enumerate(self.region.rings):
-            for start, end in self.arcs(r):
-                lines.append(shapely.LineString([ring[start], ring[end]]))
-                owners.append((r, start, end))
-        return lines, owners
+            idx = self.indices[r]
+            following = np.roll(idx, -1)
+            ends.append(np.stack([ring[idx], ring[following]], axis=1))
+            owners += [(r, s, e) for s, e in zip(idx.tolist(), following.tolist())]
+        return shapely.linestrings(np.concatenate(ends)), owners
 
     def _fit_to_gaps(self, max_rounds: int = 12) -> None:
         """Bisect every arc whose chord is longer than :data:`MAX_CHORD_TO_GAP` times its distance to the
@@ -99,7 +102,6 @@ class CoarseVertices:
 
         for _ in range(max_rounds):
             lines, owners = self._chords()
-            lines = np.asarray(lines, dtype=object)
             tree = shapely.STRtree(lines)
             # every (chord, chord nearer than its length / MAX_CHORD_TO_GAP) at once; a pair sharing a vertex
             # (the same ring, an end in common) does not count
@@ -107,10 +109,7 @@ class CoarseVertices:
             o = np.asarray(owners)
             shared = (o[i, 0] == o[j, 0]) & ((o[i, 1] == o[j, 1]) | (o[i, 1] == o[j, 2])
                                              | (o[i, 2] == o[j, 1]) | (o[i, 2] == o[j, 2]))
-            split = False
-            for k in np.unique(i[(i != j) & ~shared]).tolist():
-                split |= self.bisect(owners[k][0], owners[k][1])
-            if not split:
+            if not self._bisect_many([owners[k][:2] for k in np.unique(i[(i != j) & ~shared]).tolist()]):
                 return
 
     def arcs(self, r: int) -> list[tuple[int, int]]:
@@ -163,15 +162,13 @@ class CoarseVertices:
         shortest = 2.0 * self.min_half
         single = {(r, s) for r, s in arcs if (self._end(r, s) - s) % rings[r].shape[0] == 1
                   and np.linalg.norm(rings[r][self._end(r, s)] - rings[r][s]) >= shortest}
-        changed = any([self.bisect(r, s) for r, s in arcs if (r, s) not in single])
+        changed = self._bisect_many([(r, s) for r, s in arcs if (r, s) not in single])
         if not single:
             return changed
         # the arcs' starts move with the insertion: renumber them through the ring's new indices
         old = [idx.copy() for idx in self.indices]
         self._split_segments(sorted(single))
-        for r, s in sorted(single):
-            k = int(np.searchsorted(old[r], s))
-            self.bisect(r, int(self.indices[r][k]))
+        self._bisect_many([(r, int(self.indices[r][np.searchsorted(old[r], s)])) for r, s in sorted(single)])
         return True
 
     def _end(self, r: int, start: int) -> int:
@@ -181,11 +178,20 @@ class CoarseVertices:
 
     def bisect(self, r: int, start: int) -> bool:
         """Add the middle of the arc of ring r that starts at sample ``start``; False if it cannot be split."""
-        mid = self.middle(r, start, self._end(r, start))
-        if mid is None:
-            return False
-        self.indices[r] = np.unique(np.append(self.indices[r], mid))
-        return True
+        return self._bisect_many([(r, start)])
+
+    def _bisect_many(self, arcs: Sequence[tuple[int, int]]) -> bool:
+        """Add the middle of every one of the distinct arcs (ring, start), all found before any is added (an
+        arc's middle does not depend on the other arcs); False if none can be split."""
+        added: list[list[int]] = [[] for _ in self.indices]
+        for r, start in arcs:
+            mid = self.middle(r, start, self._end(r, start))
+            if mid is not None:
+                added[r].append(mid)
+        for r, mids in enumerate(added):
+            if mids:
+                self.indices[r] = np.unique(np.concatenate([self.indices[r], mids]))
+        return any(added)
 
     def _flatten(self, r: int) -> None:
         ring = self.region.rings[r]

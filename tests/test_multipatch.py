@@ -518,6 +518,37 @@ def test_matching_in_blocks_is_a_matching_close_to_the_largest(seed=0):
     weight = lambda m: sum(weight_of[tuple(sorted(p))] for p in m)  # noqa: E731
     assert weight(ours) >= 0.95 * weight(whole)
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 40), st.floats(0.05, 0.6), st.integers(0, 2**32 - 1))
+def test_augmenting_paths_grow_a_matching_and_leave_no_two_adjacent_singles(nodes, density, seed):
+    """_augmented on a random graph from a random maximal-or-not matching: still a matching of the graph's
+    edges, with at least as many pairs, no edge left between two unmatched nodes (a path of one edge is always
+    found), and on the path 0-1-2-3 matched as (1, 2) the augmenting path's swap (0, 1), (2, 3)."""
+    import rustworkx as rx
+
+    from thbcad.layout.patches import _augmented
+
+    rng = np.random.default_rng(seed)
+    edges = [(a, b) for a in range(nodes) for b in range(a + 1, nodes) if rng.random() < density]
+    graph = rx.PyGraph()
+    graph.add_nodes_from(range(nodes))
+    graph.add_edges_from_no_data(edges)
+    start, used = [], set()
+    for a, b in rng.permutation(np.array(edges, dtype=int).reshape(-1, 2)).tolist():
+        if a not in used and b not in used and rng.random() < 0.5:
+            start.append((a, b))
+            used.update((a, b))
+    grown = _augmented(graph, list(range(nodes)), start)
+    touched = [v for pair in grown for v in pair]
+    assert len(touched) == len(set(touched)) and all(tuple(sorted(p)) in set(edges) for p in grown)
+    assert len(grown) >= len(start)
+    assert not any(a not in touched and b not in touched for a, b in edges)
+    path = rx.PyGraph()
+    path.add_nodes_from(range(4))
+    path.add_edges_from_no_data([(0, 1), (1, 2), (2, 3)])
+    assert sorted(_augmented(path, [0, 1, 2, 3], [(1, 2)])) == [(0, 1), (2, 3)]
+
+
 @st.composite
 def _noisy_regions(draw):
     """A star with a zigzag of tiny steps along its edges (1e-5 to 1e-2 of its size) and, sometimes, a square

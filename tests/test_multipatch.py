@@ -490,7 +490,8 @@ def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, densit
 def test_matching_in_blocks_is_a_matching_close_to_the_largest(seed=0):
     """A component above MATCHING_BLOCK nodes (the dual graph of a quality triangulation of a square, Triangle,
     about 3,000 triangles, random weights) is matched block by block along the Z-order of the triangles' centres,
-    then around the nodes left single: a matching of the graph's edges, its pairs sorted, with at most 1 % fewer
+    then around the nodes left single, then along augmenting paths: a matching of the graph's edges, the same
+    on every call, its pairs sorted, with at most 1 % fewer
     pairs than rustworkx's matching of the whole graph (an exact one) and at most 5 % less weight (3 % measured
     with these uniformly random weights)."""
     import rustworkx as rx
@@ -506,6 +507,8 @@ def test_matching_in_blocks_is_a_matching_close_to_the_largest(seed=0):
     edges = sorted({(min(t, int(u)), max(t, int(u))) for t in range(len(tris)) for u in neighbours[t] if u >= 0})
     weights = np.random.default_rng(seed).uniform(0.01, 1.0, len(edges)).tolist()
     ours = max_weight_matching(len(tris), edges, weights, mesh["vertices"][tris].mean(axis=1))
+    for _ in range(3):  # the same pairs every time (rustworkx lists a node's neighbours in no fixed order)
+        assert max_weight_matching(len(tris), edges, weights, mesh["vertices"][tris].mean(axis=1)) == ours
     graph = rx.PyGraph()
     graph.add_nodes_from(range(len(tris)))
     graph.add_edges_from([(a, b, int(round(w * WEIGHT_SCALE))) for (a, b), w in zip(edges, weights)])

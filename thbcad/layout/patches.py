@@ -485,7 +485,7 @@ def _augmented(graph, nodes: list[int], pairs: list[tuple[int, int]]) -> list[tu
         while frontier and found is None:
             reached = []
             for u in frontier:
-                for v in graph.neighbors(u):
+                for v in sorted(graph.neighbors(u)):  # rustworkx gives them in no fixed order
                     if v in parent:
                         continue
                     if v not in mate:

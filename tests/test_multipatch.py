@@ -490,7 +490,7 @@ def test_matching_by_components_equals_networkx_on_the_whole_graph(nodes, densit
 def test_matching_in_blocks_is_a_matching_close_to_the_largest(seed=0):
     """A component above MATCHING_BLOCK nodes (the dual graph of a quality triangulation of a square, Triangle,
     about 3,000 triangles, random weights) is matched block by block along the Z-order of the triangles' centres,
-    then around the nodes left single, then along augmenting paths: a matching of the graph's edges, the same
+    then grown along augmenting paths: a matching of the graph's edges, the same
     on every call, its pairs sorted, with at most 1 % fewer
     pairs than rustworkx's matching of the whole graph (an exact one) and at most 5 % less weight (3 % measured
     with these uniformly random weights)."""

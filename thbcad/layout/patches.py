@@ -418,7 +418,8 @@ WEIGHT_SCALE = 2.0**40
 
 #: Components of the pairing graph with more nodes than this are matched block by block (see
 #: :func:`max_weight_matching`): Blossom's time grows about quadratically (west_virginia's quality
-#: triangulation, 14,910 triangles in one component: 13.9 s whole, 0.5 s in blocks).
+#: triangulation, 14,910 triangles in one component: 13.9 s whole; in blocks of 256 / 1,024 then along augmenting
+#: paths 0.15 / 0.41 s, with 7,111 / 7,110 pairs, but on random weights 7.5 / 3 % less weight than the exact).
 MATCHING_BLOCK = 1024
 
 
@@ -438,9 +439,8 @@ def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[
     algorithm (Edmonds) run on each connected component alone: the optimum splits over the components
     (cardinality and weight add up), and the algorithm costs far more than linear time. A component of more
     than :data:`MATCHING_BLOCK` nodes with ``positions`` (nodes, 2) is matched in blocks of that many nodes
-    consecutive along the Z-order (Morton) curve of their positions, then the nodes left single and their
-    neighbours two edges deep are matched again together, and the matching is grown along the augmenting paths
-    that a search from every node left single finds (:func:`_augmented`): a matching, not always of the largest
+    consecutive along the Z-order (Morton) curve of their positions, then grown along the augmenting paths that
+    a search from every node left single finds (:func:`_augmented`): a matching, not always of the largest
     cardinality (a heuristic; exact on components up to the block size). The pairs come sorted."""
     import rustworkx as rx
 
@@ -459,14 +459,7 @@ def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[
         for block in np.array_split(part[np.argsort(_morton(positions[part]), kind="stable")],
                                     -(-len(part) // MATCHING_BLOCK)):
             block_pairs += _blossom(graph, block.tolist())
-        # the nodes left single and their neighbours two edges deep are matched again together
-        mate = {v: w for pair in block_pairs for v, w in (pair, pair[::-1])}
-        near = {v for v in part.tolist() if v not in mate}
-        for _ in range(2):
-            near |= {w for v in near for w in graph.neighbors(v)}
-        kept = [pair for pair in block_pairs if not (pair[0] in near and pair[1] in near)]
-        rematched = _blossom(graph, [v for v in near if v not in mate or mate[v] in near])
-        pairs += _augmented(graph, part.tolist(), kept + rematched)
+        pairs += _augmented(graph, part.tolist(), block_pairs)
     return sorted(tuple(sorted(pair)) for pair in pairs)
 
 

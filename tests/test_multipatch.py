@@ -643,11 +643,11 @@ def test_a_simplified_outline_that_cannot_be_split_falls_back_to_the_outline_as_
     calls = []
     real = layout_module.split_region
 
-    def refuse_simplified(region):
+    def refuse_simplified(region, *args):
         calls.append(sum(len(r) for r in region.rings))
         if len(calls) == 1:
             raise BoundaryError("the face could not be cut into valid patches (refused by the test)")
-        return real(region)
+        return real(region, *args)
 
     monkeypatch.setattr(layout_module, "split_region", refuse_simplified)
     r = thbcad.parameterize(outer, method="linear", split=True, tol=1e-3)
@@ -933,3 +933,34 @@ def test_heart2p_split_meets_the_tolerance_after_snapping():
     assert result.is_multipatch and result.ok and result.tolerance_met and result.boundary_error <= 1e-5
     assert any(p.details.get("refits") for p in result.patches)
     assert min(p.quality.certified_min_scaled_jacobian for p in result.patches) > 0.3
+
+
+def test_auto_splits_a_face_of_curves_again_with_flatter_arcs_and_keeps_the_better(monkeypatch):
+    """With the bar raised to 1 (every split counts as poor), auto splits G+Smo's rotor twice, its patches'
+    boundary arcs turning by at most 90 and then 45 degrees, reports both with their figures, and keeps the one
+    with the larger certified minimum scaled Jacobian (here the first: 24 patches, 0.445, against 0.338); a
+    polyline face is split once whatever the bar."""
+    import thbcad.api as api
+
+    monkeypatch.setattr(api, "FLATTER_LAYOUT_BELOW", 1.0)
+    result = thbcad.parameterize(gismo_file("barrier-era/rotor_bdry.xml"), tol=1e-5, split=True)
+    tried = result.report()["layouts_tried"]
+    assert [t["max_arc_turn_deg"] for t in tried] == [90.0, 45.0] and all(t["ok"] for t in tried)
+    best = max(tried, key=lambda t: (t["certified_min_scaled_jacobian"], t["min_scaled_jacobian"]))
+    assert len(result.patches) == best["patches"] and tried[0]["patches"] != tried[1]["patches"]
+    assert api._scaled_jacobian_rank(result)[0] == best["certified_min_scaled_jacobian"]
+    octagon = np.array([[np.cos(a), np.sin(a)] for a in np.pi / 4 * np.arange(8)])
+    assert "layouts_tried" not in thbcad.parameterize(octagon, split=True).report()
+
+
+@pytest.mark.slow
+def test_puzzle1_split_with_flatter_arcs_is_fit_for_analysis():
+    """planarDomainPuzzle1's split (tol 1e-5): the default layout's worst patch, along a tab's arc turning by
+    up to 90 degrees, has a certified minimum scaled Jacobian of 0.064; auto tries the layout with arcs of at most
+    45 degrees too and keeps it (0.109)."""
+    import thbcad.api as api
+
+    result = thbcad.parameterize(gismo_file("paper-era/planarDomainPuzzle1.xml"), tol=1e-5, split=True)
+    tried = result.report()["layouts_tried"]
+    assert tried[0]["certified_min_scaled_jacobian"] < 0.08 and result.ok
+    assert api._scaled_jacobian_rank(result)[0] == tried[1]["certified_min_scaled_jacobian"] > 0.1

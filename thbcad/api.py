@@ -251,6 +251,14 @@ def _boundary_from(obj, corners, force: bool):
 
 
 _CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
+#: ``auto`` splits a face of curves (not a polyline) a second time, every boundary arc of a patch turning by at
+#: most FLATTER_ARC_TURN_DEG instead of :data:`~thbcad.layout.triangulation.MAX_ARC_TURN_DEG`, when the first
+#: split's certified minimum scaled Jacobian is below FLATTER_LAYOUT_BELOW, and keeps the better. Measured on
+#: G+Smo's split inputs (tol 1e-5): Puzzle1 0.064 -> 0.109, Curtain 0.135 -> 0.243, heart2p 0.391 -> 0.465,
+#: butterfly 0.214 -> 0.226, but lake_pd 0.403 -> 0.371, AustriaSmooth 0.377 -> 0.185, rotor 0.445 -> 0.338:
+#: neither layout is better everywhere.
+FLATTER_ARC_TURN_DEG = 45.0
+FLATTER_LAYOUT_BELOW = 0.3
 
 
 def _cad_boundary(obj, corners, face, degree=None, sample_tol=None):
@@ -576,6 +584,7 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
     """The :class:`~thbcad.multipatch.MultiPatchResult` of ``(Region, frame)``: every patch by method ``name``
     (with ``first``: by that method, and by ``name`` only where its map is not certified within the tolerance),
     with the face's tolerance scaled to the patch."""
+    from .layout.triangulation import MAX_ARC_TURN_DEG
     from .multipatch import parameterize_region
 
     region, frame = region
@@ -590,9 +599,29 @@ def _split(region: tuple[Any, Any], name: str, settings: MethodSettings, details
     def quadrilaterals(boundaries, patch_tols):
         return _bilinear_patches(boundaries, patch_tols, settings)
 
-    return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
-                               details=details, retry=None if first is None else runner(name),
-                               improve=_stage(settings, name, patch=True), quadrilaterals=quadrilaterals)
+    def split(max_arc_turn_deg: float | None = None):
+        return parameterize_region(region, runner(first or name), settings.fit.tol, name, frame=frame,
+                                   details=details, retry=None if first is None else runner(name),
+                                   improve=_stage(settings, name, patch=True), quadrilaterals=quadrilaterals,
+                                   max_arc_turn_deg=max_arc_turn_deg)
+
+    made = split()
+    if name != "auto" or region.polyline or not made.ok or _scaled_jacobian_rank(made)[0] >= FLATTER_LAYOUT_BELOW:
+        return made
+    # auto on a face of curves whose split is poorer than FLATTER_LAYOUT_BELOW: a layout with flatter arcs too,
+    # the better certified map within the tolerance kept, both in the report
+    flatter = split(FLATTER_ARC_TURN_DEG)
+    tried = [_layout_figures(m, turn) for m, turn in ((made, MAX_ARC_TURN_DEG), (flatter, FLATTER_ARC_TURN_DEG))]
+    best = flatter if flatter.ok and _scaled_jacobian_rank(flatter) > _scaled_jacobian_rank(made) else made
+    return replace(best, details={**best.details, "layouts_tried": tried})
+
+
+def _layout_figures(made: Any, max_arc_turn_deg: float) -> dict[str, Any]:
+    """What one layout of a split face gave, for the report's ``layouts_tried``."""
+    certified, sampled = _scaled_jacobian_rank(made)
+    return {"max_arc_turn_deg": max_arc_turn_deg, "patches": len(made.patches), "ok": bool(made.ok),
+            "certified_min_scaled_jacobian": None if certified == -np.inf else certified,
+            "min_scaled_jacobian": sampled, "seconds": float(made.seconds)}
 
 
 def _bilinear_patches(boundaries: Sequence[Any], patch_tols: Sequence[float], settings: MethodSettings) -> list:

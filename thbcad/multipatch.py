@@ -519,7 +519,8 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
                         details: Mapping[str, Any] | None = None,
                         retry: Callable[[Any, float], Any] | None = None,
                         improve: Callable[[Any, float], Any] | None = None,
-                        quadrilaterals: Callable[[list, list], list] | None = None) -> MultiPatchResult:
+                        quadrilaterals: Callable[[list, list], list] | None = None,
+                        max_arc_turn_deg: float | None = None) -> MultiPatchResult:
     """Split ``region`` and parameterize every patch (see the module docstring).
 
     ``run_patch(boundary, patch_tol)`` returns the :class:`thbcad.Result` of one patch boundary, ``method`` is
@@ -527,22 +528,26 @@ def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol
     tolerance (:func:`_fit_patch`); ``improve``, the quality stage run on every fitted patch's map
     (:func:`_fit_patch`); ``quadrilaterals(boundaries, patch_tols)``, the results of the patches of four
     straight sides, made together (:func:`_quadrilateral_patches`), the others by ``run_patch``;
-    ``progress(done, total)`` is called after the quadrilaterals and after every other patch.
+    ``progress(done, total)`` is called after the quadrilaterals and after every other patch;
+    ``max_arc_turn_deg``: the layout's bound on the turn of a patch's boundary arc (None: the default,
+    :data:`thbcad.layout.triangulation.MAX_ARC_TURN_DEG`).
     """
     from .layout import SIMPLIFICATION_SHARE, Simplification, simplified, split_region
+    from .layout.triangulation import MAX_ARC_TURN_DEG
 
     t0 = time.perf_counter()
+    turn = MAX_ARC_TURN_DEG if max_arc_turn_deg is None else max_arc_turn_deg
     diagonal = region.diagonal
     simple = simplified(region, SIMPLIFICATION_SHARE * tol * diagonal)
     try:
-        layout = split_region(simple.region)
+        layout = split_region(simple.region, turn)
     except BoundaryError:
         if simple.region is region:
             raise
         # the simplified rings may come closer to each other or to themselves than the layout can cut between
         # (west_virginia at 1e-5): the rings as given
         simple = Simplification.none(region)
-        layout = split_region(region)
+        layout = split_region(region, turn)
     tol_absolute = tol * diagonal - simple.bound
     deviation = region.sampling_deviation
     patches = list(layout.patches)

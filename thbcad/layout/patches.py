@@ -33,7 +33,7 @@ from ..errors import BoundaryError
 from ..geometry.local import LocalCoordinates
 from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
 from .region import Region
-from .triangulation import CoarseVertices, Triangulation, triangulate
+from .triangulation import MAX_ARC_TURN_DEG, CoarseVertices, Triangulation, triangulate
 
 __all__ = ["PatchSide", "Patch", "Interface", "PatchLayout", "split_region", "patch_boundaries",
            "MAX_LAYOUT_ROUNDS"]
@@ -589,8 +589,9 @@ def _bad_patches(patches: list[Patch]) -> list[int]:
     return np.flatnonzero((area <= 0.0) | np.any(turns < 0.0, axis=1) | ~simple).tolist()
 
 
-def split_region(region: Region) -> PatchLayout:
-    """Split a region into conforming four-sided patches (see the module docstring).
+def split_region(region: Region, max_arc_turn_deg: float = MAX_ARC_TURN_DEG) -> PatchLayout:
+    """Split a region into conforming four-sided patches (see the module docstring); no boundary arc of a patch
+    turns by more than ``max_arc_turn_deg`` in all (:meth:`CoarseVertices.initial`).
 
     The split is computed in working coordinates (:class:`~thbcad.geometry.local.LocalCoordinates` of the outer
     ring: the Delaunay triangulation and the shapely tests lose digits on far-off coordinates) and the layout
@@ -602,15 +603,15 @@ def split_region(region: Region) -> PatchLayout:
             row).
     """
     local = LocalCoordinates.of(region.rings[0])
-    layout = _split(replace(region, rings=tuple(local.to_local(r) for r in region.rings)))
+    layout = _split(replace(region, rings=tuple(local.to_local(r) for r in region.rings)), max_arc_turn_deg)
     layout.check()  # in working coordinates, carried over by mapped()
     return layout.mapped(local.to_user)
 
 
-def _split(region: Region) -> PatchLayout:
+def _split(region: Region, max_arc_turn_deg: float) -> PatchLayout:
     """:func:`split_region` in the region's coordinates."""
     region = region.with_max_segment(region.diagonal / MAX_SEGMENTS_PER_DIAGONAL)
-    coarse = CoarseVertices.initial(region)
+    coarse = CoarseVertices.initial(region, max_arc_turn_deg)
     previous: frozenset = frozenset()
     for _ in range(MAX_LAYOUT_ROUNDS):
         tri = triangulate(coarse)

@@ -25,7 +25,7 @@ from .region import Region
 __all__ = ["CoarseVertices", "Triangulation", "triangulate", "MAX_ARC_TURN_DEG", "MAX_ARC_BULGE",
            "MIN_TRIANGLE_DEG"]
 
-#: An arc between two coarse vertices turns by at most this much in total (degrees).
+#: An arc between two coarse vertices turns by at most this much in total (degrees), by default.
 MAX_ARC_TURN_DEG = 90.0
 #: An arc strays from its chord by at most this fraction of the chord's length.
 MAX_ARC_BULGE = 0.15
@@ -63,8 +63,10 @@ class CoarseVertices:
     min_half: float = 0.0
 
     @classmethod
-    def initial(cls, region: Region) -> "CoarseVertices":
-        """Features, at least three per ring, then bisection until every arc is flat and short enough."""
+    def initial(cls, region: Region, max_arc_turn_deg: float = MAX_ARC_TURN_DEG) -> "CoarseVertices":
+        """Features, at least three per ring, then bisection until every arc is flat (turning by at most
+        ``max_arc_turn_deg`` in all, straying from its chord by at most :data:`MAX_ARC_BULGE` of it) and short
+        enough."""
         out = []
         for ring, feats in zip(region.rings, region.features):
             idx = np.asarray(feats, dtype=int)
@@ -76,7 +78,7 @@ class CoarseVertices:
             out.append(idx)
         coarse = cls(region, out)
         for r in range(len(region.rings)):
-            coarse._flatten(r)
+            coarse._flatten(r, max_arc_turn_deg)
         coarse._fit_to_gaps()
         coarse.min_half = MIN_HALF_SHARE * min(
             float(np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1).min()) for c in coarse.polygon_rings())
@@ -193,7 +195,7 @@ class CoarseVertices:
                 self.indices[r] = np.unique(np.concatenate([self.indices[r], mids]))
         return any(added)
 
-    def _flatten(self, r: int) -> None:
+    def _flatten(self, r: int, max_arc_turn_deg: float) -> None:
         ring = self.region.rings[r]
         turn = np.abs(turning_angles(ring))
         changed = True
@@ -210,7 +212,7 @@ class CoarseVertices:
                     bulge = float(np.abs((ring[inner, 0] - a[0]) * d[1] - (ring[inner, 1] - a[1]) * d[0]).max()) / chord
                 else:
                     bulge = np.inf if inner.size else 0.0
-                if (total_turn > MAX_ARC_TURN_DEG or bulge > MAX_ARC_BULGE * chord) and self.bisect(r, start):
+                if (total_turn > max_arc_turn_deg or bulge > MAX_ARC_BULGE * chord) and self.bisect(r, start):
                     changed = True
 
     def polygon_rings(self) -> list[np.ndarray]:

@@ -632,6 +632,28 @@ def test_interface_mismatch_equals_the_difference_side_by_side():
     assert interface_mismatch(splines, interfaces, samples=17) == pytest.approx(expected, rel=1e-14)
 
 
+def test_interface_gap_of_bilinear_patches_is_taken_at_the_ends_and_equals_the_sampled_one():
+    """Two bilinear patches whose shared side does not match (one corner moved): interface_gap measures their
+    interface at its two ends only, and gets the largest difference over 33 samples (the traces are affine, so
+    the end is where it is largest); a patch of another method is sampled as before."""
+    from types import SimpleNamespace
+
+    from thbcad.geometry.square import interface_mismatch
+    from thbcad.multipatch import interface_gap
+
+    space = thbcad.THBSpace(degree=(3, 3), elements=(4, 4))
+    left = thbcad.THBSpline.bilinear(space, np.array([[0.0, 0.0], [1.0, 0.0], [1.1, 1.0], [0.0, 1.0]]))
+    right = thbcad.THBSpline.bilinear(space, np.array([[1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.3]]))
+    interface = (SimpleNamespace(patch_a=0, side_a=1, patch_b=1, side_b=3),)
+    sampled = interface_mismatch([left, right], [(0, 1, 1, 3)], samples=33)
+    assert sampled == pytest.approx(np.hypot(0.1, 0.3), rel=1e-12)
+    patches = [SimpleNamespace(method="bilinear", spline=s) for s in (left, right)]
+    assert interface_gap(patches, interface) == pytest.approx(sampled, rel=1e-12)
+    bent = thbcad.THBSpline(space, right.coefficients + 0.01 * np.sin(7 * right.coefficients))
+    mixed = [patches[0], SimpleNamespace(method="linear", spline=bent)]
+    assert interface_gap(mixed, interface) == interface_mismatch([left, bent], [(0, 1, 1, 3)], samples=33)
+
+
 def test_a_simplified_outline_that_cannot_be_split_falls_back_to_the_outline_as_given(monkeypatch):
     """Where the simplified rings cannot be cut into patches, the face is split as given: the report says that
     nothing was simplified, and the map is certified within the tolerance."""

@@ -53,9 +53,16 @@ MAX_RESAMPLINGS = 2
 
 def interface_gap(patches: tuple, interfaces: tuple, samples: int = INTERFACE_SAMPLES) -> float:
     """Largest distance between the two patches' images of an interface, over ``samples`` points of every
-    interface (side parameter t on one patch, 1 - t on the other: :func:`thbcad.geometry.square.interface_mismatch`)."""
-    return interface_mismatch([p.spline for p in patches],
-                              [(f.patch_a, f.side_a, f.patch_b, f.side_b) for f in interfaces], samples)
+    interface (side parameter t on one patch, 1 - t on the other: :func:`thbcad.geometry.square.interface_mismatch`),
+    and at its two ends only between two bilinear patches: a bilinear map is affine along a side (its
+    coefficients are its values at the Greville abscissae, which reproduce linear functions), so the difference
+    of the two traces is affine in t and its length largest at an end."""
+    splines = [p.spline for p in patches]
+    bilinear = [p.method == "bilinear" for p in patches]
+    sides = [(f.patch_a, f.side_a, f.patch_b, f.side_b) for f in interfaces]
+    both = [s for s in sides if bilinear[s[0]] and bilinear[s[2]]]
+    others = [s for s in sides if not (bilinear[s[0]] and bilinear[s[2]])]
+    return max(interface_mismatch(splines, both, 2), interface_mismatch(splines, others, samples))
 
 
 @dataclass(frozen=True)

@@ -464,12 +464,13 @@ def max_weight_matching(nodes: int, edges: list[tuple[int, int]], weights: list[
 
 
 def _augmented(graph, nodes: list[int], pairs: list[tuple[int, int]]) -> list[tuple[int, int]]:
-    """The matching ``pairs`` of the connected ``nodes`` of ``graph`` with one pair more for every augmenting path found: from each node
-    left single, a breadth-first search along alternating paths (an edge not in the matching to a matched node,
-    then that node's matched edge) for another single node; where it reaches one, the edges along the path swap
-    in and out of the matching. Without the blossoms of Edmonds' algorithm a search can miss a path through an
-    odd cycle, so the result need not be of the largest cardinality, but it is a matching with at least as many
-    pairs (west_virginia at 1e-4: 23 pairs more after the blocks, 16,292 -> 15,498 patches, in 0.03 s)."""
+    """The matching ``pairs`` of the connected ``nodes`` of ``graph``, with one pair more for every augmenting
+    path found: from each node left single, a breadth-first search along alternating paths (an edge not in the
+    matching to a matched node, then that node's matched edge) for another single node; where it reaches one,
+    the edges along the path swap in and out of the matching. Without the blossoms of Edmonds' algorithm a
+    search can miss a path through an odd cycle, so the result need not be of the largest cardinality, but it is
+    a matching with at least as many pairs (west_virginia at 1e-4, after blocks of 1,024: 16,292 -> 15,448
+    patches against the blocks and a rematch around the single nodes, in 0.03 s)."""
     mate = {v: w for pair in pairs for v, w in (pair, pair[::-1])}
     for single in nodes:
         if single in mate:

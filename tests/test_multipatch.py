@@ -986,3 +986,38 @@ def test_puzzle1_split_with_flatter_arcs_is_fit_for_analysis():
     tried = result.report()["layouts_tried"]
     assert tried[0]["certified_min_scaled_jacobian"] < 0.08 and result.ok
     assert api._scaled_jacobian_rank(result)[0] == tried[1]["certified_min_scaled_jacobian"] > 0.1
+
+
+def test_a_patch_with_a_flat_corner_is_bad_and_a_bent_one_is_not():
+    """_bad_patches flags a patch whose corner is flatter than 180 - MIN_CORNER_TURN_DEG (det J is zero at a
+    180-degree corner, so no map of it is certified), besides reflex corners; a 178-degree corner passes."""
+    from thbcad.layout.patches import MIN_CORNER_TURN_DEG, Patch, PatchSide, _bad_patches
+
+    def patch(corners):
+        c = np.asarray(corners, dtype=float)
+        return Patch(tuple(PatchSide(np.array([c[k], c[(k + 1) % 4]]), True) for k in range(4)), (0, 1, 2, 3))
+
+    def corner_at(angle_deg):  # corner 1 at (1, 0) between (0, 0) and a point at that interior angle
+        a = np.radians(180.0 - angle_deg)
+        return patch([[0.0, 0.0], [1.0, 0.0], [1.0 + np.cos(a), np.sin(a)], [0.5, 2.0]])
+
+    assert MIN_CORNER_TURN_DEG == 1.0
+    assert _bad_patches([corner_at(180.0), corner_at(179.5), corner_at(178.0), corner_at(90.0)]) == [0, 1]
+
+
+@pytest.mark.slow
+def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
+    """A random 176-gon (radii 0.3-1 times a wave, offset by hundreds of units; the 14th draw of seed 1, as the
+    session's fuzz run made it) split at tol 1e-4: its layout had a fan patch whose centroid lay in line with
+    the middles of the two bent arcs of its ear (a 180-degree corner, min scaled Jacobian -2e-12, the one patch
+    of 2,800 not certified, so auto kept a folded single patch); that patch is now bad and its arcs bisected."""
+    rng = np.random.default_rng(1)
+    for _ in range(14):
+        n = int(rng.integers(3, 400))
+        a = np.unique(np.sort(rng.uniform(0, 2 * np.pi, n)))
+        r = rng.uniform(0.3, 1.0, a.size) * (1 + 0.2 * np.sin(rng.integers(1, 8) * a))
+        points = np.column_stack([r * np.cos(a), r * np.sin(a)]) * 10 ** rng.uniform(-3, 3) + rng.uniform(-1e3, 1e3, 2)
+        tol = float(rng.choice([1e-3, 1e-4, 1e-5]))
+    assert (len(points), tol) == (176, 1e-4)
+    result = thbcad.parameterize(points, tol=tol, split=True)
+    assert result.certified_regular and result.ok and result.min_scaled_jacobian > 0.0

@@ -49,6 +49,10 @@ MAX_SEGMENTS_PER_DIAGONAL = 64
 #: An arc is halved at its middle sample only if that lies within this share of its length from the middle
 #: by arc length; else at the point at half its length.
 MAX_MIDDLE_OFFSET = 0.25
+#: A patch corner turns the patch's boundary by at least this much (degrees), else its arcs are bisected: at a
+#: flat corner det J is zero (a random 176-gon at tol 1e-4: a fan patch with a 180-degree corner at its
+#: centroid, the one patch of 2,800 not certified).
+MIN_CORNER_TURN_DEG = 1.0
 #: Samples on a straight cut: its length over the region's median sample spacing, within these bounds.
 CUT_SAMPLES = (4, 16)
 
@@ -573,9 +577,11 @@ def _polygons(patches: Sequence[Patch]) -> np.ndarray:
 
 
 def _bad_patches(patches: list[Patch]) -> list[int]:
-    """The patches whose ring is not simple, has no positive area or a reflex corner (measured between its two
-    ring segments, as the patch's Boundary measures it: a wiggly ring can turn a corner reflex right at the
-    vertex that the arcs' chords showed convex); all rings tested together."""
+    """The patches whose ring is not simple, has no positive area, or a corner that is reflex or flatter than
+    180 - :data:`MIN_CORNER_TURN_DEG` degrees (measured between its two ring segments, as the patch's Boundary
+    measures it: a wiggly ring can turn a corner reflex right at the vertex that the arcs' chords showed
+    convex; and the middles of two bent arcs of an ear can lie in line with its centroid); all rings tested
+    together."""
     import shapely
 
     from ..boundary.batch import corner_turns, ring_areas, ring_neighbours, stack_rings
@@ -587,7 +593,8 @@ def _bad_patches(patches: list[Patch]) -> list[int]:
     turns = corner_turns(points, at, previous, following).reshape(-1, 4)
     area = ring_areas(points, starts, owner, following)
     simple = shapely.is_simple(shapely.linearrings(points, indices=owner))
-    return np.flatnonzero((area <= 0.0) | np.any(turns < 0.0, axis=1) | ~simple).tolist()
+    flat = np.any(turns < math.radians(MIN_CORNER_TURN_DEG), axis=1)
+    return np.flatnonzero((area <= 0.0) | flat | ~simple).tolist()
 
 
 def split_region(region: Region, max_arc_turn_deg: float = MAX_ARC_TURN_DEG) -> PatchLayout:

@@ -857,7 +857,7 @@ def test_bad_patches_are_the_rings_a_patch_cannot_have():
     cases = [patch(square, [0, 1, 2, 3]), patch(square[::-1], [0, 1, 2, 3]), patch(wiggly, [0, 2, 3, 4]),
              patch(dart, [0, 1, 2, 3]), patch(crossed, [0, 1, 2, 3])]
     assert [p.ring()[0].shape[0] for p in cases] == [4, 4, 5, 4, 4]
-    assert _bad_patches(cases) == [1, 3, 4]
+    assert _bad_patches(cases) == ([1, 3, 4], False)
 
 
 def _bumped_star(amplitudes, inner: int = 9) -> np.ndarray:
@@ -990,7 +990,8 @@ def test_puzzle1_split_with_flatter_arcs_is_fit_for_analysis():
 
 def test_a_patch_with_a_flat_corner_is_bad_and_a_bent_one_is_not():
     """_bad_patches flags a patch whose corner is flatter than 180 - MIN_CORNER_TURN_DEG (det J is zero at a
-    180-degree corner, so no map of it is certified), besides reflex corners; a 178-degree corner passes."""
+    180-degree corner, so no map of it is certified), besides reflex corners; a 178-degree corner passes; and it
+    says whether the bad ones are bad for flat corners only (then the layout is kept if bisection cannot help)."""
     from thbcad.layout.patches import MIN_CORNER_TURN_DEG, Patch, PatchSide, _bad_patches
 
     def patch(corners):
@@ -1002,7 +1003,9 @@ def test_a_patch_with_a_flat_corner_is_bad_and_a_bent_one_is_not():
         return patch([[0.0, 0.0], [1.0, 0.0], [1.0 + np.cos(a), np.sin(a)], [0.5, 2.0]])
 
     assert MIN_CORNER_TURN_DEG == 1.0
-    assert _bad_patches([corner_at(180.0), corner_at(179.5), corner_at(178.0), corner_at(90.0)]) == [0, 1]
+    assert _bad_patches([corner_at(180.0), corner_at(179.5), corner_at(178.0), corner_at(90.0)]) == ([0, 1], True)
+    reflex = patch([[0.0, 0.0], [1.0, 0.0], [0.5, 0.2], [0.5, 1.0]])
+    assert _bad_patches([corner_at(180.0), reflex]) == ([0, 1], False)
 
 
 @pytest.mark.slow
@@ -1021,3 +1024,20 @@ def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
     assert (len(points), tol) == (176, 1e-4)
     result = thbcad.parameterize(points, tol=tol, split=True)
     assert result.certified_regular and result.ok and result.min_scaled_jacobian > 0.0
+
+
+@pytest.mark.slow
+def test_random_polygon_whose_flat_corners_stay_keeps_a_valid_layout():
+    """A random 335-gon of diagonal 4e-3 at offset (924, -629) (the first draw of seed 2 of the generator above)
+    at tol 1e-5: its layout has patches with corners flatter than 179 degrees before and after a round of
+    bisections; the less flat layout is kept (not refused: refusing it sent auto to a single patch that took 468
+    s and folded), and its split is certified within the tolerance."""
+    rng = np.random.default_rng(2)
+    n = int(rng.integers(3, 400))
+    a = np.unique(np.sort(rng.uniform(0, 2 * np.pi, n)))
+    r = rng.uniform(0.3, 1.0, a.size) * (1 + 0.2 * np.sin(rng.integers(1, 8) * a))
+    points = np.column_stack([r * np.cos(a), r * np.sin(a)]) * 10 ** rng.uniform(-3, 3) + rng.uniform(-1e3, 1e3, 2)
+    tol = float(rng.choice([1e-3, 1e-4, 1e-5]))
+    assert (len(points), tol) == (335, 1e-5)
+    result = thbcad.parameterize(points, tol=tol, split=True)
+    assert result.certified_regular and result.ok

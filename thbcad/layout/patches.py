@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import BoundaryError
 from ..geometry.local import LocalCoordinates
-from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
+from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments, turning_angles
 from .region import Region
 from .triangulation import MAX_ARC_TURN_DEG, CoarseVertices, Triangulation, triangulate
 
@@ -576,12 +576,18 @@ def _polygons(patches: Sequence[Patch]) -> np.ndarray:
     return shapely.polygons(shapely.linearrings(points, indices=owner))
 
 
-def _bad_patches(patches: list[Patch]) -> list[int]:
+def _flattest_turn(patch: Patch) -> float:
+    """The smallest turn (radians) of the patch's boundary at its four corners."""
+    points, corners = patch.ring()
+    return float(turning_angles(points)[corners].min())
+
+
+def _bad_patches(patches: list[Patch]) -> tuple[list[int], bool]:
     """The patches whose ring is not simple, has no positive area, or a corner that is reflex or flatter than
     180 - :data:`MIN_CORNER_TURN_DEG` degrees (measured between its two ring segments, as the patch's Boundary
     measures it: a wiggly ring can turn a corner reflex right at the vertex that the arcs' chords showed
-    convex; and the middles of two bent arcs of an ear can lie in line with its centroid); all rings tested
-    together."""
+    convex; and the middles of two bent arcs of an ear can lie in line with its centroid), all rings tested
+    together; and whether every one of them is bad for a flat corner only (a valid layout all the same)."""
     import shapely
 
     from ..boundary.batch import corner_turns, ring_areas, ring_neighbours, stack_rings
@@ -593,8 +599,9 @@ def _bad_patches(patches: list[Patch]) -> list[int]:
     turns = corner_turns(points, at, previous, following).reshape(-1, 4)
     area = ring_areas(points, starts, owner, following)
     simple = shapely.is_simple(shapely.linearrings(points, indices=owner))
+    invalid = (area <= 0.0) | np.any(turns < 0.0, axis=1) | ~simple
     flat = np.any(turns < math.radians(MIN_CORNER_TURN_DEG), axis=1)
-    return np.flatnonzero((area <= 0.0) | flat | ~simple).tolist()
+    return np.flatnonzero(invalid | flat).tolist(), not invalid.any()
 
 
 def split_region(region: Region, max_arc_turn_deg: float = MAX_ARC_TURN_DEG) -> PatchLayout:
@@ -621,14 +628,23 @@ def _split(region: Region, max_arc_turn_deg: float) -> PatchLayout:
     region = region.with_max_segment(region.diagonal / MAX_SEGMENTS_PER_DIAGONAL)
     coarse = CoarseVertices.initial(region, max_arc_turn_deg)
     previous: frozenset = frozenset()
+    # the first layout whose bad patches have a flat corner and nothing worse: its arcs are bisected once; where
+    # that does not give a layout without flat corners, it is kept (valid patches, whose maps may be certified)
+    flat_only: tuple[PatchLayout, float] | None = None
     for _ in range(MAX_LAYOUT_ROUNDS):
         tri = triangulate(coarse)
         builder = _Builder(coarse, tri)
         cells = _pair_triangles(tri, builder)
         patches, nodes = builder.build(cells)
-        bad = _bad_patches(patches)
-        if not bad:
-            return PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
+        bad, only_flat = _bad_patches(patches)
+        if not bad or only_flat:
+            layout = PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
+            if not bad:
+                return layout
+            flatness = min(_flattest_turn(patches[i]) for i in bad)
+            if flat_only is not None:  # flat corners again after one round of bisections: the less flat layout
+                return layout if flatness > flat_only[1] else flat_only[0]
+            flat_only = (layout, flatness)
         # the same bad patches as the round before: the bisections do not reach them (no progress)
         signature = frozenset(patches[i].corners.round(12).tobytes() for i in bad)
         if signature == previous:
@@ -641,5 +657,7 @@ def _split(region: Region, max_arc_turn_deg: float) -> PatchLayout:
                     split |= coarse.bisect(side.ring, side.arc)
         if not (split or coarse.split_single_segments()):
             break
+    if flat_only is not None:
+        return flat_only[0]
     raise BoundaryError("the face could not be cut into valid patches: its boundary crosses the cuts between "
                         "its loops; sample it more densely or simplify it")

@@ -1008,19 +1008,26 @@ def test_a_patch_with_a_flat_corner_is_bad_and_a_bent_one_is_not():
     assert _bad_patches([corner_at(180.0), reflex]) == ([0, 1], False)
 
 
-@pytest.mark.slow
-def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
-    """A random 176-gon (radii 0.3-1 times a wave, offset by hundreds of units; the 14th draw of seed 1, as the
-    session's fuzz run made it) split at tol 1e-4: its layout had a fan patch whose centroid lay in line with
-    the middles of the two bent arcs of its ear (a 180-degree corner, min scaled Jacobian -2e-12, the one patch
-    of 2,800 not certified, so auto kept a folded single patch); that patch is now bad and its arcs bisected."""
-    rng = np.random.default_rng(1)
-    for _ in range(14):
+def _random_star(seed: int, draw: int) -> tuple[np.ndarray, float]:
+    """The ``draw``-th (from 1) random star polygon of ``seed`` as the session's fuzz run made them: 3-400
+    vertices at random angles, radii 0.3-1 times a wave, scaled by 1e-3 to 1e3 and offset by up to 1e3; and its
+    tolerance (1e-3, 1e-4 or 1e-5)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(draw):
         n = int(rng.integers(3, 400))
         a = np.unique(np.sort(rng.uniform(0, 2 * np.pi, n)))
         r = rng.uniform(0.3, 1.0, a.size) * (1 + 0.2 * np.sin(rng.integers(1, 8) * a))
         points = np.column_stack([r * np.cos(a), r * np.sin(a)]) * 10 ** rng.uniform(-3, 3) + rng.uniform(-1e3, 1e3, 2)
         tol = float(rng.choice([1e-3, 1e-4, 1e-5]))
+    return points, tol
+
+
+@pytest.mark.slow
+def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
+    """A random 176-gon (``_random_star(1, 14)``) split at tol 1e-4: its layout had a fan patch whose centroid lay in line with
+    the middles of the two bent arcs of its ear (a 180-degree corner, min scaled Jacobian -2e-12, the one patch
+    of 2,800 not certified, so auto kept a folded single patch); that patch is now bad and its arcs bisected."""
+    points, tol = _random_star(seed=1, draw=14)
     assert (len(points), tol) == (176, 1e-4)
     result = thbcad.parameterize(points, tol=tol, split=True)
     assert result.certified_regular and result.ok and result.min_scaled_jacobian > 0.0
@@ -1028,16 +1035,11 @@ def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
 
 @pytest.mark.slow
 def test_random_polygon_whose_flat_corners_stay_keeps_a_valid_layout():
-    """A random 335-gon of diagonal 4e-3 at offset (924, -629) (the first draw of seed 2 of the generator above)
+    """A random 335-gon of diagonal 4e-3 at offset (924, -629) (_random_star(2, 1))
     at tol 1e-5: its layout has patches with corners flatter than 179 degrees before and after a round of
     bisections; the less flat layout is kept (not refused: refusing it sent auto to a single patch that took 468
     s and folded), and its split is certified within the tolerance."""
-    rng = np.random.default_rng(2)
-    n = int(rng.integers(3, 400))
-    a = np.unique(np.sort(rng.uniform(0, 2 * np.pi, n)))
-    r = rng.uniform(0.3, 1.0, a.size) * (1 + 0.2 * np.sin(rng.integers(1, 8) * a))
-    points = np.column_stack([r * np.cos(a), r * np.sin(a)]) * 10 ** rng.uniform(-3, 3) + rng.uniform(-1e3, 1e3, 2)
-    tol = float(rng.choice([1e-3, 1e-4, 1e-5]))
+    points, tol = _random_star(seed=2, draw=1)
     assert (len(points), tol) == (335, 1e-5)
     result = thbcad.parameterize(points, tol=tol, split=True)
     assert result.certified_regular and result.ok

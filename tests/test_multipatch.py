@@ -1024,9 +1024,10 @@ def _random_star(seed: int, draw: int) -> tuple[np.ndarray, float]:
 
 @pytest.mark.slow
 def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
-    """A random 176-gon (``_random_star(1, 14)``) split at tol 1e-4: its layout had a fan patch whose centroid lay in line with
-    the middles of the two bent arcs of its ear (a 180-degree corner, min scaled Jacobian -2e-12, the one patch
-    of 2,800 not certified, so auto kept a folded single patch); that patch is now bad and its arcs bisected."""
+    """A random 176-gon (``_random_star(1, 14)``) split at tol 1e-4: its layout had a fan patch whose centroid
+    lay in line with the middles of the two bent arcs of its ear (a 180-degree corner, min scaled Jacobian
+    -2e-12, the one patch of 2,800 not certified, so auto kept a folded single patch); that patch is now bad
+    and its arcs bisected."""
     points, tol = _random_star(seed=1, draw=14)
     assert (len(points), tol) == (176, 1e-4)
     result = thbcad.parameterize(points, tol=tol, split=True)
@@ -1035,7 +1036,7 @@ def test_random_polygon_whose_layout_had_a_flat_corner_is_certified():
 
 @pytest.mark.slow
 def test_random_polygon_whose_flat_corners_stay_keeps_a_valid_layout():
-    """A random 335-gon of diagonal 4e-3 at offset (924, -629) (_random_star(2, 1))
+    """A random 335-gon of diagonal 4e-3 at offset (924, -629) (``_random_star(2, 1)``)
     at tol 1e-5: its layout has patches with corners flatter than 179 degrees before and after a round of
     bisections; the less flat layout is kept (not refused: refusing it sent auto to a single patch that took 468
     s and folded), and its split is certified within the tolerance."""

@@ -857,7 +857,7 @@ def test_bad_patches_are_the_rings_a_patch_cannot_have():
     cases = [patch(square, [0, 1, 2, 3]), patch(square[::-1], [0, 1, 2, 3]), patch(wiggly, [0, 2, 3, 4]),
              patch(dart, [0, 1, 2, 3]), patch(crossed, [0, 1, 2, 3])]
     assert [p.ring()[0].shape[0] for p in cases] == [4, 4, 5, 4, 4]
-    assert _bad_patches(cases) == ([1, 3, 4], False)
+    assert _bad_patches(cases) == ([1, 3, 4], None)
 
 
 def _bumped_star(amplitudes, inner: int = 9) -> np.ndarray:
@@ -991,7 +991,8 @@ def test_puzzle1_split_with_flatter_arcs_is_fit_for_analysis():
 def test_a_patch_with_a_flat_corner_is_bad_and_a_bent_one_is_not():
     """_bad_patches flags a patch whose corner is flatter than 180 - MIN_CORNER_TURN_DEG (det J is zero at a
     180-degree corner, so no map of it is certified), besides reflex corners; a 178-degree corner passes; and it
-    says whether the bad ones are bad for flat corners only (then the layout is kept if bisection cannot help)."""
+    gives the smallest corner turn of the bad ones where they are bad for flat corners only (then the layout
+    is kept if bisection cannot help), else None."""
     from thbcad.layout.patches import MIN_CORNER_TURN_DEG, Patch, PatchSide, _bad_patches
 
     def patch(corners):
@@ -1003,9 +1004,10 @@ def test_a_patch_with_a_flat_corner_is_bad_and_a_bent_one_is_not():
         return patch([[0.0, 0.0], [1.0, 0.0], [1.0 + np.cos(a), np.sin(a)], [0.5, 2.0]])
 
     assert MIN_CORNER_TURN_DEG == 1.0
-    assert _bad_patches([corner_at(180.0), corner_at(179.5), corner_at(178.0), corner_at(90.0)]) == ([0, 1], True)
+    bad, flatness = _bad_patches([corner_at(180.0), corner_at(179.5), corner_at(178.0), corner_at(90.0)])
+    assert bad == [0, 1] and flatness == pytest.approx(0.0, abs=1e-12)
     reflex = patch([[0.0, 0.0], [1.0, 0.0], [0.5, 0.2], [0.5, 1.0]])
-    assert _bad_patches([corner_at(180.0), reflex]) == ([0, 1], False)
+    assert _bad_patches([corner_at(180.0), reflex]) == ([0, 1], None)
 
 
 def _random_star(seed: int, draw: int) -> tuple[np.ndarray, float]:

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import BoundaryError
 from ..geometry.local import LocalCoordinates
-from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments, turning_angles
+from ..geometry.polygon import angle_between, pieces_for_max_length, signed_area, subdivide_segments
 from .region import Region
 from .triangulation import MAX_ARC_TURN_DEG, CoarseVertices, Triangulation, triangulate
 
@@ -576,18 +576,13 @@ def _polygons(patches: Sequence[Patch]) -> np.ndarray:
     return shapely.polygons(shapely.linearrings(points, indices=owner))
 
 
-def _flattest_turn(patch: Patch) -> float:
-    """The smallest turn (radians) of the patch's boundary at its four corners."""
-    points, corners = patch.ring()
-    return float(turning_angles(points)[corners].min())
-
-
-def _bad_patches(patches: list[Patch]) -> tuple[list[int], bool]:
+def _bad_patches(patches: list[Patch]) -> tuple[list[int], float | None]:
     """The patches whose ring is not simple, has no positive area, or a corner that is reflex or flatter than
     180 - :data:`MIN_CORNER_TURN_DEG` degrees (measured between its two ring segments, as the patch's Boundary
     measures it: a wiggly ring can turn a corner reflex right at the vertex that the arcs' chords showed
     convex; and the middles of two bent arcs of an ear can lie in line with its centroid), all rings tested
-    together; and whether every one of them is bad for a flat corner only (a valid layout all the same)."""
+    together; and, where every one of them is bad for a flat corner only (a valid layout all the same), the
+    smallest turn (radians) at their corners, else None."""
     import shapely
 
     from ..boundary.batch import corner_turns, ring_areas, ring_neighbours, stack_rings
@@ -600,8 +595,8 @@ def _bad_patches(patches: list[Patch]) -> tuple[list[int], bool]:
     area = ring_areas(points, starts, owner, following)
     simple = shapely.is_simple(shapely.linearrings(points, indices=owner))
     invalid = (area <= 0.0) | np.any(turns < 0.0, axis=1) | ~simple
-    flat = np.any(turns < math.radians(MIN_CORNER_TURN_DEG), axis=1)
-    return np.flatnonzero(invalid | flat).tolist(), not invalid.any()
+    bad = np.flatnonzero(invalid | np.any(turns < math.radians(MIN_CORNER_TURN_DEG), axis=1))
+    return bad.tolist(), None if invalid.any() or bad.size == 0 else float(turns[bad].min())
 
 
 def split_region(region: Region, max_arc_turn_deg: float = MAX_ARC_TURN_DEG) -> PatchLayout:
@@ -636,12 +631,11 @@ def _split(region: Region, max_arc_turn_deg: float) -> PatchLayout:
         builder = _Builder(coarse, tri)
         cells = _pair_triangles(tri, builder)
         patches, nodes = builder.build(cells)
-        bad, only_flat = _bad_patches(patches)
-        if not bad or only_flat:
+        bad, flatness = _bad_patches(patches)
+        if not bad or flatness is not None:
             layout = PatchLayout(coarse.region, tuple(patches), tuple(_interfaces(patches)), nodes, tri)
             if not bad:
                 return layout
-            flatness = min(_flattest_turn(patches[i]) for i in bad)
             if flat_only is not None:  # flat corners again after one round of bisections: the less flat layout
                 return layout if flatness > flat_only[1] else flat_only[0]
             flat_only = (layout, flatness)

@@ -90,8 +90,7 @@ def run_one(name: str, setting: str, tol: float, vertices: int | None = None) ->
     rep = r.report()
     return {"outline": name, "setting": setting, "vertices": int(len(points)), "stopped_by": r.stopped_by,
             "patches": len(r.patches), "dofs": r.dofs, "levels": max(p.levels for p in r.patches),
-            "fit_residual": rep.get("fit_residual", rep["boundary_error"]),
-            "geometric_error": rep.get("geometric_boundary_error"), "certified": rep["certified_regular"],
+            "fit_residual": rep["fit_residual"], "geometric_error": rep["boundary_error"], "certified": rep["certified_regular"],
             "min_sj": rep["min_scaled_jacobian"], "seconds": seconds, "chosen": rep.get("chosen_method"),
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 

@@ -87,8 +87,8 @@ def main() -> None:
             single += 1
             continue
         report = result.report()
-        rows.append(dict(face=name, patches=len(result.patches), residual=report["boundary_error"],
-                         geometric=report["geometric_boundary_error"],
+        rows.append(dict(face=name, patches=len(result.patches), residual=report["fit_residual"],
+                         geometric=report["boundary_error"],
                          allowance=result.layout.region.sampling_deviation / result.diagonal,
                          dense=dense_distance(result), to_edges=edge_distance(result, face),
                          tolerance_met=bool(result.tolerance_met), ok=bool(result.ok),

@@ -15,7 +15,7 @@ from thbcad.methods import registry
 from thbcad.methods.options import MethodSettings
 
 ATTEMPT_FIGURES = {"method", "certified_regular", "certified_min_scaled_jacobian", "min_scaled_jacobian",
-                   "boundary_error", "geometric_boundary_error", "negative_jacobian_area_fraction", "dofs",
+                   "boundary_error", "fit_residual", "negative_jacobian_area_fraction", "dofs",
                    "seconds"}
 
 
@@ -309,15 +309,21 @@ def _zigzag_quadrilateral(tol: float) -> np.ndarray:
 
 
 def test_a_bilinear_map_that_misses_the_tolerance_does_not_end_the_search(monkeypatch):
-    """The bilinear attempt is listed, and the fitted maps compete without it: its certified bound (a corner's
-    sine) is above the target, which would end auto after the linear attempt although it misses the tolerance.
-    With the linear and indirect methods made to fail, auto still tries the indirect method and returns the
-    bilinear map (the only map made), not within the tolerance."""
+    """The zigzag side strays from its chord by less than the tolerance, so as a polyline the bilinear map meets
+    it (the geometric figure) and ends auto, although its residual at the samples misses it (a bilinear map runs
+    at constant speed, the samples' parameters do not). As samples of curves the residual counts: the bilinear
+    attempt is listed, and the fitted maps compete without it (its certified bound, a corner's sine, is above the
+    target, which would end auto after the linear attempt although it misses the tolerance). With the linear
+    and indirect methods made to fail, auto still tries the indirect method and returns the bilinear map (the
+    only map made), not within the tolerance."""
     tol = 1e-4
     points = _zigzag_quadrilateral(tol)
-    result = parameterize(points, tol=tol)
+    polyline = parameterize(points, tol=tol)
+    assert polyline.method == "bilinear" and polyline.ok and polyline.quality.boundary_error > tol
+    assert [a["method"] for a in polyline.details["attempts"]] == ["bilinear"]
+    result = parameterize(points, tol=tol, samples_of_curves=True)
     attempts = [a["method"] for a in result.details["attempts"]]
-    assert attempts[0] == "bilinear" and result.details["attempts"][0]["boundary_error"] > tol
+    assert attempts[0] == "bilinear" and result.details["attempts"][0]["fit_residual"] > tol
     assert result.method == "linear" and result.ok
 
     def boom(*args, **kwargs):
@@ -325,7 +331,7 @@ def test_a_bilinear_map_that_misses_the_tolerance_does_not_end_the_search(monkey
 
     monkeypatch.setattr(registry, "linear", boom)
     monkeypatch.setattr(registry, "indirect", boom)
-    fallback = parameterize(points, tol=tol, split=False)
+    fallback = parameterize(points, tol=tol, split=False, samples_of_curves=True)
     assert [a["method"] for a in fallback.details["attempts"]] == ["bilinear", "linear", "indirect"]
     assert fallback.method == "bilinear" and fallback.quality.certified_regular and not fallback.tolerance_met
 

@@ -122,18 +122,22 @@ def test_exact_bulge(c):
 
 
 def test_star_from_the_issue_understatement():
-    # a random 522-point star: the residual at the samples understates the distance between the curves
+    """A random 522-point star (the issue's): the residual at the samples understates the distance between the
+    curves, so the report's ``boundary_error`` is the geometric figure, the residual is ``fit_residual``, and the
+    tolerance is judged by the geometric figure (a polyline: :func:`thbcad.quality.tolerance_error`)."""
     ring = star(5, 522, amplitude=0.05)
     r = thbcad.parameterize(ring, method="linear", tol=1e-3, max_levels=6)
     bd = boundary_distance(r.spline, r.boundary)
     rep = quality.assess(r.spline, r.boundary)
     assert rep.geometric_boundary_error == pytest.approx(bd.error, rel=1e-12)
-    assert rep.boundary_error < bd.lower / 5  # the old figure is far below the true (lower bound of the) distance
+    assert rep.boundary_error < bd.lower / 2  # the residual is far below the true (lower bound of the) distance
     d = rep.to_dict()
     assert d["geometric_boundary_error"] == rep.geometric_boundary_error and d["boundary_error"] == rep.boundary_error
-    # the result reports the geometric figure beside the residual at the samples
     assert r.quality.geometric_boundary_error >= bd.lower * (1 - 1e-9)
-    assert r.report()["geometric_boundary_error"] == r.quality.geometric_boundary_error
+    report = r.report()
+    assert report["boundary_error"] == r.quality.geometric_boundary_error
+    assert report["fit_residual"] == r.quality.boundary_error < bd.lower
+    assert not r.tolerance_met and not report["tolerance_met"] and bd.lower > 1e-3
     print(f"\nstar 522: fit residual {rep.boundary_error:.3g}, geometric {bd.lower:.3g} .. {bd.error:.3g}")
 
 

@@ -462,7 +462,9 @@ def test_convert_sample_tol_and_exact_sides(mixed_brep, tmp_path):
     # curved edges: more samples at the finer tolerance (the arc: 192 -> 1152 measured, chord rule ~ tol**-0.5)
     assert fine[1]["boundary_points"] > coarse[1]["boundary_points"]
     assert fine[2]["boundary_points"] > 3 * coarse[2]["boundary_points"]
-    assert coarse[2]["boundary_error"] <= TOL and fine[2]["boundary_error"] <= TOL
+    # the geometric figure is measured against the samples' polyline: at 1e-4 it holds the arc's chords' sagitta
+    # (a sampling deviation the tolerance allows), at 1e-6 it is within the tolerance
+    assert coarse[2]["fit_residual"] <= TOL < coarse[2]["boundary_error"] and fine[2]["boundary_error"] <= TOL
     for recs in (coarse, fine):
         assert [r["exact_sides"] for r in recs] == [[True] * 4, [True] * 4, [True, True, False, True]]
         assert [r["exact_boundary"] for r in recs] == [True, True, False]
@@ -470,7 +472,7 @@ def test_convert_sample_tol_and_exact_sides(mixed_brep, tmp_path):
         assert "Circle edge" in recs[2]["sides"][2]["reason"]
     plain = run_convert(mixed_brep, tmp_path / "plain", "--format", "json", "--method", "linear", "--no-exact",
                         "--faces", "1")["faces"][0]
-    assert plain["sides"] is None and not plain["exact_boundary"] and 1e-8 < plain["boundary_error"] <= TOL
+    assert plain["sides"] is None and not plain["exact_boundary"] and 1e-8 < plain["fit_residual"] <= TOL
 
 
 @pytest.mark.parametrize("bad", ["0", "-1e-3", "1", "1e-9", "nan", "abc"])

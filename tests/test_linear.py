@@ -121,7 +121,9 @@ def _check_certificate_against_sampling(result):
 def test_figure6_wiggly_side_reaches_1e6_with_fewer_dofs_than_tensor_product():
     r = parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-6)
     rep = r.report()
-    assert r.stopped_by == "tolerance" and rep["boundary_error"] <= 1e-6
+    # the paper's figure: the residual at the samples (the geometric one against their polyline holds the chords'
+    # sagitta, 4.8e-4, which the samples' curve is allowed)
+    assert r.stopped_by == "tolerance" and rep["fit_residual"] <= 1e-6 and r.tolerance_met
     assert rep["dofs"] < rep["tensor_product_dofs"]
     assert rep["tensor_product_dofs"] == tensor_product_dofs(r.spline.space) == (4 * 2 ** (r.levels - 1) + 3) ** 2
     assert rep["certified_regular"] and rep["regular"]
@@ -146,13 +148,13 @@ def test_indiana_as_the_paper_runs_it():
     certified regular. (With chord-length parameters instead, the method reaches 1e-6 only at 9 levels and the
     map folds near the Ohio river: the sampling parameters matter; see the report.)"""
     _, uv, pts = _indiana_outline()
-    b = Boundary.from_points(pts, corners=[0, 500, 1000, 1500])
+    b = Boundary.from_points(pts, corners=[0, 500, 1000, 1500], samples_of_curves=True)
     b = dataclasses.replace(b, parameters=uv)
     r = parameterize(b, method="linear", degree=3, lam=1e-12, functional="uniformity", tol=1e-6)
     rep = r.report()
     print("indiana:", rep["levels"], "levels", rep["dofs"], "dofs", rep["tensor_product_dofs"], "tensor-product",
-          rep["boundary_error"], rep["seconds"], "s")
-    assert rep["boundary_error"] < 1e-6 and r.stopped_by == "tolerance"
+          rep["fit_residual"], rep["seconds"], "s")
+    assert rep["fit_residual"] < 1e-6 and r.stopped_by == "tolerance"  # the paper's figure, at the samples
     assert rep["regular"] and rep["certified_regular"]
     assert rep["levels"] <= 8
     assert rep["dofs"] < rep["tensor_product_dofs"] / 10
@@ -181,12 +183,14 @@ def test_fixture_domains_report_honest_quality(name, corners):
     print(name, {k: rep[k] for k in ("levels", "dofs", "boundary_error", "regular", "certified_regular",
                                       "negative_jacobian_area_fraction", "min_scaled_jacobian", "stopped_by")})
     _check_certificate_against_sampling(r)
-    assert rep["tolerance_met"] == (rep["boundary_error"] <= 1e-5)
+    # exact curves: the residual at their samples, or how far the map certainly strays from them where larger
+    assert rep["tolerance_met"] == (max(rep["fit_residual"], rep["boundary_error_lower"]) <= 1e-5)
     if name == "AustriaSmooth.xml":
         # the paper (section 6): the linear method folds on Austria, 4 % of the parameter area with det J < 0
         assert not rep["regular"] and not rep["certified_regular"]
         assert 0.005 < rep["negative_jacobian_area_fraction"] < 0.15
-        assert rep["tolerance_met"]
+        # it meets the tolerance at the samples, but its boundary strays from the curves by 1.4e-3 between them
+        assert rep["fit_residual"] <= 1e-5 < 1e-3 < rep["boundary_error_lower"] and not rep["tolerance_met"]
     if name == "curvedL.xml":
         # a reflex (270 degree) joint inside a side: with the default C0 knot line there (tests/test_kinks.py)
         # the map follows the kink and is certified; a smooth map (kinks=False) folds at the joint

@@ -42,7 +42,7 @@ def test_auto_is_the_default_and_a_good_linear_map_ends_it(tmp_path):
     pts, report = tmp_path / "b.csv", tmp_path / "r.json"
     np.savetxt(pts, domains.wiggly_rectangle(n=200).points, delimiter=",")
     assert main(["parameterize", str(pts), "-o", str(tmp_path / "m.json"), "--tol", "1e-4", "--quiet",
-                 "--report", str(report)]) == 0
+                 "--samples-of-curves", "--report", str(report)]) == 0
     rep = json.loads(report.read_text())
     assert rep["method"] == "linear" and rep["requested_method"] == "auto"
 

@@ -427,12 +427,12 @@ def test_split_polyline_meets_the_tolerance_geometrically():
     tol = 1e-4
     r = thbcad.parameterize(ring, method="linear", split=True, tol=tol)
     assert r.layout.region.polyline and r.ok
-    assert r.report()["geometric_boundary_error"] <= tol
+    assert r.report()["boundary_error"] <= tol
     # the rings taken as samples of a curve (no sampling deviation known): the fits at the vertices round the
     # kinks by more than the tolerance, which the patches' figure sees, so they are fitted again with points
     # between the vertices (on the chords: no deviation allowed) and meet it too
     samples = thbcad.parameterize(Region.from_rings(ring, polyline=False), method="linear", tol=tol)
-    assert samples.ok and samples.report()["geometric_boundary_error"] <= tol
+    assert samples.ok and samples.report()["boundary_error"] <= tol
     assert any(p.details.get("refits") for p in samples.patches)
     # independently: the map's boundary sides, densely sampled, against the polygon (shapely)
     import shapely

@@ -12,9 +12,9 @@ from thbcad.cli import main
 
 from fixtures_path import gismo_file
 
-DESIGN_KEYS = {"method", "degree", "levels", "dofs", "tensor_product_dofs", "boundary_error", "regular",
+DESIGN_KEYS = {"method", "degree", "levels", "dofs", "tensor_product_dofs", "boundary_error", "fit_residual", "regular",
                "certified_regular", "min_det_j", "negative_jacobian_area_fraction", "min_scaled_jacobian",
-               "iterations", "seconds"}
+               "certified_min_scaled_jacobian", "iterations", "seconds"}
 MORE_KEYS = {"corners", "tolerance_met", "stopped_by", "history", "lambda", "functional", "timings"}
 
 
@@ -34,7 +34,7 @@ def test_success_writes_outputs_and_report(wiggly_csv, tmp_path):
     src, corners = wiggly_csv
     out_json, out_xml, rep = tmp_path / "m.json", tmp_path / "m.xml", tmp_path / "r.json"
     res = run("parameterize", src, "-o", out_json, "-o", out_xml, "--report", rep, "--tol", "1e-5",
-              "--method", "linear", "--corners", ",".join(map(str, corners)))
+              "--method", "linear", "--corners", ",".join(map(str, corners)), "--samples-of-curves")
     assert res.returncode == 0, res.stderr
     report = json.loads(rep.read_text())
     assert DESIGN_KEYS | MORE_KEYS <= set(report)
@@ -74,13 +74,14 @@ def test_missed_tolerance_exits_3_and_still_writes(wiggly_csv, tmp_path, capsys)
 
 
 def test_fold_exits_3(tmp_path):
-    """AustriaSmooth: the linear method meets the tolerance but folds (paper section 6)."""
+    """AustriaSmooth: the linear method folds (paper section 6); it meets the tolerance at the samples of the
+    curves, not between them."""
     src = gismo_file("paper-era/AustriaSmooth.xml")
     rep = tmp_path / "r.json"
     code = main(["parameterize", str(src), "-o", str(tmp_path / "a.json"), "--report", str(rep), "--quiet",
                  "--method", "linear"])
     report = json.loads(rep.read_text())
-    assert code == 3 and report["tolerance_met"] and not report["regular"]
+    assert code == 3 and not report["regular"] and report["fit_residual"] <= 1e-5 and not report["tolerance_met"]
 
 
 def test_kink_lines_and_no_kinks(tmp_path):

@@ -142,7 +142,7 @@ def test_result_figure_of_a_face_in_patches(annulus):
 
     shifted = replace(annulus, spline=THBSpline(annulus.spline.space, annulus.spline.coefficients + [3.0, 0.0]))
     multi = SimpleNamespace(patches=(annulus, shifted), method="linear", frame=None, dofs=2 * annulus.dofs,
-                            boundary_error=1e-4, min_scaled_jacobian=annulus.quality.min_scaled_jacobian,
+                            boundary_error=1e-4, geometric_boundary_error=2e-4, min_scaled_jacobian=annulus.quality.min_scaled_jacobian,
                             certified_regular=True)
     fig = plot.result_figure(multi, "two patches")
     lines_ax, sj_ax = [a for a in fig.axes if a.get_xlabel()]

@@ -90,7 +90,8 @@ def test_auto_keeps_the_linear_result_when_later_attempts_fail(tmp_path):
 def test_auto_with_no_result_exits_2_with_every_reason(wiggly, tmp_path):
     src, _ = wiggly
     patch = FAIL_NONLINEAR + "r.linear = _boom\n"
-    res = run_patched(patch, "parameterize", src, "-o", tmp_path / "m.json", "--method", "auto", "--quiet")
+    res = run_patched(patch, "parameterize", src, "-o", tmp_path / "m.json", "--method", "auto", "--quiet",
+                      "--samples-of-curves")  # a polyline's single patch would end at its linear map
     one_line(res, "no method gave a map", "linear: RuntimeError", "indirect: BoundaryError")
     assert list(tmp_path.iterdir()) == []
 
@@ -367,7 +368,9 @@ def _blob(n: int = 200) -> np.ndarray:
 def blob_at_origin():
     from thbcad import parameterize
 
-    return parameterize(_blob(), tol=1e-5, split=False)  # one patch (auto splits it: 0.34 against 0.027)
+    # samples of a smooth curve (as the polyline through them its chords' sagitta, 1.1e-3, is far above the
+    # tolerance); one patch (auto splits it: 0.34 against 0.027)
+    return parameterize(_blob(), tol=1e-5, split=False, samples_of_curves=True)
 
 
 @pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (1e9, 1.0), (0.0, 1e-6), (0.0, 1e6), (-3e7, 1e3)])
@@ -380,7 +383,7 @@ def test_far_off_and_scaled_blob_gives_the_same_map(blob_at_origin, tmp_path, of
 
     o = blob_at_origin
     pts = _blob() * scale + offset
-    r = parameterize(pts, tol=1e-5, split=False)
+    r = parameterize(pts, tol=1e-5, split=False, samples_of_curves=True)
     q, q0 = r.quality, o.quality
     rounding = float(np.spacing(np.abs(pts).max())) / r.boundary.diagonal  # the input's relative rounding
     assert r.dofs == o.dofs and r.levels == o.levels and r.ok and o.ok
@@ -530,7 +533,7 @@ def test_box_oriented_is_rotation_invariant(wiggly, tmp_path):
     for name, path in (("plain", src), ("rotated", rot)):
         rep = tmp_path / f"{name}.json"
         res = run("parameterize", path, "-o", tmp_path / f"{name}.thb.json", "--report", rep, "--box", "oriented",
-                  "--corners", corners, "--tol", "1e-4")
+                  "--corners", corners, "--tol", "1e-4", "--samples-of-curves")
         assert res.returncode in (0, 3) and "oriented box" in res.stderr, res.stderr
         reports[name] = json.loads(rep.read_text())
     p, r = reports["plain"], reports["rotated"]

@@ -31,7 +31,7 @@ from .methods.options import (
 )
 from .methods.outcome import MethodOutcome
 from .methods.registry import METHODS
-from .quality import meets_tolerance
+from .quality import meets_boundary_tolerance, meets_tolerance
 from .splines.knots import MAX_KINK_LINES
 
 __all__ = ["Result", "InputOptions", "parameterize", "METHODS", "DEFAULT_MAX_LEVELS"]
@@ -43,7 +43,8 @@ class Result:
 
     Attributes:
         spline: the map s: [0,1]^2 -> R^2 (:class:`thbcad.THBSpline`), in the input's units.
-        quality: :class:`thbcad.quality.QualityReport` of the final map (boundary error over the input samples).
+        quality: :class:`thbcad.quality.QualityReport` of the final map (its ``boundary_error`` the fit residual
+            at the input samples, ``geometric_boundary_error`` the report's ``boundary_error``).
         history: one :class:`~thbcad.methods.adaptive.Iteration` per solve of the adaptive loop.
         boundary: the :class:`thbcad.Boundary` that was parameterized.
         method: the method that produced the map ("linear", "nonlinear" or "indirect"; with "auto" the one whose
@@ -51,7 +52,9 @@ class Result:
             ``degree``, ``tol``, ``lam``, ``functional``: the settings used.
         stopped_by: why the adaptive loop stopped ("tolerance", "max_levels", "max_iterations",
             "no_new_functions", "stalled").
-        tolerance_met: the boundary error is at most ``tol``.
+        tolerance_met: :func:`thbcad.quality.tolerance_error` is at most ``tol``: on a polyline the geometric
+            (Hausdorff) boundary error, on curves the fit residual or, where larger, how far the map's boundary
+            certainly strays beyond the samples' own deviation from the curves.
         seconds: wall time of the whole call; ``timings``: seconds per stage (assembly, solve, quality, ...).
         exact_boundary: the boundary coefficients were fixed from exact curves (paper's Remark 1).
     """
@@ -128,12 +131,12 @@ class Result:
             "levels": self.levels,
             "dofs": self.dofs,
             "tensor_product_dofs": self.tensor_product_dofs,
-            "boundary_error": q["boundary_error"],
-            "boundary_error_absolute": q["boundary_error_absolute"],
+            "boundary_error": q["geometric_boundary_error"],
+            "boundary_error_absolute": q["geometric_boundary_error_absolute"],
+            "boundary_error_lower": q["geometric_boundary_error_lower"],
             "boundary_error_box": self.box,
-            "geometric_boundary_error": q["geometric_boundary_error"],
-            "geometric_boundary_error_absolute": q["geometric_boundary_error_absolute"],
-            "geometric_boundary_error_lower": q["geometric_boundary_error_lower"],
+            "fit_residual": q["boundary_error"],
+            "fit_residual_absolute": q["boundary_error_absolute"],
             "regular": q["regular"],
             "certified_regular": q["certified_regular"],
             "min_det_j": q["min_det_j"],
@@ -234,8 +237,12 @@ def check_output_path(path: str | os.PathLike) -> None:
 
 
 # ------------------------------------------------------------------------------------------ methods
-def _boundary_from(obj, corners, force: bool):
-    from .boundary import Boundary
+def _boundary_from(obj, corners, force: bool, samples_of_curves: bool = False):
+    """The :class:`~thbcad.boundary.Boundary` of a Boundary, a point file or G+Smo file, or an array of points
+    (``samples_of_curves``: points that sample curves, :meth:`~thbcad.boundary.Boundary.from_points`)."""
+    from dataclasses import replace as replaced
+
+    from .boundary import Boundary, samples_deviation
 
     if isinstance(obj, Boundary):
         if corners is not None:
@@ -243,11 +250,14 @@ def _boundary_from(obj, corners, force: bool):
                 raise ParameterizationError(
                     "corners= cannot re-corner a Boundary built from curves; pass the file path instead")
             return Boundary.from_points(obj.points, corners=corners, parameterization=obj.parameterization,
-                                        force=force)
+                                        force=force, samples_of_curves=samples_of_curves or obj.sampled_curves)
+        if samples_of_curves and obj.is_polyline:
+            return replaced(obj, sampled_curves=True, sampling_deviation=samples_deviation(obj.points, obj.corners))
         return obj
     if isinstance(obj, (str, os.PathLike)):
-        return Boundary.from_file(obj, corners=corners, force=force)
-    return Boundary.from_points(np.asarray(obj, dtype=float), corners=corners, force=force)
+        return Boundary.from_file(obj, corners=corners, force=force, samples_of_curves=samples_of_curves)
+    return Boundary.from_points(np.asarray(obj, dtype=float), corners=corners, force=force,
+                                samples_of_curves=samples_of_curves)
 
 
 _CAD_SUFFIXES = (".step", ".stp", ".brep", ".brp")
@@ -350,9 +360,10 @@ def _holed_input(obj: Any, inputs: "InputOptions", tol: float) -> tuple[Any, Any
         from .boundary import Boundary
         from .io.points import read_points
 
-        if isinstance(obj, Boundary):  # samples of curves (a CAD face's edges) or the polyline itself
-            return Region.from_rings(obj.points, polyline=not obj.sampled_curves,
-                                     sampling_deviation=obj.sampling_deviation), None
+        if isinstance(obj, Boundary) or inputs.samples_of_curves:
+            # samples of curves (a CAD face's edges, points said to be so) or the polyline itself
+            b = obj if isinstance(obj, Boundary) else _boundary_from(obj, None, True, inputs.samples_of_curves)
+            return Region.from_rings(b.points, polyline=b.is_polyline, sampling_deviation=b.sampling_deviation), None
         ring = read_points(obj) if isinstance(obj, (str, os.PathLike)) else np.asarray(obj, dtype=float)
         return Region.from_rings(ring), None
     return None
@@ -372,6 +383,8 @@ class InputOptions:
         split: None (default): a face with holes is split into conforming four-sided patches
             (:mod:`thbcad.multipatch`), any other face is one patch (with method auto, split when no single
             patch is certified); True: split any face; False: one patch only (a face with holes is refused).
+        samples_of_curves: points (an array, a point file, a polyline Boundary) are samples of smooth curves,
+            not the polyline through them (:meth:`thbcad.Boundary.from_points`).
     """
 
     corners: Sequence[int] | str | None = None
@@ -379,6 +392,7 @@ class InputOptions:
     force: bool = False
     sample_tol: float | None = None
     split: bool | None = None
+    samples_of_curves: bool = False
 
     @property
     def automatic_corners(self) -> bool:
@@ -513,6 +527,11 @@ def parameterize(
             (a :class:`thbcad.MultiPatchResult` is returned), any other face is one patch (with method auto,
             split when no single patch is certified); True: split any face; False: one patch only (a face with
             holes is refused).
+        samples_of_curves (bool): points (an array, a point file) sample smooth curves, a digitised contour:
+            the map is judged by the fit residual at them, and against their polyline only beyond the curves'
+            estimated deviation from it (:meth:`thbcad.Boundary.from_points`). Default False: the points are
+            the boundary itself, a polyline, and the map meets the tolerance when its geometric (Hausdorff)
+            error against the polyline does.
 
     Returns:
         Result: the map and its quality (:class:`thbcad.MultiPatchResult` for a split face).
@@ -550,7 +569,7 @@ def parameterize(
         cad = _cad_boundary(boundary_or_path, inputs.corners, inputs.face,
                             fit_options.degree if fit_options.exact else None, inputs.sample_tol)
         boundary, frame, cad_details = cad if cad is not None else (
-            _boundary_from(boundary_or_path, inputs.corners, inputs.force), None, {})
+            _boundary_from(boundary_or_path, inputs.corners, inputs.force, inputs.samples_of_curves), None, {})
     except SinglePatchError as exc:
         if not may_split:
             raise
@@ -558,7 +577,7 @@ def parameterize(
     check_representable(boundary.points, fit_options.tol, box_diagonal(boundary.points, fit_options.box), frame)
     def run_single() -> Result:
         single = replace(settings, split_follows=may_split)
-        return _run(boundary, name, single, frame, {**cad_details, **library}, t0)
+        return _single_patch(boundary, name, single, frame, {**cad_details, **library}, t0)
 
     kinks = len(boundary.kinks()) if may_split and fit_options.kinks else 0
     if kinks > 2 * MAX_KINK_LINES:
@@ -714,15 +733,52 @@ def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks
     return replace(single, details={**single.details, "split_attempt": attempt})
 
 
+#: A polyline's single patch is fitted again at closer points only when its geometric error is at most this many
+#: times the tolerance: a far miss is a boundary that one smooth patch cannot follow (samples of a smooth curve
+#: given as the polyline through them stray from it by their chords' sagitta; a blob of 200 samples by 1.1e-3 of
+#: its diagonal), which the split into patches follows, not a fit a little too loose between its points.
+REFIT_WITHIN = 4.0
+
+
+def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict,
+                  t0: float) -> Result:
+    """The :class:`Result` of method ``name`` on one patch, its map assessed. A polyline's map is fitted at
+    points along its segments at most 1/:data:`~thbcad.multipatch.POLYLINE_SAMPLES_PER_PATCH` of its perimeter
+    apart (a polyline is a curve: a fit at the vertices alone bulges between them, by 0.30 of the diagonal on
+    colorado simplified to 33 vertices where it met them within 2.1e-4) and judged by its geometric error
+    (:func:`thbcad.quality.tolerance_error`); where that misses the tolerance, by at most :data:`REFIT_WITHIN`
+    times, though the fit met its own residual there, it is fitted again with half the residual tolerance at
+    points :data:`~thbcad.multipatch.RESAMPLING_FACTOR` times closer, up to
+    :data:`~thbcad.multipatch.MAX_RESAMPLINGS` times (as a split's patches are: the residual at the fit's points
+    does not bound the map between them; colorado simplified to 33 vertices, tol 2.2e-4: residual 2.18e-4,
+    geometric 2.29e-4 at the first fit). The best fit is kept (certified within the tolerance, then certified,
+    then the smallest geometric error); ``details["refits"]`` counts the fits after the first."""
+    from .multipatch import MAX_RESAMPLINGS, POLYLINE_SAMPLES_PER_PATCH, RESAMPLING_FACTOR
+
+    tol = settings.fit.tol
+    gap = boundary.perimeter / POLYLINE_SAMPLES_PER_PATCH
+    fits = [_run(boundary, name, settings, frame, cad_details, t0, gap=gap)]
+    while (boundary.is_polyline and len(fits) <= MAX_RESAMPLINGS and not fits[-1].tolerance_met
+           and fits[-1].stopped_by == "tolerance" and fits[-1].quality.geometric_boundary_error <= REFIT_WITHIN * tol):
+        gap /= RESAMPLING_FACTOR
+        tighter = replace(settings, fit=replace(settings.fit, tol=settings.fit.tol / 2 ** len(fits)))
+        fits.append(_run(boundary, name, tighter, frame, cad_details, t0, gap=gap, tol=tol))
+    best = min(fits, key=lambda r: (not r.ok, not r.quality.certified_regular, r.quality.geometric_boundary_error))
+    return best if len(fits) == 1 else replace(best, details={**best.details, "refits": len(fits) - 1})
+
+
 def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict, t0: float,
-         assess_map: bool = True) -> Result:
+         assess_map: bool = True, gap: float | None = None, tol: float | None = None) -> Result:
     """One method on one boundary: the :class:`Result`, its map assessed unless ``assess_map`` is False (then
     ``quality`` is the method's own assessment, or None, for the caller to fill in).
 
     The method runs in working coordinates x_hat = (x - centre) / scale (:class:`LocalCoordinates` of the
     boundary: centred, scaled by a power of two), and its map comes back as x = centre + scale * s_hat (exact on
     the coefficients: partition of unity), its own assessment by :meth:`~thbcad.quality.QualityReport.scaled`;
-    ``assess`` measures the map as written, in the user's coordinates. The quality stage (when
+    ``assess`` measures the map as written, in the user's coordinates. With ``gap``, a polyline is fitted at
+    points along its segments at most that far apart (:meth:`thbcad.Boundary.densified`) and assessed against
+    its vertices and the polyline itself; ``tol`` (default the settings') is the tolerance the result is judged
+    by. The quality stage (when
     ``settings.improve`` asks for it, :func:`_stage`) runs on the method's map in working coordinates, the
     method's time setting its safety cap only (:func:`thbcad.methods.improve.time_cap`); a map it improves is
     assessed again. It does not run where ``settings.split_follows`` and the method's map misses the tolerance
@@ -731,7 +787,8 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
     local = LocalCoordinates.of(boundary.points)
     t_method = time.perf_counter()
     method = METHODS[name]
-    outcome = method(local.boundary_to_local(boundary), settings)
+    fitted = boundary if gap is None or not boundary.is_polyline else boundary.densified(gap)
+    outcome = method(local.boundary_to_local(fitted), settings)
     timings = dict(outcome.timings)
     q = outcome.quality
     split_next = settings.split_follows and q is not None and not meets_tolerance(q, fit_options.tol)
@@ -753,10 +810,10 @@ def _run(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_det
         timings["quality"] = time.perf_counter() - tq
     if outcome.boundary is not None:  # the map was made for other parameters (invariant under the similarity)
         made_for = outcome.boundary
-        boundary = replace(boundary, parameters=made_for.parameters, parameterization=made_for.parameterization,
+        boundary = replace(fitted, parameters=made_for.parameters, parameterization=made_for.parameterization,
                            notes=made_for.notes)
     return _result_of(outcome, spline, quality, boundary, name, fit_options, frame, time.perf_counter() - t0,
-                      timings, cad_details)
+                      timings, cad_details, tol)
 
 
 def _result_of(outcome: MethodOutcome, spline: Any, quality: Any, boundary: Any, name: str, fit_options: FitOptions,
@@ -770,7 +827,7 @@ def _result_of(outcome: MethodOutcome, spline: Any, quality: Any, boundary: Any,
         spline=spline, quality=quality, history=outcome.history, boundary=boundary, method=made_by,
         degree=fit_options.degree, tol=tol, lam=outcome.lam, functional=fit_options.functional,
         stopped_by=outcome.stopped_by, requested_method=None if made_by == name else name,
-        tolerance_met=bool(quality is not None and meets_tolerance(quality, tol)),
+        tolerance_met=quality is not None and meets_boundary_tolerance(quality, boundary, tol, fit_options.box),
         seconds=seconds, box=fit_options.box, exact_boundary=outcome.exact_boundary,
         timings=dict(outcome.timings) if timings is None else timings, frame=frame,
         details={**outcome.details, **(cad_details or {})},

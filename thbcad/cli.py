@@ -354,7 +354,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
                 callback=None if args.quiet else show_progress, face=args.face, weights=args.weights,
                 max_iter=args.max_iter, untangle=args.untangle, bem_elements=args.bem_elements,
                 kinks=not args.no_kinks, box=args.box, split=False if args.no_split else (True if args.split else None),
-                improve=args.improve)
+                improve=args.improve, samples_of_curves=args.samples_of_curves)
     finally:
         if bar is not None:
             bar.close()
@@ -382,8 +382,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     box = "axis-aligned" if result.box == "axis" else "oriented"
     return code, (
         f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
-        f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.3g} of the {box} box diagonal"
-        + ("" if q.geometric_boundary_error is None else f", geometric {q.geometric_boundary_error:.3g}")
+        f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} of the {box} box diagonal"
         + f" (tol {result.tol:g}, {'met' if result.tolerance_met else 'NOT met'}, stopped by {result.stopped_by}), "
         f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s" + stage
@@ -448,6 +447,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "a CAD face")
     par.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     par.add_argument("--force", action="store_true", help="accept a reflex corner (warning instead of error)")
+    par.add_argument("--samples-of-curves", action="store_true",
+                     help="the points of a .csv/.txt sample smooth curves (a digitised contour), not the polyline "
+                          "through them: the map is judged by its residual at them and against their polyline "
+                          "only beyond the curves' estimated sagitta (default: the points are the polyline)")
     par.add_argument("--no-kinks", action="store_true",
                      help=NO_KINKS_HELP)
     splitting = par.add_mutually_exclusive_group()

@@ -324,7 +324,8 @@ def _multipatch_record(result: Any, options: ConvertOptions) -> dict:
     rec = dict(method_used=result.method, degree=[options.degree, options.degree], corners=f"{len(patches)} patches",
                patches=len(patches), holes=result.layout.region.num_holes,
                levels=max(p.levels for p in patches), dofs=result.dofs, exact_boundary=False,
-               boundary_error=_f(result.boundary_error), tolerance_met=bool(result.tolerance_met),
+               boundary_error=_f(result.geometric_boundary_error), fit_residual=_f(result.boundary_error),
+               tolerance_met=bool(result.tolerance_met),
                regular=all(bool(p.quality.regular) for p in patches), certified_regular=result.certified_regular,
                min_det_j=_f(min(p.quality.min_det_j for p in patches)),
                min_scaled_jacobian=_f(result.min_scaled_jacobian), mean_scaled_jacobian=mean,
@@ -338,8 +339,8 @@ def _multipatch_record(result: Any, options: ConvertOptions) -> dict:
             missed = sum(not p.tolerance_met for p in patches)
             geometric = result.geometric_boundary_error
             why.append(f"{missed} of {len(patches)} patches miss the tolerance {options.tol:g} (boundary error "
-                       f"{result.boundary_error:.3g}" + ("" if geometric is None else f", geometric {geometric:.3g}")
-                       + ")")
+                       + ("" if geometric is None else f"{geometric:.3g}, ")
+                       + f"fit residual {result.boundary_error:.3g})")
         bad = sum(not p.quality.certified_regular for p in patches)
         if bad:
             why.append(f"{bad} of {len(patches)} patches not certified regular")
@@ -392,7 +393,8 @@ def _result_record(result: Any, options: ConvertOptions) -> dict:
     """The record's entries of a result: sizes, errors, regularity, and why it missed if it did."""
     q = result.quality
     rec = dict(method_used=result.method, degree=list(result.degree), levels=result.levels, dofs=result.dofs,
-               exact_boundary=bool(result.exact_boundary), boundary_error=_f(q.boundary_error),
+               exact_boundary=bool(result.exact_boundary), boundary_error=_f(q.geometric_boundary_error),
+               fit_residual=_f(q.boundary_error),
                tolerance_met=bool(result.tolerance_met), regular=bool(q.regular),
                certified_regular=bool(q.certified_regular), min_det_j=_f(q.min_det_j),
                min_scaled_jacobian=_f(q.min_scaled_jacobian), mean_scaled_jacobian=_f(q.mean_scaled_jacobian),
@@ -401,7 +403,7 @@ def _result_record(result: Any, options: ConvertOptions) -> dict:
     if not result.ok:
         why = []
         if not result.tolerance_met:
-            why.append(f"boundary error {q.boundary_error:.3g} above tol {options.tol:g}")
+            why.append(f"boundary error {q.boundary_figures()} above tol {options.tol:g}")
         if not q.certified_regular:
             why.append("not certified regular" + ("" if q.regular else " (det J <= 0 found)"))
         rec["reason"] = "; ".join(why)

@@ -60,7 +60,7 @@ def run_methods(boundary: Any, methods: list[str], verbose: bool = True, **setti
             results[name] = r = parameterize(boundary, method=name, **{"split": False, **settings})  # one patch
             q = r.quality
             if verbose:
-                print(f"{name:9s}: {r.levels} levels, {r.dofs} DOFs, boundary error {q.boundary_error:.2e}, "
+                print(f"{name:9s}: {r.levels} levels, {r.dofs} DOFs, boundary error {q.boundary_figures()}, "
                       f"certified regular {q.certified_regular}, min scaled Jacobian {q.min_scaled_jacobian:.3f}, "
                       f"negative det J area {q.negative_jacobian_area_fraction:.1%}, {r.seconds:.1f} s")
         except ThbcadError as exc:
@@ -112,7 +112,7 @@ def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAI
     summary = [
         f"thbcad demo: face '{domain}' ({len(fb.edges)} edges, area {fb.face_area:.4g}) in a tilted plane",
         f"  method {result.method}: {result.levels} levels, {result.dofs} DOFs (tensor product "
-        f"{result.tensor_product_dofs}), boundary error {q.boundary_error:.2e} (tol {tol:g}, "
+        f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} (tol {tol:g}, "
         f"{'met' if result.tolerance_met else 'NOT met'})",
         f"  {'certified regular' if q.certified_regular else ('regular by sampling' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3f}",

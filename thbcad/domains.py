@@ -188,19 +188,22 @@ def _segment_length_table(seg: Segment) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class DomainSample:
     """A sampled domain boundary: ``points`` (n, 2), a counter-clockwise ring without repeated closing point, and
-    ``corners``, the indices of the points that go to (0,0), (1,0), (1,1), (0,1) (``corners[0] == 0``)."""
+    ``corners``, the indices of the points that go to (0,0), (1,0), (1,1), (0,1) (``corners[0] == 0``);
+    ``of_curves``: the points are samples of curved segments, not the polyline through them."""
 
     points: np.ndarray
     corners: tuple[int, int, int, int]
     name: str = ""
+    of_curves: bool = False
 
     def boundary(self, parameterization: str = "chord", force: bool = False) -> "Boundary":
-        """The :class:`thbcad.Boundary` of these points and corners (``Boundary.from_points``)."""
+        """The :class:`thbcad.Boundary` of these points and corners (``Boundary.from_points``, with
+        ``samples_of_curves`` for samples of curves: a map is judged against the curves they sample, not
+        against their chords)."""
         from .boundary import Boundary
 
-        return Boundary.from_points(
-            self.points, corners=list(self.corners), parameterization=parameterization, force=force
-        )
+        return Boundary.from_points(self.points, corners=list(self.corners), parameterization=parameterization,
+                                    force=force, samples_of_curves=self.of_curves)
 
 
 @dataclass(frozen=True)
@@ -228,7 +231,8 @@ class Outline:
     def sample(self, n: int | None = None) -> DomainSample:
         """Sample about ``n`` points, spread over the segments in proportion to their lengths and nearly uniform
         in arc length within each (at least one point per straight segment, four per curved one). ``n=None``
-        takes only the segments' start points (exact for polygons)."""
+        takes only the segments' start points (exact for polygons). With ``n`` and a curved segment the sample
+        is ``of_curves``."""
         tables = [_segment_length_table(s) for s in self.segments]
         lengths = np.array([tab[1][-1] for tab in tables])
         total = float(lengths.sum())
@@ -243,7 +247,8 @@ class Outline:
             counts.append(m)
         offsets = np.concatenate([[0], np.cumsum(counts)])
         corners = tuple(int(offsets[k]) for k in self.corner_segments)
-        return DomainSample(np.vstack(chunks), corners, self.name)  # type: ignore[arg-type]
+        of_curves = n is not None and not all(isinstance(seg, Line) for seg in self.segments)
+        return DomainSample(np.vstack(chunks), corners, self.name, of_curves)  # type: ignore[arg-type]
 
     def boundary(self, n: int | None = None, parameterization: str = "chord", force: bool = False) -> "Boundary":
         """:meth:`sample` turned into a :class:`thbcad.Boundary`."""

@@ -162,7 +162,7 @@ class MultiPatchResult:
 
     def report(self) -> dict:
         """The JSON-ready report: the whole face's figures, then one short entry per patch."""
-        patch_keys = ("method", "dofs", "levels", "boundary_error", "geometric_boundary_error", "certified_regular",
+        patch_keys = ("method", "dofs", "levels", "boundary_error", "fit_residual", "certified_regular",
                       "min_scaled_jacobian", "tolerance", "tolerance_met", "stopped_by", "seconds",
                       "corner_angles", "analysis_warning")
         return {
@@ -172,8 +172,8 @@ class MultiPatchResult:
             "interfaces": len(self.layout.interfaces),
             "holes": self.layout.region.num_holes,
             "dofs": self.dofs,
-            "boundary_error": self.boundary_error,
-            "geometric_boundary_error": self.geometric_boundary_error,
+            "boundary_error": self.geometric_boundary_error,
+            "fit_residual": self.boundary_error,
             "certified_regular": self.certified_regular,
             "regular": all(bool(p.quality.regular) for p in self.patches),
             "min_scaled_jacobian": self.min_scaled_jacobian,
@@ -223,16 +223,17 @@ class MultiPatchResult:
         bad = sum(not p.quality.certified_regular for p in self.patches)
         return (f"{self.method}: {len(self.patches)} patches ({self.layout.region.num_holes} hole(s), "
                 f"{len(self.layout.interfaces)} interfaces, gap {self.interface_gap:.1e}), dofs {self.dofs}, "
-                f"boundary error {self.boundary_error:.3g} of the box diagonal ("
-                + ("" if self.geometric_boundary_error is None else f"geometric {self.geometric_boundary_error:.3g}, ")
-                + f"tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
+                + ("boundary error " if self.geometric_boundary_error is None else
+                   f"boundary error {self.geometric_boundary_error:.3g} of the box diagonal (")
+                + f"fit residual {self.boundary_error:.3g}" + ("" if self.geometric_boundary_error is None else ")")
+                + f" (tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
                 + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
                 + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s"
                 + ("" if self.analysis_warning is None else f"; {self.analysis_warning}"))
 
     def __repr__(self) -> str:
         return (f"MultiPatchResult({len(self.patches)} patches, {self.layout.region.num_holes} hole(s), "
-                f"{self.dofs} DOFs, certified={self.certified_regular}, boundary error {self.boundary_error:.2e})")
+                f"{self.dofs} DOFs, certified={self.certified_regular}, fit residual {self.boundary_error:.2e})")
 
     # --- looking at it ---------------------------------------------------------------------------------
     def plot(self, case: str | None = None) -> Any:
@@ -316,25 +317,6 @@ class MultiPatchResult:
         return os.fspath(path)
 
 
-def _patch_error(quality: Any, polyline: bool, allowance: float = 0.0) -> float:
-    """The figure a patch's tolerance is measured by: the geometric (Hausdorff) error on a polyline; on samples
-    of curves the fit residual at the samples or, if larger, :func:`_beyond_samples`: a map that meets the
-    samples but swings out between them misses."""
-    if polyline:
-        return quality.geometric_boundary_error
-    return max(quality.boundary_error, _beyond_samples(quality, allowance))
-
-
-def _beyond_samples(quality: Any, allowance: float) -> float:
-    """How much farther than ``allowance`` (how far the samples' polyline may stray from the curves, relative
-    to the patch's diagonal: :attr:`thbcad.layout.Region.sampling_deviation`) the map's boundary certainly is
-    from that polyline somewhere: the geometric error's lower estimate (a distance attained; the upper bound's
-    slack, 6 % on a border patch of AustriaSmooth that follows its curve, would otherwise count) less the
-    allowance."""
-    distance = quality.boundary_distance
-    return (quality.geometric_boundary_error if distance is None else distance.lower) - allowance
-
-
 def _between_samples(outline: Any, gap: float, deviation: float) -> Any:
     """The patch boundary ``outline`` (samples of curves) with points inserted wherever two consecutive samples
     are more than ``gap`` apart, on the piecewise cubic Hermite interpolant of its side's samples (scipy's
@@ -391,9 +373,9 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
                retry: Callable[[Any, float], Any] | None = None,
                improve: Callable[[Any, float], Any] | None = None, deviation: float = 0.0) -> Any:
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by
-    :func:`_patch_error`, fitted again with half the residual tolerance, up to :data:`MAX_RESAMPLINGS` times,
-    while that error is above the tolerance: for a polyline at its points along every segment, each time
-    :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
+    :func:`thbcad.quality.tolerance_error`, fitted again with half the residual tolerance, up to
+    :data:`MAX_RESAMPLINGS` times, while that error is above the tolerance: for a polyline at its points along
+    every segment, each time :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
     segment); for samples of curves (``deviation``: :attr:`thbcad.layout.Region.sampling_deviation`) at the
     same samples while the geometric error is within the tolerance, and only when the fit met its own residual
     tolerance (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at
@@ -412,7 +394,7 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     fits after the first ``details["refits"]``.
     """
     from .layout import snap_straight_sides
-    from .quality import assess, certify_regularity
+    from .quality import assess, beyond_samples, certify_regularity, tolerance_error
 
     outline = patch.boundary()
     patch_tol, allowance = tol_absolute / outline.diagonal, deviation / outline.diagonal
@@ -428,11 +410,11 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
         snapped = snap_straight_sides(r.spline, patch.straight_sides())
         measured = boundary if polyline else outline  # a sampled curve's residual: at its samples
         quality = assess(snapped, measured.parameters, measured.points, boundary=outline, tol=patch_tol)
-        error = _patch_error(quality, polyline, allowance)
+        error = tolerance_error(quality, polyline, allowance)
         fits.append((r, measured, snapped, quality, error))
         if error <= patch_tol:
             break
-        swings = not polyline and _beyond_samples(quality, allowance) > patch_tol
+        swings = not polyline and beyond_samples(quality, allowance) > patch_tol
         # a fit of sampled curves that stopped short of its own tolerance would stop short again
         if not (polyline or swings or r.stopped_by == "tolerance"):
             break
@@ -496,13 +478,13 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     all made at once by
     ``quadrilaterals(boundaries, patch_tols)`` (their bilinear maps: their sides are the chords, the cuts as
     snapping makes them), assessed in closed form or, where that does not pass, by the general route, with
-    ``tolerance_met`` by :func:`_patch_error`. The quality stage does not run on them: the scaled Jacobian of a
-    map at a corner is the sine of the corner's angle whatever the map, and the bilinear map's minimum is the
-    smallest of those (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one."""
+    ``tolerance_met`` by :func:`thbcad.quality.tolerance_error`. The quality stage does not run on them: the
+    scaled Jacobian of a map at a corner is the sine of the corner's angle whatever the map, and the bilinear
+    map's minimum is the smallest of those (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one."""
     from .boundary.batch import BoundaryBatch
     from .layout import patch_boundaries
     from .methods.quadrilateral import chord_limits, convex_quadrilaterals
-    from .quality import assess
+    from .quality import assess, tolerance_error
 
     outlines = patch_boundaries(patches)
     batch = BoundaryBatch.of(outlines)
@@ -515,7 +497,7 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     for i, r, patch_tol in zip(chosen.tolist(), quadrilaterals(boundaries, tols), tols):
         quality = r.quality if r.quality is not None else assess(
             r.spline, r.boundary.parameters, r.boundary.points, boundary=r.boundary, tol=patch_tol)
-        met = bool(_patch_error(quality, polyline, deviation / r.boundary.diagonal) <= patch_tol)
+        met = bool(tolerance_error(quality, polyline, deviation / r.boundary.diagonal) <= patch_tol)
         made[i] = r if (quality is r.quality and met == r.tolerance_met) else \
             replace(r, quality=quality, tolerance_met=met)
     return made

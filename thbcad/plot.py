@@ -85,7 +85,8 @@ def key_figures(result: Any = None, *, spline: Any = None, quality: Any = None) 
         out["dofs"] = int(spline.space.num_functions)
         out["levels"] = int(spline.space.num_levels)
     if quality is not None:
-        out["boundary_error"] = quality.boundary_error
+        geometric = getattr(quality, "geometric_boundary_error", None)
+        out["boundary_error"] = quality.boundary_error if geometric is None else geometric
         out["min_scaled_jacobian"] = float(quality.min_scaled_jacobian)
         out["regular"] = "certified" if quality.certified_regular else ("yes" if quality.regular else "NO")
     return out
@@ -482,8 +483,9 @@ def result_figure(result: Any, case: str | None = None, lines: int | str = "cell
     if len(parts) == 1:
         head = title(case or "thbcad map", result.method, result, width=90)
     else:
+        geometric = result.geometric_boundary_error
         head = title(case or "thbcad map", result.method, None, width=90, patches=len(parts),
-                     dofs=int(result.dofs), boundary_error=float(result.boundary_error),
+                     dofs=int(result.dofs), boundary_error=float(result.boundary_error if geometric is None else geometric),
                      min_scaled_jacobian=float(result.min_scaled_jacobian),
                      regular="certified" if result.certified_regular else "NO certificate")
     if getattr(result, "frame", None) is not None:

@@ -63,6 +63,9 @@ __all__ = [
     "boundary_error",
     "boundary_distance",
     "meets_tolerance",
+    "tolerance_error",
+    "meets_boundary_tolerance",
+    "beyond_samples",
     "BoundaryDistance",
     "bernstein_nodes",
     "bernstein_coefficients",
@@ -700,6 +703,13 @@ class QualityReport:
         is not certified regular (``scaled_jacobian_bound.reason``)."""
         return None if self.scaled_jacobian_bound is None else self.scaled_jacobian_bound.value
 
+    def boundary_figures(self) -> str:
+        """The boundary error as the reports give it: the geometric figure, with the fit residual beside it
+        (the residual alone where no geometric figure was measured)."""
+        if self.geometric_boundary_error is None:
+            return f"{self.boundary_error:.3g} (fit residual)"
+        return f"{self.geometric_boundary_error:.3g} (fit residual {self.boundary_error:.3g})"
+
     def scaled(self, scale: float) -> "QualityReport":
         """The report of the map scaled by ``scale`` (x -> centre + scale x): absolute boundary errors times
         scale, det J times scale^2, Q_o = int (s_u . s_v)^2 times scale^4; relative errors, scaled Jacobians,
@@ -806,8 +816,47 @@ def analysis_warning(report: QualityReport, space: Any, corner_angles: Any,
 
 
 def meets_tolerance(report: Any, tol: float) -> bool:
-    """A quality report's boundary error is known and at most ``tol`` (relative, like ``boundary_error``)."""
+    """A quality report's fit residual at the samples (``boundary_error``) is known and at most ``tol``
+    (relative): the methods' own criterion inside their loops, at the samples they fitted. Whether a map meets
+    the user's tolerance is :func:`tolerance_error`'s figure."""
     return report.boundary_error is not None and report.boundary_error <= tol
+
+
+def tolerance_error(report: Any, polyline: bool, allowance: float = 0.0) -> float | None:
+    """The figure a map's tolerance is judged by (relative to the box diagonal, like ``boundary_error``), None
+    where the report has no boundary figures.
+
+    On a polyline (points given as the boundary itself) the geometric (Hausdorff) error's upper bound
+    ``geometric_boundary_error``: a fit that meets the vertices but strays between them misses. On curves
+    (exact side curves, or samples of curves such as a CAD face's edges) the larger of the fit residual at the
+    samples and :func:`beyond_samples` (``allowance``: how far the samples' polyline may stray from the curves,
+    relative to the same diagonal; 0 for exact curves): the map may lie off the samples' chords by the curves'
+    own sagitta, which the curves do not have, but a map that meets the samples and swings out farther misses.
+    """
+    if report.boundary_error is None or report.geometric_boundary_error is None:
+        return None if report.boundary_error is None else float(report.boundary_error)
+    if polyline:
+        return float(report.geometric_boundary_error)
+    return max(float(report.boundary_error), beyond_samples(report, allowance))
+
+
+def meets_boundary_tolerance(report: Any, boundary: Any, tol: float, box: str = "axis") -> bool:
+    """The map of ``boundary`` (a :class:`thbcad.Boundary`) with this report meets the relative tolerance
+    ``tol``: :func:`tolerance_error` with the boundary's kind (:attr:`~thbcad.Boundary.is_polyline`) and its
+    samples' deviation from their curves (``sampling_deviation``, relative to the ``box`` diagonal) is known and
+    at most ``tol``."""
+    allowance = boundary.sampling_deviation / box_diagonal(boundary.points, box)
+    error = tolerance_error(report, boundary.is_polyline, allowance)
+    return error is not None and error <= tol
+
+
+def beyond_samples(report: Any, allowance: float) -> float:
+    """How much farther than ``allowance`` (relative to the box diagonal) the map's boundary certainly is from
+    the input's polyline somewhere: the geometric error's lower estimate (a distance attained; the upper bound's
+    slack, 6 % on a border patch of AustriaSmooth that follows its curve, would otherwise count) less the
+    allowance."""
+    distance = report.boundary_distance
+    return float(report.geometric_boundary_error if distance is None else distance.lower) - allowance
 
 
 def assess(

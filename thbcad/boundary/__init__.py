@@ -5,11 +5,11 @@ points, a callable, B-spline curves or a file; :mod:`.corners` chooses or checks
 :mod:`.kinks` finds the sharp turns inside its sides, :mod:`.checks` validates the ring.
 """
 
-from .boundary import Boundary
+from .boundary import Boundary, samples_deviation
 from .corners import choose_corners
 from .kinks import KINK_ANGLE_DEG, Kink, is_kink, kink_penalties
 from ..geometry.polygon import turning_angles
 from ..io.points import read_points
 
-__all__ = ["Boundary", "Kink", "KINK_ANGLE_DEG", "is_kink", "kink_penalties", "choose_corners", "turning_angles",
+__all__ = ["Boundary", "samples_deviation", "Kink", "KINK_ANGLE_DEG", "is_kink", "kink_penalties", "choose_corners", "turning_angles",
            "read_points"]

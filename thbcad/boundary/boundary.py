@@ -29,10 +29,39 @@ from .checks import REPEAT_TOLERANCE, prepare_ring
 from .corners import REFLEX_TOLERANCE_DEG, check_user_corners, choose_corners, order_corners
 from .kinks import KINK_ANGLE_DEG, Kink, curve_turning, is_kink
 
-__all__ = ["Boundary"]
+__all__ = ["Boundary", "samples_deviation"]
 
 
 _PARAMETERIZATIONS = ("chord", "centripetal", "curve")
+
+
+#: :func:`samples_deviation` probes every segment at these fractions and adds this share to the largest distance.
+SAMPLES_PROBES, SAMPLES_MARGIN = np.arange(1, 8) / 8.0, 1.25
+
+
+def samples_deviation(points: np.ndarray, corners: Sequence[int]) -> float:
+    """An estimate of how far a smooth curve through the samples ``points`` (a closed CCW ring, with four
+    ``corners`` where the curve may turn) strays from their polyline: the largest distance, at
+    :data:`SAMPLES_PROBES` of every segment, of each side's piecewise cubic Hermite interpolant (scipy's
+    ``PchipInterpolator`` of each coordinate against the chord length: it follows a smooth curve between its
+    samples to third order and does not overshoot beside a kink) from the chord, times :data:`SAMPLES_MARGIN`.
+    For 200 samples of a circle it gives 1.43 times the true sagitta h^2 / (8 R) (1.14 before the margin). An estimate, not a bound: the curve between the samples is not known."""
+    from scipy.interpolate import PchipInterpolator
+
+    pts = np.asarray(points, dtype=float)
+    n, worst = pts.shape[0], 0.0
+    ends = [*[int(c) for c in corners], int(corners[0]) + n]
+    for k in range(4):
+        side = pts[np.arange(ends[k], ends[k + 1] + 1) % n]
+        if side.shape[0] < 3:
+            continue
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(side, axis=0).T))])
+        probes = s[:-1, None] + np.diff(s)[:, None] * SAMPLES_PROBES[None, :]
+        curve = PchipInterpolator(s, side, axis=0)(probes.ravel()).reshape(*probes.shape, 2)
+        a, d = side[:-1, None, :], np.diff(side, axis=0)[:, None, :]
+        along = np.clip(((curve - a) * d).sum(axis=2) / np.maximum((d * d).sum(axis=2), np.finfo(float).tiny), 0, 1)
+        worst = max(worst, float(np.hypot(*np.moveaxis(curve - a - along[..., None] * d, -1, 0)).max()))
+    return SAMPLES_MARGIN * worst
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,9 +143,17 @@ class Boundary:
     def perimeter(self) -> float:
         return float(np.linalg.norm(np.roll(self.points, -1, axis=0) - self.points, axis=1).sum())
 
-    def dense_samples(self, max_gap: float) -> tuple[np.ndarray, np.ndarray]:
-        """(parameters, points) of the boundary sampled along its length: every stored point, and on every
-        segment longer than ``max_gap`` (absolute units) equally spaced points at most ``max_gap`` apart.
+    @property
+    def is_polyline(self) -> bool:
+        """The points are the boundary itself (a polyline), not samples of curves (:attr:`curves`,
+        :attr:`sampled_curves`): its tolerance is then judged by the geometric error against the polyline
+        (:func:`thbcad.quality.tolerance_error`)."""
+        return self.curves is None and not self.sampled_curves
+
+    def densified(self, max_gap: float) -> "Boundary":
+        """The same boundary sampled along its length: every stored point, and on every segment longer than
+        ``max_gap`` (absolute units) equally spaced points at most ``max_gap`` apart (the corners, angles and
+        notes kept; an added point's ``source_indices`` entry is its segment's start).
 
         A polyline is a curve: a method that fits or checks the boundary only at the vertices leaves long
         straight stretches between them free. The parameters of the added points are interpolated linearly
@@ -125,12 +162,12 @@ class Boundary:
         come back unchanged.
         """
         if self.curves is not None:
-            return self.parameters, self.points
+            return self
         if not (np.isfinite(max_gap) and max_gap > 0):
             raise BoundaryError(f"max_gap must be a positive length, got {max_gap!r}")
         pieces = pieces_for_max_length(self.points, max_gap)
         if np.all(pieces == 1):
-            return self.parameters, self.points
+            return self
         points, start = subdivide_segments(self.points, pieces)
         seg = np.repeat(np.arange(len(self)), pieces)
         frac = (np.arange(seg.size) - start[seg]) / pieces[seg]
@@ -138,7 +175,13 @@ class Boundary:
         t0 = side_parameter(self.parameters[seg], side)
         t1 = np.where(np.roll(self.side_ids, -1)[seg] == side, side_parameter(np.roll(self.parameters, -1, axis=0)[seg],
                                                                               side), 1.0)
-        return side_points(side, t0 + frac * (t1 - t0)), points
+        return replace(self, points=points, parameters=side_points(side, t0 + frac * (t1 - t0)),
+                       corners=start[self.corners], source_indices=self.source_indices[seg])
+
+    def dense_samples(self, max_gap: float) -> tuple[np.ndarray, np.ndarray]:
+        """(parameters, points) of :meth:`densified`."""
+        dense = self.densified(max_gap)
+        return dense.parameters, dense.points
 
     def side_indices(self, k: int) -> np.ndarray:
         """Indices into ``points`` of side k, from corner k to corner k+1, both included."""
@@ -201,6 +244,7 @@ class Boundary:
         corners: Sequence[int] | None = None,
         parameterization: str = "chord",
         force: bool = False,
+        samples_of_curves: bool = False,
     ) -> "Boundary":
         """A boundary from a closed ring of points (first point not repeated; a repeated one is dropped).
 
@@ -213,6 +257,13 @@ class Boundary:
             parameterization: "chord" (chord length, the paper's section 3.2) or "centripetal" (square roots
                 of the chord lengths), normalised to [0, 1] per side.
             force: turn a reflex angle at a given corner from an error into a warning.
+            samples_of_curves: the points are samples of smooth curves (a scanned or digitised contour), not
+                the polyline through them (the default: a polyline is a curve, and a map meets the tolerance
+                when its geometric error against the polyline does, :func:`thbcad.quality.tolerance_error`).
+                Samples of curves are judged by the fit residual at them, or by how far the map certainly
+                strays from their polyline beyond the curves' own estimated deviation from it
+                (:attr:`sampled_curves`, :attr:`sampling_deviation` from :func:`samples_deviation`) where
+                that is larger.
 
         Raises:
             BoundaryError: fewer than four distinct points, NaN/infinite coordinates, zero area, a
@@ -240,7 +291,10 @@ class Boundary:
             corner_idx = choose_corners(pts)
             automatic = True
             notes.append("corners chosen automatically")
-        return _assemble(pts, corner_idx, src, automatic, parameterization, force, None, None, notes)
+        made = _assemble(pts, corner_idx, src, automatic, parameterization, force, None, None, notes)
+        if not samples_of_curves:
+            return made
+        return replace(made, sampled_curves=True, sampling_deviation=samples_deviation(made.points, made.corners))
 
     @classmethod
     def of_patch_ring(cls, points: np.ndarray, corners: Sequence[int]) -> "Boundary":
@@ -450,15 +504,18 @@ class Boundary:
         parameterization: str | None = None,
         force: bool = False,
         samples_per_curve: int = 256,
+        samples_of_curves: bool = False,
     ) -> "Boundary":
-        """A boundary from a file: ``.csv``/``.txt`` (one ``x,y`` or ``x y`` point a line, ``#`` comments) or
-        ``.xml`` (G+Smo, via :func:`~thbcad.io.gismo_curves.read_curves`; a domain with holes is refused).
+        """A boundary from a file: ``.csv``/``.txt`` (one ``x,y`` or ``x y`` point a line, ``#`` comments; the
+        polyline itself, or with ``samples_of_curves`` samples of curves: see :meth:`from_points`) or ``.xml``
+        (G+Smo, via :func:`~thbcad.io.gismo_curves.read_curves`; a domain with holes is refused).
         """
         path = os.fspath(path)
         ext = os.path.splitext(path)[1].lower()
         if ext in (".csv", ".txt"):
             pts = read_points(path)
-            return cls.from_points(pts, corners=corners, parameterization=parameterization or "chord", force=force)
+            return cls.from_points(pts, corners=corners, parameterization=parameterization or "chord", force=force,
+                                   samples_of_curves=samples_of_curves)
         if ext == ".xml":
             from ..io.gismo_curves import read_curves
 

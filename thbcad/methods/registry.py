@@ -11,7 +11,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import ParameterizationError
-from ..quality import ANALYSIS_SCALED_JACOBIAN, meets_tolerance
+from ..quality import ANALYSIS_SCALED_JACOBIAN, meets_boundary_tolerance, meets_tolerance
 from .adaptive import Iteration, refine_loop
 from .boundary_fit import BoundaryFit
 from .options import MethodSettings
@@ -203,12 +203,14 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     takes at most about 5 times as long as the certified map it already has, plus one indirect iteration;
     with no certified map it runs to its end, unless a split into patches follows (``settings.split_follows``:
     then at least :data:`SPLIT_FOLLOWS_INDIRECT_SECONDS`).  With a split to follow, a linear map that misses the
-    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still). On a patch
+    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still), and a
+    polyline's linear map that is not good enough gets neither step: the split's patches follow its kinks (the quick test of random polygons in tests/test_polygon_properties.py: 46 s, 38 of them in the
+    nonlinear steps of single patches, and 13 s without them). On a patch
     of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
     one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
     ``details["attempts"]`` lists every attempt with its figures
-    (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error,
-    geometric_boundary_error, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
+    (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),
+    fit_residual, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
     assessment, the nonlinear step's without the linear map it starts from), ``details["chosen_method"]``
     the one returned.  An attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal error of
     the method) is an entry with its ``error`` and its ``seconds``, and the next method is tried.
@@ -237,7 +239,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
                          "certified_min_scaled_jacobian": q.certified_min_scaled_jacobian,
                          "min_scaled_jacobian": q.min_scaled_jacobian,
-                         "boundary_error": q.boundary_error, "geometric_boundary_error": q.geometric_boundary_error,
+                         "boundary_error": q.geometric_boundary_error, "fit_residual": q.boundary_error,
                          "negative_jacobian_area_fraction": q.negative_jacobian_area_fraction,
                          "dofs": int(outcome.spline.space.num_functions), "seconds": time.perf_counter() - t0})
         judged = replace(outcome, quality=q)
@@ -256,17 +258,22 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         else None
     fallback = []
     if quad is not None:
-        if quad.quality.certified_regular and meets_tolerance(quad.quality, fit.tol):
+        # a bilinear map is no fit: its residual says how its constant speed differs from the samples'
+        # parameters, and the tolerance is the geometric figure's (the sides stray from their chords by less)
+        if quad.quality.certified_regular and meets_boundary_tolerance(quad.quality, boundary, fit.tol, fit.box):
             return finish("bilinear", quad, None)
         # listed among the attempts, but the fitted maps compete without it (its certified bound, a corner's
         # sine, would end the search below although it misses the tolerance); kept only if none is made
         fallback.append(candidates.pop())
     first = attempt("linear", lambda: linear(boundary, settings))
     first_met = first is not None and meets_tolerance(first.quality, fit.tol)
-    if first is not None and not good() and (first_met or not settings.split_follows):
+    # with a split to follow, a polyline's single patch ends with its linear map (the split's patches follow
+    # the kinks at its vertices)
+    polyline_split = settings.split_follows and boundary.is_polyline
+    if first is not None and not good() and (first_met or not settings.split_follows) and not polyline_split:
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
         attempt("nonlinear", lambda: improve_nonlinear(first, schedule))
-    if not good():
+    if not good() and not polyline_split:
         # after a certified map the indirect method gets a time budget; without one, all the time it needs,
         # unless a split follows
         certified = any(c.quality.certified_regular for _, c in candidates)

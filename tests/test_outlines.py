@@ -141,3 +141,69 @@ def test_colorado_split_at_1e5_is_fit_for_analysis():
     r = parameterize(points, tol=1e-5)
     assert r.is_multipatch and r.certified_regular and r.tolerance_met
     assert r.min_scaled_jacobian > 0.25
+
+
+def _simplified_colorado() -> np.ndarray:
+    """colorado simplified by shapely to 33 vertices (2e-4 of its diagonal): long segments between kinks."""
+    points, _ = outline("colorado")
+    diagonal = float(np.hypot(*np.ptp(points, axis=0)))
+    return np.asarray(shapely.Polygon(points).simplify(2e-4 * diagonal).exterior.coords)[:-1]
+
+
+def test_a_single_patch_of_a_polyline_is_judged_by_its_geometric_error():
+    """A polyline's single patch meets the tolerance when its geometric (Hausdorff) error does, and is fitted
+    along its segments to get there: colorado simplified to 33 vertices, tol 2.2e-4. Fitted at its vertices
+    alone (the method on the boundary as given), the map passes them within the tolerance and bulges out by
+    0.30 of the diagonal between them; the result is fitted along the segments (refitted once), its geometric
+    error within the tolerance, confirmed against shapely's Hausdorff distance of the densified rings."""
+    from thbcad.methods.options import FitOptions, MethodSettings
+    from thbcad.methods.registry import linear
+    from thbcad.quality import assess
+    from test_polygon_properties import _hausdorff
+
+    tol = 2.2e-4
+    points = _simplified_colorado()
+    assert len(points) == 33
+    boundary = Boundary.from_points(points)
+    at_vertices = linear(boundary, MethodSettings(fit=FitOptions(tol=tol)))
+    q = assess(at_vertices.spline, boundary, tol=tol)
+    assert q.boundary_error <= tol and q.geometric_boundary_error > 100 * tol  # what "met" meant before
+    r = parameterize(points, method="linear", tol=tol, split=False)
+    q = r.quality
+    assert r.tolerance_met and r.report()["boundary_error"] == q.geometric_boundary_error <= tol
+    assert r.details["refits"] == 1
+    # the image sampled densely: its chords cut the rounded kinks (2000 a side put it 2.2e-4 off a vertex)
+    t = np.linspace(0.0, 1.0, 40001)[:-1]
+    o, z = np.ones_like(t), np.zeros_like(t)
+    uv = np.vstack([np.c_[t, z], np.c_[o, t], np.c_[1 - t, o], np.c_[z, 1 - t]])
+    image = shapely.LinearRing(r.spline.evaluate(uv))
+    diagonal = boundary.diagonal
+    ring = shapely.segmentize(shapely.LinearRing(points), diagonal / 4000.0)
+    seen = _hausdorff(image, ring) / diagonal  # shapely's discrete Hausdorff distance, by an STRtree
+    assert seen <= q.geometric_boundary_error * (1 + 1e-9) + 1e-6 and seen > 0.5 * q.geometric_boundary_error
+
+
+@pytest.mark.parametrize("n", [50, 200, 800])
+def test_samples_deviation_of_a_circle_is_its_sagitta_with_a_margin(n):
+    """n samples of the unit circle, four of them corners: the estimate of the circle's distance from the
+    samples' chords lies between the true sagitta 1 - cos(pi / n) and twice it."""
+    from thbcad.boundary import samples_deviation
+
+    t = 2 * np.pi * np.arange(n) / n
+    deviation = samples_deviation(np.column_stack([np.cos(t), np.sin(t)]), [0, n // 4, n // 2, 3 * n // 4])
+    sagitta = 1 - np.cos(np.pi / n)
+    assert sagitta <= deviation <= 2 * sagitta
+
+
+def test_points_of_a_smooth_curve_as_the_polyline_or_as_its_samples():
+    """The wiggly rectangle's 200 samples at tol 1e-4, one linear patch: as the polyline through them (the
+    default) the smooth map misses it by the chords' sagitta between the points, 4.7e-4 (not met); as samples
+    of a curve (``samples_of_curves``) the same residual meets the tolerance, the sagitta allowed."""
+    from thbcad import domains
+
+    points = domains.wiggly_rectangle(n=200).points
+    polyline = parameterize(points, method="linear", tol=1e-4, split=False)
+    samples = parameterize(points, method="linear", tol=1e-4, split=False, samples_of_curves=True)
+    assert not polyline.tolerance_met and polyline.quality.geometric_boundary_error > 4 * 1e-4
+    assert samples.tolerance_met and samples.quality.boundary_error <= 1e-4 and samples.boundary.sampled_curves
+    assert samples.boundary.sampling_deviation > 1e-4 * samples.boundary.diagonal

@@ -67,7 +67,7 @@ def main(outdir: str | os.PathLike = "out/bracket_heat", fillet: float = 6.0, to
             results[k] = r = parameterize(fb.to_boundary(), method=method, tol=tol, max_levels=6 if quick() else 10,
                                           split=False)
             boundaries[k] = fb
-            print(f"face {k}: {len(fb.edges)} edges, {r.dofs} DOFs, boundary error {r.quality.boundary_error:.1e}, "
+            print(f"face {k}: {len(fb.edges)} edges, {r.dofs} DOFs, boundary error {r.quality.boundary_figures()}, "
                   f"certified regular {r.quality.certified_regular}")
         except ThbcadError as exc:
             print(f"face {k}: {type(exc).__name__}: {exc}")

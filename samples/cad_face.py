@@ -50,7 +50,7 @@ def main(out: str = "cad_face_out", method: str = "auto", tol: float = 1e-5, qui
     coons = coons_patch_quality(result.spline, samples=41 if quick else 101)
     print(f"method {result.method}: {result.levels} levels, {result.dofs} DOFs "
           f"(tensor product {result.tensor_product_dofs})")
-    print(f"boundary error {q.boundary_error:.3g} (tol {result.tol:g}), certified regular: {q.certified_regular}")
+    print(f"boundary error {q.boundary_figures()} (tol {result.tol:g}), certified regular: {q.certified_regular}")
     print(f"min scaled Jacobian: THB map {q.min_scaled_jacobian:.3f}, OCC Coons patch "
           f"{coons['coons_min_scaled_jacobian']:.3f}")
     print(f"wrote {folder / 'top.step'} and {folder / 'top.vtu'}")

@@ -32,7 +32,8 @@ def outline_of(spline, per_side: int) -> Boundary:
     one, zero = np.ones_like(t), np.zeros_like(t)
     uv = np.concatenate([np.column_stack([t, zero]), np.column_stack([one, t]),
                          np.column_stack([1 - t, one]), np.column_stack([zero, 1 - t])])
-    return Boundary.from_points(spline.evaluate(uv), corners=[0, per_side, 2 * per_side, 3 * per_side])
+    return Boundary.from_points(spline.evaluate(uv), corners=[0, per_side, 2 * per_side, 3 * per_side],
+                                samples_of_curves=True)  # samples of the map's smooth boundary, not a polyline
 
 
 def main(outdir: str | os.PathLike = "out/fig1_indiana", source: str | os.PathLike | None = None,
@@ -46,7 +47,8 @@ def main(outdir: str | os.PathLike = "out/fig1_indiana", source: str | os.PathLi
     boundary = outline_of(gismo_map, per_side)
     result = parameterize(boundary, method="linear", degree=3, tol=tol, lam=lam, max_levels=max_levels)
     print(f"Indiana, linear method: {result.levels} levels, {result.dofs} DOFs, boundary error "
-          f"{result.quality.boundary_error:.2e} (tol {tol:g}), certified regular {result.quality.certified_regular}")
+          f"{result.quality.boundary_figures()} (tol {tol:g}, {'met' if result.tolerance_met else 'NOT met'}), "
+          f"certified regular {result.quality.certified_regular}")
 
     fig, axes = plot.new_axes(2, 2, size=5.0)
     plot.hierarchical_mesh(result.spline, axes[0], "thbcad: hierarchical mesh")

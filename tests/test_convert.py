@@ -64,7 +64,7 @@ def test_as1_every_face_accounted_for(as1_run, capsys):
     done = [r for r in recs if r["status"] in ("ok", "missed")]
     assert len(done) == 58
     for r in done:  # every planar face without holes: boundary error below the tolerance, files written
-        assert r["boundary_error"] <= TOL and r["tolerance_met"], r["index"]
+        assert r["fit_residual"] <= TOL and r["tolerance_met"], r["index"]  # sampled edges: their chords' sagitta
         assert r["files"] == sorted(f"face_{r['index']}{e}" for e in (".step", ".vtu", ".json", ".report.json"))
         assert all((out / f).is_file() for f in r["files"])
         assert r["coons_min_scaled_jacobian"] is None  # the Coons comparison is opt-in (--compare coons)
@@ -142,7 +142,7 @@ def test_component8_serial_pool_dask_identical(tmp_path):
     assert len(recs) == 21
     done = [r for r in recs if r["status"] != "refused"]
     assert [r["index"] for r in done] == [2, 4, 5, 6, 7, 8]  # planar, hole-free (B-spline surfaces)
-    assert all(r["status"] == "ok" and r["certified_regular"] and r["boundary_error"] <= TOL for r in done)
+    assert all(r["status"] == "ok" and r["certified_regular"] and r["fit_residual"] <= TOL for r in done)
     refused = [r for r in recs if r["status"] == "refused"]
     assert sum("not planar" in r["reason"] for r in refused) == 14 and sum("hole" in r["reason"] for r in refused) == 1
     # the files, read back: the same surfaces and meshes whichever way the faces were run, and the face itself

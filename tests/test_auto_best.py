@@ -49,8 +49,8 @@ def test_target_is_capped_by_the_sharpest_corner(angles, target):
 def test_a_good_certified_linear_map_ends_auto_at_once():
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, improve=False)  # the method's own map
     rep = r.report()
-    assert [a["method"] for a in rep["attempts"]] == ["linear"] and rep["chosen_method"] == "linear"
-    (a,) = rep["attempts"]
+    assert [a["method"] for a in rep["tried"]] == ["linear"] and rep["chosen_method"] == "linear"
+    (a,) = rep["tried"]
     assert set(a) == ATTEMPT_FIGURES and a["seconds"] > 0
     assert rep["auto_scaled_jacobian_target"] <= a["certified_min_scaled_jacobian"] <= a["min_scaled_jacobian"]
     assert a["certified_min_scaled_jacobian"] == r.quality.certified_min_scaled_jacobian
@@ -97,8 +97,8 @@ def test_auto_keeps_the_better_later_map_not_the_first(squeezed_linear):
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, improve=False)  # the method's own map
     seconds = time.perf_counter() - t0
     rep = r.report()
-    lin, non, ind = rep["attempts"]
-    assert [a["method"] for a in rep["attempts"]] == ["linear", "nonlinear", "indirect"]
+    lin, non, ind = rep["tried"]
+    assert [a["method"] for a in rep["tried"]] == ["linear", "nonlinear", "indirect"]
     assert lin["certified_regular"] and non["certified_regular"]
     assert lin["certified_min_scaled_jacobian"] < non["certified_min_scaled_jacobian"]
     assert rep["chosen_method"] == "nonlinear"
@@ -117,7 +117,7 @@ def test_auto_keeps_the_first_map_when_the_later_one_is_worse(monkeypatch, squee
         start, spline=_squeezed(start.spline), quality=None))  # squeezed twice: worse again
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, improve=False)  # the method's own map
     rep = r.report()
-    lin, non, _ = rep["attempts"]
+    lin, non, _ = rep["tried"]
     assert lin["certified_regular"] and non["certified_regular"]
     assert lin["certified_min_scaled_jacobian"] > non["certified_min_scaled_jacobian"]
     assert rep["chosen_method"] == "linear"
@@ -147,7 +147,7 @@ def test_without_a_certified_map_the_indirect_method_has_no_deadline(monkeypatch
     real_linear = registry.linear
     monkeypatch.setattr(registry, "linear", lambda b, s: _folded(real_linear, b, s))
     r = parameterize(domains.quarter_annulus(), method="auto", tol=1e-3, split=False)  # one patch: no split
-    assert [a["method"] for a in r.report()["attempts"]] == ["linear", "nonlinear", "indirect"]
+    assert [a["method"] for a in r.report()["tried"]] == ["linear", "nonlinear", "indirect"]
     assert not r.quality.certified_regular and seen["callback"] is None
 
 
@@ -169,7 +169,7 @@ def test_with_a_split_to_follow_the_indirect_method_has_a_deadline_even_without_
     monkeypatch.setattr(registry, "indirect", indirect)
     monkeypatch.setattr(registry, "linear", lambda b, s: _folded(real_linear, b, s))
     out = registry.auto(domains.quarter_annulus(), MethodSettings(split_follows=True))
-    assert [a["method"] for a in out.details["attempts"]] == ["linear", "indirect"]
+    assert [a["method"] for a in out.details["tried"]] == ["linear", "indirect"]
     assert not out.quality.certified_regular and seen["callback"] is not None
 
 
@@ -181,7 +181,7 @@ def test_with_a_split_to_follow_a_map_that_misses_the_tolerance_gets_no_nonlinea
     monkeypatch.setattr(registry, "_scaled_jacobian_target", lambda boundary: 0.999)  # never good enough
     tight = MethodSettings(fit=replace(MethodSettings().fit, tol=1e-12, max_levels=1), split_follows=True)
     out = registry.auto(domains.quarter_annulus(), tight)
-    assert calls == ["indirect"] and [a["method"] for a in out.details["attempts"]] == ["linear", "indirect"]
+    assert calls == ["indirect"] and [a["method"] for a in out.details["tried"]] == ["linear", "indirect"]
     calls.clear()
     registry.auto(domains.quarter_annulus(), replace(tight, split_follows=False))  # no split: the step is tried
     assert calls == ["nonlinear", "indirect"]
@@ -243,8 +243,8 @@ def test_auto_gives_a_straight_sided_quadrilateral_its_bilinear_map():
     corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.5, 1.0], [0.0, 1.2]])
     points = _quadrilateral_samples(corners)
     result = parameterize(points, tol=1e-5)
-    assert result.method == "bilinear" and result.ok and result.details["attempts"][0]["method"] == "bilinear"
-    assert [a["method"] for a in result.details["attempts"]] == ["bilinear"]  # nothing else was tried
+    assert result.method == "bilinear" and result.ok and result.details["tried"][0]["method"] == "bilinear"
+    assert [a["method"] for a in result.details["tried"]] == ["bilinear"]  # nothing else was tried
     assert "improvement" not in result.details  # the stage cannot raise the corners' bound
     np.testing.assert_allclose(result.spline.evaluate(np.array([[0.0, 0], [1, 0], [1, 1], [0, 1]])),
                                result.boundary.corner_points, atol=1e-14)
@@ -276,7 +276,7 @@ def test_a_side_bent_beyond_half_the_tolerance_is_fitted():
     near = parameterize(within, tol=tol)
     assert near.method == "bilinear" and near.ok and near.quality.geometric_boundary_error <= tol
     far = parameterize(beyond, tol=tol)
-    assert far.method == "linear" and "bilinear" not in [a["method"] for a in far.details["attempts"]]
+    assert far.method == "linear" and "bilinear" not in [a["method"] for a in far.details["tried"]]
 
 
 def test_gismo_deformed_square_gets_the_bilinear_map_and_its_exact_curves_when_kept():
@@ -320,10 +320,10 @@ def test_a_bilinear_map_that_misses_the_tolerance_does_not_end_the_search(monkey
     points = _zigzag_quadrilateral(tol)
     polyline = parameterize(points, tol=tol)
     assert polyline.method == "bilinear" and polyline.ok and polyline.quality.boundary_error > tol
-    assert [a["method"] for a in polyline.details["attempts"]] == ["bilinear"]
+    assert [a["method"] for a in polyline.details["tried"]] == ["bilinear"]
     result = parameterize(points, tol=tol, samples_of_curves=True)
-    attempts = [a["method"] for a in result.details["attempts"]]
-    assert attempts[0] == "bilinear" and result.details["attempts"][0]["fit_residual"] > tol
+    attempts = [a["method"] for a in result.details["tried"]]
+    assert attempts[0] == "bilinear" and result.details["tried"][0]["fit_residual"] > tol
     assert result.method == "linear" and result.ok
 
     def boom(*args, **kwargs):
@@ -332,7 +332,7 @@ def test_a_bilinear_map_that_misses_the_tolerance_does_not_end_the_search(monkey
     monkeypatch.setattr(registry, "linear", boom)
     monkeypatch.setattr(registry, "indirect", boom)
     fallback = parameterize(points, tol=tol, split=False, samples_of_curves=True)
-    assert [a["method"] for a in fallback.details["attempts"]] == ["bilinear", "linear", "indirect"]
+    assert [a["method"] for a in fallback.details["tried"]] == ["bilinear", "linear", "indirect"]
     assert fallback.method == "bilinear" and fallback.quality.certified_regular and not fallback.tolerance_met
 
 

@@ -34,7 +34,7 @@ def test_auto_is_the_default_and_a_good_linear_map_ends_it(tmp_path):
     result = parameterize(domains.wiggly_rectangle(), tol=1e-4)
     rep = result.report()
     assert result.ok and rep["chosen_method"] == "linear"
-    assert [a["method"] for a in rep["attempts"]] == ["linear"]
+    assert [a["method"] for a in rep["tried"]] == ["linear"]
     assert result.method == rep["method"] == "linear" and result.requested_method == rep["requested_method"] == "auto"
     assert rep["analysis_warning"] is None
     explicit = parameterize(domains.wiggly_rectangle(), method="linear", tol=1e-4)
@@ -52,13 +52,13 @@ def test_auto_tries_the_next_methods_when_the_map_folds(jigsaw):
     result = parameterize(jigsaw, method="auto", tol=1e-3, max_levels=5, max_iter=5, max_iterations=3,
                           split=False)
     rep = result.report()
-    tried = [a["method"] for a in rep["attempts"]]
+    tried = [a["method"] for a in rep["tried"]]
     assert tried[:2] == ["linear", "nonlinear"]
     assert rep["chosen_method"] in tried and result.method == rep["method"] == rep["chosen_method"]
-    chosen = rep["attempts"][tried.index(rep["chosen_method"])]
+    chosen = rep["tried"][tried.index(rep["chosen_method"])]
     assert chosen["certified_regular"] == result.quality.certified_regular
     if not result.quality.certified_regular:  # none certified: the least folded one is kept
-        folded = [a["negative_jacobian_area_fraction"] for a in rep["attempts"] if "error" not in a]
+        folded = [a["negative_jacobian_area_fraction"] for a in rep["tried"] if "error" not in a]
         assert chosen["negative_jacobian_area_fraction"] == min(folded)
 
 

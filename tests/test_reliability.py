@@ -81,7 +81,7 @@ def test_auto_keeps_the_linear_result_when_later_attempts_fail(tmp_path):
     assert res.returncode == 3, res.stderr
     report = json.loads(rep.read_text())
     assert out.is_file() and report["chosen_method"] == "linear"
-    attempts = {a["method"]: a for a in report["attempts"]}
+    attempts = {a["method"]: a for a in report["tried"]}
     assert "RuntimeError: internal failure" in attempts["nonlinear"]["error"]
     assert "BoundaryError: indirect refused" in attempts["indirect"]["error"]
     assert "error" not in attempts["linear"] and not report["certified_regular"]

@@ -67,7 +67,7 @@ def improve_nonlinear(start: MethodOutcome, settings: MethodSettings) -> MethodO
         "terms_after": {k: float(v) for k, v in res.terms_after.items()},
     }
     if tried is not None:
-        details["tried"] = tried
+        details["weights_tried"] = tried
     timings = {**start.timings, "nonlinear": time.perf_counter() - t0}
     return replace(start, spline=res.spline, timings=timings, details=details, quality=None)
 
@@ -208,7 +208,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     nonlinear steps of single patches, and 13 s without them). On a patch
     of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
     one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
-    ``details["attempts"]`` lists every attempt with its figures
+    ``details["tried"]`` lists every attempt with its figures
     (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),
     fit_residual, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
     assessment, the nonlinear step's without the linear map it starts from), ``details["chosen_method"]``
@@ -247,7 +247,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         return judged
 
     def finish(chosen: str, best: MethodOutcome, kink_lines: Any) -> MethodOutcome:
-        return replace(best, details={**best.details, "attempts": attempts, "chosen_method": chosen,
+        return replace(best, details={**best.details, "tried": attempts, "chosen_method": chosen,
                                       "kink_lines": kink_lines, "auto_scaled_jacobian_target": target})
 
     def good() -> bool:

@@ -207,3 +207,14 @@ def test_points_of_a_smooth_curve_as_the_polyline_or_as_its_samples():
     assert not polyline.tolerance_met and polyline.quality.geometric_boundary_error > 4 * 1e-4
     assert samples.tolerance_met and samples.quality.boundary_error <= 1e-4 and samples.boundary.sampled_curves
     assert samples.boundary.sampling_deviation > 1e-4 * samples.boundary.diagonal
+
+
+def test_colorado_one_patch_above_gmsh_at_its_boundary_accuracy():
+    """colorado, the one outline where a peer is regular (gmsh's transfinite mesh: min SJ 0.921, its boundary
+    4.4e-4 of the diagonal from the polygon; BENCHMARKS.md): one linear patch from the fixture's corners, its
+    notches rounded within that tolerance (no C0 kink lines), lambda 1e-8, with the quality stage: certified,
+    its geometric error within 4.4e-4 and its certified minimum scaled Jacobian above gmsh's sampled one."""
+    points, corners = outline("colorado")
+    r = parameterize(points, method="linear", kinks=False, lam=1e-8, tol=4.4e-4, corners=corners, improve=True)
+    assert r.ok and r.quality.geometric_boundary_error <= 4.4e-4
+    assert r.quality.certified_min_scaled_jacobian > 0.921

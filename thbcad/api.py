@@ -736,8 +736,12 @@ def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks
 #: A polyline's single patch is fitted again at closer points only when its geometric error is at most this many
 #: times the tolerance: a far miss is a boundary that one smooth patch cannot follow (samples of a smooth curve
 #: given as the polyline through them stray from it by their chords' sagitta; a blob of 200 samples by 1.1e-3 of
-#: its diagonal), which the split into patches follows, not a fit a little too loose between its points.
-REFIT_WITHIN = 4.0
+#: its diagonal, 110 times a tolerance of 1e-5), which the split into patches follows, not a fit a little too
+#: loose between its points (colorado at 4.4e-4 without kink lines: 5 times, 0.68 of it after one refit).
+REFIT_WITHIN = 8.0
+#: ... and again only while each refit has lowered it below this share of the fit before (the wiggly rectangle's
+#: 200 samples as a polyline at 1e-4: 4.7 times the tolerance, the chords' sagitta, whatever the refit).
+REFIT_GAIN = 0.8
 
 
 def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict,
@@ -749,7 +753,7 @@ def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any
     (:func:`thbcad.quality.tolerance_error`); where that misses the tolerance, by at most :data:`REFIT_WITHIN`
     times, though the fit met its own residual there, it is fitted again with half the residual tolerance at
     points :data:`~thbcad.multipatch.RESAMPLING_FACTOR` times closer, up to
-    :data:`~thbcad.multipatch.MAX_RESAMPLINGS` times (as a split's patches are: the residual at the fit's points
+    :data:`~thbcad.multipatch.MAX_RESAMPLINGS` times while each refit lowers it (:data:`REFIT_GAIN`) (as a split's patches are: the residual at the fit's points
     does not bound the map between them; colorado simplified to 33 vertices, tol 2.2e-4: residual 2.18e-4,
     geometric 2.29e-4 at the first fit). The best fit is kept (certified within the tolerance, then certified,
     then the smallest geometric error); ``details["refits"]`` counts the fits after the first."""
@@ -758,12 +762,16 @@ def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any
     tol = settings.fit.tol
     gap = boundary.perimeter / POLYLINE_SAMPLES_PER_PATCH
     fits = [_run(boundary, name, settings, frame, cad_details, t0, gap=gap)]
+    def error(r: Result) -> float:
+        return r.quality.geometric_boundary_error
+
     while (boundary.is_polyline and len(fits) <= MAX_RESAMPLINGS and not fits[-1].tolerance_met
-           and fits[-1].stopped_by == "tolerance" and fits[-1].quality.geometric_boundary_error <= REFIT_WITHIN * tol):
+           and fits[-1].stopped_by == "tolerance" and error(fits[-1]) <= REFIT_WITHIN * tol
+           and (len(fits) == 1 or error(fits[-1]) < REFIT_GAIN * error(fits[-2]))):
         gap /= RESAMPLING_FACTOR
         tighter = replace(settings, fit=replace(settings.fit, tol=settings.fit.tol / 2 ** len(fits)))
         fits.append(_run(boundary, name, tighter, frame, cad_details, t0, gap=gap, tol=tol))
-    best = min(fits, key=lambda r: (not r.ok, not r.quality.certified_regular, r.quality.geometric_boundary_error))
+    best = min(fits, key=lambda r: (not r.ok, not r.quality.certified_regular, error(r)))
     return best if len(fits) == 1 else replace(best, details={**best.details, "refits": len(fits) - 1})
 
 

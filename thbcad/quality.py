@@ -845,8 +845,9 @@ def meets_boundary_tolerance(report: Any, boundary: Any, tol: float, box: str = 
     ``tol``: :func:`tolerance_error` with the boundary's kind (:attr:`~thbcad.Boundary.is_polyline`) and its
     samples' deviation from their curves (``sampling_deviation``, relative to the ``box`` diagonal) is known and
     at most ``tol``."""
-    allowance = boundary.sampling_deviation / box_diagonal(boundary.points, box)
-    error = tolerance_error(report, boundary.is_polyline, allowance)
+    polyline = boundary.is_polyline  # no allowance on a polyline: its own box is not needed
+    allowance = 0.0 if polyline else boundary.sampling_deviation / box_diagonal(boundary.points, box)
+    error = tolerance_error(report, polyline, allowance)
     return error is not None and error <= tol
 
 

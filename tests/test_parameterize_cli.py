@@ -138,3 +138,16 @@ def test_info_lists_the_domain_catalog(capsys):
         line = next(ln for ln in out.splitlines() if ln.startswith(name + " "))
         assert spec.difficulty in line and spec.method in line
         assert all(f"{k}={v}" in line for k, v in spec.defaults.items())
+
+
+def test_a_missed_tolerance_says_which_figure_and_by_how_much(wiggly_csv, tmp_path, capsys):
+    """The wiggly rectangle's samples as a polyline (the default), one linear patch of 5 levels at 1e-4: the
+    summary line names the figure that missed (the geometric boundary error against the polyline) and its ratio
+    to the tolerance."""
+    src, _ = wiggly_csv
+    code = main(["parameterize", str(src), "-o", str(tmp_path / "m.json"), "--tol", "1e-4", "--method", "linear",
+                 "--no-split", "--max-levels", "5", "--report", str(tmp_path / "r.json")])
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert code == 3 and not report["tolerance_met"] and report["boundary_error"] > 1e-4
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"NOT met: boundary error {report['boundary_error']:.3g}, {report['boundary_error'] / 1e-4:.3g} x tol" in line

@@ -742,6 +742,10 @@ REFIT_WITHIN = 8.0
 #: ... and again only while each refit has lowered it below this share of the fit before (the wiggly rectangle's
 #: 200 samples as a polyline at 1e-4: 4.7 times the tolerance, the chords' sagitta, whatever the refit).
 REFIT_GAIN = 0.8
+#: With a split to follow (``auto``), only a miss of at most this many times the tolerance is refitted: the split
+#: follows a polyline better than refits at ever tighter tolerances (the wavy outline of docs/guide/outlines.md as
+#: a polyline, 5.8 times at 1e-5: three fits to 12 levels, 25 s, before its split; 7.5 s in all without them).
+REFIT_BEFORE_SPLIT = 2.0
 
 
 def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any, cad_details: dict,
@@ -751,7 +755,7 @@ def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any
     apart (a polyline is a curve: a fit at the vertices alone bulges between them, by 0.30 of the diagonal on
     colorado simplified to 33 vertices where it met them within 2.1e-4) and judged by its geometric error
     (:func:`thbcad.quality.tolerance_error`); where that misses the tolerance, by at most :data:`REFIT_WITHIN`
-    times, though the fit met its own residual there, it is fitted again with half the residual tolerance at
+    times (:data:`REFIT_BEFORE_SPLIT` with a split to follow), though the fit met its own residual there, it is fitted again with half the residual tolerance at
     points :data:`~thbcad.multipatch.RESAMPLING_FACTOR` times closer, up to
     :data:`~thbcad.multipatch.MAX_RESAMPLINGS` times while each refit lowers it (:data:`REFIT_GAIN`) (as a split's patches are: the residual at the fit's points
     does not bound the map between them; colorado simplified to 33 vertices, tol 2.2e-4: residual 2.18e-4,
@@ -760,13 +764,14 @@ def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any
     from .multipatch import MAX_RESAMPLINGS, POLYLINE_SAMPLES_PER_PATCH, RESAMPLING_FACTOR
 
     tol = settings.fit.tol
+    within = REFIT_BEFORE_SPLIT if settings.split_follows else REFIT_WITHIN
     gap = boundary.perimeter / POLYLINE_SAMPLES_PER_PATCH
     fits = [_run(boundary, name, settings, frame, cad_details, t0, gap=gap)]
     def error(r: Result) -> float:
         return r.quality.geometric_boundary_error
 
     while (boundary.is_polyline and len(fits) <= MAX_RESAMPLINGS and not fits[-1].tolerance_met
-           and fits[-1].stopped_by == "tolerance" and error(fits[-1]) <= REFIT_WITHIN * tol
+           and fits[-1].stopped_by == "tolerance" and error(fits[-1]) <= within * tol
            and (len(fits) == 1 or error(fits[-1]) < REFIT_GAIN * error(fits[-2]))):
         gap /= RESAMPLING_FACTOR
         tighter = replace(settings, fit=replace(settings.fit, tol=settings.fit.tol / 2 ** len(fits)))

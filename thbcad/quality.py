@@ -65,6 +65,7 @@ __all__ = [
     "meets_tolerance",
     "tolerance_error",
     "meets_boundary_tolerance",
+    "boundary_tolerance_error",
     "beyond_samples",
     "BoundaryDistance",
     "bernstein_nodes",
@@ -840,14 +841,21 @@ def tolerance_error(report: Any, polyline: bool, allowance: float = 0.0) -> floa
     return max(float(report.boundary_error), beyond_samples(report, allowance))
 
 
+def boundary_tolerance_error(report: Any, boundary: Any, box: str = "axis") -> tuple[float | None, str]:
+    """(figure, its name) that the tolerance of the map of ``boundary`` (a :class:`thbcad.Boundary`) with this
+    report is judged by: :func:`tolerance_error` with the boundary's kind (:attr:`~thbcad.Boundary.is_polyline`)
+    and its samples' deviation from their curves (``sampling_deviation``, relative to the ``box`` diagonal);
+    the name says which figure it is ("boundary error", "fit residual", or "swing beyond the samples")."""
+    if boundary.is_polyline:  # no allowance on a polyline: its own box is not needed
+        return tolerance_error(report, True), "boundary error"
+    error = tolerance_error(report, False, boundary.sampling_deviation / box_diagonal(boundary.points, box))
+    return error, "fit residual" if error == report.boundary_error else "swing beyond the samples"
+
+
 def meets_boundary_tolerance(report: Any, boundary: Any, tol: float, box: str = "axis") -> bool:
-    """The map of ``boundary`` (a :class:`thbcad.Boundary`) with this report meets the relative tolerance
-    ``tol``: :func:`tolerance_error` with the boundary's kind (:attr:`~thbcad.Boundary.is_polyline`) and its
-    samples' deviation from their curves (``sampling_deviation``, relative to the ``box`` diagonal) is known and
-    at most ``tol``."""
-    polyline = boundary.is_polyline  # no allowance on a polyline: its own box is not needed
-    allowance = 0.0 if polyline else boundary.sampling_deviation / box_diagonal(boundary.points, box)
-    error = tolerance_error(report, polyline, allowance)
+    """The map of ``boundary`` with this report meets the relative tolerance ``tol``: the figure of
+    :func:`boundary_tolerance_error` is known and at most ``tol``."""
+    error = boundary_tolerance_error(report, boundary, box)[0]
     return error is not None and error <= tol
 
 

@@ -739,12 +739,12 @@ def _split_after_single_patch(single: "Result | SinglePatchError | _TooManyKinks
 #: its diagonal, 110 times a tolerance of 1e-5), which the split into patches follows, not a fit a little too
 #: loose between its points (colorado at 4.4e-4 without kink lines: 5 times, 0.68 of it after one refit).
 REFIT_WITHIN = 8.0
-#: ... and again only while each refit has lowered it below this share of the fit before (the wiggly rectangle's
-#: 200 samples as a polyline at 1e-4: 4.7 times the tolerance, the chords' sagitta, whatever the refit).
+#: ... and again only while each refit has lowered it below this share of the fit before (a refit that gains
+#: less would not gain more at the next, tighter one: it is the costliest of the three).
 REFIT_GAIN = 0.8
 #: With a split to follow (``auto``), only a miss of at most this many times the tolerance is refitted: the split
 #: follows a polyline better than refits at ever tighter tolerances (the wavy outline of docs/guide/outlines.md as
-#: a polyline, 5.8 times at 1e-5: three fits to 12 levels, 25 s, before its split; 7.5 s in all without them).
+#: a polyline, 5.8 times at 1e-5: three fits to 12 levels, 25 s, before its split; 5.9 s in all without them).
 REFIT_BEFORE_SPLIT = 2.0
 
 
@@ -755,11 +755,12 @@ def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any
     apart (a polyline is a curve: a fit at the vertices alone bulges between them, by 0.30 of the diagonal on
     colorado simplified to 33 vertices where it met them within 2.1e-4) and judged by its geometric error
     (:func:`thbcad.quality.tolerance_error`); where that misses the tolerance, by at most :data:`REFIT_WITHIN`
-    times (:data:`REFIT_BEFORE_SPLIT` with a split to follow), though the fit met its own residual there, it is fitted again with half the residual tolerance at
-    points :data:`~thbcad.multipatch.RESAMPLING_FACTOR` times closer, up to
-    :data:`~thbcad.multipatch.MAX_RESAMPLINGS` times while each refit lowers it (:data:`REFIT_GAIN`) (as a split's patches are: the residual at the fit's points
-    does not bound the map between them; colorado simplified to 33 vertices, tol 2.2e-4: residual 2.18e-4,
-    geometric 2.29e-4 at the first fit). The best fit is kept (certified within the tolerance, then certified,
+    times (:data:`REFIT_BEFORE_SPLIT` with a split to follow), though the fit met its own residual there, it is
+    fitted again with half the residual tolerance at points :data:`~thbcad.multipatch.RESAMPLING_FACTOR` times
+    closer, up to :data:`~thbcad.multipatch.MAX_RESAMPLINGS` times while each refit lowers it
+    (:data:`REFIT_GAIN`), as a split's patches are: the residual at the fit's points does not bound the map
+    between them (colorado simplified to 33 vertices, tol 2.2e-4: residual 2.18e-4, geometric 2.29e-4 at the
+    first fit, 1.24e-4 after one refit). The best fit is kept (certified within the tolerance, then certified,
     then the smallest geometric error); ``details["refits"]`` counts the fits after the first."""
     from .multipatch import MAX_RESAMPLINGS, POLYLINE_SAMPLES_PER_PATCH, RESAMPLING_FACTOR
 
@@ -767,6 +768,7 @@ def _single_patch(boundary: Any, name: str, settings: MethodSettings, frame: Any
     within = REFIT_BEFORE_SPLIT if settings.split_follows else REFIT_WITHIN
     gap = boundary.perimeter / POLYLINE_SAMPLES_PER_PATCH
     fits = [_run(boundary, name, settings, frame, cad_details, t0, gap=gap)]
+
     def error(r: Result) -> float:
         return r.quality.geometric_boundary_error
 

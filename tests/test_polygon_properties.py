@@ -162,3 +162,24 @@ def test_nearest_segment_hausdorff_is_shapelys():
         ring = shapely.LinearRing(rng.normal(size=(200, 2)).cumsum(axis=0))
         lines = shapely.MultiLineString([rng.normal(size=(40, 2)).cumsum(axis=0) for _ in range(3)])
         assert _hausdorff(ring, lines) == pytest.approx(shapely.hausdorff_distance(ring, lines), rel=1e-12)
+
+
+@pytest.mark.slow
+@settings(max_examples=2, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**16))
+def test_coastlines_of_4096_vertices(seed):
+    """The issue's upper size: seeded fractal coastlines of 4,096 vertices (``thbcad.domains.coastline``, depth
+    10, kinks at every vertex), default path at 1e-3: certified within the tolerance (split), the face's
+    geometric error not below shapely's distance to the input polygon, and det J positive by finite differences
+    on 40 patches drawn at random (all of them would take minutes)."""
+    from thbcad import domains
+
+    points = domains.coastline(seed=seed, roughness=0.5, depth=10).points
+    assert len(points) == 4096
+    result = parameterize(points, tol=1e-3)
+    assert result.ok and result.certified_regular
+    _check_face_against_input(result, points)
+    rng = np.random.default_rng(seed)
+    for i in rng.choice(len(result.patches), size=min(40, len(result.patches)), replace=False):
+        det = _fd_det(result.patches[int(i)].spline)
+        assert det.min() > -1e-5 * np.abs(det).mean(), f"patch {i}: certified, yet det J {det.min():.3g}"

@@ -218,3 +218,10 @@ def test_colorado_one_patch_above_gmsh_at_its_boundary_accuracy():
     r = parameterize(points, method="linear", kinks=False, lam=1e-8, tol=4.4e-4, corners=corners, improve=True)
     assert r.ok and r.quality.geometric_boundary_error <= 4.4e-4
     assert r.quality.certified_min_scaled_jacobian > 0.921
+
+
+def test_a_triangle_of_samples_of_curves_is_split():
+    """Three points said to sample curves: no four-sided boundary to estimate their deviation from, so auto
+    splits them as curves with none allowed (as it splits the same points as a polyline), not exit 2."""
+    result = parameterize([[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]], samples_of_curves=True)
+    assert result.is_multipatch and result.ok and not result.layout.region.polyline

@@ -240,9 +240,7 @@ def check_output_path(path: str | os.PathLike) -> None:
 def _boundary_from(obj, corners, force: bool, samples_of_curves: bool = False):
     """The :class:`~thbcad.boundary.Boundary` of a Boundary, a point file or G+Smo file, or an array of points
     (``samples_of_curves``: points that sample curves, :meth:`~thbcad.boundary.Boundary.from_points`)."""
-    from dataclasses import replace as replaced
-
-    from .boundary import Boundary, samples_deviation
+    from .boundary import Boundary
 
     if isinstance(obj, Boundary):
         if corners is not None:
@@ -251,9 +249,7 @@ def _boundary_from(obj, corners, force: bool, samples_of_curves: bool = False):
                     "corners= cannot re-corner a Boundary built from curves; pass the file path instead")
             return Boundary.from_points(obj.points, corners=corners, parameterization=obj.parameterization,
                                         force=force, samples_of_curves=samples_of_curves or obj.sampled_curves)
-        if samples_of_curves and obj.is_polyline:
-            return replaced(obj, sampled_curves=True, sampling_deviation=samples_deviation(obj.points, obj.corners))
-        return obj
+        return obj.as_samples_of_curves() if samples_of_curves else obj
     if isinstance(obj, (str, os.PathLike)):
         return Boundary.from_file(obj, corners=corners, force=force, samples_of_curves=samples_of_curves)
     return Boundary.from_points(np.asarray(obj, dtype=float), corners=corners, force=force,
@@ -360,12 +356,19 @@ def _holed_input(obj: Any, inputs: "InputOptions", tol: float) -> tuple[Any, Any
         from .boundary import Boundary
         from .io.points import read_points
 
-        if isinstance(obj, Boundary) or inputs.samples_of_curves:
-            # samples of curves (a CAD face's edges, points said to be so) or the polyline itself
-            b = obj if isinstance(obj, Boundary) else _boundary_from(obj, None, True, inputs.samples_of_curves)
-            return Region.from_rings(b.points, polyline=b.is_polyline, sampling_deviation=b.sampling_deviation), None
+        if isinstance(obj, Boundary):  # samples of curves (a CAD face's edges) or the polyline itself
+            return Region.from_rings(obj.points, polyline=obj.is_polyline,
+                                     sampling_deviation=obj.sampling_deviation), None
         ring = read_points(obj) if isinstance(obj, (str, os.PathLike)) else np.asarray(obj, dtype=float)
-        return Region.from_rings(ring), None
+        if not inputs.samples_of_curves:
+            return Region.from_rings(ring), None
+        # points said to sample curves: their estimated deviation needs the four sides of a single-patch
+        # boundary; where they make none (a triangle), none is allowed (judged against the chords themselves)
+        try:
+            samples = Boundary.from_points(ring, force=True, samples_of_curves=True)
+        except SinglePatchError:
+            return Region.from_rings(ring, polyline=False), None
+        return Region.from_rings(samples.points, polyline=False, sampling_deviation=samples.sampling_deviation), None
     return None
 
 

@@ -382,8 +382,8 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     box = "axis-aligned" if result.box == "axis" else "oriented"
     return code, (
         f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
-        f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} of the {box} box diagonal"
-        + f" (tol {result.tol:g}, {_verdict(result)}, stopped by {result.stopped_by}), "
+        f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} of the {box} box diagonal "
+        f"(tol {result.tol:g}, {_verdict(result)}, stopped by {result.stopped_by}), "
         f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s" + stage
         + ("" if result.analysis_warning is None else f"; {result.analysis_warning}"))

@@ -221,12 +221,12 @@ class MultiPatchResult:
     def summary(self) -> str:
         """One line: patches, DOFs, errors, certificate, minimum scaled Jacobian, time."""
         bad = sum(not p.quality.certified_regular for p in self.patches)
+        geometric, residual = self.geometric_boundary_error, self.boundary_error
+        errors = f"fit residual {residual:.3g}" if geometric is None else \
+            f"{geometric:.3g} of the box diagonal (fit residual {residual:.3g})"
         return (f"{self.method}: {len(self.patches)} patches ({self.layout.region.num_holes} hole(s), "
                 f"{len(self.layout.interfaces)} interfaces, gap {self.interface_gap:.1e}), dofs {self.dofs}, "
-                + ("boundary error " if self.geometric_boundary_error is None else
-                   f"boundary error {self.geometric_boundary_error:.3g} of the box diagonal (")
-                + f"fit residual {self.boundary_error:.3g}" + ("" if self.geometric_boundary_error is None else ")")
-                + f" (tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
+                f"boundary error {errors} (tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
                 + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
                 + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s"
                 + ("" if self.analysis_warning is None else f"; {self.analysis_warning}"))
@@ -375,8 +375,8 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     """One patch's :class:`thbcad.Result`, its straight sides snapped, assessed, and ``tolerance_met`` by
     :func:`thbcad.quality.tolerance_error`, fitted again with half the residual tolerance, up to
     :data:`MAX_RESAMPLINGS` times, while that error is above the tolerance: for a polyline at its points along
-    every segment, each time :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink or stray from a long
-    segment); for samples of curves (``deviation``: :attr:`thbcad.layout.Region.sampling_deviation`) at the
+    every segment, each time :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink
+    or stray from a long segment); for samples of curves (``deviation``: :attr:`thbcad.layout.Region.sampling_deviation`) at the
     same samples while the geometric error is within the tolerance, and only when the fit met its own residual
     tolerance (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at
     3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it), else with points between the samples
@@ -480,7 +480,8 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     snapping makes them), assessed in closed form or, where that does not pass, by the general route, with
     ``tolerance_met`` by :func:`thbcad.quality.tolerance_error`. The quality stage does not run on them: the
     scaled Jacobian of a map at a corner is the sine of the corner's angle whatever the map, and the bilinear
-    map's minimum is the smallest of those (:mod:`thbcad.quality_bilinear`), so no map with these sides has a larger one."""
+    map's minimum is the smallest of those (:mod:`thbcad.quality_bilinear`), so no map with these sides has a
+    larger one."""
     from .boundary.batch import BoundaryBatch
     from .layout import patch_boundaries
     from .methods.quadrilateral import chord_limits, convex_quadrilaterals

@@ -85,7 +85,7 @@ def key_figures(result: Any = None, *, spline: Any = None, quality: Any = None) 
         out["dofs"] = int(spline.space.num_functions)
         out["levels"] = int(spline.space.num_levels)
     if quality is not None:
-        geometric = getattr(quality, "geometric_boundary_error", None)
+        geometric = quality.geometric_boundary_error
         out["boundary_error"] = quality.boundary_error if geometric is None else geometric
         out["min_scaled_jacobian"] = float(quality.min_scaled_jacobian)
         out["regular"] = "certified" if quality.certified_regular else ("yes" if quality.regular else "NO")

@@ -831,7 +831,7 @@ def tolerance_error(report: Any, polyline: bool, allowance: float = 0.0) -> floa
     ``geometric_boundary_error``: a fit that meets the vertices but strays between them misses. On curves
     (exact side curves, or samples of curves such as a CAD face's edges) the larger of the fit residual at the
     samples and :func:`beyond_samples` (``allowance``: how far the samples' polyline may stray from the curves,
-    relative to the same diagonal; 0 for exact curves): the map may lie off the samples' chords by the curves'
+    relative to the same diagonal; 0 for exact curves): the map may lie off the samples' chords by the chords'
     own sagitta, which the curves do not have, but a map that meets the samples and swings out farther misses.
     """
     if report.boundary_error is None or report.geometric_boundary_error is None:

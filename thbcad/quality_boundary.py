@@ -68,7 +68,7 @@ from scipy.spatial import cKDTree
 
 from .errors import BoundaryError, SpaceError
 from .frozen import replaced
-from .geometry.polygon import box_diagonal
+from .geometry.polygon import box_diagonal, segment_distance
 from .geometry.square import side_of, side_parameter, side_points
 
 __all__ = ["BoundaryDistance", "boundary_distance", "square_order"]
@@ -164,19 +164,8 @@ class _Pieces:
     def heights(self, cart: np.ndarray | None = None) -> np.ndarray:
         """eps per piece: max_i d(P_i, [P_0, P_n]), the Hausdorff bound between piece and chord."""
         c = self.cartesian() if cart is None else cart
-        d, _ = _segment_distance(c, c[:, :1], c[:, -1:])
+        d, _ = segment_distance(c, c[:, :1], c[:, -1:])
         return d.max(axis=1)
-
-
-def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact distance from points x to segments [a, b] (broadcast, last axis the coordinates) and the
-    segment parameter in [0, 1] of the nearest point."""
-    ab = b - a
-    ll = np.einsum("...i,...i->...", ab, ab)
-    lam = np.einsum("...i,...i->...", x - a, ab)
-    lam = np.where(ll > 0, np.clip(lam / np.where(ll > 0, ll, 1.0), 0.0, 1.0), 0.0)
-    r = x - a - lam[..., None] * ab
-    return np.sqrt(np.einsum("...i,...i->...", r, r)), lam
 
 
 class _Chords:
@@ -210,7 +199,7 @@ class _Chords:
             rk, ii = self.tree.query(x[todo], k=k)
             rk, ii = rk.reshape(todo.size, k), ii.reshape(todo.size, k)
             cand = self.owner[ii]
-            d, la = _segment_distance(x[todo, None, :], self.a[cand], self.b[cand])
+            d, la = segment_distance(x[todo, None, :], self.a[cand], self.b[cand])
             j = np.argmin(d, axis=1)
             r = np.arange(todo.size)
             dstar = d[r, j]
@@ -248,7 +237,7 @@ def _piece_bounds(pieces: _Pieces, other: _Chords) -> _Bounds:
     conv, slack = np.full(m, np.inf), np.zeros(m)
     for e in (0, 1):
         c = ci[:, e]
-        dc, _ = _segment_distance(cart, other.a[c][:, None, :], other.b[c][:, None, :])
+        dc, _ = segment_distance(cart, other.a[c][:, None, :], other.b[c][:, None, :])
         bound = dc.max(axis=1) + other.eps[c]
         better = bound < conv
         conv, slack = np.where(better, bound, conv), np.where(better, other.eps[c], slack)

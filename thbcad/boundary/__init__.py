@@ -11,5 +11,5 @@ from .kinks import KINK_ANGLE_DEG, Kink, is_kink, kink_penalties
 from ..geometry.polygon import turning_angles
 from ..io.points import read_points
 
-__all__ = ["Boundary", "samples_deviation", "Kink", "KINK_ANGLE_DEG", "is_kink", "kink_penalties", "choose_corners", "turning_angles",
-           "read_points"]
+__all__ = ["Boundary", "samples_deviation", "Kink", "KINK_ANGLE_DEG", "is_kink", "kink_penalties", "choose_corners",
+           "turning_angles", "read_points"]

@@ -21,8 +21,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import BoundaryError, FormatError, ReflexCornerError
-from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, subdivide_segments,
-                                turning_angles)
+from ..geometry.polygon import (angle_between, box_diagonal, pieces_for_max_length, segment_distance,
+                                subdivide_segments, turning_angles)
 from ..geometry.square import side_parameter, side_points
 from ..io.points import read_points
 from .checks import REPEAT_TOLERANCE, prepare_ring
@@ -35,18 +35,21 @@ __all__ = ["Boundary", "samples_deviation"]
 _PARAMETERIZATIONS = ("chord", "centripetal", "curve")
 
 
-#: :func:`samples_deviation` probes every segment at these fractions and adds this share to the largest distance.
-SAMPLES_PROBES, SAMPLES_MARGIN = np.arange(1, 8) / 8.0, 1.25
+#: :func:`samples_deviation` adds this share to the largest distance it probes.
+SAMPLES_MARGIN = 1.25
 
 
 def samples_deviation(points: np.ndarray, corners: Sequence[int]) -> float:
     """An estimate of how far a smooth curve through the samples ``points`` (a closed CCW ring, with four
-    ``corners`` where the curve may turn) strays from their polyline: the largest distance, at
-    :data:`SAMPLES_PROBES` of every segment, of each side's piecewise cubic Hermite interpolant (scipy's
-    ``PchipInterpolator`` of each coordinate against the chord length: it follows a smooth curve between its
-    samples to third order and does not overshoot beside a kink) from the chord, times :data:`SAMPLES_MARGIN`.
-    For 200 samples of a circle it gives 1.43 times the true sagitta h^2 / (8 R) (1.14 before the margin). An estimate, not a bound: the curve between the samples is not known."""
+    ``corners`` where the curve may turn) strays from their polyline: the largest distance, at the
+    :data:`~thbcad.geometry.curves.CHORD_PROBES` of every segment, of each side's piecewise cubic Hermite
+    interpolant (scipy's ``PchipInterpolator`` of each coordinate against the chord length: it follows a smooth
+    curve between its samples to third order and does not overshoot beside a kink) from the chord, times
+    :data:`SAMPLES_MARGIN`. For 200 samples of a circle it gives 1.43 times the true sagitta h^2 / (8 R) (1.14
+    before the margin). An estimate, not a bound: the curve between the samples is not known."""
     from scipy.interpolate import PchipInterpolator
+
+    from ..geometry.curves import CHORD_PROBES
 
     pts = np.asarray(points, dtype=float)
     n, worst = pts.shape[0], 0.0
@@ -56,11 +59,9 @@ def samples_deviation(points: np.ndarray, corners: Sequence[int]) -> float:
         if side.shape[0] < 3:
             continue
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(side, axis=0).T))])
-        probes = s[:-1, None] + np.diff(s)[:, None] * SAMPLES_PROBES[None, :]
+        probes = s[:-1, None] + np.diff(s)[:, None] * CHORD_PROBES[None, :]
         curve = PchipInterpolator(s, side, axis=0)(probes.ravel()).reshape(*probes.shape, 2)
-        a, d = side[:-1, None, :], np.diff(side, axis=0)[:, None, :]
-        along = np.clip(((curve - a) * d).sum(axis=2) / np.maximum((d * d).sum(axis=2), np.finfo(float).tiny), 0, 1)
-        worst = max(worst, float(np.hypot(*np.moveaxis(curve - a - along[..., None] * d, -1, 0)).max()))
+        worst = max(worst, float(segment_distance(curve, side[:-1, None, :], side[1:, None, :])[0].max()))
     return SAMPLES_MARGIN * worst
 
 
@@ -292,9 +293,15 @@ class Boundary:
             automatic = True
             notes.append("corners chosen automatically")
         made = _assemble(pts, corner_idx, src, automatic, parameterization, force, None, None, notes)
-        if not samples_of_curves:
-            return made
-        return replace(made, sampled_curves=True, sampling_deviation=samples_deviation(made.points, made.corners))
+        return made.as_samples_of_curves() if samples_of_curves else made
+
+    def as_samples_of_curves(self) -> "Boundary":
+        """This polyline's points taken as samples of smooth curves (:attr:`sampled_curves`), with their
+        estimated deviation from the curves (:func:`samples_deviation`) as :attr:`sampling_deviation`; a
+        boundary of curves or of samples of curves as it is."""
+        if not self.is_polyline:
+            return self
+        return replace(self, sampled_curves=True, sampling_deviation=samples_deviation(self.points, self.corners))
 
     @classmethod
     def of_patch_ring(cls, points: np.ndarray, corners: Sequence[int]) -> "Boundary":

@@ -15,6 +15,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from ..errors import FormatError
 from ..tolerances import TINY
+from .polygon import segment_distance
 
 __all__ = ["BSplineCurve", "CurveSet", "chain_loop", "join_curves", "loop_samples", "piece_breaks",
            "sample_parameters"]
@@ -308,10 +309,7 @@ def chord_deviation(curves: Sequence[BSplineCurve], samples_per_curve: int = 256
         ends = np.asarray(curve.evaluate(t))[:, :2]
         probes = t[:-1, None] + np.diff(t)[:, None] * CHORD_PROBES[None, :]
         inner = np.asarray(curve.evaluate(probes.ravel()))[:, :2].reshape(*probes.shape, 2)
-        a, d = ends[:-1, None, :], np.diff(ends, axis=0)[:, None, :]
-        length2 = np.maximum((d * d).sum(axis=2), np.finfo(float).tiny)
-        along = np.clip(((inner - a) * d).sum(axis=2) / length2, 0.0, 1.0)
-        worst = max(worst, float(np.hypot(*np.moveaxis(inner - a - along[..., None] * d, -1, 0)).max()))
+        worst = max(worst, float(segment_distance(inner, ends[:-1, None, :], ends[1:, None, :])[0].max()))
     return CHORD_MARGIN * worst
 
 

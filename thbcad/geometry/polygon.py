@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import BoundaryError
 
 __all__ = ["signed_area", "box_diagonal", "turning_angles", "angle_between", "subdivide_segments",
-           "pieces_for_max_length"]
+           "pieces_for_max_length", "segment_distance"]
 
 
 def signed_area(ring: np.ndarray) -> float:
@@ -96,3 +96,14 @@ def pieces_for_max_length(ring: np.ndarray, length: float) -> np.ndarray:
     """Per segment of a closed polyline, the number of equal parts that makes every part at most ``length``."""
     seg = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
     return np.maximum(1, np.ceil(seg / length)).astype(int)
+
+
+def segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact distance from points x to segments [a, b] (broadcast, last axis the coordinates) and the
+    segment parameter in [0, 1] of the nearest point."""
+    ab = b - a
+    ll = np.einsum("...i,...i->...", ab, ab)
+    lam = np.einsum("...i,...i->...", x - a, ab)
+    lam = np.where(ll > 0, np.clip(lam / np.where(ll > 0, ll, 1.0), 0.0, 1.0), 0.0)
+    r = x - a - lam[..., None] * ab
+    return np.sqrt(np.einsum("...i,...i->...", r, r)), lam

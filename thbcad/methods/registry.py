@@ -204,9 +204,9 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     with no certified map it runs to its end, unless a split into patches follows (``settings.split_follows``:
     then at least :data:`SPLIT_FOLLOWS_INDIRECT_SECONDS`).  With a split to follow, a linear map that misses the
     tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still), and a
-    polyline's linear map that is not good enough gets neither step: the split's patches follow its kinks (the quick test of random polygons in tests/test_polygon_properties.py: 46 s, 38 of them in the
-    nonlinear steps of single patches, and 13 s without them). On a patch
-    of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
+    polyline's linear map that is not good enough gets neither step: the split's patches follow its kinks (the
+    quick test of random polygons in tests/test_polygon_properties.py: 46 s, 38 of them in the nonlinear steps
+    of single patches, and 13 s without them). On a patch of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
     one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
     ``details["tried"]`` lists every attempt with its figures
     (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),

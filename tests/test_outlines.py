@@ -209,15 +209,22 @@ def test_points_of_a_smooth_curve_as_the_polyline_or_as_its_samples():
     assert samples.boundary.sampling_deviation > 1e-4 * samples.boundary.diagonal
 
 
-def test_colorado_one_patch_above_gmsh_at_its_boundary_accuracy():
+def test_colorado_auto_above_gmsh_at_its_boundary_accuracy():
     """colorado, the one outline where a peer is regular (gmsh's transfinite mesh: min SJ 0.921, its boundary
-    4.4e-4 of the diagonal from the polygon; BENCHMARKS.md): one linear patch from the fixture's corners, its
-    notches rounded within that tolerance (no C0 kink lines), lambda 1e-8, with the quality stage: certified,
-    its geometric error within 4.4e-4 and its certified minimum scaled Jacobian above gmsh's sampled one."""
+    4.4e-4 of the diagonal from the polygon; BENCHMARKS.md), with the fixture's corners as gmsh has them: auto's
+    linear map with C0 kink lines folds, so auto tries the linear map without them (the notches rounded within
+    the tolerance) at SMOOTH_LAMBDA, certified, and the quality stage lifts its certified minimum scaled
+    Jacobian above gmsh's sampled one, its geometric error within 4.4e-4; the kink-lines map is listed, folded."""
+    from thbcad.methods.registry import SMOOTH_LAMBDA
+
     points, corners = outline("colorado")
-    r = parameterize(points, method="linear", kinks=False, lam=1e-8, tol=4.4e-4, corners=corners, improve=True)
-    assert r.ok and r.quality.geometric_boundary_error <= 4.4e-4
-    assert r.quality.certified_min_scaled_jacobian > 0.921
+    r = parameterize(points, tol=4.4e-4, corners=corners)
+    assert r.ok and r.method == "linear" and r.quality.geometric_boundary_error <= 4.4e-4
+    assert r.quality.certified_min_scaled_jacobian > 0.921 and r.details["improvement"]["accepted"]
+    assert r.lam == SMOOTH_LAMBDA and not r.details["kink_lines"]["enabled"]
+    kinked, smooth = r.details["tried"][:2]
+    assert "variant" not in kinked and not kinked["certified_regular"]
+    assert smooth["variant"].startswith("without kink lines") and smooth["certified_regular"]
 
 
 def test_a_triangle_of_samples_of_curves_is_split():

@@ -17,7 +17,7 @@ from .boundary_fit import BoundaryFit
 from .options import MethodSettings
 from .outcome import MethodOutcome
 
-__all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "AUTO_INDIRECT_TIME_FACTOR",
+__all__ = ["METHODS", "AUTO_SCALED_JACOBIAN_TARGET", "AUTO_INDIRECT_TIME_FACTOR", "SMOOTH_LAMBDA",
            "AutoTimeBudget", "linear", "nonlinear", "indirect", "straight_quadrilateral", "bilinear", "auto"]
 
 
@@ -107,6 +107,20 @@ AUTO_INDIRECT_TIME_FACTOR = 4.0
 SPLIT_FOLLOWS_INDIRECT_SECONDS = 30.0
 
 
+#: When the linear map with C0 kink lines is not good enough and no split follows, ``auto`` tries the linear
+#: method without kink lines (the kinks rounded within the tolerance) at this lambda, unless the user set one.
+#: The kink lines of a map run across the whole square, and on a boundary with kinks in every side they fold
+#: it: colorado (501 vertices, the fixture's corners, tol 4.4e-4, gmsh's transfinite mesh's boundary error)
+#: folds with them in every method (linear, nonlinear, indirect: 13 s), and without them is certified with a
+#: minimum scaled Jacobian of 0.980 after the quality stage at this lambda (178 DOFs, 0.5 s), 0.882 at the
+#: default 1e-10 (whose boundary coefficients the stage cannot move follow the kinks more tightly). On the
+#: other eleven outlines a single patch without kink lines folds at either lambda.
+SMOOTH_LAMBDA = 1e-8
+#: ... on a time budget of AUTO_INDIRECT_TIME_FACTOR x auto's time so far, at least this many seconds (it
+#: stalls where the tolerance is finer than a smooth map can round the kinks to: colorado at 1e-4, 1.6 s).
+SMOOTH_MIN_SECONDS = 5.0
+
+
 class AutoTimeBudget(ParameterizationError):
     """An attempt of ``auto`` stopped because its time budget was spent (listed as that attempt's error)."""
 
@@ -170,6 +184,12 @@ def bilinear(boundary: Any, settings: MethodSettings) -> MethodOutcome:
                          boundary=chords)
 
 
+def _has_kink_lines(outcome: MethodOutcome | None) -> bool:
+    """The outcome's space has C0 kink lines (its ``details["kink_lines"]``)."""
+    report = (outcome.details.get("kink_lines") if outcome is not None else None) or {}
+    return bool(report.get("u") or report.get("v"))
+
+
 def _scaled_jacobian_target(boundary: Any) -> float:
     """min(AUTO_SCALED_JACOBIAN_TARGET, sin(smallest corner angle) / 2), 0 for a corner at 0 or 180+ degrees."""
     angles = np.radians(np.asarray(boundary.corner_angles, dtype=float))
@@ -189,9 +209,12 @@ def _rank(outcome: MethodOutcome, tol: float) -> tuple[float, float, float, floa
 def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     """The bilinear map where the boundary is a convex quadrilateral of straight sides
     (:func:`straight_quadrilateral`; it ends auto when certified within the tolerance: no map has a larger
-    minimum scaled Jacobian), else linear, then the nonlinear improvement of the linear map (the ``auto`` weight
-    schedule), then indirect, keeping the best map found (:func:`_rank`: certified regular, then the tolerance
-    met, then the certified minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum;
+    minimum scaled Jacobian), else linear, then (where the linear map has C0 kink lines, is not good enough, no
+    split follows and the boundary is not a patch of one) linear without kink lines at :data:`SMOOTH_LAMBDA`
+    on a time budget (at least :data:`SMOOTH_MIN_SECONDS`; it ends the search only within the tolerance), then
+    the nonlinear improvement of the linear map with kink lines (the ``auto`` weight schedule), then indirect,
+    keeping the best map found (:func:`_rank`: certified regular, then the tolerance met, then the certified
+    minimum scaled Jacobian of :mod:`thbcad.quality_scaled`, then the sampled minimum;
     if none is certified, the one folding on the least parameter area).
 
     Which methods run: each in turn until one gives a map that is good enough, certified with a certified
@@ -209,7 +232,7 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     of single patches, and 13 s without them). On a patch of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
     one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
     ``details["tried"]`` lists every attempt with its figures
-    (method, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),
+    (method, the variant where there is one, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),
     fit_residual, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
     assessment, the nonlinear step's without the linear map it starts from), ``details["chosen_method"]``
     the one returned.  An attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal error of
@@ -226,17 +249,17 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     attempts: list[dict] = []
     candidates: list[tuple[str, MethodOutcome]] = []
 
-    def attempt(name: str, run: Callable[[], MethodOutcome]) -> MethodOutcome | None:
+    def attempt(name: str, run: Callable[[], MethodOutcome], variant: str | None = None) -> MethodOutcome | None:
         t0 = time.perf_counter()
+        labels = {"method": name} if variant is None else {"method": name, "variant": variant}
         try:
             outcome = run()
             # an outcome assessed already (indirect's, on the same box) is not assessed again
             q = outcome.quality or assess(outcome.spline, boundary, box=fit.box, tol=fit.tol)
         except Exception as exc:  # noqa: BLE001 -- one method's failure must not cost the others' results
-            attempts.append({"method": name, "error": f"{type(exc).__name__}: {exc}",
-                             "seconds": time.perf_counter() - t0})
+            attempts.append({**labels, "error": f"{type(exc).__name__}: {exc}", "seconds": time.perf_counter() - t0})
             return None
-        attempts.append({"method": name, "certified_regular": bool(q.certified_regular),
+        attempts.append({**labels, "certified_regular": bool(q.certified_regular),
                          "certified_min_scaled_jacobian": q.certified_min_scaled_jacobian,
                          "min_scaled_jacobian": q.min_scaled_jacobian,
                          "boundary_error": q.geometric_boundary_error, "fit_residual": q.boundary_error,
@@ -250,9 +273,14 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         return replace(best, details={**best.details, "tried": attempts, "chosen_method": chosen,
                                       "kink_lines": kink_lines, "auto_scaled_jacobian_target": target})
 
+    # maps that end the search only within the tolerance (the map without kink lines rounds the kinks: it is
+    # certified and smooth where it misses, and the maps with kink lines may meet it)
+    within_tolerance_only: set[int] = set()  # their ids
+
     def good() -> bool:
         return any(c.quality.certified_regular and (c.quality.certified_min_scaled_jacobian >= target or (
-            settings.patch_of_split and meets_tolerance(c.quality, fit.tol))) for _, c in candidates)
+            settings.patch_of_split and meets_tolerance(c.quality, fit.tol)))
+            and (id(c) not in within_tolerance_only or meets_tolerance(c.quality, fit.tol)) for _, c in candidates)
 
     quad = attempt("bilinear", lambda: bilinear(boundary, settings)) if straight_quadrilateral(boundary, settings) \
         else None
@@ -270,6 +298,15 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     # with a split to follow, a polyline's single patch ends with its linear map (the split's patches follow
     # the kinks at its vertices)
     polyline_split = settings.split_follows and boundary.is_polyline
+    if not good() and not (settings.split_follows or settings.patch_of_split) and _has_kink_lines(first):
+        lam = SMOOTH_LAMBDA if fit.lam is None else fit.lam
+        smooth = replace(settings, fit=replace(fit, kinks=False, lam=lam))
+        budget = max(AUTO_INDIRECT_TIME_FACTOR * (time.perf_counter() - started), SMOOTH_MIN_SECONDS)
+        why = f"{AUTO_INDIRECT_TIME_FACTOR:g} x auto's time before it, at least {SMOOTH_MIN_SECONDS:g} s"
+        smooth_first = attempt("linear", lambda: linear(boundary, _with_deadline(smooth, budget, why)),
+                               variant=f"without kink lines, lambda {lam:g}")
+        if smooth_first is not None:
+            within_tolerance_only.add(id(smooth_first))
     if first is not None and not good() and (first_met or not settings.split_follows) and not polyline_split:
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
         attempt("nonlinear", lambda: improve_nonlinear(first, schedule))
@@ -289,8 +326,8 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
         raise ParameterizationError(f"method auto: no method gave a map ({reasons}); check the boundary "
                                     "(corners, kinks, narrow parts) or try another --method with other settings")
     chosen, best = max(pool, key=lambda c: _rank(c[1], fit.tol))
-    # the kink lines are those of the linear (and nonlinear) attempts' space, whichever attempt was chosen
-    return finish(chosen, best, (first or best).details.get("kink_lines"))
+    # the kink lines are those of the chosen map's linear start (the indirect map's: the first linear attempt's)
+    return finish(chosen, best, best.details.get("kink_lines", (first or best).details.get("kink_lines")))
 
 
 #: name -> callable(boundary, settings) -> MethodOutcome

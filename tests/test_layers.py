@@ -37,7 +37,8 @@ PACKAGE_DIR = Path(__file__).resolve().parents[1] / "thbcad"
 
 # bottom to top; a module name belongs to the entry that is its longest dotted prefix
 LAYERS: list[tuple[str, ...]] = [
-    ("thbcad.errors", "thbcad.tolerances", "thbcad.atomic", "thbcad.frozen", "thbcad.caching"),  # 0
+    ("thbcad.errors", "thbcad.tolerances", "thbcad.atomic", "thbcad.frozen", "thbcad.caching",
+     "thbcad.collector"),  # 0
     ("thbcad.geometry",),  # 1
     ("thbcad.splines",),  # 2
     ("thbcad.io",),  # 3: G+Smo files, point files

@@ -217,6 +217,29 @@ def test_plate_mesh_has_no_duplicated_nodes(plate_result, tmp_path):
     assert back.points.shape[0] == mesh.num_points and "patch" in back.cell_data
 
 
+def test_patch_fields_of_mixed_spaces_equal_each_patch_alone(monkeypatch):
+    """The mesh's fields, computed once per space for all its patches (in chunks), equal every patch's own
+    map_fields: patches of three spaces interleaved, a chunk smaller than a space's patches."""
+    from thbcad.export import patch_mesh
+    from thbcad.export.mesh import map_fields
+    from thbcad.splines import THBSpace, THBSpline
+
+    rng = np.random.default_rng(3)
+    spaces = [THBSpace(degree=(3, 3), elements=(4, 4)), THBSpace(degree=(2, 2), elements=(3, 5)),
+              THBSpace(degree=(3, 3), elements=(4, 4)).refine([(0, 0, 0), (0, 1, 0), (0, 1, 1)])]
+    splines = [THBSpline(space, THBSpline.fit_identity(space).coefficients * [2.0, 1.0] + 0.01 * rng.normal(
+        size=(space.num_functions, 2))) for space in spaces * 3]
+    monkeypatch.setattr(patch_mesh, "PATCH_CHUNK", 2)
+    k = 5
+    u = np.linspace(0.0, 1.0, k + 1)
+    uv = np.column_stack([np.tile(u, k + 1), np.repeat(u, k + 1)])
+    quads = patch_mesh._grid_cells(k)
+    together = patch_mesh._patch_fields(splines, uv, quads)
+    for i, spline in enumerate(splines):
+        for alone, batch in zip(map_fields(spline, uv, quads), together):
+            np.testing.assert_allclose(batch[i], alone, rtol=1e-13, atol=1e-13)
+
+
 def test_plate_xml_and_json_round_trip(plate_result, tmp_path):
     from thbcad.io.gismo import read_gismo_multipatch
     from thbcad.splines.json_format import load_multipatch

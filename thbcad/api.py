@@ -455,14 +455,16 @@ def parameterize(
             (``.csv``/``.txt`` points, G+Smo ``.xml`` curves, ``.step``/``.stp``/``.brep`` with ``face``), or a
             CAD face (build123d/CadQuery object with ``.wrapped``, a ``TopoDS_Face``, a closed planar wire); a
             CAD face is sampled by :func:`thbcad.cad.face_boundary` and ``Result.frame`` keeps its plane.
-        method (str): "auto" (the default: linear, then the nonlinear improvement and the indirect method only
-            while the map is not certified with a minimum scaled Jacobian of at least 0.05, the indirect one on a
-            time budget once a certified map exists; the best map is kept and ``Result.method`` names its
-            method; when no single patch is certified within the tolerance, or every choice of corners is reflex,
-            the face is split into patches, a :class:`~thbcad.multipatch.MultiPatchResult` returned when every
-            patch is certified, unless ``split=False`` or ``corners`` are given), "linear" (the paper's section
-            3), "nonlinear" (section 4: the linear result improved by Gauss-Newton on quality functionals) or
-            "indirect" (section 5: harmonic map by BEM, THB fit of its inverse).
+        method (str): "auto" (the default: linear (where its C0 kink lines fold it and no split follows, linear
+            without them too: :func:`thbcad.methods.registry.auto`), then the nonlinear improvement and the
+            indirect method only while the map is not certified with a minimum scaled Jacobian of at least 0.05,
+            the indirect one on a time budget once a certified map exists; the best map is kept and
+            ``Result.method`` names its method; when no single patch is certified within the tolerance, or
+            every choice of corners is reflex, the face is split into patches, a
+            :class:`~thbcad.multipatch.MultiPatchResult` returned when every patch is certified, unless
+            ``split=False`` or ``corners`` are given), "linear" (the paper's section 3), "nonlinear" (section 4:
+            the linear result improved by Gauss-Newton on quality functionals) or "indirect" (section 5: harmonic
+            map by BEM, THB fit of its inverse).
         fit (FitOptions | None): the fit settings (:class:`~thbcad.methods.options.FitOptions`).
         nonlinear (NonlinearOptions | None): the nonlinear method's settings
             (:class:`~thbcad.methods.options.NonlinearOptions`).

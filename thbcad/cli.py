@@ -248,7 +248,8 @@ def cmd_demo(args) -> int:
 
 
 METHOD_CHOICES = ["auto", "linear", "nonlinear", "indirect"]
-METHOD_HELP = ("auto (default: linear, then the nonlinear improvement and the indirect method, the latter on a time "
+METHOD_HELP = ("auto (default: linear (where its kink lines fold it and no split follows, linear without them too), "
+               "then the nonlinear improvement and the indirect method, the latter on a time "
                "budget, only while the map is not certified with a min scaled Jacobian of at least 0.05; keeps the "
                "best map and reports the method that made it), linear (the fastest), nonlinear (Gauss-Newton on "
                "quality functionals), indirect (harmonic map by BEM)")
@@ -383,10 +384,16 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     return code, (
         f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
         f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} of the {box} box diagonal "
-        f"(tol {result.tol:g}, {_verdict(result)}, stopped by {result.stopped_by}), "
+        f"(tol {result.tol:g}, {_verdict(result)}, {_loop_stop(result.stopped_by)}), "
         f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s" + stage
         + ("" if result.analysis_warning is None else f"; {result.analysis_warning}"))
+
+
+def _loop_stop(stopped_by: str) -> str:
+    """Why the adaptive loop stopped, for the summary line: its "tolerance" is the fit residual at the samples
+    it fits (the verdict beside it is the tolerance's, by the geometric figure on a polyline)."""
+    return "the loop's fit residual within tol" if stopped_by == "tolerance" else f"stopped by {stopped_by}"
 
 
 def _verdict(result: Any) -> str:

@@ -33,6 +33,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from .collector import collector_paused
 from .errors import BoundaryError, FormatError, ThbcadError
 from .frozen import freeze_fields
 from .geometry.polygon import pieces_for_max_length, subdivide_segments
@@ -504,6 +505,7 @@ def _quadrilateral_patches(patches: list, polyline: bool, tol_absolute: float,
     return made
 
 
+@collector_paused()
 def parameterize_region(region: Any, run_patch: Callable[[Any, float], Any], tol: float, method: str,
                         frame: Any = None, progress: Callable[[int, int], None] | None = None,
                         details: Mapping[str, Any] | None = None,

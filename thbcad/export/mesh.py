@@ -35,7 +35,7 @@ import numpy as np
 from ..errors import ThbcadError
 from ..tolerances import ROUNDOFF_RTOL, ULP_RTOL
 
-__all__ = ["Mesh", "mesh", "element_quality", "map_fields", "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K",
+__all__ = ["Mesh", "mesh", "element_quality", "map_fields", "fields_of", "field_points", "FIELD_ORDERS", "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K",
            "MAX_REFINE_ROUNDS", "MAX_REFINE_GROWTH"]
 
 MESHIO_FORMATS = {".vtu": "vtu", ".vtk": "vtk", ".xdmf": "xdmf", ".msh": "gmsh"}
@@ -200,18 +200,33 @@ def element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
 
 
 
+#: The derivative orders a mesh's fields need: the map and its first derivatives.
+FIELD_ORDERS = ((0, 0), (1, 0), (0, 1))
+
+
+def field_points(uv: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Where :func:`map_fields` evaluates a map: the points ``uv`` (n, 2), then the centroids of the elements
+    ``cells`` (m, k) (vertex indices into ``uv``)."""
+    return np.vstack([uv, uv[cells].mean(axis=1)])
+
+
 def map_fields(spline: Any, uv: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
     """The fields a mesh of the map carries: (image points s(uv), det J and the scaled Jacobian
     det J / (|s_u| |s_v|) at the points, per element the minimum scaled Jacobian over its vertices and
     centroid), from one evaluation of the map and its first derivatives at the points and the element
-    centroids. ``cells``: (m, k) vertex indices of the elements into ``uv``."""
-    n = uv.shape[0]
-    s, su, sv = spline.derivatives(np.vstack([uv, uv[cells].mean(axis=1)]), ((0, 0), (1, 0), (0, 1)))
-    det = su[:, 0] * sv[:, 1] - su[:, 1] * sv[:, 0]
-    norm = np.linalg.norm(su, axis=1) * np.linalg.norm(sv, axis=1)
+    centroids (:func:`field_points`). ``cells``: (m, k) vertex indices of the elements into ``uv``."""
+    return fields_of(*spline.derivatives(field_points(uv, cells), FIELD_ORDERS), uv.shape[0], cells)
+
+
+def fields_of(s: np.ndarray, su: np.ndarray, sv: np.ndarray, n: int, cells: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`map_fields` from the map's values ``s`` and first derivatives ``su``, ``sv`` (..., N, 2) at the
+    :func:`field_points` of ``n`` points and the elements ``cells``; leading axes (several maps at the same
+    points) are kept."""
+    det = su[..., 0] * sv[..., 1] - su[..., 1] * sv[..., 0]
+    norm = np.linalg.norm(su, axis=-1) * np.linalg.norm(sv, axis=-1)
     sj = np.zeros_like(det)
     np.divide(det, norm, out=sj, where=norm > 0)
-    return s[:n], det[:n], sj[:n], np.minimum(sj[:n][cells].min(axis=1), sj[n:])
+    return s[..., :n, :], det[..., :n], sj[..., :n], np.minimum(sj[..., :n][..., cells].min(axis=-1), sj[..., n:])
 
 
 def _hanging_nodes(uv: np.ndarray, quads: np.ndarray) -> bool:

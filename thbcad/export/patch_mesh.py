@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ThbcadError
 from ..geometry.frame import make_frame
-from .mesh import Mesh, element_quality, map_fields
+from .mesh import FIELD_ORDERS, Mesh, element_quality, field_points, fields_of
 
 __all__ = ["multipatch_mesh"]
 
@@ -27,6 +27,34 @@ def _grid_cells(k: int) -> np.ndarray:
     i, j = np.meshgrid(np.arange(k), np.arange(k), indexing="xy")
     a = (j * (k + 1) + i).ravel()
     return np.column_stack([a, a + 1, a + k + 2, a + k + 1])
+
+
+#: Patches whose fields are computed together (their values, first derivatives: 3 x 545 points x 2 doubles,
+#: 26 kB each on the default grid).
+PATCH_CHUNK = 1024
+
+
+def _patch_fields(splines: Sequence[Any], uv: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, ...]:
+    """:func:`~thbcad.export.mesh.map_fields` of every patch on the grid ``uv`` with elements ``quads``, stacked
+    (patch first: points (patches, n, 2), det J and the scaled Jacobian (patches, n), the elements' minimum
+    (patches, m)); the basis evaluated once per space (the patches of a split face share a few: west_virginia's
+    15,448 one) and applied to the coefficients of its patches side by side, :data:`PATCH_CHUNK` at a time."""
+    points = field_points(uv, quads)
+    by_space: dict[tuple, list[int]] = {}
+    for index, spline in enumerate(splines):
+        by_space.setdefault(spline.space.signature, []).append(index)
+    n, count = uv.shape[0], len(splines)
+    xy, det, sj, min_sj = np.empty((count, n, 2)), np.empty((count, n)), np.empty((count, n)), \
+        np.empty((count, quads.shape[0]))
+    for members in by_space.values():
+        matrices = splines[members[0]].space.basis(points, FIELD_ORDERS)
+        for start in range(0, len(members), PATCH_CHUNK):
+            chunk = members[start:start + PATCH_CHUNK]
+            stacked = np.hstack([splines[i].coefficients for i in chunk])  # (functions, 2 * patches)
+            # each (patches, points, 2)
+            values = [(m @ stacked).reshape(points.shape[0], len(chunk), 2).transpose(1, 0, 2) for m in matrices]
+            xy[chunk], det[chunk], sj[chunk], min_sj[chunk] = fields_of(*values, n, quads)
+    return xy, det, sj, min_sj
 
 
 def multipatch_mesh(splines: Sequence[Any], kind: str = "quad", per_side: int = 16, frame: Any = None,
@@ -48,13 +76,10 @@ def multipatch_mesh(splines: Sequence[Any], kind: str = "quad", per_side: int = 
     u = np.linspace(0.0, 1.0, k + 1)
     uv = np.column_stack([np.tile(u, k + 1), np.repeat(u, k + 1)])  # u fastest
     quads = _grid_cells(k)
-    xy, dets, sjs, uvs, cells, min_sj, patch = [], [], [], [], [], [], []
-    for index, spline in enumerate(splines):
-        s, det, sj, msj = map_fields(spline, uv, quads)
-        cells.append(quads + index * uv.shape[0])
-        xy.append(s), dets.append(det), sjs.append(sj), uvs.append(uv), min_sj.append(msj)
-        patch.append(np.full(quads.shape[0], float(index)))
-    xy, cells = np.vstack(xy), np.vstack(cells)
+    xy, dets, sjs, min_sj = (a.reshape(-1, *a.shape[2:]) for a in _patch_fields(splines, uv, quads))
+    count = len(splines)
+    cells = (quads[None, :, :] + uv.shape[0] * np.arange(count)[:, None, None]).reshape(-1, 4)
+    uvs, patch = np.tile(uv, (count, 1)), np.repeat(np.arange(count, dtype=float), quads.shape[0])
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -65,16 +90,14 @@ def multipatch_mesh(splines: Sequence[Any], kind: str = "quad", per_side: int = 
     _, component = connected_components(graph, directed=False)  # labels 0, 1, ... in order of first node
     keep = np.unique(component, return_index=True)[1]  # the first node of every group of coincident nodes
     cells = component[cells]
-    min_sj, patch = np.concatenate(min_sj), np.concatenate(patch)
     if kind == "triangle":
         cells = np.vstack([cells[:, [0, 1, 2]], cells[:, [0, 2, 3]]])
         min_sj, patch = np.tile(min_sj, 2), np.tile(patch, 2)
     points2 = xy[keep]
     return Mesh(
-        points=make_frame(frame)(points2), uv=np.vstack(uvs)[keep], cells=np.ascontiguousarray(cells, np.int64),
+        points=make_frame(frame)(points2), uv=uvs[keep], cells=np.ascontiguousarray(cells, np.int64),
         kind=kind,
-        point_data={"det_J": np.concatenate(dets)[keep], "scaled_jacobian": np.concatenate(sjs)[keep],
-                    "uv": np.vstack(uvs)[keep]},
+        point_data={"det_J": dets[keep], "scaled_jacobian": sjs[keep], "uv": uvs[keep]},
         cell_data={"min_scaled_jacobian": min_sj, "element_quality": element_quality(points2, cells),
                    "patch": patch},
         conforming=True,

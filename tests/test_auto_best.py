@@ -199,7 +199,9 @@ def test_auto_splits_a_face_whose_single_patch_is_poor_for_analysis_and_keeps_th
     """An ellipse face (build123d): its single patch is certified within the tolerance but poor for analysis (its
     four corners are points where the boundary is smooth, 179 degrees); auto then tries the split into patches,
     whose corners are the layout's, and keeps it: certified within the tolerance, a larger minimum scaled
-    Jacobian, no longer poor; the report says what the single patch gave and why; split=False keeps one patch."""
+    Jacobian, no longer poor; the report says what the single patch gave and why; split=False keeps one patch.
+    With the split to follow, the single patch ends at its certified linear map (no map of it can be better than
+    the corners' sine, 0.017: nonlinear and indirect are not tried); with split=False auto tries them."""
     bd = pytest.importorskip("build123d")
     from thbcad.api import _scaled_jacobian_rank
 
@@ -213,7 +215,8 @@ def test_auto_splits_a_face_whose_single_patch_is_poor_for_analysis_and_keeps_th
     assert _scaled_jacobian_rank(best)[0] > 0.3 > 0.01 > _scaled_jacobian_rank(one)[0]
     single = best.report()["single_patch"]
     assert single["certified_regular"] and single["tolerance_met"] and "poor for analysis" in single["analysis_warning"]
-    assert single["certified_min_scaled_jacobian"] == pytest.approx(one.quality.certified_min_scaled_jacobian)
+    assert single["method"] == "linear" and single["certified_min_scaled_jacobian"] < np.sin(np.radians(179.1))
+    assert [t["method"] for t in one.details["tried"]][:2] == ["linear", "nonlinear"]
 
 
 def test_scaled_jacobian_rank_is_certified_then_sampled_over_every_patch():

@@ -190,10 +190,16 @@ def _has_kink_lines(outcome: MethodOutcome | None) -> bool:
     return bool(report.get("u") or report.get("v"))
 
 
-def _scaled_jacobian_target(boundary: Any) -> float:
-    """min(AUTO_SCALED_JACOBIAN_TARGET, sin(smallest corner angle) / 2), 0 for a corner at 0 or 180+ degrees."""
+def _corner_limit(boundary: Any) -> float:
+    """The sine of the boundary's worst corner angle, 0 for a corner at 0 or 180+ degrees: no map's scaled
+    Jacobian exceeds it there."""
     angles = np.radians(np.asarray(boundary.corner_angles, dtype=float))
-    return float(min(AUTO_SCALED_JACOBIAN_TARGET, 0.5 * max(0.0, float(np.sin(angles).min()))))
+    return max(0.0, float(np.sin(angles).min()))
+
+
+def _scaled_jacobian_target(boundary: Any) -> float:
+    """min(AUTO_SCALED_JACOBIAN_TARGET, :func:`_corner_limit` / 2)."""
+    return float(min(AUTO_SCALED_JACOBIAN_TARGET, 0.5 * _corner_limit(boundary)))
 
 
 def _rank(outcome: MethodOutcome, tol: float) -> tuple[float, float, float, float]:
@@ -226,8 +232,10 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     takes at most about 5 times as long as the certified map it already has, plus one indirect iteration;
     with no certified map it runs to its end, unless a split into patches follows (``settings.split_follows``:
     then at least :data:`SPLIT_FOLLOWS_INDIRECT_SECONDS`).  With a split to follow, a linear map that misses the
-    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still), and a
-    polyline's linear map that is not good enough gets neither step: the split's patches follow its kinks (the
+    tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still), and neither
+    step follows a polyline's linear map that is not good enough, nor a certified linear map within the tolerance
+    of a boundary with a corner whose sine is below :data:`~thbcad.quality.ANALYSIS_SCALED_JACOBIAN` (every map is
+    poor for analysis there, and is split): the split's patches follow its kinks (the
     quick test of random polygons in tests/test_polygon_properties.py: 46 s, 38 of them in the nonlinear steps
     of single patches, and 13 s without them). On a patch of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
     one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
@@ -296,8 +304,12 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     first = attempt("linear", lambda: linear(boundary, settings))
     first_met = first is not None and meets_tolerance(first.quality, fit.tol)
     # with a split to follow, a polyline's single patch ends with its linear map (the split's patches follow
-    # the kinks at its vertices)
-    polyline_split = settings.split_follows and boundary.is_polyline
+    # the kinks at its vertices), and so does one whose corner keeps every map's scaled Jacobian below the
+    # analysis threshold once its linear map is certified within the tolerance: it is split anyway, as poor for
+    # analysis whatever the map (as1-tu-203's disks, four corners of 178.5 degrees: 3.2 s of attempts each)
+    ends_with_linear = settings.split_follows and (boundary.is_polyline or (
+        first is not None and first.quality.certified_regular and first_met
+        and _corner_limit(boundary) < ANALYSIS_SCALED_JACOBIAN))
     if not good() and not (settings.split_follows or settings.patch_of_split) and _has_kink_lines(first):
         lam = SMOOTH_LAMBDA if fit.lam is None else fit.lam
         smooth = replace(settings, fit=replace(fit, kinks=False, lam=lam))
@@ -307,10 +319,10 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
                                variant=f"without kink lines, lambda {lam:g}")
         if smooth_first is not None:
             within_tolerance_only.add(id(smooth_first))
-    if first is not None and not good() and (first_met or not settings.split_follows) and not polyline_split:
+    if first is not None and not good() and (first_met or not settings.split_follows) and not ends_with_linear:
         schedule = replace(settings, nonlinear=replace(settings.nonlinear, weights="auto"))
         attempt("nonlinear", lambda: improve_nonlinear(first, schedule))
-    if not good() and not polyline_split:
+    if not good() and not ends_with_linear:
         # after a certified map the indirect method gets a time budget; without one, all the time it needs,
         # unless a split follows
         certified = any(c.quality.certified_regular for _, c in candidates)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import thbcad
@@ -32,28 +32,33 @@ def map_samples(spline, per_side: int) -> np.ndarray:
     return np.concatenate([spline.evaluate(side_points(k, t)) for k in range(4)])
 
 
-def shapely_reference(spline, ring: np.ndarray, per_side: int, densify: float) -> tuple[float, float]:
-    """shapely's (discrete, densified) Hausdorff distance between the ring and the map's sampled boundary, and a
-    slack covering what the discretisation may miss (densify spacing, chord height of the map's samples)."""
+def shapely_reference(spline, ring: np.ndarray, per_side: int, densify: float) -> tuple[float, float, float]:
+    """shapely's (discrete, densified) Hausdorff distance h between the ring and the polyline P of the map's
+    boundary samples; the slack of its densification (what it may miss of H(ring, P)); and the chord height of P
+    (its largest distance from the map's boundary curve C at the middles of its segments). Since
+    |H(ring, P) - H(ring, C)| <= H(P, C), h minus the chord height is below the true distance H(ring, C), and
+    h plus both slacks above it."""
     s = map_samples(spline, per_side)
     h = shapely.hausdorff_distance(shapely.LinearRing(ring), shapely.LinearRing(s), densify=densify)
     seg = max(np.linalg.norm(np.diff(np.vstack([x, x[:1]]), axis=0), axis=1).max() for x in (ring, s))
     t = (np.arange(4 * per_side) + 0.5) / per_side
     mid = spline.evaluate(side_points(np.floor(t).astype(int) % 4, t % 1.0))
     chord = np.linalg.norm(mid - 0.5 * (s + np.roll(s, -1, axis=0)), axis=1).max()
-    return float(h), float(densify * seg / 2 + chord)
+    return float(h), float(densify * seg / 2), float(chord)
 
 
 def check_against_shapely(spline, ring, per_side=300, densify=0.02, rel_gap=0.05):
     bd = boundary_distance(spline, ring, rel_gap=rel_gap)
-    ref, slack = shapely_reference(spline, ring, per_side, densify)
+    ref, slack, chord = shapely_reference(spline, ring, per_side, densify)
     assert bd.converged
-    # a bound: never below shapely's (shapely's is a discrete lower estimate of the true distance) ...
-    assert bd.error_absolute >= ref * (1 - 1e-9)
+    # a bound: never below shapely's distance to the map's sampled polyline less that polyline's chord height
+    # (a star with 6 vertices, seed 6: shapely 8.666e-3 at 200 samples per side, 8.6311e-3 at 100,000, the
+    # bound 8.6321e-3) ...
+    assert bd.error_absolute >= (ref - chord) * (1 - 1e-9)
     # ... and tight
-    assert bd.error_absolute <= ref * (1 + rel_gap) + slack
+    assert bd.error_absolute <= ref * (1 + rel_gap) + slack + chord
     assert bd.lower_absolute <= bd.error_absolute
-    assert bd.lower_absolute <= ref + slack
+    assert bd.lower_absolute <= ref + slack + chord
     return bd, ref
 
 
@@ -64,6 +69,7 @@ def _star_case(seed: int, n: int, levels: int, per_side: int, densify: float) ->
 
 @settings(max_examples=6, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(5, 120))
+@example(seed=6, n=6)  # shapely's distance to the sampled polyline above the true one (check_against_shapely)
 def test_random_stars_against_shapely(seed, n):
     _star_case(seed, n, 3, 200, 0.05)
 
@@ -150,9 +156,9 @@ def test_curve_boundary_uses_exact_curves():
     # reference: dense samples of the exact curves against dense samples of the map
     t = np.linspace(0, 1, 1001)[:-1]
     ring = np.concatenate([c.evaluate(t) for c in b.curves])
-    ref, slack = shapely_reference(r.spline, ring, 300, 0.05)
+    ref, slack, map_chord = shapely_reference(r.spline, ring, 300, 0.05)
     chord = max(np.linalg.norm(c.evaluate(t + 0.5 / 1000) - 0.5 * (c.evaluate(t) + c.evaluate(t + 1 / 1000)),
-                               axis=1).max() for c in b.curves)
+                               axis=1).max() for c in b.curves) + map_chord
     assert bd.error_absolute >= ref - chord - slack
     assert bd.error_absolute <= 1.05 * ref + slack + chord
     # with the exact curves assess reports the same figure

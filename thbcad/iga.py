@@ -445,6 +445,19 @@ class IGAProblem:
         return HeatResult(self, times, keep, [self.field(c) for c in states], scheme)
 
     # ---- error norms --------------------------------------------------------------------------------------
+    def _error_rule(self, extra_order: int) -> tuple:
+        """(points, weights times |det J|, physical points, s_u, s_v, det J, the analysis basis and its
+        derivatives) of the error rule with ``extra_order`` more Gauss points: made once per order, as the
+        errors of many fields (the steps of a heat run) are taken on the same rule."""
+        rules = self.__dict__.setdefault("_error_rules", {})
+        if extra_order not in rules:
+            p, q = self.order
+            uv, w = gauss_rule(self.space, (p + extra_order, q + extra_order))
+            su, sv, det = self._geometry_terms(uv)
+            rules[extra_order] = (uv, w * np.abs(det), self.geometry.evaluate(uv), su, sv, det,
+                                  self.space.basis(uv, ((0, 0), (1, 0), (0, 1))))
+        return rules[extra_order]
+
     def errors(
         self,
         solution: THBSpline,
@@ -454,12 +467,10 @@ class IGAProblem:
     ) -> Errors:
         """||u_h - u||_L2(Omega), |u_h - u|_H1(Omega) and the H1 norm by a Gauss rule of ``extra_order`` more
         points per direction than the assembly rule (``gradient(x, y) -> (u_x, u_y)``; without it, H1 = nan)."""
-        p, q = self.order
-        uv, w = gauss_rule(self.space, (p + extra_order, q + extra_order))
-        su, sv, det = self._geometry_terms(uv)
-        wd = w * np.abs(det)
-        x = self.geometry.evaluate(uv)
-        uh, uh_u, uh_v = (m[:, 0] for m in solution.derivatives(uv, ((0, 0), (1, 0), (0, 1))))
+        uv, wd, x, su, sv, det, basis = self._error_rule(int(extra_order))
+        # the analysis space's basis at the rule is kept with it (a field of this problem is in that space)
+        matrices = basis if solution.space is self.space else solution.space.basis(uv, ((0, 0), (1, 0), (0, 1)))
+        uh, uh_u, uh_v = (m @ solution.coefficients[:, 0] for m in matrices)
         e0 = uh - exact(x[:, 0], x[:, 1])
         l2 = float(np.sqrt(wd @ e0**2))
         if gradient is None:

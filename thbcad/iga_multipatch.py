@@ -16,7 +16,7 @@ weights). :class:`MultiPatchProblem` solves the Poisson problem and the heat equ
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable, Sequence
 
 import numpy as np
@@ -33,11 +33,19 @@ __all__ = ["MultiPatchProblem", "MultiPatchSolution", "multipatch_poisson", "ana
 
 def analysis_space(geometry: THBSpline, level: int) -> THBSpace:
     """The uniform tensor-product space of level ``level`` of the map's level-0 grid (same degree and level-0
-    knots); ``level`` must be at least the map's deepest level, so that it refines every leaf cell."""
+    knots); ``level`` must be at least the map's deepest level, so that it refines every leaf cell. Maps of the
+    same level-0 grid get the same space object (spaces are immutable): what depends on the space alone, e.g.
+    its side functions, is then found once for all the patches of a split face."""
     space = geometry.space
     if level < space.num_levels - 1:
         raise SpaceError(f"level {level} is coarser than the map's deepest level {space.num_levels - 1}")
-    uniform = THBSpace(degree=space.degree, knots=space.level_knots(0))
+    return _uniform_space(tuple(space.degree), tuple(k.tobytes() for k in space.level_knots(0)), int(level))
+
+
+@lru_cache(maxsize=16)
+def _uniform_space(degree: tuple[int, int], knots: tuple[bytes, bytes], level: int) -> THBSpace:
+    """:func:`analysis_space` of the level-0 knot vectors given by their bytes."""
+    uniform = THBSpace(degree=degree, knots=tuple(np.frombuffer(k, dtype=float).copy() for k in knots))
     for _ in range(level):
         uniform = uniform.refine(uniform.leaf_cells())
     return uniform
@@ -74,8 +82,8 @@ class MultiPatchProblem:
         self.sides = [(int(p), int(k)) for p, k in boundary]
         self.to_global = _glue(self.problems, self.interfaces)
         self.num_functions = int(self.to_global[0].shape[1])
-        self.stiffness = sum(P.T @ p.stiffness @ P for P, p in zip(self.to_global, self.problems)).tocsr()
-        self.mass = sum(P.T @ p.mass @ P for P, p in zip(self.to_global, self.problems)).tocsr()
+        self.stiffness = _summed([p.stiffness for p in self.problems], self.to_global)
+        self.mass = _summed([p.mass for p in self.problems], self.to_global)
         self._boundary_mass, self._boundary_rules = _boundary_rules(self.problems, self.to_global, self.sides)
         self.boundary = self._boundary_mass[0]
         self.interior = np.setdiff1d(np.arange(self.num_functions), self.boundary)
@@ -165,6 +173,18 @@ def multipatch_poisson(geometries: Sequence[THBSpline], interfaces: Sequence[tup
     return MultiPatchProblem(geometries, interfaces, boundary, level).solve_poisson(f, g)
 
 
+def _summed(matrices: Sequence[sp.spmatrix], to_global: Sequence[sp.csr_matrix]) -> sp.csr_matrix:
+    """sum_i P_i^T K_i P_i, the patches' matrices K_i in the global numbering: every entry's row and column
+    renumbered through P_i (one 1 per row: local function -> global coefficient) and the entries summed in one
+    COO -> CSR conversion, not matrix by matrix (640 patches: 2.5 s of additions that grow with the sum)."""
+    rows, cols, data = [], [], []
+    for K, P in zip(matrices, to_global):
+        K, glob = K.tocoo(), P.indices
+        rows.append(glob[K.row]), cols.append(glob[K.col]), data.append(K.data)
+    n = to_global[0].shape[1]
+    return sp.coo_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+
+
 def _glue(problems, interfaces) -> list[sp.csr_matrix]:
     """Per patch the (local functions x global coefficients) 0/1 matrix: coefficients of matched side
     functions identified (union-find, so corners shared by several patches become one)."""
@@ -177,8 +197,16 @@ def _glue(problems, interfaces) -> list[sp.csr_matrix]:
             i = parent[i]
         return i
 
+    ordered: dict[tuple[int, int], np.ndarray] = {}  # (id of a space, side) -> its side functions
+
+    def side_functions(space: THBSpace, side: int) -> np.ndarray:
+        key = (id(space), side)
+        if key not in ordered:
+            ordered[key] = _side_functions(space, side)
+        return ordered[key]
+
     for a, sa, b, sb in interfaces:
-        fa, fb = _side_functions(problems[a].space, sa), _side_functions(problems[b].space, sb)
+        fa, fb = side_functions(problems[a].space, sa), side_functions(problems[b].space, sb)
         if fa.size != fb.size:
             raise SpaceError(f"patches {a} and {b} have {fa.size} and {fb.size} functions on their common side")
         for i, j in zip(offsets[a] + fa, offsets[b] + fb[::-1]):

@@ -574,10 +574,21 @@ class THBSpace:
         return np.column_stack([np.full(s.size, 1.0 if side == 1 else 0.0), s])
 
     def edge_functions(self, side: int) -> np.ndarray:
-        """Sorted indices of functions that do not vanish on one side of [0, 1]^2 (see :meth:`edge_points`)."""
-        values = self.evaluate(self.edge_points(side)).tocsc()
-        values.eliminate_zeros()
-        return np.flatnonzero(np.abs(values).max(axis=0).toarray().ravel() > EDGE_ZERO)
+        """Sorted indices of functions that do not vanish on one side of [0, 1]^2 (see :meth:`edge_points`);
+        read-only, computed once per space (the patches of a split face share their space: 640 patches of a plate
+        with a hole asked 5,120 times, 6.4 s)."""
+        found = self._edge_functions.get(side)
+        if found is None:
+            values = self.evaluate(self.edge_points(side)).tocsc()
+            values.eliminate_zeros()
+            found = np.flatnonzero(np.abs(values).max(axis=0).toarray().ravel() > EDGE_ZERO)
+            found.setflags(write=False)
+            self._edge_functions[side] = found
+        return found
+
+    @cached_property
+    def _edge_functions(self) -> dict:
+        return {}
 
     def to_document(self) -> dict:
         """The space as a JSON-ready document: bidegree, level-0 knot vectors, and the cell keys

@@ -100,6 +100,32 @@ def test_quadratic_field_is_reproduced_on_the_identity_map_in_a_hierarchical_spa
     assert result.solution.dim == 1 and result.solution.space is space
 
 
+def test_errors_of_a_field_in_another_space_object_equal_those_in_the_problems_own():
+    """errors() keeps the analysis basis on its rule for fields of the problem's own space; a field given in an
+    equal space that is another object is evaluated in that space, with the same figures; asking again gives
+    them again (the rule kept)."""
+    space = THBSpace(degree=(2, 2), elements=(3, 3))
+    square = THBSpline.fit_identity(space)
+    problem = IGAProblem(square)
+    rng = np.random.default_rng(4)
+    coefficients = rng.normal(size=(space.num_functions, 1))
+    own, other = THBSpline(space, coefficients), THBSpline(THBSpace(degree=(2, 2), elements=(3, 3)), coefficients)
+
+    def zero(x, y):
+        return 0.0 * x
+
+    def no_gradient(x, y):
+        return 0.0 * x, 0.0 * y
+
+    first = problem.errors(own, zero, no_gradient)
+    assert problem.errors(other, zero, no_gradient) == pytest.approx(first, rel=1e-13)
+    assert problem.errors(own, zero, no_gradient) == first
+    # the L2 norm of the field against an independent dense midpoint rule on the unit square
+    t = (np.arange(400) + 0.5) / 400
+    uv = np.column_stack([np.tile(t, 400), np.repeat(t, 400)])
+    assert first.l2 == pytest.approx(np.sqrt(np.mean(own.evaluate(uv)[:, 0] ** 2)), rel=1e-4)
+
+
 def test_linear_field_is_reproduced_on_a_polynomial_map_and_its_refinement():
     geometry = fit_map(THBSpace(degree=(2, 2), elements=(3, 3)), deformed_square)
     assert np.allclose(geometry.evaluate(np.array([[0.3, 0.8]])), deformed_square(np.array([0.3]), np.array([0.8])))

@@ -449,7 +449,7 @@ class IGAProblem:
         """(points, weights times |det J|, physical points, s_u, s_v, det J, the analysis basis and its
         derivatives) of the error rule with ``extra_order`` more Gauss points: made once per order, as the
         errors of many fields (the steps of a heat run) are taken on the same rule."""
-        rules = self.__dict__.setdefault("_error_rules", {})
+        rules = self._error_rules
         if extra_order not in rules:
             p, q = self.order
             uv, w = gauss_rule(self.space, (p + extra_order, q + extra_order))
@@ -457,6 +457,10 @@ class IGAProblem:
             rules[extra_order] = (uv, w * np.abs(det), self.geometry.evaluate(uv), su, sv, det,
                                   self.space.basis(uv, ((0, 0), (1, 0), (0, 1))))
         return rules[extra_order]
+
+    @cached_property
+    def _error_rules(self) -> dict:
+        return {}
 
     def errors(
         self,

@@ -35,7 +35,8 @@ import numpy as np
 from ..errors import ThbcadError
 from ..tolerances import ROUNDOFF_RTOL, ULP_RTOL
 
-__all__ = ["Mesh", "mesh", "element_quality", "map_fields", "fields_of", "field_points", "FIELD_ORDERS", "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K",
+__all__ = ["Mesh", "mesh", "element_quality", "map_fields", "fields_of", "field_points", "FIELD_ORDERS",
+           "MESHIO_FORMATS", "TRIMESH_FORMATS", "MAX_K",
            "MAX_REFINE_ROUNDS", "MAX_REFINE_GROWTH"]
 
 MESHIO_FORMATS = {".vtu": "vtu", ".vtk": "vtk", ".xdmf": "xdmf", ".msh": "gmsh"}

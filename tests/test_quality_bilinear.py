@@ -178,3 +178,15 @@ def test_many_patches_at_once_give_each_patch_its_own_report(quads, declined_at)
         for key in a:
             x, y = np.asarray(a[key], dtype=float), np.asarray(b[key], dtype=float)
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-14 * (1 + np.abs(y).max(initial=0)), err_msg=key)
+
+
+@pytest.mark.parametrize("k", [1, 2, 4])
+def test_separated_power_sum_equals_the_double_sum(k):
+    """sum_j sum_i wa_j wc_i (a_j . c_i)^k by single sums (the binomial theorem) against the double sum."""
+    from thbcad.quality_bilinear import _separated_power_sum
+
+    rng = np.random.default_rng(k)
+    a, c = rng.normal(size=(7, 5, 2)), rng.normal(size=(7, 6, 2))
+    wa, wc = rng.random(5), rng.random(6)
+    direct = np.einsum("j,i,bji->b", wa, wc, np.einsum("bjd,bid->bji", a, c) ** k)
+    np.testing.assert_allclose(_separated_power_sum(wa, a, wc, c, k), direct, rtol=1e-12, atol=1e-12)

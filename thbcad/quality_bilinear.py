@@ -35,6 +35,8 @@ per patch and figure costs more than the arithmetic. :func:`assess_bilinear` is 
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -223,16 +225,15 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
 
     # area-weighted figures: the general route's Gauss rule on the tensor grid of its nodes (u_i, v_j), whose
     # sums separate, as x_u = a_j depends on v only and x_v = c_i on u only (thbcad.quality.functionals):
-    # Q_o = sum w_i w_j (a_j . c_i)^2 = sum_pq (sum_i w_i c_ip c_iq) (sum_j w_j a_jp a_jq);
-    # Q_s = sum w_i w_j (^a_j . ^c_i)^4 (unit vectors; |x_u|, |x_v| > 0 on a convex quadrilateral) likewise with
-    # the fourth powers; mean SJ = sum w_i w_j (^a_j x ^c_i) / sum w_i w_j; Q_e = 0 as x_uu = x_vv = 0
+    # Q_o = sum w_i w_j (a_j . c_i)^2 and Q_s = sum w_i w_j (^a_j . ^c_i)^4 (unit vectors; |x_u|, |x_v| > 0 on a
+    # convex quadrilateral) separate (:func:`_separated_power_sum`); mean SJ = sum w_i w_j (^a_j x ^c_i) /
+    # sum w_i w_j; Q_e = 0 as x_uu = x_vv = 0
     (gu, gv), (wu, wv) = known.gauss, known.weights
     a, c = _derivatives_at(gu, gv, xu, xv)  # (b, m_v, 2), (b, m_u, 2)
-    orthogonality = np.einsum("bpq,bpq->b", np.einsum("i,bip,biq->bpq", wu, c, c), np.einsum("j,bjp,bjq->bpq", wv, a, a))
+    orthogonality = _separated_power_sum(wv, a, wu, c, 2)
     a_hat = a / np.hypot(a[..., 0], a[..., 1])[..., None]
     c_hat = c / np.hypot(c[..., 0], c[..., 1])[..., None]
-    skewness = np.einsum("bpqrs,bpqrs->b", np.einsum("i,bip,biq,bir,bis->bpqrs", wu, c_hat, c_hat, c_hat, c_hat),
-                         np.einsum("j,bjp,bjq,bjr,bjs->bpqrs", wv, a_hat, a_hat, a_hat, a_hat))
+    skewness = _separated_power_sum(wv, a_hat, wu, c_hat, 4)
     a_mean, c_mean = np.einsum("j,bjp->bp", wv, a_hat), np.einsum("i,bip->bp", wu, c_hat)
     mean_sj = _cross(a_mean, c_mean) / (wu.sum() * wv.sum())
     # det J is affine in u and in v: its least value on the grid is at one of the extreme nodes' four products
@@ -287,6 +288,16 @@ def _assess_chunk(coefficients: list[np.ndarray], boundaries: list[Any], known: 
             uncertified_cells=0, certificate=cert, samples=samples, boundary_distance=geo,
             scaled_jacobian_bound=bound))
     return out
+
+
+def _separated_power_sum(wa: np.ndarray, a: np.ndarray, wc: np.ndarray, c: np.ndarray, k: int) -> np.ndarray:
+    """sum_j sum_i wa_j wc_i (a_j . c_i)^k per patch, for a (b, m, 2), c (b, n, 2): by the binomial theorem
+    (a . c)^k = sum_r C(k, r) (a_x c_x)^(k-r) (a_y c_y)^r, so the double sum is
+    sum_r C(k, r) (sum_j wa_j a_jx^(k-r) a_jy^r) (sum_i wc_i c_ix^(k-r) c_iy^r): k + 1 products of single sums."""
+    r = np.arange(k + 1)
+    moments_a = np.einsum("j,bjr->br", wa, a[..., 0, None] ** (k - r) * a[..., 1, None] ** r)
+    moments_c = np.einsum("i,bir->br", wc, c[..., 0, None] ** (k - r) * c[..., 1, None] ** r)
+    return (moments_a * moments_c) @ np.array([math.comb(k, i) for i in r], dtype=float)
 
 
 def _geometric_distances(batch: BoundaryBatch, points: np.ndarray, q: np.ndarray, e: np.ndarray,

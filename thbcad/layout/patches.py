@@ -225,11 +225,13 @@ class PatchLayout:
 
 
 @lru_cache(maxsize=32)
-def _unit_steps(n: int) -> np.ndarray:
-    """(n, 1) n equally spaced parameters from 0 to 1 (read-only)."""
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    t.setflags(write=False)
-    return t
+def _unit_weights(n: int) -> np.ndarray:
+    """(n, 2) the weights (1 - t, t) of n equally spaced parameters t from 0 to 1 (read-only): times the
+    (2, 2) array of a segment's ends, its n points."""
+    t = np.linspace(0.0, 1.0, n)
+    w = np.column_stack([1.0 - t, t])
+    w.setflags(write=False)
+    return w
 
 
 class _Builder:
@@ -305,10 +307,10 @@ class _Builder:
         pts = self.cuts.get(key)
         if pts is None:
             p0, p1 = (pb, pa) if flip else (pa, pb)
+            (x0, y0), (x1, y1) = p0.tolist(), p1.tolist()  # Python floats: cheaper than numpy's scalars here
             lo, hi = CUT_SAMPLES
-            n = min(max(math.ceil(math.hypot(*(p1 - p0)) / self.spacing), lo), hi) + 1
-            t = _unit_steps(n)
-            pts = p0[None, :] * (1.0 - t) + p1[None, :] * t
+            n = min(max(math.ceil(math.hypot(x1 - x0, y1 - y0) / self.spacing), lo), hi) + 1
+            pts = _unit_weights(n) @ np.array([[x0, y0], [x1, y1]])
             pts[0], pts[-1] = p0, p1
             pts.setflags(write=False)
             self.cuts[key] = pts

@@ -207,6 +207,10 @@ def test_points_of_a_smooth_curve_as_the_polyline_or_as_its_samples():
     assert not polyline.tolerance_met and polyline.quality.geometric_boundary_error > 4 * 1e-4
     assert samples.tolerance_met and samples.quality.boundary_error <= 1e-4 and samples.boundary.sampled_curves
     assert samples.boundary.sampling_deviation > 1e-4 * samples.boundary.diagonal
+    # the summary's verdict names the figure each is judged by
+    assert polyline.tolerance_verdict.startswith("NOT met: boundary error ")
+    assert samples.quality.geometric_boundary_error > 1e-4  # the samples' sagitta: met by the residual
+    assert samples.tolerance_verdict.startswith("met by the fit residual ")
 
 
 def test_colorado_auto_above_gmsh_at_its_boundary_accuracy():

@@ -114,6 +114,22 @@ class Result:
         return bool(self.tolerance_met and self.quality.certified_regular)
 
     @property
+    def tolerance_verdict(self) -> str:
+        """"met", or which figure missed the tolerance and by how much
+        (:func:`thbcad.quality.boundary_tolerance_error`). Where the boundary error is above the tolerance and it
+        is met all the same (samples of curves: the samples' own deviation from their curves is allowed), the
+        figure that met it is named."""
+        from .quality import boundary_tolerance_error
+
+        error, name = boundary_tolerance_error(self.quality, self.boundary, self.box)
+        if self.tolerance_met:
+            geometric = self.quality.geometric_boundary_error
+            if geometric is None or geometric <= self.tol or error is None:
+                return "met"
+            return f"met by the {name} {error:.3g}; the boundary error includes the samples' deviation from their curves"
+        return "NOT met" if error is None else f"NOT met: {name} {error:.3g}, {error / self.tol:.3g} x tol"
+
+    @property
     def analysis_warning(self) -> str | None:
         """Why a certified map is poor for analysis (:func:`thbcad.quality.analysis_warning`), else None."""
         from .quality import analysis_warning

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any, Sequence
+from typing import Sequence
 
 from .errors import ThbcadError
 
@@ -384,7 +384,7 @@ def _parameterize_job(args, temps: dict[str, str]) -> tuple[int, str | None]:
     return code, (
         f"thbcad: {result.method}: levels {result.levels}, dofs {result.dofs} (tensor product "
         f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} of the {box} box diagonal "
-        f"(tol {result.tol:g}, {_verdict(result)}, {_loop_stop(result.stopped_by)}), "
+        f"(tol {result.tol:g}, {result.tolerance_verdict}, {_loop_stop(result.stopped_by)}), "
         f"{'certified regular' if q.certified_regular else ('regular by sampling, not certified' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3g}, {result.seconds:.2f} s" + stage
         + ("" if result.analysis_warning is None else f"; {result.analysis_warning}"))
@@ -394,16 +394,6 @@ def _loop_stop(stopped_by: str) -> str:
     """Why the adaptive loop stopped, for the summary line: its "tolerance" is the fit residual at the samples
     it fits (the verdict beside it is the tolerance's, by the geometric figure on a polyline)."""
     return "the loop's fit residual within tol" if stopped_by == "tolerance" else f"stopped by {stopped_by}"
-
-
-def _verdict(result: Any) -> str:
-    """"met", or which figure missed the tolerance and by how much (:func:`thbcad.quality.boundary_tolerance_error`)."""
-    if result.tolerance_met:
-        return "met"
-    from .quality import boundary_tolerance_error
-
-    error, name = boundary_tolerance_error(result.quality, result.boundary, result.box)
-    return "NOT met" if error is None else f"NOT met: {name} {error:.3g}, {error / result.tol:.3g} x tol"
 
 
 def build_parser() -> argparse.ArgumentParser:

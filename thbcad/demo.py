@@ -113,7 +113,7 @@ def run_demo(outdir: str | os.PathLike = "thbcad-demo", domain: str = DEMO_DOMAI
         f"thbcad demo: face '{domain}' ({len(fb.edges)} edges, area {fb.face_area:.4g}) in a tilted plane",
         f"  method {result.method}: {result.levels} levels, {result.dofs} DOFs (tensor product "
         f"{result.tensor_product_dofs}), boundary error {q.boundary_figures()} (tol {tol:g}, "
-        f"{'met' if result.tolerance_met else 'NOT met'})",
+        f"{result.tolerance_verdict})",
         f"  {'certified regular' if q.certified_regular else ('regular by sampling' if q.regular else 'NOT regular')}"
         f", min scaled Jacobian {q.min_scaled_jacobian:.3f}",
         *([] if result.analysis_warning is None else [f"  {result.analysis_warning}"]),

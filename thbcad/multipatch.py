@@ -219,6 +219,15 @@ class MultiPatchResult:
                 "certified_min_scaled_jacobian_before": smallest("before"),
                 "certified_min_scaled_jacobian_after": smallest("after")}
 
+    def _verdict(self, geometric: float | None) -> str:
+        """"met" or "NOT met"; where the boundary error is above the tolerance and it is met all the same
+        (samples of curves: their own deviation from the curves allowed), what met it."""
+        if not self.tolerance_met:
+            return "NOT met"
+        if geometric is None or geometric <= self.tol:
+            return "met"
+        return "met, the samples' own deviation from their curves allowed"
+
     def summary(self) -> str:
         """One line: patches, DOFs, errors, certificate, minimum scaled Jacobian, time."""
         bad = sum(not p.quality.certified_regular for p in self.patches)
@@ -227,7 +236,7 @@ class MultiPatchResult:
             f"{geometric:.3g} of the box diagonal (fit residual {residual:.3g})"
         return (f"{self.method}: {len(self.patches)} patches ({self.layout.region.num_holes} hole(s), "
                 f"{len(self.layout.interfaces)} interfaces, gap {self.interface_gap:.1e}), dofs {self.dofs}, "
-                f"boundary error {errors} (tol {self.tol:g}, {'met' if self.tolerance_met else 'NOT met'}), "
+                f"boundary error {errors} (tol {self.tol:g}, {self._verdict(geometric)}), "
                 + ("every patch certified regular" if not bad else f"{bad} patch(es) NOT certified")
                 + f", min scaled Jacobian {self.min_scaled_jacobian:.3g}, {self.seconds:.2f} s"
                 + ("" if self.analysis_warning is None else f"; {self.analysis_warning}"))

@@ -67,8 +67,9 @@ def test_cli_nonlinear_report(tmp_path):
     b = domains.wiggly_rectangle(n=200)
     pts = tmp_path / "b.csv"
     np.savetxt(pts, b.points, delimiter=",")
+    # the points sample a smooth curve (--samples-of-curves: as a polyline the fit follows their chords, 10 s)
     code = main(["parameterize", str(pts), "-o", str(out), "--method", "nonlinear", "--weights", "s=1,e=0.001",
-                 "--max-iter", "3", "--tol", "1e-4", "--quiet", "--report", str(report)])
+                 "--max-iter", "3", "--tol", "1e-4", "--quiet", "--report", str(report), "--samples-of-curves"])
     rep = json.loads(report.read_text())
     # exit 0 exactly when the tolerance is met and the map certified regular (README), 3 otherwise
     assert code == (0 if rep["tolerance_met"] and rep["certified_regular"] else 3)

@@ -294,10 +294,14 @@ def _separated_power_sum(wa: np.ndarray, a: np.ndarray, wc: np.ndarray, c: np.nd
     """sum_j sum_i wa_j wc_i (a_j . c_i)^k per patch, for a (b, m, 2), c (b, n, 2): by the binomial theorem
     (a . c)^k = sum_r C(k, r) (a_x c_x)^(k-r) (a_y c_y)^r, so the double sum is
     sum_r C(k, r) (sum_j wa_j a_jx^(k-r) a_jy^r) (sum_i wc_i c_ix^(k-r) c_iy^r): k + 1 products of single sums."""
-    r = np.arange(k + 1)
-    moments_a = np.einsum("j,bjr->br", wa, a[..., 0, None] ** (k - r) * a[..., 1, None] ** r)
-    moments_c = np.einsum("i,bir->br", wc, c[..., 0, None] ** (k - r) * c[..., 1, None] ** r)
-    return (moments_a * moments_c) @ np.array([math.comb(k, i) for i in r], dtype=float)
+    def moments(w: np.ndarray, v: np.ndarray) -> np.ndarray:  # (b, k + 1): sum_j w_j v_jx^(k-r) v_jy^r
+        x, y = [np.ones(v.shape[:-1])], [np.ones(v.shape[:-1])]
+        for _ in range(k):  # powers by products (np.power with an array of exponents is far slower)
+            x.append(x[-1] * v[..., 0])
+            y.append(y[-1] * v[..., 1])
+        return np.stack([(x[k - r] * y[r]) @ w for r in range(k + 1)], axis=-1)
+
+    return (moments(wa, a) * moments(wc, c)) @ np.array([math.comb(k, r) for r in range(k + 1)], dtype=float)
 
 
 def _geometric_distances(batch: BoundaryBatch, points: np.ndarray, q: np.ndarray, e: np.ndarray,

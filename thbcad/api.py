@@ -126,7 +126,8 @@ class Result:
             geometric = self.quality.geometric_boundary_error
             if geometric is None or geometric <= self.tol or error is None:
                 return "met"
-            return f"met by the {name} {error:.3g}; the boundary error includes the samples' deviation from their curves"
+            return (f"met by the {name} {error:.3g}; the boundary error includes the samples' deviation from their "
+                    "curves")
         return "NOT met" if error is None else f"NOT met: {name} {error:.3g}, {error / self.tol:.3g} x tol"
 
     @property

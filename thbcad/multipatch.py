@@ -386,12 +386,13 @@ def _fit_patch(patch: Any, polyline: bool, tol_absolute: float, run_patch: Calla
     :func:`thbcad.quality.tolerance_error`, fitted again with half the residual tolerance, up to
     :data:`MAX_RESAMPLINGS` times, while that error is above the tolerance: for a polyline at its points along
     every segment, each time :data:`RESAMPLING_FACTOR` times closer (between its points a fit can round a kink
-    or stray from a long segment); for samples of curves (``deviation``: :attr:`thbcad.layout.Region.sampling_deviation`) at the
-    same samples while the geometric error is within the tolerance, and only when the fit met its own residual
-    tolerance (snapping the straight sides moves the corners they share with a curved side: on heart2p a fit at
-    3.07e-5 of a patch's tolerance 3.49e-5 was at 3.61e-5 after it), else with points between the samples
-    (:func:`_between_samples`; a fit at the samples alone swung out between them by 3 % of the patch's size on
-    a face of gmsh's as1-tu-203, its residual 2e-6), the residual still measured at the samples. Of the fits
+    or stray from a long segment); for samples of curves (``deviation``:
+    :attr:`thbcad.layout.Region.sampling_deviation`) at the same samples while the geometric error is within the
+    tolerance, and only when the fit met its own residual tolerance (snapping the straight sides moves the
+    corners they share with a curved side: on heart2p a fit at 3.07e-5 of a patch's tolerance 3.49e-5 was at
+    3.61e-5 after it), else with points between the samples (:func:`_between_samples`; a fit at the samples
+    alone swung out between them by 3 % of the patch's size on a face of gmsh's as1-tu-203, its residual 2e-6),
+    the residual still measured at the samples. Of the fits
     the best is kept (certified within the tolerance, then certified, then the smallest error). Where that map
     is not certified regular within the tolerance, ``retry`` (if given) fits the patch the same way
     (:func:`_better`); where the last fit was

@@ -36,7 +36,6 @@ per patch and figure costs more than the arithmetic. :func:`assess_bilinear` is 
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from typing import Any, Sequence
 

@@ -199,8 +199,6 @@ def element_quality(xy: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return q * (2.0 / np.sqrt(3.0)) if m == 3 else q
 
 
-
-
 #: The derivative orders a mesh's fields need: the map and its first derivatives.
 FIELD_ORDERS = ((0, 0), (1, 0), (0, 1))
 

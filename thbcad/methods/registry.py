@@ -235,12 +235,12 @@ def auto(boundary: Any, settings: MethodSettings) -> MethodOutcome:
     tolerance gets no nonlinear step either (it keeps the boundary, so the map would miss it still), and neither
     step follows a polyline's linear map that is not good enough, nor a certified linear map within the tolerance
     of a boundary with a corner whose sine is below :data:`~thbcad.quality.ANALYSIS_SCALED_JACOBIAN` (every map is
-    poor for analysis there, and is split): the split's patches follow its kinks (the
-    quick test of random polygons in tests/test_polygon_properties.py: 46 s, 38 of them in the nonlinear steps
-    of single patches, and 13 s without them). On a patch of a split face (``settings.patch_of_split``) a certified map within the tolerance is good enough (hungary:
-    one patch's indirect attempts after a certified nonlinear map took 33 of the face's 72 s).
-    ``details["tried"]`` lists every attempt with its figures
-    (method, the variant where there is one, certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),
+    poor for analysis there, and is split): the split's patches follow its kinks (the quick test of random polygons
+    in tests/test_polygon_properties.py: 46 s, 38 of them in the nonlinear steps of single patches, and 13 s
+    without them). On a patch of a split face (``settings.patch_of_split``) a certified map within the tolerance
+    is good enough (hungary: one patch's indirect attempts after a certified nonlinear map took 33 of the face's
+    72 s). ``details["tried"]`` lists every attempt with its figures (method, the variant where there is one,
+    certified_regular, certified_min_scaled_jacobian, min_scaled_jacobian, boundary_error (geometric),
     fit_residual, negative_jacobian_area_fraction, dofs, seconds: the method's own time plus its
     assessment, the nonlinear step's without the linear map it starts from), ``details["chosen_method"]``
     the one returned.  An attempt that fails (a :class:`~thbcad.errors.ThbcadError` or any internal error of
